@@ -1,0 +1,148 @@
+"""The agent base class and the lifecycle every agent goes through.
+
+An agent is a thin asyncio shell: in ``setup`` it declares what it listens to and serves, in
+``run`` it does its job (the default serves until stopped; returning means the job is done),
+in ``teardown`` it releases what it owns. ``serve_agent`` wraps that lifecycle around a Zenoh
+session: it opens the session after the process started (never across fork), declares the
+agent's liveliness token and info queryable, and on any exit, cancellation included,
+undeclares everything and closes the session.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import logging
+import os
+import socket
+import time
+from collections.abc import Callable
+from concurrent.futures import Executor, ThreadPoolExecutor
+from pathlib import Path
+from typing import Any, ClassVar, TypeVar
+
+import zenoh
+from pydantic import BaseModel, ConfigDict, Field
+
+from runtime.bus import Bus
+from runtime.config import RerunSettings, ZenohSettings, build_zenoh_config
+from runtime.schemas import AgentInfo, Empty, Keys
+
+R = TypeVar("R")
+
+
+class NoParams(BaseModel):
+    """Params of an agent that takes none: any field given is an error."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+class AgentContext(BaseModel):
+    """Everything an agent gets from the launcher besides its params (JSON: crosses spawn)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str
+    cls_path: str
+    namespace: str
+    zenoh: ZenohSettings
+    rerun: RerunSettings = Field(default_factory=lambda: RerunSettings(sink="off"))
+    run_dir: Path = Field(default_factory=Path.cwd)
+
+
+class Agent:
+    """Base of every agent. Subclasses set ``Params`` and override the lifecycle hooks."""
+
+    Params: ClassVar[type[BaseModel]] = NoParams
+
+    def __init__(self, context: AgentContext, params: BaseModel, bus: Bus) -> None:
+        self.context = context
+        self.name = context.name
+        self.params = params
+        self.bus = bus
+        self.log = bus.log
+        self.started_at = time.time()
+        self._stop = asyncio.Event()
+        self._executor: Executor | None = None
+
+    # ---- lifecycle hooks
+    async def setup(self) -> None:
+        """Declare subscriptions and services. Runs before the agent counts as up."""
+
+    async def run(self) -> None:
+        """Do the job. The default serves until asked to stop; returning ends the agent."""
+        await self._stop.wait()
+
+    async def teardown(self) -> None:
+        """Release what ``setup`` and ``run`` acquired (the bus undeclares its own)."""
+
+    # ---- helpers for subclasses
+    def stop(self) -> None:
+        """Ask ``run`` to return (for agents that use the default ``run``)."""
+        self._stop.set()
+
+    async def offload(self, fn: Callable[..., R], *args: Any, **kwargs: Any) -> R:
+        """Run CPU-heavy or blocking ``fn`` off the event loop, in this agent's worker thread.
+
+        One worker thread per agent keeps heavy jobs ordered (numpy, hmmlearn and pybullet
+        release the GIL in their kernels, so the loop stays responsive meanwhile).
+        """
+        if self._executor is None:
+            self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"{self.name}-work")
+        loop = asyncio.get_running_loop()
+        return await loop.run_in_executor(self._executor, functools.partial(fn, *args, **kwargs))
+
+    def info(self) -> AgentInfo:
+        return AgentInfo(name=self.name, cls=self.context.cls_path, pid=os.getpid(), host=socket.gethostname(),
+                         started_at=self.started_at, uptime_s=time.time() - self.started_at)
+
+    def _shutdown_executor(self) -> None:
+        if self._executor is not None:
+            self._executor.shutdown(wait=False, cancel_futures=True)
+
+
+def open_session(settings: ZenohSettings) -> zenoh.Session:
+    return zenoh.open(build_zenoh_config(settings))
+
+
+async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: BaseModel,
+                      ready: Callable[[Agent], None] | None = None) -> None:
+    """Run one agent's whole lifecycle on the current loop; always cleans up.
+
+    ``ready(agent)`` is called once ``setup`` has declared everything (the launcher's "up").
+    """
+    log = logging.getLogger(f"cil.agent.{context.name}")
+    session = await asyncio.to_thread(open_session, context.zenoh)
+    bus = Bus(session, context.namespace, context.name)
+    agent: Agent | None = None
+    try:
+        agent = agent_cls(context, params, bus)
+
+        async def answer_info(_: Empty) -> AgentInfo:
+            return agent.info()
+
+        bus.serve(Keys.AGENT_INFO, answer_info, agent=context.name)
+        await agent.setup()
+        bus.declare(session.liveliness().declare_token(f"{context.namespace}/" + Keys.LIVELINESS.format(
+            agent=context.name)))
+        log.info("up")
+        if ready is not None:
+            ready(agent)
+        await agent.run()
+        log.info("finished")
+    finally:
+        try:
+            if agent is not None:
+                await asyncio.shield(_teardown(agent, log))
+        finally:
+            await asyncio.shield(bus.close())
+            await asyncio.to_thread(session.close)
+            if agent is not None:
+                agent._shutdown_executor()
+
+
+async def _teardown(agent: Agent, log: logging.Logger) -> None:
+    try:
+        await agent.teardown()
+    except Exception:
+        log.exception("teardown failed")

@@ -1,0 +1,243 @@
+"""Typed publish/subscribe and request/reply over one Zenoh session, for an asyncio loop.
+
+``Bus`` is what an agent (or a command-line client such as ``cil status``) holds: it owns every
+Zenoh declaration it makes and undeclares all of them in ``close``. Payloads are the JSON of
+pydantic messages (``runtime.schemas``). A payload that fails to decode, or a handler that
+raises, is logged and reported on ``<namespace>/errors/<agent>``; the bus keeps serving.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import Awaitable, Callable
+from typing import Any, TypeVar
+
+import zenoh
+from pydantic import ValidationError
+
+from runtime.bridge import Bridge
+from runtime.schemas import Delivery, ErrorReport, Keys, Message, Service, Topic
+
+M = TypeVar("M", bound=Message)
+Req = TypeVar("Req", bound=Message)
+Rep = TypeVar("Rep", bound=Message)
+
+_JSON = zenoh.Encoding.APPLICATION_JSON
+_EXCERPT = 120
+
+
+class RequestError(RuntimeError):
+    """A request got an error reply, a reply that does not decode, or no reply in time."""
+
+
+def _excerpt(payload: bytes) -> str:
+    return payload[:_EXCERPT].decode("utf-8", errors="replace")
+
+
+class Bus:
+    """One agent's view of the Zenoh network, bound to its event loop."""
+
+    def __init__(self, session: zenoh.Session, namespace: str, agent: str,
+                 loop: asyncio.AbstractEventLoop | None = None) -> None:
+        self.session = session
+        self.namespace = namespace
+        self.agent = agent
+        self.log = logging.getLogger(f"cil.agent.{agent}")
+        self._loop = loop or asyncio.get_running_loop()
+        self._declared: list[Any] = []
+        self._bridges: list[Bridge] = []
+        self._pumps: list[asyncio.Task] = []
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._closed = False
+
+    # ------------------------------------------------------------------ publish
+    def publish(self, topic: Topic[M], message: M, **key_fields: str) -> None:
+        """Send ``message`` on ``topic``; lossless topics block rather than drop under congestion."""
+        if not isinstance(message, topic.message):
+            raise TypeError(f"{topic.suffix} carries {topic.message.__name__}, got {type(message).__name__}")
+        key = topic.key(self.namespace, **key_fields)
+        publisher = self._publishers.get(key)
+        if publisher is None:
+            congestion = (zenoh.CongestionControl.BLOCK if topic.delivery is Delivery.LOSSLESS
+                          else zenoh.CongestionControl.DROP)
+            publisher = self.session.declare_publisher(key, encoding=_JSON, congestion_control=congestion)
+            self._publishers[key] = publisher
+        publisher.put(message.model_dump_json())
+
+    # ------------------------------------------------------------------ subscribe
+    def subscribe(self, topic: Topic[M], handler: Callable[[M], Awaitable[None]], *,
+                  delivery: Delivery | None = None, depth: int | None = None, key: str | None = None) -> None:
+        """Call ``handler`` for every decoded message on ``topic``, in order, on this loop.
+
+        ``delivery``/``depth`` override the topic's default queue policy (for example a
+        segmenter needs every joint state, not just the latest). ``key`` overrides the key
+        expression (default: the topic's key with placeholders as ``*``).
+        """
+        key_expr = key or topic.pattern(self.namespace)
+        bridge: Bridge[zenoh.Sample] = Bridge(self._loop, delivery or topic.delivery, depth or topic.depth)
+
+        async def deliver(sample: zenoh.Sample) -> None:
+            payload = sample.payload.to_bytes()
+            try:
+                message = topic.message.model_validate_json(payload)
+            except ValidationError as exc:
+                self.report_error(str(sample.key_expr), _summarise(exc), payload)
+                return
+            try:
+                await handler(message)
+            except Exception as exc:  # a bad message must not kill the agent
+                self.log.exception("handler for %s failed", sample.key_expr)
+                self.report_error(str(sample.key_expr), f"handler failed: {exc!r}", payload)
+
+        self._start(bridge, deliver)
+        self._declared.append(self.session.declare_subscriber(key_expr, bridge.push))
+
+    # ------------------------------------------------------------------ serve
+    def serve(self, service: Service[Req, Rep], handler: Callable[[Req], Awaitable[Rep]], **key_fields: str) -> None:
+        """Answer queries on ``service`` with ``handler``; bad requests get an error reply."""
+        key_expr = service.key(self.namespace, **key_fields)
+        bridge: Bridge[zenoh.Query] = Bridge(self._loop, Delivery.LOSSLESS, 1024)
+
+        async def answer(query: zenoh.Query) -> None:
+            payload = query.payload.to_bytes() if query.payload is not None else b""
+            try:
+                try:
+                    request = service.request.model_validate_json(payload or b"{}")
+                except ValidationError as exc:
+                    error = self.report_error(key_expr, _summarise(exc), payload)
+                    query.reply_err(error.model_dump_json(), encoding=_JSON)
+                    return
+                try:
+                    reply = await handler(request)
+                except Exception as exc:
+                    self.log.exception("service %s failed", key_expr)
+                    error = self.report_error(key_expr, f"handler failed: {exc}", payload)
+                    query.reply_err(error.model_dump_json(), encoding=_JSON)
+                    return
+                query.reply(key_expr, reply.model_dump_json(), encoding=_JSON)
+            finally:
+                query.drop()
+
+        self._start(bridge, answer)
+        self._declared.append(self.session.declare_queryable(key_expr, bridge.push))
+
+    # ------------------------------------------------------------------ request
+    async def request(self, service: Service[Req, Rep], request: Req, *, timeout: float = 5.0,
+                      **key_fields: str) -> Rep:
+        """Ask one replier; raise ``RequestError`` on an error reply or silence."""
+        key_expr = service.key(self.namespace, **key_fields)
+        replies = await self.query(key_expr, request, timeout=timeout)
+        if not replies:
+            raise RequestError(f"no reply on {key_expr} within {timeout} s (is its agent running?)")
+        return self._decode_reply(service, key_expr, replies[0])
+
+    async def request_all(self, service: Service[Req, Rep], request: Req, key_expr: str, *,
+                          timeout: float = 2.0) -> list[Rep]:
+        """Ask every replier matching ``key_expr``; replies that fail to decode are skipped."""
+        out = []
+        for reply in await self.query(key_expr, request, timeout=timeout):
+            try:
+                out.append(self._decode_reply(service, key_expr, reply))
+            except RequestError as exc:
+                self.log.warning("%s", exc)
+        return out
+
+    async def query(self, key_expr: str, request: Message | bytes, *, timeout: float) -> list[zenoh.Reply]:
+        """Raw ``get``: all replies, gathered without blocking the loop."""
+        payload = request if isinstance(request, bytes) else request.model_dump_json()
+        return await self._gather_replies(
+            lambda callback: self.session.get(key_expr, callback, payload=payload, encoding=_JSON, timeout=timeout),
+            timeout)
+
+    async def _gather_replies(self, start: Callable[[zenoh.handlers.Callback], None],
+                              timeout: float) -> list[zenoh.Reply]:
+        """Start a query with a callback handler and await its end (Zenoh drops the handler)."""
+        done: asyncio.Future[None] = self._loop.create_future()
+        replies: list[zenoh.Reply] = []
+
+        def finished() -> None:
+            self._loop.call_soon_threadsafe(lambda: done.done() or done.set_result(None))
+
+        start(zenoh.handlers.Callback(replies.append, finished))
+        await asyncio.wait_for(done, timeout + 1.0)
+        return replies
+
+    def _decode_reply(self, service: Service[Req, Rep], key_expr: str, reply: zenoh.Reply) -> Rep:
+        if reply.ok is None:
+            text = reply.err.payload.to_bytes().decode("utf-8", errors="replace") if reply.err else "?"
+            raise RequestError(f"{key_expr} refused the request: {text}")
+        try:
+            return service.reply.model_validate_json(reply.ok.payload.to_bytes())
+        except ValidationError as exc:
+            raise RequestError(f"{key_expr} sent a reply that does not decode: {_summarise(exc)}") from exc
+
+    # ------------------------------------------------------------------ presence
+    def watch_agents(self, handler: Callable[[str, bool], Awaitable[None]]) -> None:
+        """Call ``handler(name, alive)`` when an agent's liveliness token appears or goes."""
+        prefix = f"{self.namespace}/" + Keys.LIVELINESS.format(agent="")
+        bridge: Bridge[zenoh.Sample] = Bridge(self._loop, Delivery.LOSSLESS, 1024)
+
+        async def deliver(sample: zenoh.Sample) -> None:
+            await handler(str(sample.key_expr).removeprefix(prefix), sample.kind == zenoh.SampleKind.PUT)
+
+        self._start(bridge, deliver)
+        self._declared.append(self.session.liveliness().declare_subscriber(prefix + "*", bridge.push, history=True))
+
+    async def live_agents(self, timeout: float = 2.0) -> list[str]:
+        """Names of the agents whose liveliness tokens are present now."""
+        prefix = f"{self.namespace}/" + Keys.LIVELINESS.format(agent="")
+        replies = await self._gather_replies(
+            lambda callback: self.session.liveliness().get(prefix + "*", callback, timeout=timeout), timeout)
+        return sorted(str(r.ok.key_expr).removeprefix(prefix) for r in replies if r.ok is not None)
+
+    # ------------------------------------------------------------------ errors, lifecycle
+    def report_error(self, key: str, error: str, payload: bytes = b"") -> ErrorReport:
+        """Log a refused payload or failed handler and publish it on the error key."""
+        self.log.warning("refused payload on %s: %s", key, error)
+        report = ErrorReport(agent=self.agent, key=key, error=error, excerpt=_excerpt(payload))
+        if not self._closed:
+            self.publish(Keys.ERRORS, report, agent=self.agent)
+        return report
+
+    def declare(self, entity: Any) -> Any:
+        """Hand a raw Zenoh declaration (token, advanced subscriber, ...) to the bus to undeclare."""
+        self._declared.append(entity)
+        return entity
+
+    def _start(self, bridge: Bridge, consume: Callable[[Any], Awaitable[None]]) -> None:
+        self._bridges.append(bridge)
+        self._pumps.append(self._loop.create_task(bridge.pump(consume), name=f"{self.agent}-pump"))
+
+    async def close(self) -> None:
+        """Undeclare everything this bus declared; safe to call twice and under cancellation."""
+        if self._closed:
+            return
+        self._closed = True
+        for bridge in self._bridges:
+            bridge.close()
+        for entity in reversed(self._declared):
+            try:
+                entity.undeclare()
+            except Exception:  # the session may already be gone; keep undeclaring the rest
+                self.log.debug("undeclare failed", exc_info=True)
+        for publisher in self._publishers.values():
+            try:
+                publisher.undeclare()
+            except Exception:
+                self.log.debug("undeclare failed", exc_info=True)
+        for task in self._pumps:
+            task.cancel()
+        await asyncio.gather(*self._pumps, return_exceptions=True)
+        self._declared.clear()
+        self._publishers.clear()
+
+
+def _summarise(exc: ValidationError) -> str:
+    """A one-line reason, naming each bad field: what a remote sender needs to fix it."""
+    parts = []
+    for err in exc.errors()[:5]:
+        loc = ".".join(str(p) for p in err["loc"]) or "<payload>"
+        parts.append(f"{loc}: {err['msg']}")
+    more = f" (+{exc.error_count() - 5} more)" if exc.error_count() > 5 else ""
+    return f"invalid {exc.title}: " + "; ".join(parts) + more

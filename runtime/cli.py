@@ -1,0 +1,247 @@
+"""`cil`: the command line of the conceptual-imitation runtime.
+
+Argument parsing lives here only; every subcommand hands validated objects to the module that
+does the work (launcher, attach, status, router, experiment, recording).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from runtime.config import AgentSpec, ConfigError, ZenohSettings, load_config, parse_config
+
+EPILOG = """\
+examples:
+  cil launch config/default.toml               one fold of the paper's experiment, live
+  cil launch config/paper.toml --out runs/p    all five folds
+  cil attach agents.teacher.agent:TeacherAgent --connect tcp/127.0.0.1:7447 --param per_action=2
+  cil status --connect tcp/127.0.0.1:7447      which agents are up, their class and uptime
+  cil router --listen tcp/0.0.0.0:7447         a router for agents on several machines
+  cil keys                                     every key expression and message schema
+"""
+
+
+def _add_connection_args(p: argparse.ArgumentParser, need_connect: bool = True) -> None:
+    p.add_argument("--connect", action="append", required=need_connect, default=[], metavar="ENDPOINT",
+                   help="Zenoh endpoint of the running system, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    p.add_argument("--namespace", default="cil", help="key namespace of the system (default: %(default)s)")
+    p.add_argument("--mode", choices=("peer", "client"), default="peer",
+                   help="Zenoh mode of this process (client: only through a router)")
+    p.add_argument("--zenoh", action="append", default=[], metavar="PATH=JSON",
+                   help="raw Zenoh config override, e.g. transport/auth/usrpwd/user='\"bob\"'")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cil", description="Conceptual imitation learning on Zenoh: a simulated NAO learns relational "
+        "concepts from demonstrations and their emotional effects.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("launch", help="start every agent of a config and supervise them",
+                       description="Start every agent of CONFIG (each in its own process by default), print "
+                       "which are up, restart crashed ones, stop all on Ctrl-C/SIGTERM.")
+    p.add_argument("config", type=Path, help="TOML file, e.g. config/default.toml")
+    p.add_argument("--out", type=Path, help="run folder (default: a new folder under runs/)")
+    p.add_argument("--rerun", choices=("off", "save", "serve", "connect"), help="override the config's Rerun sink")
+    p.add_argument("--processes", choices=("separate", "single"), help="override launch.processes")
+
+    p = sub.add_parser("attach", help="start one more agent that joins a running system",
+                       description="Start one agent in this process and connect it to a running system.")
+    p.add_argument("cls", metavar="package.module:Class", help="the agent class to run")
+    p.add_argument("--name", help="agent name (default: the class name, lower case)")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                   help="agent param; VALUE is JSON if it parses, else a string; KEY may be dotted (a.b=1)")
+    p.add_argument("--run-dir", type=Path, default=Path.cwd(), help="folder for the agent's files")
+    _add_connection_args(p)
+
+    p = sub.add_parser("status", help="list the live agents of a running system")
+    p.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for answers")
+    _add_connection_args(p)
+
+    p = sub.add_parser("router", help="run a Zenoh router (zenohd is not on PyPI)",
+                       description="A router-mode Zenoh session: agents in client mode reach each other "
+                       "through it; several robots can share it under different namespaces.")
+    p.add_argument("--listen", action="append", required=True, metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447")
+    p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="other routers")
+
+    sub.add_parser("keys", help="print every key expression and message schema (the wire format)")
+    _register_optional(sub)
+    return parser
+
+
+def _register_optional(sub: Any) -> None:
+    """Subcommands that live with their feature (experiment, recording), when present."""
+    import importlib
+
+    for module_name in ("agents.memory.cli", "sim.cli"):
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            if exc.name != module_name:
+                raise
+            continue
+        module.register(sub)
+
+
+def parse_params(pairs: list[str]) -> dict[str, Any]:
+    """``a.b=1`` -> ``{"a": {"b": 1}}``; values are JSON when they parse, strings otherwise."""
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, raw = pair.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--param {pair!r}: expected KEY=VALUE")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        node = out
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return out
+
+
+def _zenoh_settings(args: argparse.Namespace) -> ZenohSettings:
+    extra = {}
+    for item in args.zenoh:
+        path, sep, raw = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--zenoh {item!r}: expected PATH=JSON")
+        try:
+            extra[path] = json.loads(raw)
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"--zenoh {item!r}: value is not JSON ({exc})") from exc
+    return ZenohSettings(mode=args.mode, connect=args.connect, extra=extra)
+
+
+def _default_run_dir(config_path: Path) -> Path:
+    return Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-{config_path.stem}"
+
+
+def cmd_launch(args: argparse.Namespace) -> int:
+    from runtime.launcher import launch
+
+    cfg = load_config(args.config)
+    updates: dict[str, Any] = {}
+    if args.rerun:
+        updates["rerun"] = cfg.rerun.model_copy(update={"sink": args.rerun})
+    if args.processes:
+        updates["launch"] = cfg.launch.model_copy(update={"processes": args.processes})
+    cfg = cfg.model_copy(update=updates)
+    run_dir = args.out or _default_run_dir(args.config)
+    result = asyncio.run(launch(cfg, run_dir.resolve(), out=lambda line: print(line, flush=True)))
+    return result.exit_code
+
+
+def cmd_attach(args: argparse.Namespace) -> int:
+    import contextlib
+    import signal
+
+    from runtime.agent import AgentContext, serve_agent
+    from runtime.config import RerunSettings, import_class, validate_agent_params
+
+    name = args.name or args.cls.rpartition(":")[2].lower()
+    raw = {"namespace": args.namespace, "agents": [{"name": name, "class": args.cls, "params": parse_params(args.param)}]}
+    cfg = parse_config(raw, "cil attach")
+    spec: AgentSpec = cfg.agents[0]
+    params = validate_agent_params(spec, "cil attach", 0)
+    context = AgentContext(name=name, cls_path=spec.cls, namespace=cfg.namespace, zenoh=_zenoh_settings(args),
+                           rerun=RerunSettings(sink="off"), run_dir=args.run_dir.resolve())
+
+    async def main() -> None:
+        task = asyncio.current_task()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.add_signal_handler(sig, task.cancel)
+        with contextlib.suppress(asyncio.CancelledError):
+            await serve_agent(import_class(spec.cls), context, params,
+                              ready=lambda _: print(f"attached: {name} ({spec.cls})", flush=True))
+
+    asyncio.run(main())
+    return 0
+
+
+def cmd_status(args: argparse.Namespace) -> int:
+    from runtime.agent import open_session
+    from runtime.bus import Bus
+    from runtime.schemas import AgentInfo, Empty, Keys
+
+    settings = _zenoh_settings(args)
+
+    async def main() -> list[AgentInfo]:
+        session = await asyncio.to_thread(open_session, settings)
+        bus = Bus(session, args.namespace, "cil-status")
+        try:
+            await asyncio.sleep(0.3)  # let the link come up and declarations propagate
+            live = await bus.live_agents(timeout=args.timeout)
+            infos = {i.name: i for i in await bus.request_all(
+                Keys.AGENT_INFO, Empty(), f"{args.namespace}/" + Keys.AGENT_INFO.suffix.format(agent="*"),
+                timeout=args.timeout)}
+            return [infos.get(n) or AgentInfo(name=n, cls="?", pid=0, host="?", started_at=0, uptime_s=0)
+                    for n in live]
+        finally:
+            await bus.close()
+            await asyncio.to_thread(session.close)
+
+    agents = asyncio.run(main())
+    if not agents:
+        print(f"no live agents in namespace {args.namespace!r} via {', '.join(args.connect)}")
+        return 1
+    print(f"{'NAME':<16} {'CLASS':<44} {'HOST':<16} {'PID':>7} {'UPTIME':>9}")
+    for info in agents:
+        print(f"{info.name:<16} {info.cls:<44} {info.host:<16} {info.pid:>7} {info.uptime_s:>8.1f}s")
+    return 0
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    from runtime.agent import open_session
+
+    session = open_session(ZenohSettings(mode="router", listen=args.listen, connect=args.connect))
+    print(f"router listening on {', '.join(args.listen)} (Ctrl-C to stop)", flush=True)
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    stop.wait()
+    session.close()
+    return 0
+
+
+def cmd_keys(_: argparse.Namespace) -> int:
+    from runtime.wire_doc import render
+
+    print(render())
+    return 0
+
+
+COMMANDS = {"launch": cmd_launch, "attach": cmd_attach, "status": cmd_status, "router": cmd_router,
+            "keys": cmd_keys}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = [logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)]
+    logging.basicConfig(level=level, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    handler = COMMANDS.get(args.command) or getattr(args, "run", None)
+    try:
+        return int(handler(args) or 0)
+    except ConfigError as exc:
+        print(f"cil {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

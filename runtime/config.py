@@ -1,0 +1,192 @@
+"""System configuration: TOML files validated by pydantic, and the Zenoh config built from them.
+
+A config names the namespace, how the Zenoh sessions connect, where Rerun data goes, and which
+agents run with which params. Each agent's ``params`` table is validated by that agent's own
+``Params`` model, so a typo in any field stops the launch with the file, the field path, what
+was wrong and what is allowed.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+import zenoh
+
+
+class ConfigError(ValueError):
+    """A config file that cannot be used; the message says where and how to fix it."""
+
+
+class ZenohSettings(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    mode: Literal["peer", "client", "router"] = Field(
+        default="peer", description="peer: direct links; client: through a router (cil router)"
+    )
+    listen: list[str] = Field(default_factory=list, description="endpoints to listen on, e.g. tcp/127.0.0.1:0")
+    peer_listen: list[str] = Field(
+        default_factory=lambda: ["tcp/127.0.0.1:0"],
+        description="where each peer-mode agent listens, so that peers link directly (gossip): a router "
+        "does not forward between peers. Agents on other machines use client mode through `cil router`.",
+    )
+    connect: list[str] = Field(default_factory=list, description="endpoints to connect to, e.g. tcp/10.0.0.2:7447")
+    multicast_scouting: bool = Field(default=False, description="discover peers by UDP multicast on the LAN")
+    extra: dict[str, Any] = Field(
+        default_factory=dict,
+        description="raw Zenoh config paths -> values (e.g. 'transport/auth/usrpwd/user'), applied last",
+    )
+
+    @field_validator("listen", "connect")
+    @classmethod
+    def _endpoints_have_protocol(cls, endpoints: list[str]) -> list[str]:
+        for ep in endpoints:
+            if "/" not in ep:
+                raise ValueError(f"endpoint {ep!r} needs a protocol, e.g. 'tcp/127.0.0.1:7447'")
+        return endpoints
+
+
+class RerunSettings(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    sink: Literal["off", "save", "serve", "connect"] = "save"
+    path: str = Field(default="recording.rrd", description="for sink='save': file, relative to the run folder")
+    url: str = Field(default="rerun+http://127.0.0.1:9876/proxy", description="for sink='connect'")
+    serve_port: int = Field(default=9876, ge=1, le=65535, description="for sink='serve'")
+
+
+class RestartPolicy(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    max_restarts: int = Field(default=3, ge=0, description="restarts per agent before the run fails")
+    backoff_s: float = Field(default=0.5, gt=0, description="first restart delay; doubles each time")
+    backoff_max_s: float = Field(default=8.0, gt=0)
+
+
+class AgentSpec(BaseModel):
+    """One agent to run: a unique name, the class to import, its params."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_\-]+$", description="unique; letters, digits, _ and -")
+    cls: str = Field(alias="class", pattern=r"^[\w.]+:\w+$", description="import path package.module:Class")
+    params: dict[str, Any] = Field(default_factory=dict)
+    ends_run: bool = Field(default=False, description="the run ends once every such agent has finished")
+    restart: bool = Field(default=True, description="restart this agent when it crashes")
+
+
+class LaunchSettings(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    processes: Literal["separate", "single"] = Field(
+        default="separate", description="separate: one spawned OS process per agent; single: all in one"
+    )
+    restart: RestartPolicy = Field(default_factory=RestartPolicy)
+    shutdown_timeout_s: float = Field(default=4.0, gt=0, le=30)
+    max_run_s: float | None = Field(default=None, gt=0, description="fail the run if it takes longer")
+
+
+class SystemConfig(BaseModel):
+    """The whole system as a TOML file describes it."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    namespace: str = Field(default="cil", pattern=r"^[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*$")
+    zenoh: ZenohSettings = Field(default_factory=ZenohSettings)
+    rerun: RerunSettings = Field(default_factory=RerunSettings)
+    launch: LaunchSettings = Field(default_factory=LaunchSettings)
+    agents: list[AgentSpec] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _names_unique(self) -> "SystemConfig":
+        names = [a.name for a in self.agents]
+        dupes = sorted({n for n in names if names.count(n) > 1})
+        if dupes:
+            raise ValueError(f"agent names must be unique, repeated: {dupes}")
+        return self
+
+
+def import_class(path: str) -> type:
+    """Import ``package.module:Class``; errors say which part was not found."""
+    module_name, _, attr = path.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ConfigError(f"cannot import module {module_name!r} (from {path!r}): {exc}") from exc
+    try:
+        return getattr(module, attr)
+    except AttributeError as exc:
+        raise ConfigError(f"module {module_name!r} has no class {attr!r} (from {path!r})") from exc
+
+
+def _describe(exc: ValidationError, source: str, prefix: str = "") -> str:
+    lines = [f"{source}: invalid configuration"]
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"]) or "<root>"
+        if prefix:
+            loc = f"{prefix}.{loc}"
+        allowed = ""
+        ctx = err.get("ctx") or {}
+        if "pattern" in ctx:
+            allowed = f" (must match {ctx['pattern']})"
+        got = err.get("input")
+        got_text = "" if isinstance(got, dict) else f"; got {got!r}"
+        lines.append(f"  {loc}: {err['msg']}{allowed}{got_text}")
+    return "\n".join(lines)
+
+
+def validate_agent_params(spec: AgentSpec, source: str, index: int) -> BaseModel:
+    """Validate ``spec.params`` with the agent class's own ``Params`` model."""
+    agent_cls = import_class(spec.cls)
+    params_model: type[BaseModel] = getattr(agent_cls, "Params", None) or BaseModel
+    try:
+        return params_model.model_validate(spec.params)
+    except ValidationError as exc:
+        raise ConfigError(_describe(exc, source, prefix=f"agents[{index}] ({spec.name}).params")) from exc
+
+
+def parse_config(data: dict[str, Any], source: str = "<config>") -> SystemConfig:
+    """Validate a config mapping and every agent's params; raise ConfigError naming the field."""
+    try:
+        cfg = SystemConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_describe(exc, source)) from exc
+    for index, spec in enumerate(cfg.agents):
+        try:
+            validate_agent_params(spec, source, index)
+        except ConfigError as exc:
+            if str(exc).startswith(source):
+                raise
+            raise ConfigError(f"{source}: agents[{index}] ({spec.name}).class: {exc}") from exc
+    return cfg
+
+
+def load_config(path: str | Path) -> SystemConfig:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config: {exc.strerror}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+    return parse_config(data, str(path))
+
+
+def build_zenoh_config(settings: ZenohSettings) -> zenoh.Config:
+    """The one place a ``zenoh.Config`` is made from our settings."""
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(settings.mode))
+    listen = settings.listen or (settings.peer_listen if settings.mode == "peer" else [])
+    conf.insert_json5("listen/endpoints", json.dumps(listen))
+    conf.insert_json5("connect/endpoints", json.dumps(settings.connect))
+    conf.insert_json5("scouting/multicast/enabled", json.dumps(settings.multicast_scouting))
+    for key, value in settings.extra.items():
+        conf.insert_json5(key, json.dumps(value))
+    return conf

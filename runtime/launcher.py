@@ -1,0 +1,300 @@
+"""`cil launch`: start every agent of a config, supervise them, stop them cleanly.
+
+The launcher opens one router-mode Zenoh session on the config's listen endpoints: agents (and
+anything attached later with ``cil attach``) connect to it. Each agent runs in its own spawned
+OS process by default (a Zenoh session does not survive ``fork``), or all as tasks of the
+launcher's loop when ``launch.processes = "single"``. A crashed agent is restarted with
+exponential backoff up to ``launch.restart.max_restarts`` while the others keep running.
+
+How a run ends: an agent whose ``run()`` returns has *finished*. Agents marked
+``ends_run = true`` in the config end the run once all of them have finished; without any, the
+run lasts until SIGINT/SIGTERM. Exit status: 0 when the run completed or was stopped by a
+signal, 1 when an agent failed beyond its restarts or the run exceeded ``launch.max_run_s``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import multiprocessing
+import os
+import signal
+import socket
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+from runtime.agent import AgentContext, open_session, serve_agent
+from runtime.bus import Bus
+from runtime.config import AgentSpec, SystemConfig, ZenohSettings, import_class, validate_agent_params
+
+log = logging.getLogger("cil.launcher")
+
+_POLL_S = 0.05
+
+
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    with socket.socket() as sock:
+        sock.bind((host, 0))
+        return sock.getsockname()[1]
+
+
+def concrete_endpoints(endpoints: list[str]) -> list[str]:
+    """Replace port 0 by a free port: agents must be told a real address to connect to."""
+    out = []
+    for ep in endpoints:
+        proto, _, address = ep.partition("/")
+        host, _, port = address.rpartition(":")
+        if proto in ("tcp", "udp") and port == "0":
+            ep = f"{proto}/{host}:{free_tcp_port(host.strip('[]'))}"
+        out.append(ep)
+    return out
+
+
+def agent_settings(system: ZenohSettings, router_endpoints: list[str]) -> ZenohSettings:
+    """Zenoh settings of an agent: the system's mode, connected to the launcher's router."""
+    mode = "peer" if system.mode == "router" else system.mode
+    return system.model_copy(update={"mode": mode, "listen": [], "connect": router_endpoints + system.connect})
+
+
+# ---------------------------------------------------------------------------- runners
+
+class Runner(Protocol):
+    """How the supervisor sees an agent, whether it is a process or a task."""
+
+    spec: AgentSpec
+
+    @property
+    def pid(self) -> int | None: ...
+    def start(self) -> None: ...
+    def exit_code(self) -> int | None: ...
+    async def stop(self, timeout: float) -> None: ...
+
+
+def agent_process_main(spec_json: str, context_json: str, log_level: int) -> None:
+    """Entry point of a spawned agent process."""
+    logging.basicConfig(level=log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s",
+                        stream=sys.stderr)
+    spec = AgentSpec.model_validate_json(spec_json)
+    context = AgentContext.model_validate_json(context_json)
+    agent_cls = import_class(spec.cls)
+    params = validate_agent_params(spec, "<launcher>", 0)
+
+    async def main() -> None:
+        task = asyncio.current_task()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.add_signal_handler(sig, task.cancel)
+        with contextlib.suppress(asyncio.CancelledError):
+            await serve_agent(agent_cls, context, params)
+
+    asyncio.run(main())
+
+
+@dataclass
+class ProcessRunner:
+    """An agent in its own spawned process."""
+
+    spec: AgentSpec
+    context: AgentContext
+    process: multiprocessing.Process | None = None
+
+    def start(self) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self.process = ctx.Process(
+            target=agent_process_main, name=f"cil-{self.spec.name}", daemon=False,
+            args=(self.spec.model_dump_json(by_alias=True), self.context.model_dump_json(),
+                  logging.getLogger().getEffectiveLevel()))
+        self.process.start()
+
+    def exit_code(self) -> int | None:
+        return None if self.process is None else self.process.exitcode
+
+    @property
+    def pid(self) -> int | None:
+        return None if self.process is None else self.process.pid
+
+    async def stop(self, timeout: float) -> None:
+        proc = self.process
+        if proc is None or proc.exitcode is not None:
+            return
+        proc.terminate()
+        deadline = time.monotonic() + timeout
+        while proc.exitcode is None and time.monotonic() < deadline:
+            await asyncio.sleep(_POLL_S)
+        if proc.exitcode is None:
+            log.warning("%s did not stop within %.1f s: killing it", self.spec.name, timeout)
+            proc.kill()
+            await asyncio.to_thread(proc.join, 1.0)
+
+
+@dataclass
+class TaskRunner:
+    """An agent as a task of the launcher's own loop (``launch.processes = "single"``)."""
+
+    spec: AgentSpec
+    context: AgentContext
+    task: asyncio.Task | None = None
+
+    def start(self) -> None:
+        agent_cls = import_class(self.spec.cls)
+        params = validate_agent_params(self.spec, "<launcher>", 0)
+        self.task = asyncio.get_running_loop().create_task(serve_agent(agent_cls, self.context, params),
+                                                           name=f"cil-{self.spec.name}")
+
+    def exit_code(self) -> int | None:
+        if self.task is None or not self.task.done():
+            return None
+        if self.task.cancelled():
+            return -signal.SIGTERM
+        if self.task.exception() is not None:
+            log.error("%s failed", self.spec.name, exc_info=self.task.exception())
+            return 1
+        return 0
+
+    @property
+    def pid(self) -> int | None:
+        return os.getpid()
+
+    async def stop(self, timeout: float) -> None:
+        if self.task is None or self.task.done():
+            return
+        self.task.cancel()
+        with contextlib.suppress(asyncio.CancelledError, TimeoutError, Exception):
+            await asyncio.wait_for(self.task, timeout)
+
+
+# ---------------------------------------------------------------------------- supervisor
+
+@dataclass
+class _Slot:
+    runner: Runner
+    restarts: int = 0
+    restart_at: float | None = None
+    state: str = "starting"  # starting | running | finished | failed | restarting
+
+
+@dataclass
+class LaunchResult:
+    exit_code: int
+    reason: str
+    finished: list[str] = field(default_factory=list)
+    restarts: dict[str, int] = field(default_factory=dict)
+
+
+class Launcher:
+    """Starts, supervises and stops the agents of one config."""
+
+    def __init__(self, config: SystemConfig, run_dir: Path, out=print) -> None:
+        self.config = config
+        self.run_dir = run_dir
+        self.out = out
+        self.endpoints = concrete_endpoints(config.zenoh.listen or ["tcp/127.0.0.1:0"])
+        self._stop_reason: str | None = None
+        self._stopping = asyncio.Event()
+        self.slots: dict[str, _Slot] = {}
+
+    def request_stop(self, reason: str) -> None:
+        if self._stop_reason is None:
+            self._stop_reason = reason
+        self._stopping.set()
+
+    async def run(self) -> LaunchResult:
+        cfg = self.config
+        router_settings = cfg.zenoh.model_copy(update={"mode": "router", "listen": self.endpoints})
+        session = await asyncio.to_thread(open_session, router_settings)
+        bus = Bus(session, cfg.namespace, "launcher")
+        try:
+            bus.watch_agents(self._on_presence)
+            self.out(f"bus: {', '.join(self.endpoints)}  namespace: {cfg.namespace}  run folder: {self.run_dir}")
+            settings = agent_settings(cfg.zenoh, self.endpoints)
+            for spec in cfg.agents:
+                context = AgentContext(name=spec.name, cls_path=spec.cls, namespace=cfg.namespace,
+                                       zenoh=settings, rerun=cfg.rerun, run_dir=self.run_dir)
+                runner_cls = ProcessRunner if cfg.launch.processes == "separate" else TaskRunner
+                slot = _Slot(runner_cls(spec, context))
+                self.slots[spec.name] = slot
+                slot.runner.start()
+            return await self._supervise()
+        finally:
+            await self._stop_all()
+            await bus.close()
+            await asyncio.to_thread(session.close)
+
+    async def _on_presence(self, name: str, alive: bool) -> None:
+        slot = self.slots.get(name)
+        if alive:
+            if slot is not None:
+                slot.state = "running"
+            pid = f" (pid {slot.runner.pid})" if slot is not None else " (attached)"
+            self.out(f"up: {name}{pid}")
+        else:
+            self.out(f"down: {name}")
+
+    async def _supervise(self) -> LaunchResult:
+        cfg = self.config
+        started = time.monotonic()
+        enders = [s.name for s in cfg.agents if s.ends_run]
+        while not self._stopping.is_set():
+            now = time.monotonic()
+            if cfg.launch.max_run_s is not None and now - started > cfg.launch.max_run_s:
+                return LaunchResult(1, f"run exceeded launch.max_run_s = {cfg.launch.max_run_s} s",
+                                    restarts=self._restarts())
+            for name, slot in self.slots.items():
+                if slot.state == "restarting" and slot.restart_at is not None and now >= slot.restart_at:
+                    slot.state, slot.restart_at = "starting", None
+                    slot.runner.start()
+                    continue
+                if slot.state not in ("starting", "running"):
+                    continue
+                code = slot.runner.exit_code()
+                if code is None:
+                    continue
+                if code == 0:
+                    slot.state = "finished"
+                    self.out(f"finished: {name}")
+                    continue
+                policy = cfg.launch.restart
+                if slot.runner.spec.restart and slot.restarts < policy.max_restarts:
+                    delay = min(policy.backoff_s * 2 ** slot.restarts, policy.backoff_max_s)
+                    slot.restarts += 1
+                    slot.state, slot.restart_at = "restarting", now + delay
+                    self.out(f"crashed: {name} (exit {code}); restart {slot.restarts}/{policy.max_restarts} "
+                             f"in {delay:.1f} s")
+                else:
+                    slot.state = "failed"
+                    self.out(f"failed: {name} (exit {code}) after {slot.restarts} restarts")
+                    return LaunchResult(1, f"agent {name} failed", restarts=self._restarts())
+            if enders and all(self.slots[n].state == "finished" for n in enders):
+                return LaunchResult(0, "completed", finished=enders, restarts=self._restarts())
+            if self.slots and all(s.state == "finished" for s in self.slots.values()):
+                return LaunchResult(0, "every agent finished", finished=list(self.slots), restarts=self._restarts())
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._stopping.wait(), _POLL_S)
+        return LaunchResult(0, self._stop_reason or "stopped", restarts=self._restarts())
+
+    def _restarts(self) -> dict[str, int]:
+        return {n: s.restarts for n, s in self.slots.items()}
+
+    async def _stop_all(self) -> None:
+        timeout = self.config.launch.shutdown_timeout_s
+        await asyncio.gather(*(s.runner.stop(timeout) for s in self.slots.values()))
+
+
+async def launch(config: SystemConfig, run_dir: Path, out=print) -> LaunchResult:
+    """Run a config until it completes, fails or gets SIGINT/SIGTERM."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    launcher = Launcher(config, run_dir, out)
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        loop.add_signal_handler(sig, launcher.request_stop, f"stopped by {signal.Signals(sig).name}")
+    try:
+        result = await launcher.run()
+    finally:
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.remove_signal_handler(sig)
+    out(f"run {result.reason}; exit {result.exit_code}")
+    return result

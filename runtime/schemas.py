@@ -1,0 +1,332 @@
+"""Every key expression and every message schema of the system, in one place.
+
+A key is ``<namespace>/<suffix>``; the namespace comes from config so that several robots can
+share one Zenoh network. Each ``Topic`` ties a key to its message type and to the queue policy
+its subscribers use; each ``Service`` ties a queryable key to its request and reply types.
+Every message carries ``version``: a receiver refuses a version it does not know instead of
+misreading it. The README's "Wire format" section is generated from this module's contents
+(`cil keys`), so the documentation cannot drift from the code.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from enum import Enum
+from typing import ClassVar, Generic, Literal, TypeVar
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from runtime.wire import Image, NDArray
+
+SCHEMA_VERSION = 1
+
+
+class Message(BaseModel):
+    """Base of every message on the bus: JSON, unknown fields refused, versioned."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    version: Literal[1] = SCHEMA_VERSION
+
+
+M = TypeVar("M", bound=Message)
+Req = TypeVar("Req", bound=Message)
+Rep = TypeVar("Rep", bound=Message)
+
+
+class Delivery(str, Enum):
+    """What a subscriber's queue does when its handler falls behind.
+
+    LATEST keeps only the newest ``depth`` samples (drops the oldest): right for state streams
+    such as joint states, where a stale sample is worthless. LOSSLESS never drops: when the
+    queue is full the Zenoh delivery thread waits, which pushes back on the publisher (its
+    congestion control is BLOCK for these topics). Right for events such as demonstrations.
+    """
+
+    LATEST = "latest"
+    LOSSLESS = "lossless"
+
+
+@dataclass(frozen=True)
+class Topic(Generic[M]):
+    """A published key: ``suffix`` may hold ``{placeholders}`` filled per agent or id."""
+
+    suffix: str
+    message: type[M]
+    delivery: Delivery
+    depth: int
+    doc: str
+
+    def key(self, namespace: str, **fields: str) -> str:
+        return f"{namespace}/{self.suffix.format(**fields)}"
+
+    def pattern(self, namespace: str) -> str:
+        """The key with every placeholder replaced by ``*`` (subscribe to all of them)."""
+        return f"{namespace}/{re.sub(r'{[^}]+}', '*', self.suffix)}"
+
+
+@dataclass(frozen=True)
+class Service(Generic[Req, Rep]):
+    """A queryable key: a ``get`` carries a ``request`` payload and receives a ``reply``."""
+
+    suffix: str
+    request: type[Req]
+    reply: type[Rep]
+    doc: str
+
+    def key(self, namespace: str, **fields: str) -> str:
+        return f"{namespace}/{self.suffix.format(**fields)}"
+
+
+# --------------------------------------------------------------------------- system
+
+class ErrorReport(Message):
+    """Why a payload was refused or a handler failed; the agent goes on serving."""
+
+    agent: str
+    key: str = Field(description="key expression the bad payload arrived on")
+    error: str
+    excerpt: str = Field(default="", description="start of the offending payload, for debugging")
+
+
+class AgentInfo(Message):
+    """What `cil status` shows for one live agent."""
+
+    name: str
+    cls: str = Field(description="import path package.module:Class")
+    pid: int
+    host: str
+    started_at: float = Field(description="UNIX time the agent started")
+    uptime_s: float
+
+
+class Empty(Message):
+    """A request or reply with no content."""
+
+
+# --------------------------------------------------------------------------- body
+
+class JointState(Message):
+    """Measured joint angles of the right arm, published at the perception rate."""
+
+    stamp: float = Field(description="simulation time, s")
+    seq: int = Field(ge=0, description="sample counter since the body started")
+    names: tuple[str, ...]
+    positions: tuple[float, ...]
+    hand: tuple[float, float, float] | None = Field(default=None, description="hand in torso frame, m")
+
+
+class TactileEvent(Message):
+    """The head tactile sensor changed state (touched by the third agent)."""
+
+    stamp: float
+    pressed: bool
+    sensor: Literal["front", "middle", "rear"] = "middle"
+
+
+class CameraFrame(Message):
+    """A frame the robot sees: from its head camera or the scene as rendered for it."""
+
+    stamp: float
+    source: str = Field(description="who produced it: body camera or scene renderer")
+    image: Image
+
+
+class HandPathCommand(Message):
+    """Kinesthetic guidance: the teacher moves the robot's hand through these points."""
+
+    command_id: str
+    rate_hz: float = Field(gt=0, le=1000)
+    points: NDArray = Field(description="(N, 3) float, hand positions in the torso frame, m")
+
+
+class JointTrajectoryCommand(Message):
+    """Joint targets the body follows (regeneration or replay of a recorded demonstration)."""
+
+    command_id: str
+    rate_hz: float = Field(gt=0, le=1000)
+    names: tuple[str, ...]
+    positions: NDArray = Field(description="(T, len(names)) float, rad")
+
+
+class MotionStatus(Message):
+    """The body started or finished executing a command: spans the robot's own motions."""
+
+    command_id: str
+    phase: Literal["begin", "end"]
+    stamp: float
+    kind: Literal["guided", "commanded"]
+    frames: int = Field(default=0, description="joint states published during the motion (on end)")
+
+
+class TouchRequest(Message):
+    """A caress on the robot's head tactile sensor, asked of the body by the third agent."""
+
+    duration_s: float = Field(default=0.5, gt=0, le=10)
+
+
+class CameraRequest(Message):
+    width: int = Field(default=160, gt=0, le=1280)
+    height: int = Field(default=120, gt=0, le=960)
+
+
+# --------------------------------------------------------------------------- teacher
+
+class DemoMark(Message):
+    """The teacher marks the begin and end of each demonstration on the bus."""
+
+    demo_id: str
+    phase: Literal["begin", "end"]
+    stamp: float
+
+
+class EvalLabel(Message):
+    """Ground truth of a demonstration; only evaluation reads it, never the learning side."""
+
+    demo_id: str
+    action: str
+    split: Literal["train", "test", "regenerate"] = "train"
+
+
+# --------------------------------------------------------------------------- third agent
+
+class Reaction(Message):
+    """What the third agent did after seeing the robot's arm move."""
+
+    motion_id: str
+    kind: Literal["face", "caress", "none"]
+    expression: str = "neutral"
+
+
+# --------------------------------------------------------------------------- perception
+
+class DemonstrationEvent(Message):
+    """A segmented demonstration with its perceived effect: what the memory learns from."""
+
+    demo_id: str
+    source: Literal["teacher", "self"]
+    sequence: NDArray = Field(description="(T, D) float joint angles, rad")
+    joints: tuple[str, ...]
+    effect: str | None = Field(description="recognised effect label, None when unknown")
+    confidence: float = Field(ge=0, le=1)
+    stamp_begin: float
+    stamp_end: float
+
+
+# --------------------------------------------------------------------------- memory
+
+class RecognitionScore(Message):
+    """The paper's score: a demonstration recognised before it is learned (+1 / -1)."""
+
+    demo_id: str
+    predicted: str | None
+    effect: str | None
+    score: Literal[-1, 0, 1] = Field(description="+1 right, -1 wrong, 0 when the effect is unknown")
+    log_likelihood: float | None
+    learned: bool
+    outcome: str = Field(default="", description="what learning did: new concept, absorbed, ...")
+
+
+class ConceptState(Message):
+    effect: str
+    exemplars: int
+    prototypes: int
+
+
+class MemoryState(Message):
+    """Published after every change of the memory."""
+
+    demonstrations: int
+    wm_size: int
+    ltm_size: int
+    concepts: tuple[ConceptState, ...]
+    c_w: tuple[str, ...] = Field(description="concept (effect) of each exemplar, WM order")
+    c_l: tuple[str, ...] = Field(description="concept (effect) of each prototype, LTM order")
+    last_event: str
+    consolidating: bool
+
+
+class RecognizeRequest(Message):
+    sequence: NDArray
+
+
+class RecognizeReply(Message):
+    effect: str | None
+    log_likelihood: float | None
+
+
+class GenerateRequest(Message):
+    effect: str
+
+
+class GenerateReply(Message):
+    effect: str
+    rate_hz: float
+    joints: tuple[str, ...]
+    positions: NDArray
+
+
+class SnapshotReply(Message):
+    state: MemoryState
+    path: str = Field(description="where the snapshot on disk is")
+
+
+# --------------------------------------------------------------------------- registry
+
+class Keys:
+    """Every topic and service. Suffixes are relative to the namespace."""
+
+    ERRORS: ClassVar = Topic("errors/{agent}", ErrorReport, Delivery.LOSSLESS, 1024,
+                             "refused payloads and failed handlers, per agent")
+
+    JOINT_STATES: ClassVar = Topic("body/joint_states", JointState, Delivery.LATEST, 1,
+                                   "measured arm joint angles (latest-only for watchers)")
+    TACTILE: ClassVar = Topic("body/tactile", TactileEvent, Delivery.LOSSLESS, 256, "head tactile sensor")
+    BODY_CAMERA: ClassVar = Topic("body/camera", CameraFrame, Delivery.LATEST, 2, "head camera frames")
+    MOTION: ClassVar = Topic("body/motion", MotionStatus, Delivery.LOSSLESS, 1024,
+                             "begin/end of each motion the body executes")
+    HAND_PATH: ClassVar = Topic("body/cmd/hand_path", HandPathCommand, Delivery.LOSSLESS, 256,
+                                "kinesthetic guidance of the hand (teacher)")
+    JOINT_TRAJECTORY: ClassVar = Topic("body/cmd/joints", JointTrajectoryCommand, Delivery.LOSSLESS, 256,
+                                       "joint trajectory to perform (regeneration, replay)")
+    TOUCH: ClassVar = Topic("body/cmd/touch", TouchRequest, Delivery.LOSSLESS, 64,
+                            "a caress on the head tactile sensor (third agent)")
+
+    DEMO_MARKS: ClassVar = Topic("teacher/marks", DemoMark, Delivery.LOSSLESS, 1024,
+                                 "begin/end of each demonstration")
+    EVAL_LABELS: ClassVar = Topic("eval/labels", EvalLabel, Delivery.LOSSLESS, 4096,
+                                  "ground truth, read only by evaluation")
+
+    SCENE_VIEW: ClassVar = Topic("scene/view", CameraFrame, Delivery.LATEST, 4,
+                                 "the robot's view of the third agent (rendered face in a frame)")
+    REACTIONS: ClassVar = Topic("responder/reaction", Reaction, Delivery.LOSSLESS, 1024,
+                                "what the third agent did (for logs; perception reads the view)")
+
+    DEMONSTRATIONS: ClassVar = Topic("perception/demonstrations", DemonstrationEvent, Delivery.LOSSLESS,
+                                     4096, "segmented demonstrations with perceived effect")
+
+    SCORES: ClassVar = Topic("memory/scores", RecognitionScore, Delivery.LOSSLESS, 4096,
+                             "recognition before learning, +1/-1")
+    MEMORY_STATE: ClassVar = Topic("memory/state", MemoryState, Delivery.LATEST, 4,
+                                   "WM/LTM sizes and maps after each change")
+
+    AGENT_INFO: ClassVar = Service("agents/{agent}", Empty, AgentInfo, "who an agent is (cil status)")
+    CAMERA_SNAPSHOT: ClassVar = Service("body/camera/snap", CameraRequest, CameraFrame,
+                                        "one head camera frame on request")
+    RECOGNIZE: ClassVar = Service("memory/recognize", RecognizeRequest, RecognizeReply,
+                                  "which concept is this sequence")
+    GENERATE: ClassVar = Service("memory/generate", GenerateRequest, GenerateReply,
+                                 "a motion for this effect from its prototypes")
+    SNAPSHOT: ClassVar = Service("memory/snapshot", Empty, SnapshotReply, "the memory's state, saved")
+
+    #: liveliness token of each agent (a liveliness key, not a data key)
+    LIVELINESS: ClassVar[str] = "agents/{agent}"
+
+    @classmethod
+    def topics(cls) -> list[tuple[str, Topic]]:
+        return [(n, v) for n, v in vars(cls).items() if isinstance(v, Topic)]
+
+    @classmethod
+    def services(cls) -> list[tuple[str, Service]]:
+        return [(n, v) for n, v in vars(cls).items() if isinstance(v, Service)]

@@ -1,0 +1,42 @@
+"""Render the wire format (keys, queue policies, message fields) from ``runtime.schemas``.
+
+`cil keys` prints it; the README's key table was produced by it, so a client in another
+language reads the same facts the Python code enforces.
+"""
+
+from __future__ import annotations
+
+from pydantic import BaseModel
+
+from runtime.schemas import Keys, Message
+
+
+def _fields(model: type[BaseModel]) -> str:
+    parts = []
+    for name, field in model.model_fields.items():
+        ann = field.annotation
+        annotation = ann.__name__ if isinstance(ann, type) else str(ann)
+        annotation = annotation.replace("typing.", "").replace("runtime.wire.", "")
+        parts.append(f"`{name}`: {annotation}")
+    return ", ".join(parts)
+
+
+def render(namespace: str = "<ns>") -> str:
+    lines = ["| key | message | delivery | what |", "|---|---|---|---|"]
+    for _, topic in Keys.topics():
+        lines.append(f"| `{topic.key(namespace, agent='<agent>')}` | {topic.message.__name__} | "
+                     f"{topic.delivery.value} ({topic.depth}) | {topic.doc} |")
+    lines += ["", "| queryable | request | reply | what |", "|---|---|---|---|"]
+    for _, service in Keys.services():
+        lines.append(f"| `{service.key(namespace, agent='<agent>')}` | {service.request.__name__} | "
+                     f"{service.reply.__name__} | {service.doc} |")
+    lines += ["", f"Liveliness token per agent: `{namespace}/{Keys.LIVELINESS}`", "", "Messages:", ""]
+    seen: set[type] = set()
+    for _, topic in Keys.topics():
+        seen.add(topic.message)
+    for _, service in Keys.services():
+        seen.update((service.request, service.reply))
+    for model in sorted(seen, key=lambda m: m.__name__):
+        if issubclass(model, Message):
+            lines.append(f"- **{model.__name__}**: {_fields(model)}")
+    return "\n".join(lines)

@@ -1,0 +1,85 @@
+"""Small agents that exercise the runtime in tests (not part of the product)."""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from runtime.agent import Agent
+from runtime.schemas import Delivery, Message, Service, Topic
+
+
+class Ping(Message):
+    n: int
+    text: str = ""
+
+
+PING = Topic("test/ping", Ping, Delivery.LOSSLESS, 10_000, "test input")
+PONG = Topic("test/pong/{agent}", Ping, Delivery.LOSSLESS, 10_000, "test output")
+ECHO = Service("test/echo/{agent}", Ping, Ping, "test request/reply")
+
+
+class EchoParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    offset: int = Field(default=1, description="added to n in every answer")
+
+
+class EchoAgent(Agent):
+    """Answers every ping on its pong key and every echo request, adding ``offset``."""
+
+    Params = EchoParams
+
+    async def setup(self) -> None:
+        self.bus.subscribe(PING, self.on_ping)
+        self.bus.serve(ECHO, self.on_echo, agent=self.name)
+
+    async def on_ping(self, ping: Ping) -> None:
+        self.bus.publish(PONG, Ping(n=ping.n + self.params.offset, text=ping.text), agent=self.name)
+
+    async def on_echo(self, request: Ping) -> Ping:
+        if request.text == "fail":
+            raise ValueError("asked to fail")
+        return Ping(n=request.n + self.params.offset, text=self.name)
+
+
+class CrashParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    crashes: int = Field(default=1, description="crash on this many starts, then serve")
+    after_s: float = 0.3
+
+
+class CrashingAgent(EchoAgent):
+    """Counts its starts in a file in the run folder and crashes on the first ``crashes`` ones."""
+
+    Params = CrashParams  # type: ignore[assignment]
+
+    async def setup(self) -> None:
+        self.bus.serve(ECHO, self.on_echo, agent=self.name)
+
+    async def on_echo(self, request: Ping) -> Ping:
+        return Ping(n=request.n, text=f"{self.name}:{self.starts}")
+
+    async def run(self) -> None:
+        marker = Path(self.context.run_dir) / f"{self.name}.starts"
+        self.starts = int(marker.read_text()) + 1 if marker.exists() else 1
+        marker.write_text(str(self.starts))
+        if self.starts <= self.params.crashes:
+            await asyncio.sleep(self.params.after_s)
+            raise RuntimeError(f"deliberate crash {self.starts}")
+        await super().run()
+
+
+class FinishParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    after_s: float = 0.5
+
+
+class FinishingAgent(Agent):
+    """Does its 'job' (waits) and returns: the run ends when it is marked ends_run."""
+
+    Params = FinishParams
+
+    async def run(self) -> None:
+        await asyncio.sleep(self.params.after_s)

@@ -1,0 +1,138 @@
+"""Typed pub/sub, request/reply and refusal of bad payloads over real loopback Zenoh."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+
+import numpy as np
+import pytest
+import zenoh
+
+from runtime.agent import Agent
+from runtime.bridge import Bridge
+from runtime.bus import RequestError
+from runtime.schemas import Delivery, ErrorReport, Keys
+from runtime.wire import Image, NDArray
+from tests.conftest import eventually
+from tests.support.agents import ECHO, PING, PONG, EchoAgent, Ping
+
+pytestmark = pytest.mark.integration
+
+
+class Collector(Agent):
+    """Records pongs and error reports it sees."""
+
+    async def setup(self) -> None:
+        self.pongs: list[Ping] = []
+        self.errors: list[ErrorReport] = []
+        self.bus.subscribe(PONG, self._pong)
+        self.bus.subscribe(Keys.ERRORS, self._error)
+
+    async def _pong(self, msg: Ping) -> None:
+        self.pongs.append(msg)
+
+    async def _error(self, msg: ErrorReport) -> None:
+        self.errors.append(msg)
+
+
+async def test_typed_pubsub_between_two_agents_in_order(agents):
+    collector = await agents.start(Collector, "collector")
+    await agents.start(EchoAgent, "echo", EchoAgent.Params(offset=10))
+    sender = await agents.start(Agent, "sender")
+    await asyncio.sleep(0.3)  # routes between the three sessions settle
+    for n in range(200):
+        sender.bus.publish(PING, Ping(n=n))
+    await eventually(lambda: len(collector.pongs) >= 200, what="200 pongs")
+    assert [p.n for p in collector.pongs] == [n + 10 for n in range(200)]
+
+
+async def test_request_reply_and_error_reply(agents):
+    await agents.start(EchoAgent, "echo", EchoAgent.Params(offset=5))
+    sender = await agents.start(Agent, "sender")
+    await asyncio.sleep(0.3)
+    reply = await sender.bus.request(ECHO, Ping(n=1), agent="echo")
+    assert (reply.n, reply.text) == (6, "echo")
+    with pytest.raises(RequestError, match="asked to fail"):
+        await sender.bus.request(ECHO, Ping(n=1, text="fail"), agent="echo")
+    with pytest.raises(RequestError, match="no reply"):
+        await sender.bus.request(ECHO, Ping(n=1), agent="nobody", timeout=0.5)
+
+
+@pytest.mark.parametrize("payload", [
+    b"\xff\xfe not json", b'{"version": 1, "n": "seven"}', b'{"version": 2, "n": 1}', b"", b'{"n": 1',
+    b'{"version": 1, "n": 1, "extra": true}',
+])
+async def test_malformed_payload_is_refused_and_agent_keeps_serving(agents, payload):
+    collector = await agents.start(Collector, "collector")
+    await agents.start(EchoAgent, "echo")
+    sender = await agents.start(Agent, "sender")
+    await asyncio.sleep(0.3)
+    sender.bus.session.put(PING.key("test"), payload)
+    await eventually(lambda: collector.errors, what="an error report")
+    report = collector.errors[0]
+    assert report.agent == "echo" and report.key == PING.key("test") and report.error.startswith("invalid")
+    # the bad query gets an error reply naming the problem
+    replies = await sender.bus.query(ECHO.key("test", agent="echo"), payload, timeout=2)
+    assert replies and replies[0].err is not None
+    assert b"invalid" in replies[0].err.payload.to_bytes()
+    # and the agent still answers
+    sender.bus.publish(PING, Ping(n=41))
+    await eventually(lambda: collector.pongs, what="a pong after the bad payload")
+    assert collector.pongs[0].n == 42
+    assert (await sender.bus.request(ECHO, Ping(n=1), agent="echo")).n == 2
+
+
+async def test_liveliness_lists_agents(agents):
+    await agents.start(EchoAgent, "echo-a")
+    await agents.start(EchoAgent, "echo-b")
+    sender = await agents.start(Agent, "sender")
+    await asyncio.sleep(0.3)
+    assert {"echo-a", "echo-b"} <= set(await sender.bus.live_agents())
+
+
+# ---------------------------------------------------------------- bridge and wire, without the network
+
+async def test_bridge_latest_keeps_newest_and_counts_drops():
+    bridge: Bridge[int] = Bridge(asyncio.get_running_loop(), Delivery.LATEST, 3)
+    for i in range(10):
+        bridge.push(i)
+    seen: list[int] = []
+
+    async def handle(item: int) -> None:
+        seen.append(item)
+        if len(seen) == 3:
+            bridge.close()
+
+    await asyncio.wait_for(bridge.pump(handle), 2)
+    assert seen == [7, 8, 9] and bridge.dropped == 7
+
+
+async def test_bridge_lossless_blocks_producer_and_loses_nothing():
+    loop = asyncio.get_running_loop()
+    bridge: Bridge[int] = Bridge(loop, Delivery.LOSSLESS, 4)
+    producer = threading.Thread(target=lambda: [bridge.push(i) for i in range(500)])
+    producer.start()
+    seen: list[int] = []
+
+    async def handle(item: int) -> None:
+        seen.append(item)
+        await asyncio.sleep(0)
+        if len(seen) == 500:
+            bridge.close()
+
+    await asyncio.wait_for(bridge.pump(handle), 10)
+    producer.join(2)
+    assert seen == list(range(500)) and bridge.dropped == 0
+
+
+def test_ndarray_and_image_round_trip():
+    a = np.random.default_rng(0).normal(size=(17, 4))
+    assert np.array_equal(NDArray.from_numpy(a).to_numpy(), a)
+    img = np.random.default_rng(1).integers(0, 255, (12, 16, 3), dtype=np.uint8)
+    wire = Image.model_validate_json(Image.from_bgr(img).model_dump_json())
+    assert np.array_equal(wire.to_bgr(), img)
+    with pytest.raises(ValueError, match="needs"):
+        NDArray(dtype="float64", shape=(3, 4), data="AAAA")
+    with pytest.raises(ValueError, match="bytes"):
+        Image(width=4, height=4, encoding="bgr8", data="AAAA")
