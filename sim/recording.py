@@ -1,0 +1,118 @@
+"""Kinesthetic teaching in simulation: the teacher guides the arm, the robot feels its joints.
+
+A demonstration is recorded as the paper's robot perceived it: the teacher's hand moves along a
+gesture path, the compliant arm follows under physics, and the robot samples the *measured*
+angles of its four perceived joints at a fixed rate. Playing a joint trajectory back (the robot
+moving by itself) goes through the same body, with stiff motors instead.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Callable
+
+import numpy as np
+
+from behaviours.concepts import ConceptTable, default_concept_table
+from behaviours.dataset import DemoDataset
+from behaviours.gestures import Variation, draw_variation, hand_path_at, sample_count
+from sim.nao import REST_POSE, NaoSim, SimConfig
+from sim.nao_model import PERCEIVED_JOINTS
+
+DEFAULT_RATE_HZ = 50.0
+
+
+def steps_per_sample(rate_hz: float, time_step_s: float) -> int:
+    """Physics steps between two samples; the sample period must be a whole number of steps."""
+    ratio = 1.0 / (rate_hz * time_step_s)
+    steps = int(round(ratio))
+    if steps < 1 or abs(ratio - steps) > 1e-6:
+        raise ValueError(
+            f"rate_hz={rate_hz} must divide the physics rate {1.0 / time_step_s:g} Hz into whole steps"
+        )
+    return steps
+
+
+def start_posture(variation: Variation) -> dict[str, float]:
+    """The arm posture a demonstration starts from: rest, with the teacher's elbow attitude."""
+    return {"RElbowYaw": REST_POSE["RElbowYaw"] + variation.elbow_swivel}
+
+
+def record_demonstration(sim: NaoSim, action: str, variation: Variation, rate_hz: float = DEFAULT_RATE_HZ) -> np.ndarray:
+    """Guide the hand through one demonstration; return the perceived joint angles (T, 4), rad.
+
+    The hand target is updated every physics step (the teacher's hand moves continuously); the
+    joints are read from the physics state every 1/rate_hz s, starting at the start posture.
+    """
+    steps = steps_per_sample(rate_hz, sim.config.time_step_s)
+    samples = sample_count(action, variation, rate_hz)
+    targets = hand_path_at(action, variation, np.arange((samples - 1) * steps + 1) * sim.config.time_step_s)
+    sim.reset_hand_at(targets[0], start_posture(variation))
+    perceived = np.empty((samples, len(PERCEIVED_JOINTS)))
+    perceived[0] = sim.perceived_angles()
+    for k in range(1, samples):
+        for target in targets[(k - 1) * steps + 1 : k * steps + 1]:
+            sim.guide_hand(target)
+        perceived[k] = sim.perceived_angles()
+    return perceived
+
+
+def replay_joint_trajectory(sim: NaoSim, q_seq: np.ndarray, rate_hz: float = DEFAULT_RATE_HZ) -> np.ndarray:
+    """The robot drives its perceived joints along q_seq (T, 4); return what they measured (T, 4).
+
+    Targets are interpolated linearly between samples so the motors see a smooth reference.
+    """
+    q_seq = np.asarray(q_seq, dtype=float)
+    if q_seq.ndim != 2 or q_seq.shape[1] != len(PERCEIVED_JOINTS) or len(q_seq) < 1:
+        raise ValueError(f"q_seq must have shape (T>=1, {len(PERCEIVED_JOINTS)}), got {q_seq.shape}")
+    steps = steps_per_sample(rate_hz, sim.config.time_step_s)
+    sim.reset(dict(zip(PERCEIVED_JOINTS, q_seq[0])))
+    measured = np.empty_like(q_seq)
+    measured[0] = sim.perceived_angles()
+    fractions = np.arange(1, steps + 1) / steps
+    for k in range(1, len(q_seq)):
+        for f in fractions:
+            sim.command_joints(q_seq[k - 1] + f * (q_seq[k] - q_seq[k - 1]))
+        measured[k] = sim.perceived_angles()
+    return measured
+
+
+def demo_rng(seed: int, action: str, repetition: int) -> np.random.Generator:
+    """The generator of one demonstration: independent of table order and of the other demos."""
+    return np.random.default_rng([seed, zlib.crc32(action.encode()), repetition])
+
+
+def record_dataset(
+    per_action: int = 15,
+    seed: int = 0,
+    rate_hz: float = DEFAULT_RATE_HZ,
+    table: ConceptTable | None = None,
+    progress: Callable[[str], None] | None = None,
+    config: SimConfig = SimConfig(),
+) -> DemoDataset:
+    """Record ``per_action`` demonstrations of every action of the concept table.
+
+    Demonstrations come round-robin (every action once, then again), so any prefix is balanced
+    for incremental learning. Labels come from the table. Same seed, same dataset, bit for bit.
+    """
+    table = table or default_concept_table()
+    sequences: list[np.ndarray] = []
+    actions: list[str] = []
+    total = per_action * len(table.actions)
+    with NaoSim(config) as sim:
+        for repetition in range(per_action):
+            for action in table.actions:
+                variation = draw_variation(action, demo_rng(seed, action, repetition))
+                sequences.append(record_demonstration(sim, action, variation, rate_hz))
+                actions.append(action)
+                if progress is not None:
+                    progress(f"{len(sequences)}/{total} {action} ({len(sequences[-1])} frames)")
+    return DemoDataset(
+        sequences=tuple(sequences),
+        action=tuple(actions),
+        concept=tuple(table.concept_of(a) for a in actions),
+        effect=tuple(table.effect_of(a) for a in actions),
+        rate_hz=rate_hz,
+        seed=seed,
+        joints=PERCEIVED_JOINTS,
+    )
