@@ -48,7 +48,7 @@ class Bus:
         self._declared: list[Any] = []
         self._bridges: list[Bridge] = []
         self._pumps: list[asyncio.Task] = []
-        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._publishers: dict[object, zenoh.Publisher] = {}
         self._closed = False
 
     # ------------------------------------------------------------------ publish
@@ -56,13 +56,14 @@ class Bus:
         """Send ``message`` on ``topic``; lossless topics block rather than drop under congestion."""
         if not isinstance(message, topic.message):
             raise TypeError(f"{topic.suffix} carries {topic.message.__name__}, got {type(message).__name__}")
-        key = topic.key(self.namespace, **key_fields)
-        publisher = self._publishers.get(key)
+        cache_key = (topic.suffix, *key_fields.values()) if key_fields else topic.suffix
+        publisher = self._publishers.get(cache_key)
         if publisher is None:
             congestion = (zenoh.CongestionControl.BLOCK if topic.delivery is Delivery.LOSSLESS
                           else zenoh.CongestionControl.DROP)
-            publisher = self.session.declare_publisher(key, encoding=_JSON, congestion_control=congestion)
-            self._publishers[key] = publisher
+            publisher = self.session.declare_publisher(topic.key(self.namespace, **key_fields), encoding=_JSON,
+                                                       congestion_control=congestion)
+            self._publishers[cache_key] = publisher
         publisher.put(message.model_dump_json())
 
     # ------------------------------------------------------------------ subscribe
@@ -91,7 +92,7 @@ class Bus:
                 self.report_error(str(sample.key_expr), f"handler failed: {exc!r}", payload)
 
         self._start(bridge, deliver)
-        self._declared.append(self.session.declare_subscriber(key_expr, bridge.push))
+        self._declared.append(self.session.declare_subscriber(key_expr, _callback(bridge)))
 
     # ------------------------------------------------------------------ serve
     def serve(self, service: Service[Req, Rep], handler: Callable[[Req], Awaitable[Rep]], **key_fields: str) -> None:
@@ -120,7 +121,7 @@ class Bus:
                 query.drop()
 
         self._start(bridge, answer)
-        self._declared.append(self.session.declare_queryable(key_expr, bridge.push))
+        self._declared.append(self.session.declare_queryable(key_expr, _callback(bridge)))
 
     # ------------------------------------------------------------------ request
     async def request(self, service: Service[Req, Rep], request: Req, *, timeout: float = 5.0,
@@ -231,6 +232,17 @@ class Bus:
         await asyncio.gather(*self._pumps, return_exceptions=True)
         self._declared.clear()
         self._publishers.clear()
+
+
+def _callback(bridge: Bridge) -> zenoh.handlers.Callback:
+    """Zenoh hands samples to the bridge on a Python thread of its own (``indirect=True``).
+
+    Measured with benchmarks/bus.py: running ``push`` directly on Zenoh's network thread
+    (``indirect=False``) halved throughput, the network thread then fighting the event loop
+    for the GIL on every sample. A full lossless queue makes the callback thread wait, which
+    is the back-pressure the LOSSLESS policy promises.
+    """
+    return zenoh.handlers.Callback(bridge.push, indirect=True)
 
 
 def _summarise(exc: ValidationError) -> str:
