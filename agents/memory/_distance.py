@@ -1,0 +1,43 @@
+"""Pseudo-distances between HMMs: eq. 8 (Juang & Rabiner 1985) and its symmetric form, eq. 9.
+
+D(l1, l2) = (1/T) [log P(x1 | l1) - log P(x1 | l2)] with x1 sampled from l1. Every sample is
+scored against all models at once by the batched forward pass, so a concept of N models
+costs N * n_samples forward passes, each over all N models.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from agents.memory._forward import ModelBank
+from agents.memory._model import GaussianHmm
+
+
+def pseudo_distances(
+    models: Sequence[GaussianHmm],
+    lengths: Sequence[int],
+    n_samples: int,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """(N, N) matrix with entry [i, j] = D(lambda_i, lambda_j), averaged over n_samples draws.
+
+    ``lengths[i]`` is the length T of the sequences drawn from model i.
+    """
+    if len(models) != len(lengths):
+        raise ValueError(f"lengths has {len(lengths)} entries, expected one per model ({len(models)})")
+    bank = ModelBank.stack(models)
+    out = np.zeros((len(models), len(models)))
+    for i, (model, length) in enumerate(zip(models, lengths)):
+        for _ in range(n_samples):
+            ll = bank.log_likelihood(model.sample(int(length), rng))
+            out[i] += (ll[i] - ll) / length
+    return out / n_samples
+
+
+def symmetric(distances: np.ndarray) -> np.ndarray:
+    """Eq. 9: D_s = (D(l1, l2) + D(l2, l1)) / 2, with an exact zero diagonal."""
+    sym = (distances + distances.T) / 2.0
+    np.fill_diagonal(sym, 0.0)
+    return sym

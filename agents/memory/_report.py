@@ -1,0 +1,124 @@
+"""The experiment's human-readable outputs: report.md (Tables II and III) and Figs. 4 and 5.
+
+Each table shows this run beside the paper's published numbers, so a reader sees at once
+where the re-implementation agrees. matplotlib runs on the Agg backend: no display needed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
+import numpy as np  # noqa: E402
+
+from agents.memory.mds import classical_mds  # noqa: E402
+
+#: Fig. 4 of the paper smooths the +-1 scores with a window of 10 demonstrations.
+SMOOTHING_WINDOW = 10
+#: Table II of the paper: prototypes per concept in experiments 1-5, columns as in Table I.
+PAPER_CONCEPTS = ("anger", "unhappiness", "happiness", "love", "disgust")
+PAPER_TABLE_II = ((2, 2, 1, 3, 2), (2, 2, 1, 3, 1), (2, 2, 2, 3, 2), (2, 2, 2, 3, 2), (2, 2, 2, 3, 1))
+#: Table III of the paper: (mean, std) of accuracy %, WM size and LTM size.
+PAPER_TABLE_III = {"accuracy": (100.00, 0.00), "wm": (18.00, 5.92), "ltm": (10.20, 0.84)}
+
+
+def smoothed_mean_scores(folds: list[dict]) -> np.ndarray:
+    """Scores averaged over folds (up to the shortest fold), then a moving average of 10."""
+    n = min(len(f["scores"]) for f in folds)
+    mean = np.mean([f["scores"][:n] for f in folds], axis=0)
+    window = min(SMOOTHING_WINDOW, n)
+    return np.convolve(mean, np.ones(window) / window, mode="valid")
+
+
+def write_figures(results: dict, out_dir: Path, concept_of_effect: dict[str, str]) -> dict:
+    """fig4_scores.png and fig5_protosymbols.png; returns the MDS fit of the last fold."""
+    curve = smoothed_mean_scores(results["folds"])
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(np.arange(len(curve)) + SMOOTHING_WINDOW, curve)
+    ax.axhline(1.0, color="grey", lw=0.5)
+    ax.set(xlabel="demonstration", ylabel=f"score (mean of folds, window {SMOOTHING_WINDOW})", ylim=(-1.05, 1.05))
+    ax.set_title("Fig. 4: recorded scores over demonstrations")
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig4_scores.png", dpi=120)
+    plt.close(fig)
+
+    last = results["folds"][-1]
+    effects = last["prototype_effects"]
+    fig = plt.figure(figsize=(6, 5))
+    ax = fig.add_subplot(projection="3d")
+    mds = {"fit": None, "dimensions": 0, "negative_eigenvalues": 0}
+    if len(effects) >= 2:
+        embedding = classical_mds(np.array(last["prototype_distances"]), n_components=3)
+        coords = np.zeros((len(effects), 3))
+        coords[:, : embedding.coords.shape[1]] = embedding.coords
+        concepts = [concept_of_effect[e] for e in effects]
+        for i, concept in enumerate(dict.fromkeys(concepts)):
+            mask = np.array([c == concept for c in concepts])
+            ax.scatter(*coords[mask].T, color=plt.cm.tab10(i), label=concept, s=40)
+        mds = {
+            "fit": embedding.fit,
+            "dimensions": int(embedding.coords.shape[1]),
+            "negative_eigenvalues": int((embedding.eigenvalues < 0).sum()),
+        }
+        ax.legend(fontsize=8)
+    ax.set_title(f"Fig. 5: proto-symbol space, fold {last['fold'] + 1} (MDS fit {_fmt(mds['fit'])})")
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig5_protosymbols.png", dpi=120)
+    plt.close(fig)
+    return mds
+
+
+def _fmt(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.2f}"
+
+
+def write_report(results: dict, path: Path) -> None:
+    concepts = results["concepts"]
+    comparable = tuple(c.lower() for c in concepts) == PAPER_CONCEPTS and len(results["folds"]) == len(PAPER_TABLE_II)
+    lines = [
+        "# Offline concept-learning experiment",
+        "",
+        f"{results['n_demonstrations']} demonstrations of {results['n_actions']} actions, "
+        f"{len(results['folds'])}-fold cross validation, seed {results['seed']}, {results['seconds']:.1f} s.",
+        "",
+        "## Table II: number of HMM prototypes per concept (this run / paper)",
+        "",
+        "| Experiment | " + " | ".join(concepts) + " | Sum |",
+        "|---" * (len(concepts) + 2) + "|",
+    ]
+    for k, fold in enumerate(results["folds"]):
+        ours = [fold["prototypes_per_concept"][c] for c in concepts]
+        paper = PAPER_TABLE_II[k] if comparable else None
+        cells = [f"{n} / {paper[i]}" if paper else str(n) for i, n in enumerate(ours)]
+        total = f"{sum(ours)} / {sum(paper)}" if paper else str(sum(ours))
+        lines.append(f"| {k + 1} | " + " | ".join(cells) + f" | {total} |")
+    lines += [
+        "",
+        "## Table III: statistics over the folds",
+        "",
+        "| | Accuracy mean % | Accuracy std % | WM mean | WM std | LTM mean | LTM std |",
+        "|---|---|---|---|---|---|---|",
+        "| this run | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {:.2f} |".format(
+            100 * results["accuracy_mean"], 100 * results["accuracy_std"], results["wm_mean"],
+            results["wm_std"], results["ltm_mean"], results["ltm_std"],
+        ),
+        "| paper | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {:.2f} |".format(
+            *PAPER_TABLE_III["accuracy"], *PAPER_TABLE_III["wm"], *PAPER_TABLE_III["ltm"]
+        ),
+        "",
+        "## Learning curve and proto-symbol space",
+        "",
+        "Scores stay at +1 after demonstration "
+        + ", ".join(str(f["converged_after"]) for f in results["folds"])
+        + " (per fold). ![Fig. 4](fig4_scores.png)",
+        "",
+        f"Classical MDS of the last fold's prototypes: fit {_fmt(results['mds_fit']['fit'])} with "
+        f"{results['mds_fit']['dimensions']} positive axes shown, "
+        f"{results['mds_fit']['negative_eigenvalues']} negative eigenvalues dropped. "
+        "![Fig. 5](fig5_protosymbols.png)",
+        "",
+    ]
+    path.write_text("\n".join(lines), encoding="utf-8")

@@ -1,0 +1,114 @@
+"""Baum-Welch training of one HMM on one or several member sequences (New_W and retraining).
+
+hmmlearn does the re-estimation (its multi-sequence formulas are those of Rabiner [13]); this
+module only makes it safe for any input: a deterministic initialisation by uniform
+segmentation (no k-means, no random start), fewer states when a sequence is shorter than
+the chain, data centred before fitting (large offsets lose no precision), and an M-step hook
+that floors variances and keeps states no frame visited, so hmmlearn never returns NaN.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from hmmlearn.hmm import GaussianHMM
+
+from agents.memory._model import GaussianHmm
+from agents.memory.params import MemoryParams
+
+#: Below this posterior mass a state is treated as unvisited and keeps its previous mean.
+_UNVISITED_MASS = 1e-10
+
+
+class _FlooredGaussianHMM(GaussianHMM):
+    """GaussianHMM whose M-step keeps every parameter finite and every variance >= min_covar."""
+
+    def _do_mstep(self, stats):  # noqa: ANN001 - hmmlearn's hook signature
+        old_means = self.means_.copy()
+        old_transmat = self.transmat_.copy()
+        super()._do_mstep(stats)
+        unvisited = stats["post"] < _UNVISITED_MASS
+        self.means_[unvisited] = old_means[unvisited]
+        empty_rows = self.transmat_.sum(axis=1) == 0
+        self.transmat_[empty_rows] = old_transmat[empty_rows]
+        if self.covariance_type == "diag":
+            self._covars_ = np.maximum(self._covars_, self.min_covar)
+        else:
+            self._covars_ = np.stack([_floor_eigenvalues(c, self.min_covar) for c in self._covars_])
+
+
+def _floor_eigenvalues(cov: np.ndarray, floor: float) -> np.ndarray:
+    sym = (cov + cov.T) / 2
+    values, vectors = np.linalg.eigh(sym)
+    return (vectors * np.maximum(values, floor)) @ vectors.T
+
+
+def _initial_transmat(n_states: int, mean_duration: float, topology: str) -> np.ndarray:
+    """Self-loop 1 - 1/(d+1) for an expected duration of d frames per state (> 0 even for d = 1)."""
+    stay = 1.0 - 1.0 / (mean_duration + 1.0)
+    if n_states == 1:
+        return np.ones((1, 1))
+    if topology == "left_to_right":
+        transmat = np.diag(np.full(n_states, stay)) + np.diag(np.full(n_states - 1, 1.0 - stay), k=1)
+        transmat[-1, -1] = 1.0
+        return transmat
+    transmat = np.full((n_states, n_states), (1.0 - stay) / (n_states - 1))
+    np.fill_diagonal(transmat, stay)
+    return transmat
+
+
+def _segment_statistics(sequences: Sequence[np.ndarray], n_states: int, min_covar: float, full: bool):
+    """Means and covariances of each state's share of every sequence, cut in n_states equal parts."""
+    parts = [[] for _ in range(n_states)]
+    for seq in sequences:
+        for state, chunk in enumerate(np.array_split(seq, n_states)):
+            parts[state].append(chunk)
+    means, covars = [], []
+    for chunks in parts:
+        frames = np.concatenate(chunks)
+        mean = frames.mean(axis=0)
+        centred = frames - mean
+        if full:
+            cov = centred.T @ centred / len(frames) + min_covar * np.eye(frames.shape[1])
+        else:
+            cov = np.maximum((centred**2).mean(axis=0), min_covar)
+        means.append(mean)
+        covars.append(cov)
+    return np.array(means), np.array(covars)
+
+
+def fit_hmm(sequences: Sequence[np.ndarray], params: MemoryParams) -> GaussianHmm:
+    """Train one HMM on all ``sequences`` (each (T_i, D), already validated)."""
+    if not sequences:
+        raise ValueError("fit_hmm needs at least one sequence")
+    n_states = min(params.n_states, min(len(s) for s in sequences))
+    offset = np.concatenate(sequences).mean(axis=0)
+    centred = [s - offset for s in sequences]
+    mean_duration = float(np.mean([len(s) for s in sequences])) / n_states
+    full = params.covariance_type == "full"
+    means, covars = _segment_statistics(centred, n_states, params.min_covar, full)
+    startprob = np.zeros(n_states)
+    startprob[0] = 1.0
+    if params.topology == "ergodic":
+        startprob[:] = 1.0 / n_states
+    transmat = _initial_transmat(n_states, mean_duration, params.topology)
+
+    hmm = _FlooredGaussianHMM(
+        n_components=n_states,
+        covariance_type=params.covariance_type,
+        min_covar=params.min_covar,
+        n_iter=params.n_iter,
+        tol=params.tol,
+        init_params="",
+        params="tmc" if params.topology == "left_to_right" else "stmc",
+    )
+    hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
+    if params.n_iter > 0:
+        hmm.fit(np.concatenate(centred), lengths=[len(s) for s in centred])
+    return GaussianHmm(
+        startprob=hmm.startprob_,
+        transmat=hmm.transmat_,
+        means=hmm.means_ + offset,
+        covars=hmm.covars_,
+    )

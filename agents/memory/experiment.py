@@ -1,0 +1,166 @@
+"""The paper's offline evaluation (section IV-A): k-fold cross validation of the concept memory.
+
+Protocol: demonstrations are split into folds stratified by action (seeded). For each fold the
+memory learns the other folds' demonstrations one at a time in a seeded shuffled order,
+scoring each one *before* learning it (+1 if its effect is recognised, -1 if wrong or
+unknown: Fig. 4), then classifies the held-out fold (Table III's accuracy). Folds are
+independent, so they run in parallel processes; results are gathered by fold index, so they
+do not depend on which process finished first.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from agents.memory._report import write_figures, write_report
+from agents.memory.memory import ConceptMemory
+from agents.memory.params import MemoryParams
+from behaviours.dataset import DemoDataset
+
+
+def stratified_folds(actions: tuple[str, ...], folds: int, seed: int) -> list[np.ndarray]:
+    """Test indices of each fold: every action's demonstrations shuffled, then dealt round-robin."""
+    if folds < 2:
+        raise ValueError(f"folds must be >= 2, got {folds}")
+    rng = np.random.default_rng([seed, folds])
+    dealt: list[list[int]] = [[] for _ in range(folds)]
+    position = 0
+    for action in sorted(set(actions)):
+        indices = [i for i, a in enumerate(actions) if a == action]
+        for i in rng.permutation(indices):
+            dealt[position % folds].append(int(i))
+            position += 1
+    if any(not fold for fold in dealt):
+        raise ValueError(f"{len(actions)} demonstrations cannot fill {folds} folds")
+    return [np.array(sorted(fold)) for fold in dealt]
+
+
+def convergence_index(scores: list[int]) -> int:
+    """How many demonstrations it took until every later score is +1 (0: never wrong)."""
+    wrong = [i for i, s in enumerate(scores) if s != 1]
+    return wrong[-1] + 1 if wrong else 0
+
+
+def run_fold(
+    fold: int,
+    train: list[tuple[np.ndarray, str]],
+    test: list[tuple[np.ndarray, str]],
+    params_json: dict,
+    seed: int,
+) -> dict:
+    """Learn ``train`` in order (scoring each demonstration first), then classify ``test``."""
+    started = time.perf_counter()
+    memory = ConceptMemory(MemoryParams.model_validate(params_json), seed=seed)
+    scores = []
+    for x, effect in train:
+        scores.append(1 if memory.recognize(x).effect == effect else -1)
+        memory.observe(x, effect)
+    correct = sum(memory.recognize(x).effect == effect for x, effect in test)
+    distances = memory.prototype_distances()
+    return {
+        "fold": fold,
+        "accuracy": correct / len(test),
+        "wm_size": memory.wm_size,
+        "ltm_size": memory.ltm_size,
+        "prototypes_per_effect": memory.prototypes_per_effect(),
+        "scores": scores,
+        "converged_after": convergence_index(scores),
+        "seconds": time.perf_counter() - started,
+        "prototype_effects": list(distances.effects),
+        "prototype_distances": distances.distances.tolist(),
+    }
+
+
+def run_experiment(
+    dataset: DemoDataset,
+    folds: int = 5,
+    seed: int = 0,
+    *,
+    out_dir: Path,
+    params: MemoryParams | None = None,
+    progress: Callable[[str], None] | None = None,
+    workers: int = 2,
+) -> dict:
+    """Run the k-fold experiment, write results.json, report.md and the two figures; return results."""
+    started = time.perf_counter()
+    params = params or MemoryParams()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    test_folds = stratified_folds(dataset.action, folds, seed)
+    jobs = []
+    for k, test_idx in enumerate(test_folds):
+        train_idx = np.setdiff1d(np.arange(len(dataset)), test_idx)
+        order = np.random.default_rng([seed, k]).permutation(train_idx)
+        jobs.append((
+            k,
+            [(dataset.sequences[i], dataset.effect[i]) for i in order],
+            [(dataset.sequences[i], dataset.effect[i]) for i in test_idx],
+            params.model_dump(mode="json"),
+            seed,
+        ))
+    fold_results = _run_all(jobs, workers, progress)
+
+    concept_of_effect = dict(zip(dataset.effect, dataset.concept))
+    concepts = list(dict.fromkeys(dataset.concept))
+    for result in fold_results:
+        per_effect = result.pop("prototypes_per_effect")
+        result["prototypes_per_concept"] = {
+            c: sum(n for e, n in per_effect.items() if concept_of_effect[e] == c) for c in concepts
+        }
+    accuracy = np.array([r["accuracy"] for r in fold_results])
+    wm = np.array([r["wm_size"] for r in fold_results])
+    ltm = np.array([r["ltm_size"] for r in fold_results])
+    results = {
+        "accuracy_mean": float(accuracy.mean()),
+        "accuracy_std": float(accuracy.std(ddof=1)),
+        "wm_mean": float(wm.mean()),
+        "wm_std": float(wm.std(ddof=1)),
+        "ltm_mean": float(ltm.mean()),
+        "ltm_std": float(ltm.std(ddof=1)),
+        "converged_after_max": max(r["converged_after"] for r in fold_results),
+        "concepts": concepts,
+        "n_actions": len(set(dataset.action)),
+        "n_demonstrations": len(dataset),
+        "folds": fold_results,
+        "params": params.model_dump(mode="json"),
+        "seed": seed,
+        "workers": workers,
+    }
+    results["mds_fit"] = write_figures(results, out_dir, concept_of_effect)
+    results["seconds"] = time.perf_counter() - started
+    (out_dir / "results.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    write_report(results, out_dir / "report.md")
+    return results
+
+
+def _run_all(jobs: list[tuple], workers: int, progress: Callable[[str], None] | None) -> list[dict]:
+    """Run the folds inline (workers <= 1) or on a spawn-started process pool."""
+
+    def report(result: dict) -> None:
+        if progress is not None:
+            progress(
+                f"fold {result['fold'] + 1}/{len(jobs)}: accuracy {100 * result['accuracy']:.1f}%, "
+                f"WM {result['wm_size']}, LTM {result['ltm_size']}, "
+                f"scores +1 after {result['converged_after']} demos, {result['seconds']:.1f} s"
+            )
+
+    results: list[dict] = []
+    if workers <= 1:
+        for job in jobs:
+            results.append(run_fold(*job))
+            report(results[-1])
+    else:
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+            futures = [pool.submit(run_fold, *job) for job in jobs]
+            for future in futures:
+                results.append(future.result())
+                report(results[-1])
+    return sorted(results, key=lambda r: r["fold"])

@@ -1,0 +1,294 @@
+"""ConceptMemory: the learning and recall phases of section III as one synchronous object.
+
+Learning (III-A, Fig. 3): a demonstration with an unseen effect becomes an exemplar and a
+new concept (New_W, New_C); otherwise the concept's most probable prototype (eq. 7) absorbs
+it when its score beats that prototype's ll_min, else it becomes a new exemplar, and once
+the concept's exemplars exceed Num_th its exemplars and prototypes are clustered (eqs. 8-10)
+into new or retrained prototypes. Recall (III-B): the effect of the most probable HMM.
+
+Every change builds a new immutable :class:`MemoryState` and swaps it in at the end, so a
+rejected input leaves the memory untouched and :meth:`copy` costs one reference. All
+randomness (only eq. 8's sampling) is seeded from the memory's seed and the ids of the HMMs
+involved, so the same demonstrations in the same order give the same memory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from agents.memory import _storage
+from agents.memory._cluster import complete_link_clusters, cutoff, qualifies
+from agents.memory._distance import pseudo_distances, symmetric
+from agents.memory._forward import ModelBank
+from agents.memory._generate import generate_motion
+from agents.memory._input import as_effect, as_sequence
+from agents.memory._state import Element, MemoryState
+from agents.memory._train import fit_hmm
+from agents.memory.params import MemoryParams
+from agents.memory.results import (
+    ClusterOutcome,
+    ConsolidationResult,
+    ObserveResult,
+    PrototypeDistances,
+    Recognition,
+)
+
+
+class ConceptMemory:
+    """Exemplars in WM, prototypes in LTM, concepts keyed by effect; see the module docstring."""
+
+    def __init__(self, params: MemoryParams | None = None, seed: int = 0) -> None:
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+        self._state = MemoryState(params=params or MemoryParams(), seed=int(seed))
+        self._bank: tuple[MemoryState, ModelBank, tuple[Element, ...]] | None = None
+
+    @classmethod
+    def _from_state(cls, state: MemoryState) -> "ConceptMemory":
+        memory = cls(state.params, state.seed)
+        memory._state = state
+        return memory
+
+    # ----- views -----
+
+    @property
+    def params(self) -> MemoryParams:
+        return self._state.params
+
+    @property
+    def seed(self) -> int:
+        return self._state.seed
+
+    @property
+    def wm_size(self) -> int:
+        return len(self._state.wm)
+
+    @property
+    def ltm_size(self) -> int:
+        return len(self._state.ltm)
+
+    @property
+    def effects(self) -> tuple[str, ...]:
+        """Q (eq. 3): one concept per effect, in the order first seen."""
+        return self._state.concepts
+
+    @property
+    def n_dims(self) -> int | None:
+        """D of every model, fixed by the first demonstration (None while empty)."""
+        return self._state.n_dims
+
+    def exemplar_concepts(self) -> tuple[str, ...]:
+        """c^W (eq. 4): the effect of WM exemplar m, for each index m."""
+        return tuple(e.effect for e in self._state.wm)
+
+    def prototype_concepts(self) -> tuple[str, ...]:
+        """c^L (eq. 5): the effect of LTM prototype m, for each index m."""
+        return tuple(e.effect for e in self._state.ltm)
+
+    def prototypes_per_effect(self) -> dict[str, int]:
+        return {c: len(self._state.concept_ltm(c)) for c in self._state.concepts}
+
+    def exemplars_per_effect(self) -> dict[str, int]:
+        return {c: len(self._state.concept_wm(c)) for c in self._state.concepts}
+
+    def snapshot(self) -> dict:
+        """JSON-ready summary: per concept its exemplars and prototypes with member counts."""
+
+        def describe(elements: Sequence[Element]) -> list[dict]:
+            return [{"id": e.id, "members": len(e.members), "seen": e.n_seen} for e in elements]
+
+        s = self._state
+        return {
+            "n_dims": s.n_dims,
+            "wm_size": len(s.wm),
+            "ltm_size": len(s.ltm),
+            "concepts": {
+                c: {"exemplars": describe(s.concept_wm(c)), "prototypes": describe(s.concept_ltm(c))}
+                for c in s.concepts
+            },
+        }
+
+    def copy(self) -> "ConceptMemory":
+        """An independent memory with the same state (O(1): the state is immutable)."""
+        return self._from_state(self._state)
+
+    # ----- learning (III-A) -----
+
+    def observe(self, x: object, effect: str, *, consolidate: bool = True) -> ObserveResult:
+        """Learn one demonstration ``x`` (T, D) whose perceived effect is ``effect``.
+
+        ``consolidate=False`` skips clustering even past Num_th (for a caller that runs
+        :meth:`consolidate` itself, e.g. in a background executor on a :meth:`copy`).
+        """
+        s = self._state
+        x = as_sequence(x, s.n_dims)
+        effect = as_effect(effect)
+        if effect not in s.concepts:  # New_C(New_W(x))
+            element = self._new_element(s.next_id, effect, (x,), n_seen=1)
+            self._state = replace(
+                s, concepts=s.concepts + (effect,), wm=s.wm + (element,), next_id=s.next_id + 1, n_dims=x.shape[1]
+            )
+            return ObserveResult(effect, "new_concept", element.id, None, None, None, None)
+
+        indices = [i for i, e in enumerate(s.ltm) if e.effect == effect]
+        score = ll_min = None
+        if indices:
+            lls = ModelBank.stack([s.ltm[i].model for i in indices]).log_likelihood(x)
+            best = int(np.argmax(lls))  # eq. 7
+            winner_index, winner = indices[best], s.ltm[indices[best]]
+            score, ll_min = self._in_ll_min_units(float(lls[best]), len(x)), winner.ll_min
+            if score > ll_min:
+                absorbed = self._new_element(winner.id, effect, winner.members + (x,), winner.n_seen + 1)
+                ltm = s.ltm[:winner_index] + (absorbed,) + s.ltm[winner_index + 1 :]
+                self._state = replace(s, ltm=ltm)
+                return ObserveResult(effect, "absorbed", winner.id, winner_index, score, ll_min, None)
+
+        element = self._new_element(s.next_id, effect, (x,), n_seen=1)
+        s = replace(s, wm=s.wm + (element,), next_id=s.next_id + 1)
+        consolidation = None
+        if consolidate and len(s.concept_wm(effect)) > s.params.num_th:
+            s, consolidation = _consolidated(s, effect, self._new_element)
+        self._state = s
+        return ObserveResult(effect, "new_exemplar", element.id, None, score, ll_min, consolidation)
+
+    def consolidate(self, effect: str) -> ConsolidationResult | None:
+        """Cluster one concept's exemplars and prototypes now (None: fewer than two HMMs)."""
+        effect = as_effect(effect)
+        self._require_concept(effect)
+        self._state, result = _consolidated(self._state, effect, self._new_element)
+        return result
+
+    def needs_consolidation(self, effect: str) -> bool:
+        """True when the concept's exemplars exceed Num_th (what observe would cluster on)."""
+        return len(self._state.concept_wm(as_effect(effect))) > self._state.params.num_th
+
+    # ----- recall (III-B) -----
+
+    def recognize(self, x: object) -> Recognition:
+        """The effect of the most probable HMM for ``x``; effect None and -inf on an empty memory."""
+        s = self._state
+        x = as_sequence(x, s.n_dims)
+        candidates = s.ltm + (s.wm if s.params.recall_scope == "concept" else ())
+        if not candidates:
+            return Recognition(None, float("-inf"), None, False, {})
+        if self._bank is None or self._bank[0] is not s:
+            self._bank = (s, ModelBank.stack([e.model for e in candidates]), candidates)
+        lls = self._bank[1].log_likelihood(x)
+        best = int(np.argmax(lls))
+        scores: dict[str, float] = {}
+        for element, ll in zip(candidates, lls):
+            scores[element.effect] = max(scores.get(element.effect, float("-inf")), float(ll))
+        winner = candidates[best]
+        return Recognition(winner.effect, float(lls[best]), winner.id, best < len(s.ltm), scores)
+
+    def generate(self, effect: str, prototype: int | None = None) -> np.ndarray:
+        """A smooth (T', D) motion for ``effect`` from one of its prototypes.
+
+        ``prototype`` indexes the concept's prototypes in LTM order; by default the one with
+        the most members (the most general). A concept not consolidated yet uses its exemplar
+        with the most members instead, so every known effect can be shown.
+        """
+        effect = as_effect(effect)
+        self._require_concept(effect)
+        prototypes = self._state.concept_ltm(effect)
+        if prototype is not None:
+            if not 0 <= prototype < len(prototypes):
+                raise ValueError(f"prototype must be in [0, {len(prototypes)}) for effect {effect!r}, got {prototype}")
+            chosen = prototypes[prototype]
+        else:
+            pool = prototypes or self._state.concept_wm(effect)
+            chosen = max(pool, key=lambda e: len(e.members))
+        return generate_motion(chosen.model, chosen.members, self._state.params.generation_smoothing)
+
+    def prototype_distances(self) -> PrototypeDistances:
+        """Eq. 9 among all LTM prototypes (seeded by their ids), for classical MDS."""
+        s = self._state
+        if not s.ltm:
+            return PrototypeDistances((), (), np.zeros((0, 0)))
+        return PrototypeDistances(
+            ids=tuple(e.id for e in s.ltm),
+            effects=tuple(e.effect for e in s.ltm),
+            distances=_distance_matrix(s, s.ltm),
+        )
+
+    # ----- persistence -----
+
+    def save(self, path: str | Path) -> Path:
+        """Write the memory to one .npz file (format in agents/memory/_storage.py)."""
+        return _storage.write(Path(path), self._state)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ConceptMemory":
+        """Read a file written by :meth:`save`; damaged or foreign files raise ValueError."""
+        return cls._from_state(_storage.read(Path(path)))
+
+    # ----- helpers -----
+
+    def _require_concept(self, effect: str) -> None:
+        if effect not in self._state.concepts:
+            raise ValueError(f"unknown effect {effect!r}; known: {list(self._state.concepts)}")
+
+    def _in_ll_min_units(self, ll: float, length: int) -> float:
+        return ll / length if self._state.params.ll_min_mode == "per_frame" else ll
+
+    def _new_element(self, element_id: int, effect: str, members: tuple[np.ndarray, ...], n_seen: int) -> Element:
+        """Train an HMM on (the newest max_members of) ``members`` and set its ll_min."""
+        members = members[-self._state.params.max_members :]
+        model = fit_hmm(members, self._state.params)
+        bank = ModelBank.stack([model])
+        ll_min = min(self._in_ll_min_units(float(bank.log_likelihood(m)[0]), len(m)) for m in members)
+        return Element(id=element_id, effect=effect, model=model, members=members, ll_min=ll_min, n_seen=n_seen)
+
+
+def _distance_matrix(state: MemoryState, elements: Sequence[Element]) -> np.ndarray:
+    rng = np.random.default_rng([state.seed, *(e.id for e in elements)])
+    lengths = [state.params.distance_length or e.mean_length for e in elements]
+    return symmetric(pseudo_distances([e.model for e in elements], lengths, state.params.distance_samples, rng))
+
+
+def _consolidated(state: MemoryState, effect: str, new_element) -> tuple[MemoryState, ConsolidationResult | None]:
+    """Cluster the concept's prototypes and exemplars; qualifying clusters become one prototype.
+
+    A qualifying cluster with one prototype retrains it (same id); with two or more it merges
+    them into one (the smallest id survives), since complete linkage has just judged them
+    all within the cut-off of each other.
+    """
+    p = state.params
+    prototypes, exemplars = state.concept_ltm(effect), state.concept_wm(effect)
+    elements = prototypes + exemplars
+    if len(elements) < 2:
+        return state, None
+    distances = _distance_matrix(state, elements)
+    limit = cutoff(distances, p.k_cutoff)
+    wm, ltm, next_id = list(state.wm), list(state.ltm), state.next_id
+    outcomes = []
+    for group in complete_link_clusters(distances, limit):
+        protos = [elements[i] for i in group if i < len(prototypes)]
+        exems = [elements[i] for i in group if i >= len(prototypes)]
+        ids = (tuple(e.id for e in exems), tuple(e.id for e in protos))
+        if not qualifies(len(protos), len(exems), p.min_exemplars_with_prototype, p.min_exemplars_alone):
+            outcomes.append(ClusterOutcome(*ids, formed=False, prototype_id=None))
+            continue
+        if protos:
+            new_id = min(e.id for e in protos)
+        else:
+            new_id, next_id = next_id, next_id + 1
+        members = tuple(m for e in protos + exems for m in e.members)
+        prototype = new_element(new_id, effect, members, sum(e.n_seen for e in protos + exems))
+        gone = {e.id for e in protos + exems}
+        slot = next((i for i, e in enumerate(ltm) if e.id in gone), len(ltm))
+        wm = [e for e in wm if e.id not in gone]
+        ltm = [e for e in ltm[:slot] if e.id not in gone] + [prototype] + [e for e in ltm[slot:] if e.id not in gone]
+        outcomes.append(ClusterOutcome(*ids, formed=True, prototype_id=new_id))
+    result = ConsolidationResult(
+        effect=effect,
+        element_ids=tuple(e.id for e in elements),
+        distances=distances,
+        cutoff=limit,
+        clusters=tuple(outcomes),
+    )
+    return replace(state, wm=tuple(wm), ltm=tuple(ltm), next_id=next_id), result
