@@ -137,8 +137,9 @@ class HandPathCommand(Message):
     """Kinesthetic guidance: the teacher moves the robot's hand through these points."""
 
     command_id: str
-    rate_hz: float = Field(gt=0, le=1000)
+    rate_hz: float = Field(gt=0, le=1000, description="rate of the points; the body resamples to its physics rate")
     points: NDArray = Field(description="(N, 3) float, hand positions in the torso frame, m")
+    start_pose: dict[str, float] = Field(default_factory=dict, description="joint angles to hold at the start, rad")
 
 
 class JointTrajectoryCommand(Message):
@@ -148,6 +149,8 @@ class JointTrajectoryCommand(Message):
     rate_hz: float = Field(gt=0, le=1000)
     names: tuple[str, ...]
     positions: NDArray = Field(description="(T, len(names)) float, rad")
+    by: Literal["robot", "teacher"] = Field(
+        default="robot", description="robot: its own motion (regeneration); teacher: replay of a recording")
 
 
 class MotionStatus(Message):
@@ -157,6 +160,7 @@ class MotionStatus(Message):
     phase: Literal["begin", "end"]
     stamp: float
     kind: Literal["guided", "commanded"]
+    by: Literal["robot", "teacher"] = Field(description="whose motion: the robot's own, or the teacher's")
     frames: int = Field(default=0, description="joint states published during the motion (on end)")
 
 
@@ -174,11 +178,27 @@ class CameraRequest(Message):
 # --------------------------------------------------------------------------- teacher
 
 class DemoMark(Message):
-    """The teacher marks the begin and end of each demonstration on the bus."""
+    """The teacher marks the begin and end of each demonstration on the bus.
+
+    ``learn`` is false for a held-out demonstration: the teacher asks "what is this?" and the
+    robot recognises it without learning it (the paper's test phase). It says nothing about
+    which action it is.
+    """
 
     demo_id: str
     phase: Literal["begin", "end"]
     stamp: float
+    episode: str = "default"
+    learn: bool = True
+
+
+class EpisodeMark(Message):
+    """A teaching episode (one fold of the protocol) begins or ends: the robot starts a fresh
+    memory at ``begin`` and, at ``end``, shows what it learned (regeneration)."""
+
+    episode: str
+    phase: Literal["begin", "end"]
+    demos: int = Field(ge=0, description="demonstrations in the episode")
 
 
 class EvalLabel(Message):
@@ -206,6 +226,8 @@ class DemonstrationEvent(Message):
 
     demo_id: str
     source: Literal["teacher", "self"]
+    episode: str = "default"
+    learn: bool = Field(default=True, description="false: recognise only (held out, or the robot's own motion)")
     sequence: NDArray = Field(description="(T, D) float joint angles, rad")
     joints: tuple[str, ...]
     effect: str | None = Field(description="recognised effect label, None when unknown")
@@ -220,6 +242,7 @@ class RecognitionScore(Message):
     """The paper's score: a demonstration recognised before it is learned (+1 / -1)."""
 
     demo_id: str
+    episode: str = "default"
     predicted: str | None
     effect: str | None
     score: Literal[-1, 0, 1] = Field(description="+1 right, -1 wrong, 0 when the effect is unknown")
@@ -245,6 +268,29 @@ class MemoryState(Message):
     c_l: tuple[str, ...] = Field(description="concept (effect) of each prototype, LTM order")
     last_event: str
     consolidating: bool
+
+
+class RegenerationResult(Message):
+    """The robot performed a motion generated for ``effect``; did the third agent react so?"""
+
+    episode: str
+    effect: str
+    command_id: str
+    produced: str | None
+    success: bool
+
+
+class EpisodeReport(Message):
+    """The memory at the end of an episode, after regeneration: what evaluation reads."""
+
+    episode: str
+    demonstrations: int
+    wm_size: int
+    ltm_size: int
+    prototypes_per_effect: dict[str, int]
+    prototype_effects: tuple[str, ...] = Field(description="effect of each prototype, row order of distances")
+    prototype_distances: NDArray = Field(description="(P, P) symmetric pseudo-distances between prototypes")
+    regeneration: tuple[RegenerationResult, ...]
 
 
 class RecognizeRequest(Message):
@@ -295,6 +341,8 @@ class Keys:
 
     DEMO_MARKS: ClassVar = Topic("teacher/marks", DemoMark, Delivery.LOSSLESS, 1024,
                                  "begin/end of each demonstration")
+    EPISODES: ClassVar = Topic("teacher/episodes", EpisodeMark, Delivery.LOSSLESS, 256,
+                               "begin/end of each teaching episode (fold)")
     EVAL_LABELS: ClassVar = Topic("eval/labels", EvalLabel, Delivery.LOSSLESS, 4096,
                                   "ground truth, read only by evaluation")
 
@@ -308,6 +356,10 @@ class Keys:
 
     SCORES: ClassVar = Topic("memory/scores", RecognitionScore, Delivery.LOSSLESS, 4096,
                              "recognition before learning, +1/-1")
+    REGENERATION: ClassVar = Topic("memory/regeneration", RegenerationResult, Delivery.LOSSLESS, 1024,
+                                   "each regenerated motion and the effect it produced")
+    EPISODE_REPORTS: ClassVar = Topic("memory/episodes", EpisodeReport, Delivery.LOSSLESS, 256,
+                                      "the memory at the end of each episode")
     MEMORY_STATE: ClassVar = Topic("memory/state", MemoryState, Delivery.LATEST, 4,
                                    "WM/LTM sizes and maps after each change")
 

@@ -1,0 +1,1 @@
+"""The robot's body: the simulated NAO, its motors and senses, on the bus."""

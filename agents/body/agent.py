@@ -1,0 +1,174 @@
+"""Body agent: owns the physics world and turns motor commands into measured joint states.
+
+Commands (the teacher's hand guidance, joint trajectories to perform, a caress on the head)
+are executed one at a time, in arrival order, on the agent's worker thread (pybullet is not
+touched from the event loop). Every sample the body takes is published as a ``JointState``
+stamped with the body's own clock (sample count / rate), and each motion is bracketed by
+``MotionStatus`` begin/end carrying the stamps of its first and last sample.
+
+``time_scale`` paces the publication against the wall clock: 0 runs in lockstep (as fast as
+the physics goes; the recorded sequences are the same at any pace), 1 is real time.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Iterator
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from runtime.agent import Agent
+from runtime.schemas import (CameraFrame, CameraRequest, HandPathCommand, JointState, JointTrajectoryCommand, Keys,
+                             MotionStatus, TactileEvent, TouchRequest)
+from runtime.wire import Image
+from sim.nao import NaoSim, SimConfig
+from sim.nao_model import PERCEIVED_JOINTS
+from sim.recording import commanded_samples, guided_samples, resample_path, steps_per_sample
+
+
+class BodyParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    rate_hz: float = Field(default=50.0, gt=0, le=1000, description="joint-state (perception) rate")
+    time_step_s: float = Field(default=SimConfig.time_step_s, gt=0, le=0.05, description="physics step")
+    time_scale: float = Field(default=0.0, ge=0, description="0: lockstep, as fast as possible; 1: real time")
+    camera_rate_hz: float = Field(default=0.0, ge=0, description="head-camera frames per simulated second (0: off)")
+    camera_width: int = Field(default=160, gt=0, le=640)
+    camera_height: int = Field(default=120, gt=0, le=480)
+    max_points: int = Field(default=20_000, gt=1, description="longest accepted command, in samples")
+    batch: int = Field(default=10, ge=1, description="samples computed per worker call (lockstep speed)")
+
+
+Command = HandPathCommand | JointTrajectoryCommand | TouchRequest
+
+
+class BodyAgent(Agent):
+    Params = BodyParams
+    params: BodyParams
+
+    async def setup(self) -> None:
+        p = self.params
+        self.sim: NaoSim = await self.offload(NaoSim, SimConfig(time_step_s=p.time_step_s))
+        self.steps = steps_per_sample(p.rate_hz, p.time_step_s)
+        self.seq = 0
+        self.commands: asyncio.Queue[Command] = asyncio.Queue()
+        self.bus.subscribe(Keys.HAND_PATH, self._enqueue)
+        self.bus.subscribe(Keys.JOINT_TRAJECTORY, self._enqueue)
+        self.bus.subscribe(Keys.TOUCH, self._enqueue)
+        self.bus.serve(Keys.CAMERA_SNAPSHOT, self._snapshot)
+
+    async def teardown(self) -> None:
+        if hasattr(self, "sim"):
+            await self.offload(self.sim.close)
+
+    async def _enqueue(self, command: Command) -> None:
+        if isinstance(command, (HandPathCommand, JointTrajectoryCommand)):
+            data = command.points if isinstance(command, HandPathCommand) else command.positions
+            if len(data.shape) != 2 or data.shape[0] < 1 or data.shape[0] > self.params.max_points * self.steps:
+                raise ValueError(f"command {command.command_id}: shape {list(data.shape)} outside "
+                                 f"1..{self.params.max_points * self.steps} rows")
+        await self.commands.put(command)
+
+    async def _snapshot(self, request: CameraRequest) -> CameraFrame:
+        image = await self.offload(self.sim.camera_image, request.width, request.height)
+        return CameraFrame(stamp=self.stamp, source="body/head_camera", image=Image.from_bgr(image[:, :, ::-1]))
+
+    @property
+    def stamp(self) -> float:
+        return self.seq / self.params.rate_hz
+
+    async def run(self) -> None:
+        while True:
+            command = await self.commands.get()
+            if isinstance(command, TouchRequest):
+                await self._caress(command)
+            else:
+                await self._perform(command)
+
+    # ---- motions
+    def _start(self, command: HandPathCommand | JointTrajectoryCommand) -> Iterator[np.ndarray]:
+        """On the worker thread: reset to the command's start and return its sample iterator."""
+        if isinstance(command, HandPathCommand):
+            targets = resample_path(command.points.to_numpy(), command.rate_hz, self.params.time_step_s)
+            return guided_samples(self.sim, targets, command.start_pose, self.steps)
+        names = tuple(command.names)
+        if names != PERCEIVED_JOINTS:
+            raise ValueError(f"joint trajectory names {list(names)}; the body takes {list(PERCEIVED_JOINTS)}")
+        q = command.positions.to_numpy().astype(np.float64)
+        if not np.isfinite(q).all():
+            raise ValueError(f"command {command.command_id}: positions contain NaN or inf")
+        if command.rate_hz != self.params.rate_hz:
+            q = resample_path(q, command.rate_hz, 1.0 / self.params.rate_hz)
+        return commanded_samples(self.sim, q, self.steps)
+
+    def _take(self, samples: Iterator[np.ndarray], n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        out = []
+        for angles in samples:
+            out.append((angles, self.sim.hand_position()))
+            if len(out) == n:
+                break
+        return out
+
+    async def _perform(self, command: HandPathCommand | JointTrajectoryCommand) -> None:
+        guided = isinstance(command, HandPathCommand)
+        kind, by = ("guided", "teacher") if guided else ("commanded", command.by)
+        try:
+            samples = await self.offload(self._start, command)
+        except ValueError as exc:
+            self.bus.report_error(Keys.HAND_PATH.key(self.bus.namespace) if guided else
+                                  Keys.JOINT_TRAJECTORY.key(self.bus.namespace), str(exc))
+            return
+        first = self.stamp
+        wall0 = time.monotonic()
+        frames = 0
+        self.bus.publish(Keys.MOTION, MotionStatus(command_id=command.command_id, phase="begin", stamp=first,
+                                                   kind=kind, by=by))
+        while batch := await self.offload(self._take, samples, self.params.batch):
+            for angles, hand in batch:
+                last = self.stamp
+                self._publish_state(angles, hand)
+                frames += 1
+                await self._pace(wall0, last - first)
+        self.bus.publish(Keys.MOTION, MotionStatus(command_id=command.command_id, phase="end", stamp=last,
+                                                   kind=kind, by=by, frames=frames))
+
+    def _publish_state(self, angles: np.ndarray, hand: np.ndarray) -> None:
+        self.bus.publish(Keys.JOINT_STATES, JointState(
+            stamp=self.stamp, seq=self.seq, names=PERCEIVED_JOINTS, positions=tuple(float(a) for a in angles),
+            hand=(float(hand[0]), float(hand[1]), float(hand[2]))))
+        p = self.params
+        if p.camera_rate_hz and self.seq % max(1, round(p.rate_hz / p.camera_rate_hz)) == 0:
+            image = self.sim.camera_image(p.camera_width, p.camera_height)  # rare: inline is fine
+            self.bus.publish(Keys.BODY_CAMERA, CameraFrame(stamp=self.stamp, source="body/head_camera",
+                                                           image=Image.from_bgr(image[:, :, ::-1])))
+        self.seq += 1
+
+    async def _pace(self, wall0: float, sim_elapsed: float) -> None:
+        if self.params.time_scale > 0:
+            delay = wall0 + sim_elapsed / self.params.time_scale - time.monotonic()
+            if delay > 0:
+                await asyncio.sleep(delay)
+
+    # ---- the head's tactile sensor
+    def _caress_samples(self, request: TouchRequest) -> list[tuple[np.ndarray, np.ndarray, bool]]:
+        """Step the world through a caress; the arm holds still. Samples with contact state."""
+        sim = self.sim
+        strokes = max(1, round(request.duration_s / sim.config.caress_stroke_s))
+        sim.touch_head(strokes)
+        out = []
+        for _ in range(max(1, round(request.duration_s * self.params.rate_hz))):
+            sim.step(self.steps)
+            out.append((sim.perceived_angles(), sim.hand_position(), sim.tactile_pressed))
+        return out
+
+    async def _caress(self, request: TouchRequest) -> None:
+        pressed = False
+        for angles, hand, touching in await self.offload(self._caress_samples, request):
+            if touching != pressed:
+                pressed = touching
+                self.bus.publish(Keys.TACTILE, TactileEvent(stamp=self.stamp, pressed=pressed))
+            self._publish_state(angles, hand)
+        if pressed:
+            self.bus.publish(Keys.TACTILE, TactileEvent(stamp=self.stamp, pressed=False))

@@ -1,0 +1,180 @@
+"""Teacher agent: guides the robot's hand through its schedule and marks each demonstration.
+
+For every lesson: mark ``begin``, move the robot's hand along the gesture path (or, replaying a
+recording, send the recorded joint trajectory), wait until the body has finished the motion,
+mark ``end``, then wait for the robot's outcome before the next lesson (``wait_for``). The true
+action goes only to the evaluation key. At the end of each episode the teacher waits for the
+memory's episode report (the robot has shown what it learned) before the next one.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from agents.teacher.schedule import Episode, Lesson, build_schedule, dataset_labels
+from behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
+from behaviours.dataset import DemoDataset
+from behaviours.gestures import draw_variation
+from runtime.agent import Agent
+from runtime.schemas import (DemoMark, EpisodeMark, EpisodeReport, EvalLabel, HandPathCommand,
+                             JointTrajectoryCommand, Keys, MotionStatus, RecognitionScore, DemonstrationEvent)
+from runtime.wire import NDArray
+from sim.recording import demo_rng, guidance_path, start_posture
+
+
+class TeacherParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    per_action: int = Field(default=15, ge=1, description="demonstrations of each action")
+    seed: int = Field(default=0, description="seed of the demonstrations' variation (as cil record-demos)")
+    order_seed: int | None = Field(default=None, description="seed of split and order; default: seed")
+    concept_table: Path = Field(default=DEFAULT_TABLE_PATH, description="actions and concepts (Table I)")
+    actions: list[str] | None = Field(default=None, description="subset of the table's actions; default all")
+    protocol: Literal["folds", "train_all"] = "folds"
+    folds: int = Field(default=5, ge=2)
+    fold: int | None = Field(default=None, ge=0, description="play only this fold (0-based); default every fold")
+    source: Literal["guide", "replay"] = Field(
+        default="guide", description="guide: move the hand along gesture paths; replay: recorded joint trajectories")
+    dataset: Path | None = Field(default=None, description="record-demos file, for source = 'replay'")
+    rate_hz: float = Field(default=50.0, gt=0, description="the robot's perception rate")
+    path_rate_hz: float = Field(default=100.0, gt=0, description="rate of the hand path sent to the body")
+    pause_s: float = Field(default=0.0, ge=0, description="pause after each lesson")
+    wait_for: Literal["score", "demonstration", "motion-end"] = Field(
+        default="score", description="what ends a lesson: the memory's score, perception's event, the body's motion")
+    wait_for_agents: list[str] = Field(default_factory=lambda: ["body", "responder", "perception", "memory"])
+    startup_timeout_s: float = Field(default=60.0, gt=0)
+    lesson_timeout_s: float = Field(default=30.0, gt=0)
+    episode_timeout_s: float = Field(default=120.0, gt=0)
+    id_prefix: str = Field(default="", description="prefix of demonstration ids (a second teacher uses its own)")
+
+    @model_validator(mode="after")
+    def _replay_needs_dataset(self) -> "TeacherParams":
+        if self.source == "replay" and self.dataset is None:
+            raise ValueError("source = 'replay' needs dataset = '<file written by cil record-demos>'")
+        if self.fold is not None and self.fold >= self.folds:
+            raise ValueError(f"fold must be < folds ({self.folds}), got {self.fold}")
+        return self
+
+
+class TeacherAgent(Agent):
+    Params = TeacherParams
+    params: TeacherParams
+
+    async def setup(self) -> None:
+        p = self.params
+        table = load_concept_table(p.concept_table)
+        if p.source == "replay":
+            self.dataset: DemoDataset | None = await self.offload(DemoDataset.load, p.dataset)
+            labels = tuple((a, i) for i, a in enumerate(self.dataset.action))
+        else:
+            self.dataset = None
+            actions = tuple(p.actions) if p.actions else table.actions
+            unknown = [a for a in actions if a not in table.actions]
+            if unknown:
+                raise ValueError(f"actions {unknown} are not in the concept table {p.concept_table}")
+            labels = dataset_labels(actions, p.per_action)
+        self.episodes = build_schedule(labels, protocol=p.protocol, folds=p.folds, fold=p.fold,
+                                       seed=p.seed if p.order_seed is None else p.order_seed, id_prefix=p.id_prefix)
+        self._waiters: dict[tuple[str, str], asyncio.Future] = {}
+        self.bus.subscribe(Keys.MOTION, self._on_motion)
+        self.bus.subscribe(Keys.SCORES, self._on_score)
+        self.bus.subscribe(Keys.DEMONSTRATIONS, self._on_demonstration)
+        self.bus.subscribe(Keys.EPISODE_REPORTS, self._on_report)
+
+    # ---- outcomes the teacher waits for, keyed by (kind, id)
+    def _resolve(self, kind: str, ident: str, value: object) -> None:
+        future = self._waiters.pop((kind, ident), None)
+        if future is not None and not future.done():
+            future.set_result(value)
+
+    async def _on_motion(self, msg: MotionStatus) -> None:
+        self._resolve(f"motion-{msg.phase}", msg.command_id, msg)
+
+    async def _on_score(self, msg: RecognitionScore) -> None:
+        self._resolve("score", msg.demo_id, msg)
+
+    async def _on_demonstration(self, msg: DemonstrationEvent) -> None:
+        self._resolve("demonstration", msg.demo_id, msg)
+
+    async def _on_report(self, msg: EpisodeReport) -> None:
+        self._resolve("episode", msg.episode, msg)
+
+    def _expect(self, kind: str, ident: str) -> asyncio.Future:
+        future = asyncio.get_running_loop().create_future()
+        self._waiters[(kind, ident)] = future
+        return future
+
+    async def _await(self, future: asyncio.Future, timeout: float, what: str) -> object:
+        try:
+            return await asyncio.wait_for(future, timeout)
+        except TimeoutError as exc:
+            raise RuntimeError(f"{what} did not come within {timeout} s") from exc
+
+    # ---- the job
+    async def run(self) -> None:
+        await self._wait_for_agents()
+        total = sum(len(e.lessons) for e in self.episodes)
+        self.log.info("teaching %d demonstrations in %d episode(s)", total, len(self.episodes))
+        for episode in self.episodes:
+            await self._teach_episode(episode)
+        self.log.info("schedule done")
+
+    async def _wait_for_agents(self) -> None:
+        needed = set(self.params.wait_for_agents)
+        deadline = asyncio.get_running_loop().time() + self.params.startup_timeout_s
+        while not needed <= set(await self.bus.live_agents(timeout=0.5)):
+            if asyncio.get_running_loop().time() > deadline:
+                missing = needed - set(await self.bus.live_agents(timeout=0.5))
+                raise RuntimeError(f"agents {sorted(missing)} are not up after {self.params.startup_timeout_s} s")
+            await asyncio.sleep(0.2)
+
+    async def _teach_episode(self, episode: Episode) -> None:
+        p = self.params
+        waits_for_memory = p.wait_for == "score"
+        report = self._expect("episode", episode.name) if waits_for_memory else None
+        self.bus.publish(Keys.EPISODES, EpisodeMark(episode=episode.name, phase="begin", demos=len(episode.lessons)))
+        for number, lesson in enumerate(episode.lessons, 1):
+            await self._teach(episode.name, lesson)
+            if number % 20 == 0 or number == len(episode.lessons):
+                self.log.info("%s: %d/%d demonstrations", episode.name, number, len(episode.lessons))
+        self.bus.publish(Keys.EPISODES, EpisodeMark(episode=episode.name, phase="end", demos=len(episode.lessons)))
+        if report is not None:
+            await self._await(report, p.episode_timeout_s, f"the memory's report of episode {episode.name}")
+
+    async def _teach(self, episode: str, lesson: Lesson) -> None:
+        p = self.params
+        command = await self.offload(self._command_for, lesson)
+        began = self._expect("motion-begin", lesson.demo_id)
+        ended = self._expect("motion-end", lesson.demo_id)
+        outcome = ended if p.wait_for == "motion-end" else self._expect(p.wait_for, lesson.demo_id)
+        self.bus.publish(Keys.EVAL_LABELS, EvalLabel(demo_id=lesson.demo_id, action=lesson.action,
+                                                     split="train" if lesson.learn else "test"))
+        topic = Keys.HAND_PATH if isinstance(command, HandPathCommand) else Keys.JOINT_TRAJECTORY
+        self.bus.publish(topic, command)
+        # The teacher holds the arm: its marks carry the body's own clock, so a segmenter can
+        # cut the joint stream exactly, whatever order the messages arrive in.
+        for future, phase in ((began, "begin"), (ended, "end")):
+            status: MotionStatus = await self._await(future, p.lesson_timeout_s,
+                                                     f"the body's motion {phase} for {lesson.demo_id}")
+            self.bus.publish(Keys.DEMO_MARKS, DemoMark(demo_id=lesson.demo_id, phase=phase, stamp=status.stamp,
+                                                       episode=episode, learn=lesson.learn))
+        await self._await(outcome, p.lesson_timeout_s, f"the {p.wait_for} of {lesson.demo_id}")
+        if p.pause_s:
+            await asyncio.sleep(p.pause_s)
+
+    def _command_for(self, lesson: Lesson) -> HandPathCommand | JointTrajectoryCommand:
+        p = self.params
+        if self.dataset is not None:
+            return JointTrajectoryCommand(command_id=lesson.demo_id, rate_hz=self.dataset.rate_hz,
+                                          names=self.dataset.joints, by="teacher",
+                                          positions=NDArray.from_numpy(self.dataset.sequences[lesson.index]))
+        variation = draw_variation(lesson.action, demo_rng(p.seed, lesson.action, lesson.repetition))
+        points = guidance_path(lesson.action, variation, p.rate_hz, 1.0 / p.path_rate_hz)
+        return HandPathCommand(command_id=lesson.demo_id, rate_hz=p.path_rate_hz,
+                               points=NDArray.from_numpy(np.asarray(points, dtype=np.float64)),
+                               start_pose=start_posture(variation))

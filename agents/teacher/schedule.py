@@ -1,0 +1,60 @@
+"""What the teacher demonstrates, in which order, and which demonstrations are held out.
+
+Pure: a schedule is a list of episodes, each a list of lessons. The teaching protocol is the
+paper's k-fold cross-validation: a fold's training demonstrations in a seeded shuffled order,
+then its held-out ones, recognised but not learned. Demonstration ``i`` of the (virtual)
+dataset is repetition ``i // n_actions`` of action ``i % n_actions``, exactly as
+``cil record-demos`` records it, so the live teacher and the offline experiment see the same
+demonstrations in the same order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from behaviours.protocol import fold_plan
+
+
+@dataclass(frozen=True)
+class Lesson:
+    demo_id: str
+    index: int  # position in the (virtual) dataset
+    action: str
+    repetition: int
+    learn: bool
+
+
+@dataclass(frozen=True)
+class Episode:
+    name: str
+    lessons: tuple[Lesson, ...]
+
+
+def dataset_labels(actions: tuple[str, ...], per_action: int) -> tuple[tuple[str, int], ...]:
+    """(action, repetition) of each demonstration, in recording order (round-robin)."""
+    return tuple((actions[i % len(actions)], i // len(actions)) for i in range(per_action * len(actions)))
+
+
+def _lessons(prefix: str, labels: tuple[tuple[str, int], ...], order: list[int], learn: bool) -> list[Lesson]:
+    return [Lesson(f"{prefix}-{i:04d}", i, labels[i][0], labels[i][1], learn) for i in order]
+
+
+def build_schedule(labels: tuple[tuple[str, int], ...], *, protocol: str, folds: int, fold: int | None,
+                   seed: int, id_prefix: str = "") -> tuple[Episode, ...]:
+    """Episodes for ``protocol``: 'folds' (k-fold, one episode per fold, or only ``fold``) or
+    'train_all' (one episode learning every demonstration in a seeded shuffled order)."""
+    actions = tuple(a for a, _ in labels)
+    if protocol == "train_all":
+        order = fold_plan(actions, 1, seed)[0].train_order
+        return (Episode(f"{id_prefix}all", tuple(_lessons(f"{id_prefix}all", labels, order, True))),)
+    if protocol != "folds":
+        raise ValueError(f"Unknown protocol {protocol!r}; use 'folds' or 'train_all'")
+    plans = fold_plan(actions, folds, seed)
+    chosen = range(folds) if fold is None else [fold]
+    episodes = []
+    for k in chosen:
+        name = f"{id_prefix}fold{k + 1}"
+        plan = plans[k]
+        episodes.append(Episode(name, tuple(_lessons(name, labels, plan.train_order, True)
+                                            + _lessons(name, labels, plan.test, False))))
+    return tuple(episodes)
