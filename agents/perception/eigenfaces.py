@@ -1,0 +1,76 @@
+"""Eigenfaces (Turk & Pentland 1991) for facial expressions: PCA face space + nearest neighbour.
+
+The paper reads the third agent's expression with "the simple algorithm of Eigenfaces". Crops
+are flattened, mean-subtracted and projected onto the top principal components of a labelled
+gallery; a new crop takes the label of its nearest gallery face ("nearest_neighbour") or of
+the nearest class mean ("class_mean") in that space. Pure numpy; deterministic because the SVD
+of the same gallery is the same.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+RULES = frozenset({"nearest_neighbour", "class_mean"})
+
+
+class EigenfaceClassifier:
+    """Face-space classifier. `train` learns the space; `predict` labels one crop.
+
+    Learned state ends in ``_``: ``mean_`` (D,), ``components_`` (K, D), ``labels_``
+    (class names), and the gallery's (or class means') coordinates ``points_`` (M, K) with
+    their class indices ``point_labels_`` (M,).
+    """
+
+    def __init__(self, rule: str = "nearest_neighbour") -> None:
+        if rule not in RULES:
+            raise ValueError(f"Unknown rule {rule!r}; known: {sorted(RULES)}")
+        self.rule = rule
+
+    def train(self, crops: Sequence[np.ndarray], labels: Sequence[str], n_components: int) -> "EigenfaceClassifier":
+        """Learn the face space from equally sized crops and their labels; returns self."""
+        if len(crops) != len(labels):
+            raise ValueError(f"train: {len(crops)} crops but {len(labels)} labels")
+        names = sorted(set(labels))
+        if len(names) < 2:
+            raise ValueError(f"train: needs at least 2 classes, got {names}")
+        data = np.stack([np.asarray(c, dtype=np.float64).ravel() for c in crops])
+        if not 1 <= n_components <= min(data.shape):
+            raise ValueError(f"n_components must be in [1, {min(data.shape)}], got {n_components}")
+        self.mean_ = data.mean(axis=0)
+        # Rows of vt are the eigenfaces, by decreasing variance (cf. cv2.PCACompute2).
+        _, _, vt = np.linalg.svd(data - self.mean_, full_matrices=False)
+        self.components_ = vt[:n_components]
+        self.labels_ = tuple(names)
+        index = np.array([names.index(label) for label in labels])
+        coords = self.project(data)
+        if self.rule == "class_mean":
+            self.points_ = np.stack([coords[index == k].mean(axis=0) for k in range(len(names))])
+            self.point_labels_ = np.arange(len(names))
+        else:
+            self.points_ = coords
+            self.point_labels_ = index
+        return self
+
+    def project(self, crops: np.ndarray) -> np.ndarray:
+        """Face-space coordinates (N, K) of flattened crops (N, D) or one crop (any 2-D shape)."""
+        flat = np.asarray(crops, dtype=np.float64).reshape(-1, self.mean_.size)
+        return (flat - self.mean_) @ self.components_.T
+
+    def predict(self, crop: np.ndarray) -> tuple[str, float]:
+        """(label, confidence): the nearest class and how clearly it beats the runner-up.
+
+        Confidence is (d2 - d1) / (d2 + d1) in [0, 1], with d1 the distance to the winning
+        class and d2 to the nearest other class: 0 when the two tie, 1 on an exact match.
+        """
+        if not hasattr(self, "components_"):
+            raise RuntimeError("EigenfaceClassifier: call train() before predict()")
+        dist = np.linalg.norm(self.points_ - self.project(crop), axis=1)
+        per_class = np.full(len(self.labels_), np.inf)
+        np.minimum.at(per_class, self.point_labels_, dist)
+        order = np.argsort(per_class)
+        d1, d2 = per_class[order[0]], per_class[order[1]]
+        confidence = float((d2 - d1) / (d2 + d1)) if d2 > 0 else 0.0
+        return self.labels_[order[0]], confidence

@@ -1,0 +1,86 @@
+"""The robot's expression reader: camera frame -> face -> crop -> Eigenfaces -> expression.
+
+The robot learns what the third agent's expressions look like from a gallery it renders for
+itself at start-up, with its own seed (the paper's robot had a labelled face set; ours draws
+one). Gallery frames go through the same detector and crop as live frames, so training and
+recognition see identically normalised faces.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.perception.detector import (
+    DEFAULT_CROP,
+    DEFAULT_DETECTOR,
+    CropParams,
+    SkinDetectorParams,
+    crop_face,
+    locate_face,
+)
+from agents.perception.eigenfaces import EigenfaceClassifier
+from agents.responder.faces import DEFAULT_SIZE, Size, render_view
+from behaviours.concepts import EXPRESSIONS
+
+
+@dataclass(frozen=True)
+class ExpressionParams:
+    """Settings of the expression reader (defaults measured in docs/perception.md)."""
+
+    seed: int = 1000
+    per_expression: int = 150
+    n_components: int = 50
+    rule: str = "nearest_neighbour"
+    frame_size: Size = DEFAULT_SIZE
+    detector: SkinDetectorParams = DEFAULT_DETECTOR
+    crop: CropParams = DEFAULT_CROP
+
+
+DEFAULT_EXPRESSION_PARAMS = ExpressionParams()
+
+
+def build_gallery(
+    seed: int,
+    per_expression: int,
+    size: Size = DEFAULT_SIZE,
+    detector: SkinDetectorParams = DEFAULT_DETECTOR,
+    crop: CropParams = DEFAULT_CROP,
+) -> tuple[list[np.ndarray], list[str]]:
+    """`per_expression` labelled crops of each expression, rendered and cut out like live frames.
+
+    A frame whose face the detector misses is replaced by a fresh one, so every expression
+    gets exactly `per_expression` crops.
+    """
+    rng = np.random.default_rng(seed)
+    crops: list[np.ndarray] = []
+    labels: list[str] = []
+    for expression in EXPRESSIONS:
+        kept = 0
+        while kept < per_expression:
+            frame, _ = render_view(expression, rng, size)
+            face = locate_face(frame, detector)
+            if face is not None:
+                crops.append(crop_face(frame, face, crop))
+                labels.append(expression)
+                kept += 1
+    return crops, labels
+
+
+class ExpressionRecogniser:
+    """Detect, crop and classify: the whole expression pipeline, trained at construction."""
+
+    def __init__(self, params: ExpressionParams = DEFAULT_EXPRESSION_PARAMS) -> None:
+        self.params = params
+        crops, labels = build_gallery(
+            params.seed, params.per_expression, params.frame_size, params.detector, params.crop
+        )
+        self.classifier = EigenfaceClassifier(params.rule).train(crops, labels, params.n_components)
+
+    def recognise_expression(self, frame: np.ndarray) -> tuple[str | None, float]:
+        """(expression, confidence in [0, 1]) of the face in a BGR frame; (None, 0.0) if no face."""
+        face = locate_face(frame, self.params.detector)
+        if face is None:
+            return None, 0.0
+        return self.classifier.predict(crop_face(frame, face, self.params.crop))
