@@ -63,7 +63,7 @@ class Agent:
         self.log = bus.log
         self.started_at = time.time()
         self._stop = asyncio.Event()
-        self._executor: Executor | None = None
+        self._lanes: dict[str, Executor] = {}
 
     # ---- lifecycle hooks
     async def setup(self) -> None:
@@ -81,24 +81,27 @@ class Agent:
         """Ask ``run`` to return (for agents that use the default ``run``)."""
         self._stop.set()
 
-    async def offload(self, fn: Callable[..., R], *args: Any, **kwargs: Any) -> R:
-        """Run CPU-heavy or blocking ``fn`` off the event loop, in this agent's worker thread.
+    async def offload(self, fn: Callable[..., R], *args: Any, lane: str = "work", **kwargs: Any) -> R:
+        """Run CPU-heavy or blocking ``fn`` off the event loop, on the worker thread of ``lane``.
 
-        One worker thread per agent keeps heavy jobs ordered (numpy, hmmlearn and pybullet
-        release the GIL in their kernels, so the loop stays responsive meanwhile).
+        Each lane is one thread, so jobs of a lane run in the order given (pybullet, for one,
+        must stay on one thread); separate lanes run side by side, e.g. recognition stays
+        quick while a consolidation occupies another lane. numpy, hmmlearn's kernels and
+        pybullet release the GIL, so the loop keeps answering meanwhile.
         """
-        if self._executor is None:
-            self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"{self.name}-work")
+        executor = self._lanes.get(lane)
+        if executor is None:
+            executor = self._lanes[lane] = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"{self.name}-{lane}")
         loop = asyncio.get_running_loop()
-        return await loop.run_in_executor(self._executor, functools.partial(fn, *args, **kwargs))
+        return await loop.run_in_executor(executor, functools.partial(fn, *args, **kwargs))
 
     def info(self) -> AgentInfo:
         return AgentInfo(name=self.name, cls=self.context.cls_path, pid=os.getpid(), host=socket.gethostname(),
                          started_at=self.started_at, uptime_s=time.time() - self.started_at)
 
     def _shutdown_executor(self) -> None:
-        if self._executor is not None:
-            self._executor.shutdown(wait=False, cancel_futures=True)
+        for executor in self._lanes.values():
+            executor.shutdown(wait=False, cancel_futures=True)
 
 
 def open_session(settings: ZenohSettings) -> zenoh.Session:

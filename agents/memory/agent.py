@@ -1,0 +1,246 @@
+"""Memory agent: the concept memory on the bus, learning in order, consolidating in the background.
+
+Each demonstration event is first recognised (the paper's +1/-1 score, published), then
+learned. Learning is strictly in arrival order on the ``learn`` lane, and a consolidation
+(clustering a concept's HMMs) runs there on a copy of the memory while the loop keeps
+recognising new demonstrations and answering requests against the last settled memory; the
+learned state replaces it only when the work is done. So the memory ends up exactly as the
+offline experiment's, demonstration for demonstration, while nothing waits on a clustering.
+
+Held-out demonstrations (``learn = false``) are recognised once everything before them is
+learned, as the offline experiment classifies its test fold with the final memory.
+
+Episodes (folds): at ``begin`` the memory starts afresh; at ``end`` the robot regenerates a
+motion for each concept, performs it, and sees whether the third agent reacts with that effect;
+then it publishes an ``EpisodeReport``. After every change the memory is saved atomically.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from agents.memory.memory import ConceptMemory
+from agents.memory.params import MemoryParams
+from runtime.agent import Agent
+from runtime.schemas import (ConceptState, DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, GenerateReply,
+                             GenerateRequest, JointTrajectoryCommand, Keys, MemoryState, RecognitionScore,
+                             RecognizeReply, RecognizeRequest, RegenerationResult, SnapshotReply)
+from runtime.wire import NDArray
+
+
+class MemoryAgentParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    memory: MemoryParams = Field(default_factory=MemoryParams)
+    seed: int = Field(default=0, ge=0, description="seed of each episode's memory (as cil experiment)")
+    snapshot: Path = Field(default=Path("memory.npz"), description="saved after each change; relative: run folder")
+    restore: bool = Field(default=True, description="load the snapshot at start when it exists")
+    rate_hz: float = Field(default=50.0, gt=0, description="rate of generated motions")
+    regenerate: bool = Field(default=True, description="perform each concept at the end of an episode")
+    regeneration_timeout_s: float = Field(default=30.0, gt=0)
+
+
+@dataclass
+class _Learn:
+    event: DemonstrationEvent
+
+
+@dataclass
+class _Test:
+    event: DemonstrationEvent
+
+
+@dataclass
+class _Episode:
+    mark: EpisodeMark
+
+
+class MemoryAgent(Agent):
+    Params = MemoryAgentParams
+    params: MemoryAgentParams
+
+    async def setup(self) -> None:
+        p = self.params
+        self.snapshot_path = p.snapshot if p.snapshot.is_absolute() else Path(self.context.run_dir) / p.snapshot
+        self.memory = ConceptMemory(p.memory, seed=p.seed)
+        self.episode = "default"
+        self.demonstrations = 0
+        self.last_event = "started"
+        self.consolidating = False
+        self.joints: tuple[str, ...] = ()  # names of the sequences' columns, from the demonstrations
+        if p.restore and self.snapshot_path.exists():
+            await self.offload(self._restore)
+        self.work: asyncio.Queue[_Learn | _Test | _Episode] = asyncio.Queue()
+        self._self_motions: dict[str, asyncio.Future[DemonstrationEvent]] = {}
+        self.bus.subscribe(Keys.DEMONSTRATIONS, self._on_demonstration)
+        self.bus.subscribe(Keys.EPISODES, self._on_episode)
+        self.bus.serve(Keys.RECOGNIZE, self._recognize_request)
+        self.bus.serve(Keys.GENERATE, self._generate_request)
+        self.bus.serve(Keys.SNAPSHOT, self._snapshot_request)
+
+    # ---- arrivals (the loop): recognise now, learn in order
+    async def _on_demonstration(self, event: DemonstrationEvent) -> None:
+        if event.source == "self":
+            waiter = self._self_motions.pop(event.demo_id, None)
+            if waiter is not None and not waiter.done():
+                waiter.set_result(event)
+            return
+        self.joints = self.joints or tuple(event.joints)
+        if event.learn:
+            await self._score(event, self.memory, learned=event.effect is not None)
+            await self.work.put(_Learn(event))
+        else:
+            await self.work.put(_Test(event))
+
+    async def _on_episode(self, mark: EpisodeMark) -> None:
+        await self.work.put(_Episode(mark))
+
+    async def _score(self, event: DemonstrationEvent, memory: ConceptMemory, learned: bool) -> None:
+        x = event.sequence.to_numpy()
+        rec = await self.offload(memory.recognize, x, lane="recognize")
+        score = 0 if event.effect is None else (1 if rec.effect == event.effect else -1)
+        self.bus.publish(Keys.SCORES, RecognitionScore(
+            demo_id=event.demo_id, episode=event.episode, predicted=rec.effect, effect=event.effect, score=score,
+            log_likelihood=rec.log_likelihood if np.isfinite(rec.log_likelihood) else None, learned=learned))
+
+    # ---- the learner (one task, strictly in order)
+    async def run(self) -> None:
+        while True:
+            item = await self.work.get()
+            if isinstance(item, _Learn):
+                await self._learn(item.event)
+            elif isinstance(item, _Test):
+                await self._score(item.event, self.memory, learned=False)
+            elif item.mark.phase == "begin":
+                await self._begin_episode(item.mark)
+            else:
+                await self._end_episode(item.mark)
+
+    async def _learn(self, event: DemonstrationEvent) -> None:
+        if event.effect is None:
+            self.last_event = f"{event.demo_id}: effect unknown, not learned"
+            self._publish_state()
+            return
+        x = event.sequence.to_numpy()
+        learner = self.memory.copy()
+        try:
+            result = await self.offload(learner.observe, x, event.effect, consolidate=False, lane="learn")
+        except ValueError as exc:
+            self.bus.report_error(Keys.DEMONSTRATIONS.key(self.bus.namespace), f"{event.demo_id}: {exc}")
+            return
+        self.memory = learner
+        self.demonstrations += 1
+        self.last_event = f"{event.demo_id}: {result.outcome} ({event.effect})"
+        if learner.needs_consolidation(event.effect):
+            self.consolidating = True
+            self._publish_state()
+            consolidator = learner.copy()
+            outcome = await self.offload(consolidator.consolidate, event.effect, lane="learn")
+            self.memory = consolidator
+            self.consolidating = False
+            formed = len(outcome.formed) if outcome is not None else 0
+            self.last_event += f"; consolidated {event.effect}: {formed} cluster(s) formed"
+        await self._save()
+        self._publish_state()
+
+    async def _begin_episode(self, mark: EpisodeMark) -> None:
+        if mark.episode == self.episode and self.demonstrations:
+            return  # restored mid-episode: carry on with what was learned
+        self.memory = ConceptMemory(self.params.memory, seed=self.params.seed)
+        self.episode, self.demonstrations = mark.episode, 0
+        self.last_event = f"episode {mark.episode} begins"
+        await self._save()
+        self._publish_state()
+
+    async def _end_episode(self, mark: EpisodeMark) -> None:
+        results = []
+        if self.params.regenerate:
+            for effect in self.memory.effects:
+                results.append(await self._regenerate(mark.episode, effect))
+        distances = await self.offload(self.memory.prototype_distances, lane="learn")
+        self.bus.publish(Keys.EPISODE_REPORTS, EpisodeReport(
+            episode=mark.episode, demonstrations=self.demonstrations, wm_size=self.memory.wm_size,
+            ltm_size=self.memory.ltm_size, prototypes_per_effect=self.memory.prototypes_per_effect(),
+            prototype_effects=distances.effects, prototype_distances=NDArray.from_numpy(distances.distances),
+            regeneration=tuple(results)))
+        await self.offload(self._save_copy, self.snapshot_path.with_name(f"memory-{mark.episode}.npz"), lane="learn")
+        self.last_event = f"episode {mark.episode} ends"
+        self._publish_state()
+
+    async def _regenerate(self, episode: str, effect: str) -> RegenerationResult:
+        """Perform a motion generated for ``effect``; the reaction it gets is what it produced."""
+        motion = await self.offload(self.memory.generate, effect, lane="learn")
+        command_id = f"{episode}-regen-{effect}"
+        seen = asyncio.get_running_loop().create_future()
+        self._self_motions[command_id] = seen
+        self.bus.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
+            command_id=command_id, rate_hz=self.params.rate_hz, names=self.joints, by="robot",
+            positions=NDArray.from_numpy(np.asarray(motion, dtype=np.float64))))
+        try:
+            event = await asyncio.wait_for(seen, self.params.regeneration_timeout_s)
+            produced = event.effect
+        except TimeoutError:
+            self._self_motions.pop(command_id, None)
+            produced = None
+        result = RegenerationResult(episode=episode, effect=effect, command_id=command_id, produced=produced,
+                                    success=produced == effect)
+        self.bus.publish(Keys.REGENERATION, result)
+        return result
+
+    # ---- state, persistence
+    def state(self) -> MemoryState:
+        m = self.memory
+        wm, ltm = m.exemplars_per_effect(), m.prototypes_per_effect()
+        return MemoryState(
+            demonstrations=self.demonstrations, wm_size=m.wm_size, ltm_size=m.ltm_size,
+            concepts=tuple(ConceptState(effect=e, exemplars=wm[e], prototypes=ltm[e]) for e in m.effects),
+            c_w=m.exemplar_concepts(), c_l=m.prototype_concepts(), last_event=self.last_event,
+            consolidating=self.consolidating)
+
+    def _publish_state(self) -> None:
+        self.bus.publish(Keys.MEMORY_STATE, self.state())
+
+    async def _save(self) -> None:
+        await self.offload(self._save_copy, self.snapshot_path, lane="learn")
+
+    def _save_copy(self, path: Path) -> None:
+        """Write the memory and its sidecar atomically: a crash leaves the old or the new, whole."""
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        self.memory.save(tmp)
+        os.replace(tmp, path)
+        side = path.with_suffix(".json")
+        side_tmp = side.with_name(side.name + ".tmp")
+        side_tmp.write_text(json.dumps({"episode": self.episode, "demonstrations": self.demonstrations,
+                                        "joints": list(self.joints)}))
+        os.replace(side_tmp, side)
+
+    def _restore(self) -> None:
+        self.memory = ConceptMemory.load(self.snapshot_path)
+        side = json.loads(self.snapshot_path.with_suffix(".json").read_text())
+        self.episode, self.demonstrations = side["episode"], int(side["demonstrations"])
+        self.joints = tuple(side["joints"])
+        self.last_event = f"restored {self.snapshot_path.name}: episode {self.episode}"
+        self.log.info("%s", self.last_event)
+
+    # ---- requests
+    async def _recognize_request(self, request: RecognizeRequest) -> RecognizeReply:
+        rec = await self.offload(self.memory.recognize, request.sequence.to_numpy(), lane="recognize")
+        return RecognizeReply(effect=rec.effect,
+                              log_likelihood=rec.log_likelihood if np.isfinite(rec.log_likelihood) else None)
+
+    async def _generate_request(self, request: GenerateRequest) -> GenerateReply:
+        motion = await self.offload(self.memory.generate, request.effect, lane="recognize")
+        return GenerateReply(effect=request.effect, rate_hz=self.params.rate_hz, joints=self.joints,
+                             positions=NDArray.from_numpy(np.asarray(motion, dtype=np.float64)))
+
+    async def _snapshot_request(self, _: Empty) -> SnapshotReply:
+        await self._save()
+        return SnapshotReply(state=self.state(), path=str(self.snapshot_path))
