@@ -37,7 +37,11 @@ def pseudo_distances(
 
 
 def symmetric(distances: np.ndarray) -> np.ndarray:
-    """Eq. 9: D_s = (D(l1, l2) + D(l2, l1)) / 2, with an exact zero diagonal."""
-    sym = (distances + distances.T) / 2.0
+    """Eq. 9: D_s = (D(l1, l2) + D(l2, l1)) / 2, zero on the diagonal and never negative.
+
+    Eq. 8 estimates a divergence rate, which is >= 0; a negative average can only come from
+    sampling noise between near-identical models, so it is read as 0 (identical).
+    """
+    sym = np.maximum((distances + distances.T) / 2.0, 0.0)
     np.fill_diagonal(sym, 0.0)
     return sym

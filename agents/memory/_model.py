@@ -8,6 +8,7 @@ covariance type.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,13 +71,13 @@ class GaussianHmm:
     def sample(self, length: int, rng: np.random.Generator) -> np.ndarray:
         """Draw one (length, D) observation sequence; the pseudo-distance of eq. 8 needs these."""
         chol = np.linalg.cholesky(self.covars)
-        states = np.empty(length, dtype=np.int64)
-        cum_start = np.cumsum(self.startprob)
-        cum_trans = np.cumsum(self.transmat, axis=1)
-        uniforms = rng.random(length)
-        states[0] = min(np.searchsorted(cum_start, uniforms[0], side="right"), self.n_states - 1)
-        for t in range(1, length):
-            row = cum_trans[states[t - 1]]
-            states[t] = min(np.searchsorted(row, uniforms[t], side="right"), self.n_states - 1)
+        cum_trans = np.cumsum(self.transmat, axis=1).tolist()  # lists: bisect beats numpy per step
+        uniforms = rng.random(length).tolist()
+        last = self.n_states - 1
+        state = min(bisect.bisect_right(np.cumsum(self.startprob).tolist(), uniforms[0]), last)
+        states = [state]
+        for u in uniforms[1:]:
+            state = min(bisect.bisect_right(cum_trans[state], u), last)
+            states.append(state)
         noise = rng.standard_normal((length, self.n_dims))
         return self.means[states] + np.einsum("tde,te->td", chol[states], noise)

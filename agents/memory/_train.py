@@ -17,6 +17,9 @@ from hmmlearn.hmm import GaussianHMM
 from agents.memory._model import GaussianHmm
 from agents.memory.params import MemoryParams
 
+#: hmmlearn's scaled forward-backward is about 3x faster than its log-space one but raises
+#: ValueError when a frame underflows in every state; the log-space pass then takes over.
+_IMPLEMENTATIONS = ("scaling", "log")
 #: Below this posterior mass a state is treated as unvisited and keeps its previous mean.
 _UNVISITED_MASS = 1e-10
 
@@ -94,21 +97,27 @@ def fit_hmm(sequences: Sequence[np.ndarray], params: MemoryParams) -> GaussianHm
         startprob[:] = 1.0 / n_states
     transmat = _initial_transmat(n_states, mean_duration, params.topology)
 
-    hmm = _FlooredGaussianHMM(
-        n_components=n_states,
-        covariance_type=params.covariance_type,
-        min_covar=params.min_covar,
-        n_iter=params.n_iter,
-        tol=params.tol,
-        init_params="",
-        params="tmc" if params.topology == "left_to_right" else "stmc",
-    )
-    hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
-    if params.n_iter > 0:
-        hmm.fit(np.concatenate(centred), lengths=[len(s) for s in centred])
-    return GaussianHmm(
-        startprob=hmm.startprob_,
-        transmat=hmm.transmat_,
-        means=hmm.means_ + offset,
-        covars=hmm.covars_,
-    )
+    lengths = [len(s) for s in centred]
+    failure: ValueError | None = None
+    for implementation in _IMPLEMENTATIONS:
+        hmm = _FlooredGaussianHMM(
+            n_components=n_states,
+            covariance_type=params.covariance_type,
+            min_covar=params.min_covar,
+            n_iter=params.n_iter,
+            tol=params.tol,
+            init_params="",
+            params="tmc" if params.topology == "left_to_right" else "stmc",
+            implementation=implementation,
+            covars_prior=0.0,  # the variance floor is the only regulariser: EM stays monotone
+        )
+        hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
+        try:
+            if params.n_iter > 0:
+                hmm.fit(np.concatenate(centred), lengths=lengths)
+            return GaussianHmm(
+                startprob=hmm.startprob_, transmat=hmm.transmat_, means=hmm.means_ + offset, covars=hmm.covars_
+            )
+        except ValueError as exc:  # scaling underflowed: try the next implementation
+            failure = exc
+    raise ValueError(f"Baum-Welch failed on {len(sequences)} sequence(s): {failure}")

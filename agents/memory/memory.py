@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.memory import _storage
+from agents.memory._blas import single_blas_thread
 from agents.memory._cluster import complete_link_clusters, cutoff, qualifies
 from agents.memory._distance import pseudo_distances, symmetric
 from agents.memory._forward import ModelBank
@@ -118,6 +119,7 @@ class ConceptMemory:
 
     # ----- learning (III-A) -----
 
+    @single_blas_thread
     def observe(self, x: object, effect: str, *, consolidate: bool = True) -> ObserveResult:
         """Learn one demonstration ``x`` (T, D) whose perceived effect is ``effect``.
 
@@ -155,6 +157,7 @@ class ConceptMemory:
         self._state = s
         return ObserveResult(effect, "new_exemplar", element.id, None, score, ll_min, consolidation)
 
+    @single_blas_thread
     def consolidate(self, effect: str) -> ConsolidationResult | None:
         """Cluster one concept's exemplars and prototypes now (None: fewer than two HMMs)."""
         effect = as_effect(effect)
@@ -168,6 +171,7 @@ class ConceptMemory:
 
     # ----- recall (III-B) -----
 
+    @single_blas_thread
     def recognize(self, x: object) -> Recognition:
         """The effect of the most probable HMM for ``x``; effect None and -inf on an empty memory."""
         s = self._state
@@ -185,6 +189,7 @@ class ConceptMemory:
         winner = candidates[best]
         return Recognition(winner.effect, float(lls[best]), winner.id, best < len(s.ltm), scores)
 
+    @single_blas_thread
     def generate(self, effect: str, prototype: int | None = None) -> np.ndarray:
         """A smooth (T', D) motion for ``effect`` from one of its prototypes.
 
@@ -204,6 +209,7 @@ class ConceptMemory:
             chosen = max(pool, key=lambda e: len(e.members))
         return generate_motion(chosen.model, chosen.members, self._state.params.generation_smoothing)
 
+    @single_blas_thread
     def prototype_distances(self) -> PrototypeDistances:
         """Eq. 9 among all LTM prototypes (seeded by their ids), for classical MDS."""
         s = self._state

@@ -1,0 +1,227 @@
+"""ConceptMemory's learning and recall (section III) on small crafted demonstrations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.memory import ConceptMemory, MemoryParams
+from agents.memory.synthetic import gesture, synthetic_dataset
+from behaviours.concepts import ConceptTable
+
+#: One cluster for everything: the cut-off mu + 10 sigma is above every distance.
+ONE_CLUSTER = MemoryParams(k_cutoff=-10.0)
+
+
+def _wave(shape: str, frames: int = 120, noise: float = 0.0, seed: int = 0) -> np.ndarray:
+    """Clearly different 2-D motions: a rising ramp, a full sine period, or a fast oscillation."""
+    t = np.linspace(0.0, 1.0, frames)[:, None]
+    base = {
+        "ramp": np.hstack([t, 1 - t]),
+        "sine": np.hstack([np.sin(2 * np.pi * t), np.cos(2 * np.pi * t)]),
+        "fast": np.hstack([np.sin(8 * np.pi * t), 0.5 * t]),
+    }[shape]
+    return base + noise * np.random.default_rng(seed).normal(size=base.shape)
+
+
+def _memory_with_prototype(params: MemoryParams = ONE_CLUSTER) -> ConceptMemory:
+    memory = ConceptMemory(params, seed=0)
+    for k in range(params.num_th + 1):
+        memory.observe(_wave("sine", noise=0.05, seed=k), "happy")
+    assert memory.ltm_size == 1 and memory.wm_size == 0
+    return memory
+
+
+def test_unseen_effect_makes_an_exemplar_and_a_concept() -> None:
+    memory = ConceptMemory(seed=0)
+    result = memory.observe(_wave("ramp"), "angry")
+    assert result.outcome == "new_concept"
+    assert (memory.wm_size, memory.ltm_size, memory.effects) == (1, 0, ("angry",))
+    assert memory.exemplar_concepts() == ("angry",) and memory.prototype_concepts() == ()
+    second = memory.observe(_wave("ramp", noise=0.01), "angry")  # concept known, no prototype yet
+    assert second.outcome == "new_exemplar" and second.log_likelihood is None
+    assert memory.exemplars_per_effect() == {"angry": 2}
+
+
+def test_consolidation_past_num_th_turns_exemplars_into_a_prototype() -> None:
+    memory = ConceptMemory(ONE_CLUSTER, seed=0)
+    results = [memory.observe(_wave("sine", noise=0.05, seed=k), "happy") for k in range(4)]
+    assert all(r.consolidation is None for r in results[:3])  # 3 exemplars do not exceed Num_th = 3
+    consolidation = results[3].consolidation
+    assert consolidation is not None and len(consolidation.formed) == 1
+    formed = consolidation.formed[0]
+    assert len(formed.exemplar_ids) == 4 and formed.prototype_ids == ()
+    assert memory.prototype_concepts() == ("happy",) and memory.wm_size == 0
+    assert memory.snapshot()["concepts"]["happy"]["prototypes"][0]["members"] == 4
+
+
+def test_prototype_absorbs_a_likely_demonstration_and_retrains() -> None:
+    memory = _memory_with_prototype()
+    before = memory.snapshot()["concepts"]["happy"]["prototypes"][0]
+    result = memory.observe(_wave("sine"), "happy")  # the noise-free motion beats every noisy member
+    assert result.outcome == "absorbed" and result.prototype_index == 0
+    assert result.log_likelihood > result.ll_min
+    after = memory.snapshot()["concepts"]["happy"]["prototypes"][0]
+    assert after["id"] == before["id"] and after["members"] == before["members"] + 1
+    assert memory.wm_size == 0
+
+
+def test_unlikely_demonstration_of_a_known_effect_becomes_an_exemplar() -> None:
+    memory = _memory_with_prototype()
+    result = memory.observe(_wave("fast"), "happy")  # same effect, another motion
+    assert result.outcome == "new_exemplar"
+    assert result.log_likelihood < result.ll_min
+    assert memory.exemplar_concepts() == ("happy",) and memory.ltm_size == 1
+
+
+def test_ll_min_mode_raw_compares_whole_sequence_log_likelihoods() -> None:
+    memory = _memory_with_prototype(MemoryParams(k_cutoff=-10.0, ll_min_mode="raw"))
+    per_frame = _memory_with_prototype()
+    raw_result, frame_result = memory.observe(_wave("sine"), "happy"), per_frame.observe(_wave("sine"), "happy")
+    assert raw_result.log_likelihood == pytest.approx(frame_result.log_likelihood * 120)
+
+
+def test_cluster_below_minimum_elements_stays_in_wm() -> None:
+    memory = ConceptMemory(seed=0)  # paper's K_cutoff: two tight pairs, far apart
+    for k in range(2):
+        memory.observe(_wave("ramp", noise=0.02, seed=k), "love")
+        memory.observe(_wave("fast", noise=0.02, seed=10 + k), "love")
+    consolidation = memory.observe(_wave("fast", noise=0.02, seed=20), "love").consolidation
+    assert consolidation is not None
+    sizes = sorted((len(c.exemplar_ids), c.formed) for c in consolidation.clusters)
+    assert sizes == [(2, False), (3, True)]  # the ramp pair is below the 3-exemplar rule
+    assert memory.wm_size == 2 and memory.ltm_size == 1
+    below, cut = consolidation.distances, consolidation.cutoff
+    ramp = [consolidation.element_ids.index(i) for c in consolidation.clusters if not c.formed for i in c.exemplar_ids]
+    assert below[ramp[0], ramp[1]] <= cut
+
+
+def test_cluster_with_two_prototypes_merges_them() -> None:
+    memory = ConceptMemory(MemoryParams(k_cutoff=-10.0, num_th=2), seed=0)
+    for k in range(3):
+        memory.observe(_wave("sine", noise=0.05, seed=k), "happy")
+    memory.observe(_wave("ramp"), "other")  # keeps ids interleaved
+    first = memory.snapshot()["concepts"]["happy"]["prototypes"]
+    assert len(first) == 1
+    # Force a second prototype by consolidating a fresh set with consolidation off.
+    for k in range(3):
+        memory.observe(_wave("fast", noise=0.05, seed=k), "happy", consolidate=False)
+    assert memory.needs_consolidation("happy")
+    result = memory.consolidate("happy")
+    assert len(result.formed) == 1 and result.formed[0].prototype_ids == (first[0]["id"],)
+    assert memory.prototypes_per_effect() == {"happy": 1, "other": 0}
+    assert memory.snapshot()["concepts"]["happy"]["prototypes"][0]["members"] == 6
+
+
+def test_recall_picks_the_most_probable_hmm() -> None:
+    memory = ConceptMemory(seed=0)
+    for effect, shape in (("angry", "ramp"), ("happy", "sine"), ("love", "fast")):
+        memory.observe(_wave(shape, noise=0.02), effect)
+    for effect, shape in (("angry", "ramp"), ("happy", "sine"), ("love", "fast")):
+        rec = memory.recognize(_wave(shape, noise=0.03, seed=5))
+        assert rec.effect == effect
+        assert rec.log_likelihood == max(rec.scores.values()) == rec.scores[effect]
+        assert set(rec.scores) == {"angry", "happy", "love"}
+
+
+def test_ltm_only_recall_ignores_exemplars() -> None:
+    memory = ConceptMemory(MemoryParams(recall_scope="ltm"), seed=0)
+    memory.observe(_wave("ramp"), "angry")
+    rec = memory.recognize(_wave("ramp"))
+    assert rec.effect is None and rec.log_likelihood == float("-inf")
+
+
+def test_empty_memory_recognises_nothing() -> None:
+    rec = ConceptMemory(seed=0).recognize(np.zeros((10, 3)))
+    assert rec.effect is None and rec.log_likelihood == float("-inf") and rec.scores == {}
+
+
+@pytest.mark.parametrize("frames", [1, 3])
+def test_short_sequences_learn_and_recognise(frames: int) -> None:
+    memory = ConceptMemory(ONE_CLUSTER, seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        memory.observe(rng.normal(size=(frames, 4)), "short")
+    assert memory.ltm_size == 1
+    rec = memory.recognize(rng.normal(size=(frames, 4)))
+    assert rec.effect == "short" and np.isfinite(rec.log_likelihood)
+
+
+def test_constant_signals_consolidate_into_a_valid_prototype() -> None:
+    memory = ConceptMemory(ONE_CLUSTER, seed=0)
+    for k in range(4):
+        memory.observe(np.full((60, 4), 0.5 + 1e-3 * k), "still")
+    assert memory.ltm_size == 1
+    assert np.isfinite(memory.recognize(np.full((60, 4), 0.5)).log_likelihood)
+    assert np.isfinite(memory.generate("still")).all()
+
+
+def test_generation_is_smooth_and_inside_the_observed_range() -> None:
+    rng = np.random.default_rng(0)
+    demos = [gesture("heart_sign", rng) for _ in range(4)]
+    memory = ConceptMemory(ONE_CLUSTER, seed=0)
+    for x in demos:
+        memory.observe(x, "love")
+    y = memory.generate("love")
+    frames = np.concatenate(demos)
+    assert y.shape[1] == 4 and 0.5 * min(map(len, demos)) <= len(y) <= 1.5 * max(map(len, demos))
+    assert (y >= frames.min(axis=0)).all() and (y <= frames.max(axis=0)).all()
+    assert np.abs(np.diff(y, axis=0)).max() < 0.1  # rad per frame at 50 Hz: no jumps between states
+    assert memory.recognize(y).effect == "love"
+    with pytest.raises(ValueError, match="unknown effect 'angry'"):
+        memory.generate("angry")
+    with pytest.raises(ValueError, match=r"prototype must be in \[0, 1\)"):
+        memory.generate("love", prototype=1)
+
+
+def test_copy_is_independent() -> None:
+    memory = _memory_with_prototype()
+    snapshot = memory.copy()
+    memory.observe(_wave("fast"), "happy")
+    assert snapshot.wm_size == 0 and memory.wm_size == 1
+
+
+def _learn(dataset, order) -> ConceptMemory:
+    memory = ConceptMemory(seed=0)
+    for i in order:
+        memory.observe(dataset.sequences[i], dataset.effect[i])
+    return memory
+
+
+def test_same_order_gives_an_identical_memory() -> None:
+    dataset = synthetic_dataset(per_action=4, seed=1, table=_small_table())
+    order = np.random.default_rng(0).permutation(len(dataset))
+    a, b = _learn(dataset, order), _learn(dataset, order)
+    assert a.snapshot() == b.snapshot()
+    probe = dataset.sequences[0]
+    assert a.recognize(probe) == b.recognize(probe)
+
+
+def _small_table() -> ConceptTable:
+    return ConceptTable.model_validate({
+        "concept": [
+            {"name": "anger", "effect": "angry", "response": "face", "actions": ["strike_right", "strike_left"]},
+            {"name": "happiness", "effect": "happy", "response": "face", "actions": ["fist_up_down"]},
+        ]
+    })
+
+
+@pytest.mark.parametrize("order_seed", [1, 2])
+def test_order_invariance_on_a_small_table(order_seed: int) -> None:
+    dataset = synthetic_dataset(per_action=8, seed=2, table=_small_table())
+    reference = _learn(dataset, range(len(dataset)))
+    shuffled = _learn(dataset, np.random.default_rng(order_seed).permutation(len(dataset)))
+    assert set(shuffled.effects) == set(reference.effects)
+    for effect, count in reference.prototypes_per_effect().items():
+        assert abs(shuffled.prototypes_per_effect()[effect] - count) <= 1
+
+
+@pytest.mark.slow
+def test_order_invariance_on_table_one() -> None:
+    dataset = synthetic_dataset(per_action=8, seed=3)
+    reference = _learn(dataset, range(len(dataset)))
+    for order_seed in (1, 2):
+        shuffled = _learn(dataset, np.random.default_rng(order_seed).permutation(len(dataset)))
+        assert set(shuffled.effects) == set(reference.effects)
+        for effect, count in reference.prototypes_per_effect().items():
+            assert abs(shuffled.prototypes_per_effect()[effect] - count) <= 1, (effect, order_seed)

@@ -1,0 +1,131 @@
+"""The memory's pure numerics: batched forward vs hmmlearn, training on odd inputs, eqs. 8-10, MDS."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hmmlearn.hmm import GaussianHMM
+
+from agents.memory._cluster import complete_link_clusters, cutoff, qualifies
+from agents.memory._distance import pseudo_distances, symmetric
+from agents.memory._forward import ModelBank
+from agents.memory._model import GaussianHmm
+from agents.memory._train import fit_hmm
+from agents.memory.mds import classical_mds
+from agents.memory.params import MemoryParams
+from agents.memory.synthetic import KEYFRAMES, gesture
+
+
+def _hmmlearn_score(model: GaussianHmm, x: np.ndarray) -> float:
+    ref = GaussianHMM(n_components=model.n_states, covariance_type="full")
+    ref.startprob_, ref.transmat_, ref.means_, ref.covars_ = model.startprob, model.transmat, model.means, model.covars
+    return float(ref.score(x))
+
+
+@pytest.mark.parametrize(
+    "params",
+    [MemoryParams(), MemoryParams(covariance_type="full"), MemoryParams(topology="ergodic", n_states=4)],
+    ids=["left_to_right-diag", "left_to_right-full", "ergodic-diag"],
+)
+def test_batched_forward_equals_hmmlearn_score(params: MemoryParams) -> None:
+    rng = np.random.default_rng(1)
+    actions = sorted(KEYFRAMES)
+    # Mixed state counts (a 5-frame sequence gives a 5-state model) exercise the padding.
+    models = [fit_hmm([gesture(a, rng)], params) for a in actions] + [fit_hmm([gesture(actions[0], rng)[:5]], params)]
+    bank = ModelBank.stack(models)
+    for x in (gesture(actions[2], rng), gesture(actions[5], rng)[:1], rng.normal(size=(40, 4))):
+        batched = bank.log_likelihood(x)
+        expected = np.array([_hmmlearn_score(m, x) for m in models])
+        np.testing.assert_allclose(batched, expected, rtol=1e-9, atol=1e-6)
+
+
+def test_forward_keeps_paths_far_behind_the_best() -> None:
+    """A sequence thousands of nats unlikely must still match hmmlearn's log-space result."""
+    rng = np.random.default_rng(2)
+    model = fit_hmm([gesture("hit_head", rng)], MemoryParams())
+    x = gesture("cut_through", rng)
+    assert ModelBank.stack([model]).log_likelihood(x)[0] == pytest.approx(_hmmlearn_score(model, x), rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "sequences",
+    [
+        [np.array([[0.3, -0.2]])],  # T = 1
+        [np.random.default_rng(3).normal(size=(3, 4))],  # T = 3 < 10 states
+        [np.full((50, 4), 0.7)],  # constant signal: zero variance everywhere
+        [np.full((50, 3), 0.7), np.full((2, 3), 0.1)],  # members of very different lengths
+        [1e9 + np.random.default_rng(4).normal(size=(80, 2))],  # huge offset
+    ],
+    ids=["T=1", "T=3", "constant", "mixed-lengths", "huge-offset"],
+)
+@pytest.mark.parametrize("covariance_type", ["diag", "full"])
+def test_training_gives_a_valid_model_on_degenerate_input(sequences, covariance_type) -> None:
+    params = MemoryParams(covariance_type=covariance_type)
+    model = fit_hmm(sequences, params)
+    assert model.n_states == min(params.n_states, min(len(s) for s in sequences))
+    assert np.linalg.eigvalsh(model.covars).min() >= params.min_covar * (1 - 1e-9)
+    scores = ModelBank.stack([model]).log_likelihood(sequences[0])
+    assert np.isfinite(scores).all()
+
+
+def test_sampling_follows_the_chain() -> None:
+    rng = np.random.default_rng(5)
+    model = fit_hmm([gesture("fist_up_down", rng)], MemoryParams())
+    x = model.sample(150, np.random.default_rng(0))
+    assert x.shape == (150, 4) and np.isfinite(x).all()
+    np.testing.assert_array_equal(x, model.sample(150, np.random.default_rng(0)))
+
+
+def test_pseudo_distance_eq8_and_symmetric_eq9() -> None:
+    rng = np.random.default_rng(6)
+    models = [fit_hmm([gesture(a, rng)], MemoryParams()) for a in ("strike_right", "strike_right", "hit_chest")]
+    d = pseudo_distances(models, [150, 150, 150], n_samples=3, rng=np.random.default_rng(0))
+    assert np.diag(d) == pytest.approx(0.0)  # D(l, l) = 0 exactly: the same model scores both terms
+    assert not np.allclose(d, d.T)  # eq. 8 alone is asymmetric
+    s = symmetric(d)
+    np.testing.assert_array_equal(s, s.T)
+    np.testing.assert_allclose(s, np.maximum((d + d.T) / 2, 0) - np.diag(np.diag(d)))
+    assert 0 < s[0, 1] < s[0, 2] and s[0, 1] < s[1, 2]  # same action closer than another action
+
+
+def test_cutoff_is_eq10() -> None:
+    d = np.array([[0, 1, 4], [1, 0, 7], [4, 7, 0]], dtype=float)
+    pairs = np.array([1.0, 4.0, 7.0])
+    assert cutoff(d, 0.5) == pytest.approx(pairs.mean() - 0.5 * pairs.std())
+    assert cutoff(d, 0.0) == pytest.approx(4.0)
+    with pytest.raises(ValueError, match="at least two"):
+        cutoff(np.zeros((1, 1)), 0.5)
+
+
+def test_complete_link_needs_every_pair_within_the_cutoff() -> None:
+    # 0-1 and 1-2 are close but 0-2 is not: single linkage would chain all three.
+    d = np.array([[0, 1, 2.5, 9], [1, 0, 1, 9], [2.5, 1, 0, 9], [9, 9, 9, 0]], dtype=float)
+    assert complete_link_clusters(d, 2.0) == [(0, 1), (2,), (3,)]
+    assert complete_link_clusters(d, 3.0) == [(0, 1, 2), (3,)]
+    assert complete_link_clusters(np.zeros((1, 1)), 0.0) == [(0,)]
+
+
+@pytest.mark.parametrize(
+    ("prototypes", "exemplars", "expected"),
+    [(1, 1, True), (2, 1, True), (0, 3, True), (0, 2, False), (1, 0, False), (2, 0, False), (0, 1, False)],
+)
+def test_minimum_elements_rule(prototypes: int, exemplars: int, expected: bool) -> None:
+    assert qualifies(prototypes, exemplars, with_prototype=1, alone=3) is expected
+
+
+def test_classical_mds_recovers_euclidean_configuration() -> None:
+    points = np.random.default_rng(7).normal(size=(8, 3))
+    d = np.linalg.norm(points[:, None] - points[None], axis=-1)
+    result = classical_mds(d, n_components=3)
+    recovered = np.linalg.norm(result.coords[:, None] - result.coords[None], axis=-1)
+    np.testing.assert_allclose(recovered, d, atol=1e-8)
+    assert result.fit == pytest.approx(1.0)
+
+
+def test_classical_mds_keeps_only_positive_eigenvalues() -> None:
+    # Violates the triangle inequality: not embeddable, B has a negative eigenvalue.
+    d = np.array([[0, 1, 5], [1, 0, 1], [5, 1, 0]], dtype=float)
+    result = classical_mds(d, n_components=3)
+    assert (result.eigenvalues < 0).any()
+    assert result.coords.shape[1] == (result.eigenvalues > 0).sum()
+    assert 0 < result.fit < 1
