@@ -38,8 +38,8 @@ ACTIONS: tuple[str, ...] = (
 READY_POSITION: Vec3 = (0.118, -0.134, -0.045)
 #: The teacher cannot pull the hand further than the arm reaches, nor fold it tighter than the
 #: elbow bends: targets are kept in this shell around the shoulder (m).
-MIN_REACH = 0.150
-MAX_REACH = ARM_REACH - 0.008
+MIN_REACH = 0.168  # the fully bent elbow (1.54 rad) gives 0.158; stay clear of that limit
+MAX_REACH = ARM_REACH - 0.015  # keeps the elbow bent >~40 deg, away from its singular straight pose
 
 
 @dataclass(frozen=True)
@@ -117,11 +117,15 @@ _HEART = _heart(width=0.12, height=0.11, n=12)
 
 #: The nine nominal gestures. Centres are in the torso frame; points are relative to the centre.
 GESTURES: dict[str, Gesture] = {
-    # Forehand swing at the third agent: wind up out to the right, strike across to the front-left.
+    # Forehand swing at the third agent: raise the hand, wind up out to the right, strike across
+    # to the front-left.
     "strike_right": Gesture(
         centre=(0.13, -0.13, 0.13),
-        points=((-0.03, -0.11, 0.04), (-0.04, -0.12, 0.05), (0.05, 0.07, 0.0), (0.01, 0.15, -0.05), (0.01, 0.08, -0.11)),
-        times=(0.8, 0.35, 0.2, 0.2, 0.7),
+        points=(
+            (0.03, 0.0, -0.02), (-0.03, -0.10, 0.04), (-0.04, -0.11, 0.05), (0.05, 0.06, 0.0), (0.01, 0.13, -0.05),
+            (0.01, 0.07, -0.11),
+        ),
+        times=(0.5, 0.45, 0.3, 0.2, 0.2, 0.7),
     ),
     # Backhand swing: wind up high at the left, strike down and out to the right.
     "strike_left": Gesture(
@@ -151,17 +155,20 @@ GESTURES: dict[str, Gesture] = {
         points=((0.01, -0.01, -0.01), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.08, -0.11, 0.02), (0.07, -0.13, 0.0)),
         times=(0.8, 0.3, 0.5, 0.35, 0.6),
     ),
-    # Stroke the third agent's face slowly, diagonally, twice.
+    # Stroke the third agent's cheek slowly, side to side at face height, two and a half times.
     "caress_face": Gesture(
-        centre=(0.17, -0.07, 0.165),
-        points=((0.0, 0.04, 0.035), (0.01, -0.04, -0.035), (0.0, 0.04, 0.035), (0.01, -0.04, -0.035)),
-        times=(0.9, 0.75, 0.7, 0.75),
+        centre=(0.13, -0.06, 0.215),
+        points=((0.0, 0.045, 0.0), (0.01, -0.045, -0.02), (0.0, 0.045, 0.0), (0.01, -0.045, -0.02), (0.0, 0.045, 0.0)),
+        times=(0.9, 0.6, 0.6, 0.6, 0.6),
     ),
-    # Raise the flat hand high, chop down through the air, and sweep it out to the right.
+    # Raise the flat hand high, chop down through the air in one stroke, hold, draw back.
     "cut_through": Gesture(
         centre=(0.14, -0.12, 0.14),
-        points=((-0.04, 0.02, 0.14), (-0.04, 0.02, 0.145), (0.04, 0.03, -0.12), (-0.03, -0.14, -0.12), (-0.04, -0.15, -0.13)),
-        times=(0.8, 0.3, 0.25, 0.4, 0.6),
+        points=(
+            (-0.04, 0.02, 0.14), (-0.04, 0.02, 0.145), (0.05, 0.03, 0.02), (0.04, 0.03, -0.11), (0.03, 0.03, -0.12),
+            (0.01, 0.0, -0.07),
+        ),
+        times=(0.8, 0.3, 0.13, 0.13, 0.3, 0.6),
     ),
 }
 

@@ -65,9 +65,11 @@ class MotorGains:
         return min(1.0, time_step_s / self.time_constant_s)
 
 
-#: Kinesthetic teaching: the arm is soft and lags the teacher's hand, as a NAO arm with its
-#: stiffness lowered does when a person moves it.
-TEACHING_GAINS = MotorGains(time_constant_s=0.06, velocity_gain=0.6, force_fraction=0.6)
+#: Kinesthetic teaching: the arm lags the teacher's hand by ~30 ms, as a NAO arm with its
+#: stiffness lowered does when a person moves it. The torque cap stands for the motors *and*
+#: the teacher's grip: with the motors' rated torque alone a fast downward chop overran the
+#: hand by 15 cm (gravity and momentum), which a person holding the hand would not allow.
+TEACHING_GAINS = MotorGains(time_constant_s=0.03, velocity_gain=0.6, force_fraction=2.0)
 #: The robot moving itself (replay, regeneration): stiff tracking at full rated effort.
 ACTUATED_GAINS = MotorGains(time_constant_s=0.015, velocity_gain=1.0, force_fraction=1.0)
 
@@ -76,8 +78,8 @@ ACTUATED_GAINS = MotorGains(time_constant_s=0.015, velocity_gain=1.0, force_frac
 class SimConfig:
     """Physics and solver settings; the defaults are tuned for fast, faithful recording."""
 
-    time_step_s: float = 1.0 / 200.0
-    solver_iterations: int = 10
+    time_step_s: float = 1.0 / 100.0
+    solver_iterations: int = 5
     gravity: float = -9.81
     ik_iterations: int = 2  # per step: the hand moves little between steps
     ik_residual: float = 1e-5
@@ -240,28 +242,36 @@ class NaoSim:
     def solve_arm_ik(self, target_xyz: Sequence[float], iterations: int | None = None) -> np.ndarray:
         """Angles of the four perceived joints that bring the hand tip to target_xyz.
 
-        Damped least squares from the arm's current physical state, so the elbow keeps the
-        attitude it has (the redundant swivel is not re-decided every step). pybullet's default
-        damping (0.1) is too large for a 0.2 m arm: it converges over hundreds of iterations.
-        Its null-space variant pulls towards rest poses strongly enough to miss targets by
-        centimetres, so limits are enforced by clipping instead. The wrist is left where it is
-        (a teacher holding the hand does not twist it): heavily damped here, never commanded.
+        Damped least squares started from the previous *command*, not from the lagging physical
+        arm: IK then follows the path kinematically and the elbow keeps the attitude it started
+        with, whatever the dynamics do (started from the lagging state, fast strokes drove it
+        onto joint limits and into the wrong elbow branch). pybullet's IK reads its start from
+        the body, so the arm is set to the command for the call and put back exactly after;
+        its ``currentPositions`` option would avoid that but answers ~35 mm off here.
+        pybullet's default damping (0.1) is too large for a 0.2 m arm: it needs hundreds of
+        iterations. Its null-space variant pulls towards rest poses hard enough to miss targets
+        by centimetres, so limits are enforced by clipping. The wrist is heavily damped and never
+        commanded: a teacher holding the hand does not twist it.
         ``calculateInverseKinematics`` answers one value per movable joint, in joint-index order.
         """
-        cfg = self.config
+        cfg, cid, robot, dofs = self.config, self._client, self._robot, self._perceived_dofs
+        physical = p.getJointStates(robot, self._perceived_index, physicsClientId=cid)
+        for index, angle in zip(self._perceived_index, self._command[dofs]):
+            p.resetJointState(robot, index, float(angle), 0.0, physicsClientId=cid)
         solution = p.calculateInverseKinematics(
-            self._robot,
+            robot,
             self._tip,
             [float(v) for v in target_xyz],
             jointDamping=self._ik_damping,
             maxNumIterations=iterations or cfg.ik_iterations,
             residualThreshold=cfg.ik_residual,
-            physicsClientId=self._client,
+            physicsClientId=cid,
         )
-        dofs = self._perceived_dofs
+        for index, (angle, velocity, *_) in zip(self._perceived_index, physical):
+            p.resetJointState(robot, index, angle, velocity, physicsClientId=cid)
         return np.clip(np.asarray(solution)[dofs], self.lower[dofs], self.upper[dofs])
 
-    def reset_hand_at(self, target_xyz: Sequence[float], posture: Mapping[str, float] | None = None) -> np.ndarray:
+    def reset_hand_at(self, target_xyz: Sequence[float], posture: Mapping[str, float] | None = None) -> float:
         """Reset to ``posture`` (rest by default), then place the hand at target_xyz by IK alone.
 
         The demonstration's starting posture: the hand where the teacher takes it, the elbow as
@@ -269,11 +279,9 @@ class NaoSim:
         """
         self.reset(posture)
         for _ in range(self.config.settle_rounds):
-            arm = self.solve_arm_ik(target_xyz, iterations=self.config.settle_iterations)
-            for index, angle in zip(self._perceived_index, arm):
-                p.resetJointState(self._robot, index, float(angle), 0.0, physicsClientId=self._client)
-        self.reset({**(posture or {}), **dict(zip(PERCEIVED_JOINTS, arm))})
-        return np.linalg.norm(self.hand_position() - np.asarray(target_xyz))
+            self._command[self._perceived_dofs] = self.solve_arm_ik(target_xyz, self.config.settle_iterations)
+        self.reset(dict(zip(self.movable_joints, self._command)))
+        return float(np.linalg.norm(self.hand_position() - np.asarray(target_xyz)))
 
     def guide_hand(self, target_xyz: Sequence[float], substeps: int = 1) -> np.ndarray:
         """One kinesthetic-teaching step: the teacher's hand is at target_xyz, the arm follows.
