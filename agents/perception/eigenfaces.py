@@ -13,6 +13,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from agents.perception.confidence import margin_confidence
+
 RULES = frozenset({"nearest_neighbour", "class_mean"})
 
 
@@ -62,8 +64,8 @@ class EigenfaceClassifier:
     def predict(self, crop: np.ndarray) -> tuple[str, float]:
         """(label, confidence): the nearest class and how clearly it beats the runner-up.
 
-        Confidence is (d2 - d1) / (d2 + d1) in [0, 1], with d1 the distance to the winning
-        class and d2 to the nearest other class: 0 when the two tie, 1 on an exact match.
+        Confidence is `margin_confidence` of the distances to the winning class and to the
+        nearest other class.
         """
         if not hasattr(self, "components_"):
             raise RuntimeError("EigenfaceClassifier: call train() before predict()")
@@ -71,6 +73,4 @@ class EigenfaceClassifier:
         per_class = np.full(len(self.labels_), np.inf)
         np.minimum.at(per_class, self.point_labels_, dist)
         order = np.argsort(per_class)
-        d1, d2 = per_class[order[0]], per_class[order[1]]
-        confidence = float((d2 - d1) / (d2 + d1)) if d2 > 0 else 0.0
-        return self.labels_[order[0]], confidence
+        return self.labels_[order[0]], margin_confidence(per_class[order[0]], per_class[order[1]])

@@ -1,0 +1,96 @@
+"""The third agent tells which of the nine actions the teacher just performed.
+
+It watches the robot's arm (the four joint states over the demonstration, (T, 4) at 50 Hz) and
+compares the hand's path with gestures it knows by itself: at start-up it performs every
+behaviour in the simulator, the nominal way and a few varied ways drawn from its own seed, and
+keeps the hand paths as templates. A demonstration takes the action of its DTW-nearest
+template. It never sees the robot's concept memory nor the teacher's labels.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.perception.confidence import margin_confidence
+from agents.responder.kinematics import hand_positions
+from behaviours.dtw import dtw_distances
+from behaviours.gestures import ACTIONS, draw_variation, nominal_variation
+from sim.nao import NaoSim, SimConfig
+from sim.recording import DEFAULT_RATE_HZ, demo_rng, record_demonstration
+
+
+@dataclass(frozen=True)
+class ActionRecognitionParams:
+    """How the third agent builds and uses its gesture templates."""
+
+    seed: int = 2000
+    #: The nominal performance plus (templates_per_action - 1) varied ones, per action.
+    templates_per_action: int = 3
+    rate_hz: float = DEFAULT_RATE_HZ
+    #: Keep every n-th frame for DTW: gestures are smooth at 25 Hz and DTW costs n^2 less.
+    stride: int = 2
+
+
+DEFAULT_ACTION_PARAMS = ActionRecognitionParams()
+
+
+class ActionRecogniser:
+    """DTW nearest-template classifier over hand paths; build it with `ActionRecogniser.build`."""
+
+    def __init__(self, templates: Sequence[np.ndarray], labels: Sequence[str], stride: int) -> None:
+        """`templates` are joint-angle sequences (T_i, 4) with their action labels."""
+        if len(templates) != len(labels) or not templates:
+            raise ValueError(f"need one label per template, got {len(templates)} templates, {len(labels)} labels")
+        if len(set(labels)) < 2:
+            raise ValueError(f"need templates of at least 2 actions, got {sorted(set(labels))}")
+        if stride < 1:
+            raise ValueError(f"stride must be >= 1, got {stride}")
+        self.stride = stride
+        self.labels = tuple(labels)
+        self.actions = tuple(dict.fromkeys(labels))
+        self._paths = [self._features(t) for t in templates]
+
+    @classmethod
+    def build(
+        cls,
+        params: ActionRecognitionParams = DEFAULT_ACTION_PARAMS,
+        actions: Sequence[str] = ACTIONS,
+        sim_config: SimConfig = SimConfig(),
+    ) -> "ActionRecogniser":
+        """Perform every action in a private simulator and keep the recordings as templates."""
+        if params.templates_per_action < 1:
+            raise ValueError(f"templates_per_action must be >= 1, got {params.templates_per_action}")
+        templates, labels = [], []
+        with NaoSim(sim_config) as sim:
+            for action in actions:
+                variations = [nominal_variation(action)] + [
+                    draw_variation(action, demo_rng(params.seed, action, k))
+                    for k in range(params.templates_per_action - 1)
+                ]
+                for variation in variations:
+                    templates.append(record_demonstration(sim, action, variation, params.rate_hz))
+                    labels.append(action)
+        return cls(templates, labels, params.stride)
+
+    def _features(self, joint_angles: np.ndarray) -> np.ndarray:
+        return hand_positions(joint_angles)[:: self.stride]
+
+    def distances(self, joint_angles: np.ndarray) -> dict[str, float]:
+        """Per action, the DTW distance (metres per aligned frame) to its nearest template."""
+        per_template = dtw_distances(self._features(joint_angles), self._paths)
+        return {
+            action: float(min(d for d, label in zip(per_template, self.labels) if label == action))
+            for action in self.actions
+        }
+
+    def recognise(self, joint_angles: np.ndarray) -> tuple[str, float]:
+        """(action, confidence in [0, 1]) for one demonstration's joint angles (T, 4).
+
+        Confidence is `margin_confidence` of the winning and the runner-up action's distances.
+        """
+        ranked = sorted(self.distances(joint_angles).items(), key=lambda item: item[1])
+        (action, best), (_, runner_up) = ranked[0], ranked[1]
+        return action, margin_confidence(best, runner_up)
