@@ -1,0 +1,149 @@
+"""Perception agent: cuts demonstrations out of the joint stream and finds the effect of each.
+
+A demonstration is the teacher's begin/end marks (or, for the robot's own motion, the motor
+command's span) applied to the joint stream by stamp, so it holds exactly the frames the body
+measured. Then perception waits up to ``window_s`` for the effect: a face in the robot's view
+recognised by Eigenfaces as a non-neutral expression, or a touch on the head tactile sensor
+(love). It publishes one ``DemonstrationEvent`` per demonstration, with the effect, or with
+effect ``None`` when nothing recognisable came: nothing is dropped silently.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from dataclasses import dataclass, field
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from agents.perception.expression import ExpressionParams, ExpressionRecogniser
+from agents.perception.segmenter import DemoSegmenter, Segment, SegmenterParams
+from runtime.agent import Agent
+from runtime.schemas import (CameraFrame, DemoMark, DemonstrationEvent, Delivery, JointState, Keys, MotionStatus,
+                             TactileEvent)
+from runtime.wire import NDArray
+
+LOVE = "love"  # the effect a caress on the head means (Table I)
+
+
+class PerceptionParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    window_s: float = Field(default=2.0, gt=0, le=60, description="wait for the effect after a demonstration ends")
+    min_confidence: float = Field(default=0.0, ge=0, le=1, description="weaker expression readings are ignored")
+    gallery_seed: int = Field(default=1000, description="seed of the Eigenfaces training gallery")
+    per_expression: int = Field(default=150, ge=5, description="gallery faces per expression")
+    n_components: int = Field(default=50, ge=1)
+    tactile_effect: str = LOVE
+    history_frames: int = Field(default=2000, ge=10, description="joint states kept for late begin marks")
+
+
+@dataclass
+class _Pending:
+    """A demonstration between its begin and its published event."""
+
+    demo_id: str
+    source: str
+    episode: str
+    learn: bool
+    segment: Segment | None = None
+    effect: str | None = None
+    confidence: float = 0.0
+    decided: asyncio.Event = field(default_factory=asyncio.Event)
+    segmented: asyncio.Event = field(default_factory=asyncio.Event)
+
+
+class PerceptionAgent(Agent):
+    Params = PerceptionParams
+    params: PerceptionParams
+
+    async def setup(self) -> None:
+        p = self.params
+        self.expressions = await self.offload(ExpressionRecogniser, ExpressionParams(
+            seed=p.gallery_seed, per_expression=p.per_expression, n_components=p.n_components))
+        self.segmenter = DemoSegmenter(SegmenterParams(history_frames=p.history_frames))
+        self.pending: dict[str, _Pending] = {}
+        self.joints: tuple[str, ...] = ()
+        self.motion_end_stamp = float("-inf")
+        self.bus.subscribe(Keys.JOINT_STATES, self._on_joint_state, delivery=Delivery.LOSSLESS, depth=100_000)
+        self.bus.subscribe(Keys.DEMO_MARKS, self._on_mark)
+        self.bus.subscribe(Keys.MOTION, self._on_motion)
+        self.bus.subscribe(Keys.SCENE_VIEW, self._on_view, delivery=Delivery.LOSSLESS, depth=256)
+        self.bus.subscribe(Keys.TACTILE, self._on_tactile)
+
+    # ---- segmentation
+    async def _on_joint_state(self, msg: JointState) -> None:
+        self.joints = msg.names
+        for segment in self.segmenter.feed_joint_state(msg.stamp, msg.seq, msg.positions):
+            self._segmented(segment)
+
+    async def _on_mark(self, mark: DemoMark) -> None:
+        self._bracket(mark.demo_id, mark.phase, mark.stamp, "teacher", mark.episode, mark.learn)
+
+    async def _on_motion(self, msg: MotionStatus) -> None:
+        if msg.by == "robot":  # the teacher's motions are bracketed by its own marks
+            self._bracket(msg.command_id, msg.phase, msg.stamp, "self", "default", False)
+        if msg.phase == "end":
+            # The body sends a motion's end after its last joint state, from the same session,
+            # so every frame up to this stamp is in: ended demonstrations can be completed.
+            self.motion_end_stamp = max(self.motion_end_stamp, msg.stamp)
+            self._complete_ended()
+
+    def _complete_ended(self) -> None:
+        for segment in self.segmenter.flush():
+            self._segmented(segment)
+
+    def _bracket(self, demo_id: str, phase: str, stamp: float, source: str, episode: str, learn: bool) -> None:
+        if phase == "begin":
+            self.segmenter.begin(demo_id, stamp)
+            self.pending[demo_id] = _Pending(demo_id, source, episode, learn)
+            return
+        if demo_id not in self.pending:
+            raise ValueError(f"end of demonstration {demo_id!r} that never began")
+        asyncio.get_running_loop().create_task(self._publish_when_done(self.pending[demo_id]))
+        if (segment := self.segmenter.end(demo_id, stamp)) is not None:
+            self._segmented(segment)
+        elif stamp <= self.motion_end_stamp:
+            self._complete_ended()
+
+    def _segmented(self, segment: Segment) -> None:
+        demo = self.pending[str(segment.demo_id)]
+        demo.segment = segment
+        demo.segmented.set()
+
+    # ---- effects
+    def _awaiting_effect(self) -> _Pending | None:
+        """The oldest demonstration still without an effect: the one a reaction answers."""
+        return next((d for d in self.pending.values() if not d.decided.is_set()), None)
+
+    async def _on_view(self, frame: CameraFrame) -> None:
+        if self._awaiting_effect() is None:
+            return
+        expression, confidence = await self.offload(self.expressions.recognise_expression, frame.image.to_bgr())
+        if expression in (None, "neutral") or confidence < self.params.min_confidence:
+            return
+        self._decide(expression, confidence)
+
+    async def _on_tactile(self, event: TactileEvent) -> None:
+        if event.pressed:
+            self._decide(self.params.tactile_effect, 1.0)
+
+    def _decide(self, effect: str, confidence: float) -> None:
+        demo = self._awaiting_effect()
+        if demo is not None:
+            demo.effect, demo.confidence = effect, confidence
+            demo.decided.set()
+
+    async def _publish_when_done(self, demo: _Pending) -> None:
+        """After the end mark: wait for the effect (or the window), and for the last frames."""
+        try:
+            await asyncio.wait_for(demo.decided.wait(), self.params.window_s)
+        except TimeoutError:
+            demo.decided.set()  # no effect: published as unknown
+        await demo.segmented.wait()
+        del self.pending[demo.demo_id]
+        seg = demo.segment
+        assert seg is not None
+        self.bus.publish(Keys.DEMONSTRATIONS, DemonstrationEvent(
+            demo_id=demo.demo_id, source=demo.source, episode=demo.episode, learn=demo.learn,
+            sequence=NDArray.from_numpy(seg.frames), joints=self.joints, effect=demo.effect,
+            confidence=demo.confidence, stamp_begin=seg.begin_stamp, stamp_end=seg.end_stamp))
