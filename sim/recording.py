@@ -9,7 +9,7 @@ moving by itself) goes through the same body, with stiff motors instead.
 from __future__ import annotations
 
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 
 import numpy as np
 
@@ -38,43 +38,78 @@ def start_posture(variation: Variation) -> dict[str, float]:
     return {"RElbowYaw": REST_POSE["RElbowYaw"] + variation.elbow_swivel}
 
 
-def record_demonstration(sim: NaoSim, action: str, variation: Variation, rate_hz: float = DEFAULT_RATE_HZ) -> np.ndarray:
-    """Guide the hand through one demonstration; return the perceived joint angles (T, 4), rad.
+def guidance_path(action: str, variation: Variation, rate_hz: float, time_step_s: float) -> np.ndarray:
+    """The teacher's hand targets of one demonstration, one per physics step, (N, 3) m.
 
-    The hand target is updated every physics step (the teacher's hand moves continuously); the
-    joints are read from the physics state every 1/rate_hz s, starting at the start posture.
+    N = (T - 1) * steps + 1 for T perceived samples: the path starts at the first sample and
+    ends at the last, so the demonstration lasts exactly T samples.
     """
-    steps = steps_per_sample(rate_hz, sim.config.time_step_s)
+    steps = steps_per_sample(rate_hz, time_step_s)
     samples = sample_count(action, variation, rate_hz)
-    targets = hand_path_at(action, variation, np.arange((samples - 1) * steps + 1) * sim.config.time_step_s)
-    sim.reset_hand_at(targets[0], start_posture(variation))
-    perceived = np.empty((samples, len(PERCEIVED_JOINTS)))
-    perceived[0] = sim.perceived_angles()
-    for k in range(1, samples):
+    return hand_path_at(action, variation, np.arange((samples - 1) * steps + 1) * time_step_s)
+
+
+def resample_path(points: np.ndarray, rate_hz: float, time_step_s: float) -> np.ndarray:
+    """Linearly resample rows given at ``rate_hz`` to one per ``time_step_s`` (unchanged if equal)."""
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 2 or len(points) < 1:
+        raise ValueError(f"points must have shape (N>=1, D), got {points.shape}")
+    if abs(rate_hz * time_step_s - 1.0) < 1e-9 or len(points) == 1:
+        return points
+    duration = (len(points) - 1) / rate_hz
+    t_new = np.arange(int(np.floor(duration / time_step_s + 1e-9)) + 1) * time_step_s
+    t_old = np.arange(len(points)) / rate_hz
+    return np.stack([np.interp(t_new, t_old, points[:, d]) for d in range(points.shape[1])], axis=1)
+
+
+def guided_samples(sim: NaoSim, targets: np.ndarray, posture: Mapping[str, float], steps: int) -> Iterator[np.ndarray]:
+    """Kinesthetic teaching, sample by sample: the perceived angles (4,) every ``steps`` steps.
+
+    The arm starts with the hand at ``targets[0]`` in ``posture``; then the hand target moves
+    to the next row at every physics step (the teacher's hand moves continuously) and the
+    joints are read from the physics state, starting with the start posture itself.
+    """
+    targets = np.asarray(targets, dtype=float)
+    if targets.ndim != 2 or targets.shape[1] != 3 or len(targets) < 1:
+        raise ValueError(f"hand targets must have shape (N>=1, 3), got {targets.shape}")
+    if not np.isfinite(targets).all():
+        raise ValueError("hand targets contain NaN or inf")
+    sim.reset_hand_at(targets[0], posture)
+    yield sim.perceived_angles()
+    for k in range(1, (len(targets) - 1) // steps + 1):
         for target in targets[(k - 1) * steps + 1 : k * steps + 1]:
             sim.guide_hand(target)
-        perceived[k] = sim.perceived_angles()
-    return perceived
+        yield sim.perceived_angles()
 
 
-def replay_joint_trajectory(sim: NaoSim, q_seq: np.ndarray, rate_hz: float = DEFAULT_RATE_HZ) -> np.ndarray:
-    """The robot drives its perceived joints along q_seq (T, 4); return what they measured (T, 4).
+def commanded_samples(sim: NaoSim, q_seq: np.ndarray, steps: int) -> Iterator[np.ndarray]:
+    """The robot drives its perceived joints along q_seq (T, 4): what they measure, per sample.
 
     Targets are interpolated linearly between samples so the motors see a smooth reference.
     """
     q_seq = np.asarray(q_seq, dtype=float)
     if q_seq.ndim != 2 or q_seq.shape[1] != len(PERCEIVED_JOINTS) or len(q_seq) < 1:
         raise ValueError(f"q_seq must have shape (T>=1, {len(PERCEIVED_JOINTS)}), got {q_seq.shape}")
-    steps = steps_per_sample(rate_hz, sim.config.time_step_s)
     sim.reset(dict(zip(PERCEIVED_JOINTS, q_seq[0])))
-    measured = np.empty_like(q_seq)
-    measured[0] = sim.perceived_angles()
+    yield sim.perceived_angles()
     fractions = np.arange(1, steps + 1) / steps
     for k in range(1, len(q_seq)):
         for f in fractions:
             sim.command_joints(q_seq[k - 1] + f * (q_seq[k] - q_seq[k - 1]))
-        measured[k] = sim.perceived_angles()
-    return measured
+        yield sim.perceived_angles()
+
+
+def record_demonstration(sim: NaoSim, action: str, variation: Variation, rate_hz: float = DEFAULT_RATE_HZ) -> np.ndarray:
+    """Guide the hand through one demonstration; return the perceived joint angles (T, 4), rad."""
+    steps = steps_per_sample(rate_hz, sim.config.time_step_s)
+    targets = guidance_path(action, variation, rate_hz, sim.config.time_step_s)
+    return np.array(list(guided_samples(sim, targets, start_posture(variation), steps)))
+
+
+def replay_joint_trajectory(sim: NaoSim, q_seq: np.ndarray, rate_hz: float = DEFAULT_RATE_HZ) -> np.ndarray:
+    """The robot drives its perceived joints along q_seq (T, 4); return what they measured (T, 4)."""
+    steps = steps_per_sample(rate_hz, sim.config.time_step_s)
+    return np.array(list(commanded_samples(sim, q_seq, steps)))
 
 
 def demo_rng(seed: int, action: str, repetition: int) -> np.random.Generator:
