@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.memory.experiment import convergence_index, run_experiment, stratified_folds
+from agents.memory.experiment import convergence_index, run_experiment
+from behaviours.protocol import stratified_folds
 from agents.memory.synthetic import synthetic_dataset
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

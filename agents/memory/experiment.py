@@ -22,24 +22,9 @@ import numpy as np
 from agents.memory._report import write_figures, write_report
 from agents.memory.memory import ConceptMemory
 from agents.memory.params import MemoryParams
+from behaviours.concepts import ConceptTable, default_concept_table
 from behaviours.dataset import DemoDataset
-
-
-def stratified_folds(actions: tuple[str, ...], folds: int, seed: int) -> list[np.ndarray]:
-    """Test indices of each fold: every action's demonstrations shuffled, then dealt round-robin."""
-    if folds < 2:
-        raise ValueError(f"folds must be >= 2, got {folds}")
-    rng = np.random.default_rng([seed, folds])
-    dealt: list[list[int]] = [[] for _ in range(folds)]
-    position = 0
-    for action in sorted(set(actions)):
-        indices = [i for i, a in enumerate(actions) if a == action]
-        for i in rng.permutation(indices):
-            dealt[position % folds].append(int(i))
-            position += 1
-    if any(not fold for fold in dealt):
-        raise ValueError(f"{len(actions)} demonstrations cannot fill {folds} folds")
-    return [np.array(sorted(fold)) for fold in dealt]
+from behaviours.protocol import fold_plan
 
 
 def convergence_index(scores: list[int]) -> int:
@@ -87,54 +72,68 @@ def run_experiment(
     params: MemoryParams | None = None,
     progress: Callable[[str], None] | None = None,
     workers: int = 2,
+    table: ConceptTable | None = None,
 ) -> dict:
     """Run the k-fold experiment, write results.json, report.md and the two figures; return results."""
     started = time.perf_counter()
     params = params or MemoryParams()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    test_folds = stratified_folds(dataset.action, folds, seed)
     jobs = []
-    for k, test_idx in enumerate(test_folds):
-        train_idx = np.setdiff1d(np.arange(len(dataset)), test_idx)
-        order = np.random.default_rng([seed, k]).permutation(train_idx)
+    for k, plan in enumerate(fold_plan(dataset.action, folds, seed)):
         jobs.append((
             k,
-            [(dataset.sequences[i], dataset.effect[i]) for i in order],
-            [(dataset.sequences[i], dataset.effect[i]) for i in test_idx],
+            [(dataset.sequences[i], dataset.effect[i]) for i in plan.train_order],
+            [(dataset.sequences[i], dataset.effect[i]) for i in plan.test],
             params.model_dump(mode="json"),
             seed,
         ))
     fold_results = _run_all(jobs, workers, progress)
 
-    concept_of_effect = dict(zip(dataset.effect, dataset.concept))
-    concepts = list(dict.fromkeys(dataset.concept))
+    table = table or default_concept_table()
+    if set(dataset.effect) <= set(table.effects):  # Table I order for the report's columns
+        concept_of_effect = {e.effect: e.name for e in table.concept if e.effect in dataset.effect}
+    else:
+        concept_of_effect = dict(zip(dataset.effect, dataset.concept))
     for result in fold_results:
         per_effect = result.pop("prototypes_per_effect")
-        result["prototypes_per_concept"] = {
-            c: sum(n for e, n in per_effect.items() if concept_of_effect[e] == c) for c in concepts
-        }
-    accuracy = np.array([r["accuracy"] for r in fold_results])
-    wm = np.array([r["wm_size"] for r in fold_results])
-    ltm = np.array([r["ltm_size"] for r in fold_results])
-    results = {
-        "accuracy_mean": float(accuracy.mean()),
-        "accuracy_std": float(accuracy.std(ddof=1)),
-        "wm_mean": float(wm.mean()),
-        "wm_std": float(wm.std(ddof=1)),
-        "ltm_mean": float(ltm.mean()),
-        "ltm_std": float(ltm.std(ddof=1)),
-        "converged_after_max": max(r["converged_after"] for r in fold_results),
-        "concepts": concepts,
+        result["prototypes_per_concept"] = {c: per_effect.get(e, 0) for e, c in concept_of_effect.items()}
+    extra = {
         "n_actions": len(set(dataset.action)),
         "n_demonstrations": len(dataset),
-        "folds": fold_results,
         "params": params.model_dump(mode="json"),
         "seed": seed,
         "workers": workers,
+        "seconds": time.perf_counter() - started,
+    }
+    return summarise(fold_results, concept_of_effect, extra, out_dir)
+
+
+def summarise(fold_results: list[dict], concept_of_effect: dict[str, str], extra: dict, out_dir: Path) -> dict:
+    """Tables II-III statistics over folds; writes results.json, report.md and Figs. 4-5.
+
+    Shared by the offline experiment and the live run's evaluator, so both write the same
+    files with the same keys (the live run adds its regeneration results through ``extra``).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    accuracy = np.array([r["accuracy"] for r in fold_results])
+    wm = np.array([r["wm_size"] for r in fold_results])
+    ltm = np.array([r["ltm_size"] for r in fold_results])
+    ddof = 1 if len(fold_results) > 1 else 0
+    results = {
+        "accuracy_mean": float(accuracy.mean()),
+        "accuracy_std": float(accuracy.std(ddof=ddof)),
+        "wm_mean": float(wm.mean()),
+        "wm_std": float(wm.std(ddof=ddof)),
+        "ltm_mean": float(ltm.mean()),
+        "ltm_std": float(ltm.std(ddof=ddof)),
+        "converged_after_max": max(r["converged_after"] for r in fold_results),
+        "concepts": list(concept_of_effect.values()),
+        "folds": fold_results,
+        **extra,
     }
     results["mds_fit"] = write_figures(results, out_dir, concept_of_effect)
-    results["seconds"] = time.perf_counter() - started
     (out_dir / "results.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     write_report(results, out_dir / "report.md")
     return results

@@ -1,0 +1,1 @@
+"""Evaluation of a live run: the paper's figures and tables from what crossed the bus."""

@@ -1,0 +1,77 @@
+"""Evaluator agent: watches a live run and writes the same results as ``cil experiment``.
+
+It reads the teacher's evaluation key (which the learning side never reads), the memory's
+scores and its episode reports, and when the expected number of episodes has been reported
+writes ``results.json``, ``report.md``, ``fig4_scores.png`` and ``fig5_protosymbols.png`` into
+the run folder, with the closed-loop regeneration results added. Then it finishes, which ends
+the run when the config marks it ``ends_run``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from agents.evaluator.folds import fold_result
+from agents.memory.experiment import summarise
+from behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
+from runtime.agent import Agent
+from runtime.schemas import EpisodeReport, EvalLabel, Keys, RecognitionScore
+
+
+class EvaluatorParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    concept_table: Path = DEFAULT_TABLE_PATH
+    episodes: int = Field(default=1, ge=1, description="episode reports that complete the run")
+    seed: int = Field(default=0, description="the run's seed, recorded in results.json")
+    out: Path = Field(default=Path("."), description="results folder; relative: the run folder")
+
+
+class EvaluatorAgent(Agent):
+    Params = EvaluatorParams
+    params: EvaluatorParams
+
+    async def setup(self) -> None:
+        self.table = load_concept_table(self.params.concept_table)
+        self.out = self.params.out if self.params.out.is_absolute() else Path(self.context.run_dir) / self.params.out
+        self.labels: dict[str, EvalLabel] = {}
+        self.scores: dict[str, list[RecognitionScore]] = defaultdict(list)
+        self.folds: list[dict] = []
+        self.started = time.monotonic()
+        self.results: dict | None = None
+        self.bus.subscribe(Keys.EVAL_LABELS, self._on_label)
+        self.bus.subscribe(Keys.SCORES, self._on_score)
+        self.bus.subscribe(Keys.EPISODE_REPORTS, self._on_report)
+
+    async def _on_label(self, label: EvalLabel) -> None:
+        self.labels[label.demo_id] = label
+
+    async def _on_score(self, score: RecognitionScore) -> None:
+        self.scores[score.episode].append(score)
+
+    async def _on_report(self, report: EpisodeReport) -> None:
+        fold = fold_result(len(self.folds), self.labels, self.scores.pop(report.episode, []), report, self.table)
+        self.folds.append(fold)
+        regen = fold["regeneration"]
+        print(f"{report.episode}: accuracy {fold['accuracy']:.1%} on {fold['n_test']} held out, "
+              f"WM {fold['wm_size']}, LTM {fold['ltm_size']}, score +1 after {fold['converged_after']}, "
+              f"regeneration {sum(r['success'] for r in regen.values())}/{len(regen)} "
+              f"({len(self.folds)}/{self.params.episodes})", flush=True)
+        if len(self.folds) >= self.params.episodes:
+            self.results = await self.offload(self._write)
+            self.stop()
+
+    def _write(self) -> dict:
+        regen = [r for f in self.folds for r in f["regeneration"].values()]
+        extra = {
+            "live": True,
+            "seed": self.params.seed,
+            "seconds": time.monotonic() - self.started,
+            "regeneration_success_rate": sum(r["success"] for r in regen) / len(regen) if regen else 0.0,
+            "regeneration": [f["regeneration"] for f in self.folds],
+        }
+        return summarise(self.folds, {e.effect: e.name for e in self.table.concept}, extra, self.out)

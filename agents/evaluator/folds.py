@@ -1,0 +1,42 @@
+"""Turn one live episode's bus traffic into the offline experiment's per-fold result.
+
+Pure: given the teacher's ground truth (demo id -> action), the memory's scores in the order it
+published them, and its episode report, compute what ``cil experiment`` computes for a fold:
+the +1/-1 score curve against the *true* effect, test accuracy, WM/LTM sizes, prototypes per
+concept, and the per-concept regeneration outcome.
+"""
+
+from __future__ import annotations
+
+from agents.memory.experiment import convergence_index
+from behaviours.concepts import ConceptTable
+from runtime.schemas import EpisodeReport, EvalLabel, RecognitionScore
+
+
+def fold_result(index: int, labels: dict[str, EvalLabel], scores: list[RecognitionScore], report: EpisodeReport,
+                table: ConceptTable) -> dict:
+    train, test = [], []
+    for score in scores:
+        label = labels.get(score.demo_id)
+        if label is None:
+            continue  # a demonstration no teacher labelled (e.g. an attached one): not evaluated
+        correct = score.predicted == table.effect_of(label.action)
+        (train if label.split == "train" else test).append(correct)
+    curve = [1 if correct else -1 for correct in train]
+    per_effect = report.prototypes_per_effect
+    regeneration = {table.entry_for_effect(r.effect).name: {"produced": r.produced, "success": r.success}
+                    for r in report.regeneration}
+    return {
+        "fold": index,
+        "episode": report.episode,
+        "accuracy": sum(test) / len(test) if test else float("nan"),
+        "n_test": len(test),
+        "wm_size": report.wm_size,
+        "ltm_size": report.ltm_size,
+        "prototypes_per_concept": {e.name: per_effect.get(e.effect, 0) for e in table.concept},
+        "scores": curve,
+        "converged_after": convergence_index(curve),
+        "prototype_effects": list(report.prototype_effects),
+        "prototype_distances": report.prototype_distances.to_numpy().tolist(),
+        "regeneration": regeneration,
+    }
