@@ -345,8 +345,8 @@ def _paint_skin(canvas: np.ndarray, scene: FaceScene, place: _Placement) -> None
     x, y, w, h = (int(round(t * SUPERSAMPLE)) for t in true_box(scene))
     x0, y0 = max(0, x - 1), max(0, y - 1)
     x1, y1 = min(canvas.shape[1], x + w + 1), min(canvas.shape[0], y + h + 1)
-    ys, xs = np.mgrid[y0:y1, x0:x1].astype(np.float32)
-    dx, dy = xs - place.centre[0], ys - place.centre[1]
+    dx = np.arange(x0, x1, dtype=np.float32)[None, :] - np.float32(place.centre[0])
+    dy = np.arange(y0, y1, dtype=np.float32)[:, None] - np.float32(place.centre[1])
     # frame -> face units (inverse rotation)
     u = (dx * place.cos + dy * place.sin) / place.semi_height
     v = (-dx * place.sin + dy * place.cos) / place.semi_height
@@ -450,11 +450,12 @@ def _draw_mouth(canvas: np.ndarray, ident: FaceIdentity, shape: ExpressionShape,
 def _apply_lighting(frame: np.ndarray, lighting: Lighting, noise_seed: int) -> np.ndarray:
     """Brightness, a linear gain gradient across the frame, and Gaussian sensor noise."""
     h, w = frame.shape[:2]
-    ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
     a = np.deg2rad(lighting.gradient_angle_deg)
-    ramp = ((xs - w / 2) * np.cos(a) + (ys - h / 2) * np.sin(a)) / w
-    gain = lighting.brightness * (1.0 + lighting.gradient * ramp)
+    ramp_x = (np.arange(w, dtype=np.float32) - w / 2) * np.float32(np.cos(a) / w)
+    ramp_y = (np.arange(h, dtype=np.float32) - h / 2) * np.float32(np.sin(a) / w)
+    gain = lighting.brightness * (1.0 + lighting.gradient * (ramp_y[:, None] + ramp_x[None, :]))
     out = frame * gain[..., None]
     if lighting.noise_sigma > 0:
-        out = out + np.random.default_rng(noise_seed).normal(0.0, lighting.noise_sigma, out.shape)
+        noise = np.random.default_rng(noise_seed).standard_normal(out.shape, dtype=np.float32)
+        out += np.float32(lighting.noise_sigma) * noise
     return np.clip(out, 0, 255).astype(np.uint8)
