@@ -59,8 +59,8 @@ def test_training_errors_name_the_problem() -> None:
         EigenfaceClassifier().train(crops, labels[:-1], 2)
     with pytest.raises(ValueError, match="at least 2 classes"):
         EigenfaceClassifier().train(crops, ["left"] * 6, 2)
-    with pytest.raises(ValueError, match=r"n_components must be in \[1, 6\]"):
-        EigenfaceClassifier().train(crops, labels, 7)
+    with pytest.raises(ValueError, match=r"n_components must be in \[1, 5\]"):
+        EigenfaceClassifier().train(crops, labels, 6)
     with pytest.raises(RuntimeError, match="call train"):
         EigenfaceClassifier().predict(crops[0])
 

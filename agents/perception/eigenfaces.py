@@ -3,8 +3,13 @@
 The paper reads the third agent's expression with "the simple algorithm of Eigenfaces". Crops
 are flattened, mean-subtracted and projected onto the top principal components of a labelled
 gallery; a new crop takes the label of its nearest gallery face ("nearest_neighbour") or of
-the nearest class mean ("class_mean") in that space. Pure numpy; deterministic because the SVD
-of the same gallery is the same.
+the nearest class mean ("class_mean") in that space. Pure numpy; deterministic because the
+eigendecomposition of the same gallery is the same.
+
+The components come from Turk & Pentland's own shortcut: with N gallery faces of D pixels and
+N << D, the eigenvectors v of the N x N matrix A A^T give the eigenfaces A^T v. On this 2-core
+machine under load that took 0.2 s for 750 faces of 48x48 where an SVD of A took 16 s,
+most of it OpenBLAS threads fighting for cores, so training runs on one BLAS thread.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from agents.perception.confidence import margin_confidence
 
@@ -39,12 +45,11 @@ class EigenfaceClassifier:
         if len(names) < 2:
             raise ValueError(f"train: needs at least 2 classes, got {names}")
         data = np.stack([np.asarray(c, dtype=np.float64).ravel() for c in crops])
-        if not 1 <= n_components <= min(data.shape):
-            raise ValueError(f"n_components must be in [1, {min(data.shape)}], got {n_components}")
+        if not 1 <= n_components < len(data):
+            raise ValueError(f"n_components must be in [1, {len(data) - 1}], got {n_components}")
         self.mean_ = data.mean(axis=0)
-        # Rows of vt are the eigenfaces, by decreasing variance (cf. cv2.PCACompute2).
-        _, _, vt = np.linalg.svd(data - self.mean_, full_matrices=False)
-        self.components_ = vt[:n_components]
+        with threadpool_limits(limits=1, user_api="blas"):
+            self.components_ = _eigenfaces(data - self.mean_, n_components)
         self.labels_ = tuple(names)
         index = np.array([names.index(label) for label in labels])
         coords = self.project(data)
@@ -74,3 +79,14 @@ class EigenfaceClassifier:
         np.minimum.at(per_class, self.point_labels_, dist)
         order = np.argsort(per_class)
         return self.labels_[order[0]], margin_confidence(per_class[order[0]], per_class[order[1]])
+
+
+def _eigenfaces(centred: np.ndarray, n_components: int) -> np.ndarray:
+    """Top principal axes (K, D), by decreasing variance, of mean-free rows (N, D)."""
+    gram = centred @ centred.T
+    eigenvalues, eigenvectors = np.linalg.eigh(gram)  # ascending
+    top = np.argsort(eigenvalues)[::-1][:n_components]
+    if eigenvalues[top[-1]] <= 1e-12 * max(eigenvalues[top[0]], 1e-300):
+        raise ValueError(f"the gallery spans fewer than {n_components} dimensions")
+    axes = centred.T @ eigenvectors[:, top]  # (D, K), column k has norm sqrt(eigenvalue k)
+    return (axes / np.sqrt(eigenvalues[top])).T
