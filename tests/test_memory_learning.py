@@ -225,3 +225,18 @@ def test_order_invariance_on_table_one() -> None:
         assert set(shuffled.effects) == set(reference.effects)
         for effect, count in reference.prototypes_per_effect().items():
             assert abs(shuffled.prototypes_per_effect()[effect] - count) <= 1, (effect, order_seed)
+
+
+def test_redundant_prototypes_merge_but_distinct_motions_stay_apart() -> None:
+    from agents.memory.memory import _merge_redundant
+
+    memory = ConceptMemory(seed=0)
+    build = memory._new_element
+    first = build(0, "happy", tuple(_wave("sine", noise=0.05, seed=k) for k in range(4)), 4)
+    second = build(1, "happy", tuple(_wave("sine", noise=0.05, seed=10 + k) for k in range(4)), 4)
+    other = build(2, "happy", tuple(_wave("fast", noise=0.05, seed=k) for k in range(4)), 4)
+    ltm, merged = _merge_redundant([first, second, other], "happy", build, memory.params)
+    assert merged == [(0, 1)]
+    assert [(e.id, len(e.members)) for e in ltm] == [(0, 8), (2, 4)]
+    strict = MemoryParams(merge_tolerance=0.0)
+    assert _merge_redundant([first, other], "happy", build, strict)[1] == []

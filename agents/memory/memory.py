@@ -290,11 +290,43 @@ def _consolidated(state: MemoryState, effect: str, new_element) -> tuple[MemoryS
         wm = [e for e in wm if e.id not in gone]
         ltm = [e for e in ltm[:slot] if e.id not in gone] + [prototype] + [e for e in ltm[slot:] if e.id not in gone]
         outcomes.append(ClusterOutcome(*ids, formed=True, prototype_id=new_id))
+    merged: list[tuple[int, int]] = []
+    if p.merge_tolerance is not None:
+        ltm, merged = _merge_redundant(ltm, effect, new_element, p)
     result = ConsolidationResult(
         effect=effect,
         element_ids=tuple(e.id for e in elements),
         distances=distances,
         cutoff=limit,
         clusters=tuple(outcomes),
+        merged=tuple(merged),
     )
     return replace(state, wm=tuple(wm), ltm=tuple(ltm), next_id=next_id), result
+
+
+def _merge_redundant(ltm: list[Element], effect: str, new_element, params: MemoryParams):
+    """Merge pairs of the concept's prototypes that one HMM explains about as well as two.
+
+    Clustering sees only a snapshot of the concept, so one motion whose demonstrations came in
+    two bursts can end up as two prototypes. For each pair an HMM is trained on both members;
+    if its ll_min (its worst member) is at most ``merge_tolerance`` (per frame and dimension)
+    below the worse of the pair's ll_mins, the two are one perceptual variant. Measured on the
+    simulated NAO data, such duplicates lose ~0.03 nats/frame/dim, distinct actions >= 0.2.
+    Best pair first, until no pair qualifies.
+    """
+    merged: list[tuple[int, int]] = []
+    while True:
+        protos = sorted((e for e in ltm if e.effect == effect), key=lambda e: e.id)
+        best = None
+        for i, a in enumerate(protos):
+            for b in protos[i + 1 :]:
+                union = new_element(a.id, effect, a.members + b.members, a.n_seen + b.n_seen)
+                scale = a.model.n_dims * (1 if params.ll_min_mode == "per_frame" else union.mean_length)
+                loss = (min(a.ll_min, b.ll_min) - union.ll_min) / scale
+                if loss <= params.merge_tolerance and (best is None or loss < best[0]):
+                    best = (loss, a, b, union)
+        if best is None:
+            return ltm, merged
+        _, keep, gone, union = best
+        ltm = [union if e is keep else e for e in ltm if e is not gone]
+        merged.append((keep.id, gone.id))

@@ -31,14 +31,20 @@ class MemoryParams(BaseModel):
     # --- left open by the paper ---
     topology: Literal["left_to_right", "ergodic"] = "left_to_right"
     covariance_type: Literal["diag", "full"] = "diag"
-    min_covar: float = Field(1e-3, gt=0, description="variance floor per state and dimension, input units squared")
-    n_iter: int = Field(10, ge=0, description="Baum-Welch iterations per (re)training")
+    min_covar: float = Field(0.03, gt=0, description="variance floor per state and dimension, input units squared")
+    n_iter: int = Field(5, ge=0, description="Baum-Welch iterations per (re)training")
     tol: float = Field(1e-2, ge=0, description="Baum-Welch stops early when the log-likelihood gains less")
     ll_min_mode: Literal["per_frame", "raw"] = "per_frame"
     max_members: int = Field(20, ge=1, description="member sequences a prototype keeps (newest win)")
     distance_samples: int = Field(3, ge=1, description="sequences sampled from lambda_1 for eq. 8")
     distance_length: int | None = Field(
         None, ge=1, description="length of each sampled sequence; None: mean member length of lambda_1"
+    )
+    merge_tolerance: float | None = Field(
+        0.035,
+        ge=0,
+        description="merge two prototypes of a concept when one HMM of both loses at most this much ll_min, "
+        "in nats per frame and dimension; None: never (the paper's algorithm as written)",
     )
     recall_scope: Literal["concept", "ltm"] = "concept"
     generation_smoothing: float = Field(

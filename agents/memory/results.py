@@ -34,6 +34,7 @@ class ConsolidationResult:
     distances: np.ndarray  # symmetric pseudo-distances, eq. 9
     cutoff: float  # eq. 10
     clusters: tuple[ClusterOutcome, ...]
+    merged: tuple[tuple[int, int], ...] = ()  # (kept id, merged id) of redundant prototype pairs
 
     @property
     def formed(self) -> tuple[ClusterOutcome, ...]:
