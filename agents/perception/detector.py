@@ -1,9 +1,9 @@
 """Find the third agent's face in a camera frame, and cut it out for Eigenfaces.
 
 The paper crops the face before Eigenfaces. OpenCV's Haar cascade (the classic cropper) found
-the face in under half of our rendered frames with an IoU >= 0.5 (measured: 46 % at 160x120,
-42 % at 320x240, see docs/perception.md), because drawn cartoon faces lack the shading
-patterns it was trained on. This detector instead uses what the scene does guarantee: the face
+the face with an IoU >= 0.5 in only 41 % of our rendered 160x120 frames and 40 % at 320x240
+(docs/perception.md): tilted, small or unevenly lit cartoon faces are outside what it was
+trained on. This detector instead uses what the scene does guarantee: the face
 is the one large skin-coloured region, on a grey, unsaturated background. It classifies pixels
 by hue and saturation (both independent of the brightness gain the lighting applies), cleans
 the mask with morphology and takes the largest plausible blob. Its bounding box is the face box;
@@ -136,9 +136,9 @@ def crop_face(
     The face ellipse is warped onto the crop (undoing roll and proportions), pixels outside
     it are set to 0, and inside it a least-squares plane is subtracted and the rest scaled to
     unit variance. The plane removes the side lighting and the frame's brightness gradient,
-    the scaling removes exposure and contrast; what is left is the features. (Histogram
-    equalisation of a plain box crop, the textbook step, left 26 % of held-out frames wrong
-    here, mostly through the lighting gradient; see docs/perception.md.)
+    the scaling removes exposure and contrast; what is left is the features. (The textbook
+    step, histogram equalisation of the plain box, got 21 % of held-out frames wrong here
+    against 0.3 %; see docs/perception.md.)
     """
     if not isinstance(face, FaceLocation):
         face = FaceLocation.from_box(face)

@@ -118,13 +118,51 @@ DEFAULT_VARIATION = FaceVariation()
 #: BGR, lightest and darkest skin; a tone interpolates between them.
 SKIN_LIGHT = np.array([165.0, 190.0, 228.0])
 SKIN_DARK = np.array([55.0, 85.0, 140.0])
-SCLERA = (235.0, 238.0, 240.0)
-MOUTH_INSIDE = (35.0, 30.0, 70.0)
-#: Grey clutter may carry this relative colour tint per channel: a cast, never skin-like.
-CLUTTER_TINT = 0.04
 FRAME_MARGIN_PX = 2
-#: Radial shading of the skin: gain at the face edge relative to its centre.
-EDGE_SHADE = 0.78
+
+
+@dataclass(frozen=True)
+class FaceStyle:
+    """What every face shares: colours (BGR) and the fixed part of the feature layout.
+
+    Lengths are in face units (semi-height = 1) unless named otherwise; factors are relative
+    to the identity's own measure they multiply.
+    """
+
+    edge_shade: float = 0.78  # skin gain at the rim relative to the centre
+    sclera: tuple[float, float, float] = (235.0, 238.0, 240.0)
+    iris: tuple[float, float, float] = (30.0, 25.0, 25.0)
+    eye_line: tuple[float, float, float] = (40.0, 35.0, 35.0)
+    brow: tuple[float, float, float] = (25.0, 30.0, 40.0)
+    mouth_inside: tuple[float, float, float] = (35.0, 30.0, 70.0)
+    nose_shadow: float = 0.62  # of the skin colour
+    lip: tuple[float, float, float] = (0.55, 0.55, 0.75)  # of the skin colour, per channel
+    eye_aspect: float = 0.62  # open eye height / width
+    iris_size: float = 0.45  # iris radius / eye semi-width (capped by the eye's opening)
+    eye_line_width: float = 0.018
+    brow_gap: float = 1.25  # brow height above the eye centre, in eye semi-widths
+    brow_inner_start: float = 0.6  # inner end's distance inwards from the eye centre, in brow lengths
+    brow_span: float = 1.6  # stroke extent, in brow lengths
+    brow_arch_gain: float = 4.0  # arch parameter -> peak rise at mid-brow
+    nose_start: float = 0.08  # nose top below the eye line
+    nose_width: float = 0.03
+    wrinkle_width: float = 0.025
+    mouth_width_line: float = 0.035
+
+
+@dataclass(frozen=True)
+class ClutterStyle:
+    """Background objects: grey boxes, discs and bars with a faint colour cast, never skin-like."""
+
+    grey: Range = (30.0, 220.0)
+    tint: float = 0.04  # relative colour cast per channel, +-
+    extent: Range = (0.05, 0.3)  # of the frame height
+    box_aspect: Range = (0.3, 1.5)
+    bar_width_px: tuple[int, int] = (1, 4)  # output pixels, [lo, hi)
+
+
+FACE_STYLE = FaceStyle()
+CLUTTER_STYLE = ClutterStyle()
 
 
 @dataclass(frozen=True)
@@ -314,25 +352,26 @@ def render_scene(scene: FaceScene) -> tuple[np.ndarray, Box]:
     return frame, true_box(scene)
 
 
-def _background(scene: FaceScene, ss_size: Size) -> np.ndarray:
+def _background(scene: FaceScene, ss_size: Size, style: ClutterStyle = CLUTTER_STYLE) -> np.ndarray:
     """Grey wall with grey boxes, discs and bars: clutter with edges but no skin colour."""
     rng = np.random.default_rng(scene.clutter_seed)
     w, h = ss_size
     canvas = np.full((h, w, 3), scene.lighting.background, dtype=np.float32)
     for _ in range(scene.clutter_count):
-        grey = rng.uniform(30.0, 220.0)
-        colour = tuple(float(grey * (1.0 + t)) for t in rng.uniform(-CLUTTER_TINT, CLUTTER_TINT, 3))
+        grey = rng.uniform(*style.grey)
+        colour = tuple(float(grey * (1.0 + t)) for t in rng.uniform(-style.tint, style.tint, 3))
         kind = rng.integers(3)
         p = (int(rng.integers(w)), int(rng.integers(h)))
-        extent = int(rng.uniform(0.05, 0.3) * h)
+        extent = int(rng.uniform(*style.extent) * h)
         if kind == 0:
-            q = (p[0] + extent * rng.choice([-1, 1]), p[1] + int(extent * rng.uniform(0.3, 1.5)))
+            q = (p[0] + extent * rng.choice([-1, 1]), p[1] + int(extent * rng.uniform(*style.box_aspect)))
             cv2.rectangle(canvas, p, q, colour, -1)
         elif kind == 1:
             cv2.circle(canvas, p, max(1, extent // 2), colour, -1, cv2.LINE_AA)
         else:
             q = (int(rng.integers(w)), int(rng.integers(h)))
-            cv2.line(canvas, p, q, colour, int(rng.integers(SUPERSAMPLE, 4 * SUPERSAMPLE)), cv2.LINE_AA)
+            width = int(rng.integers(style.bar_width_px[0] * SUPERSAMPLE, style.bar_width_px[1] * SUPERSAMPLE))
+            cv2.line(canvas, p, q, colour, width, cv2.LINE_AA)
     return canvas
 
 
@@ -353,7 +392,7 @@ def _paint_skin(canvas: np.ndarray, scene: FaceScene, place: _Placement) -> None
     r2 = (u / scene.identity.aspect) ** 2 + v**2
     angle = np.deg2rad(scene.lighting.face_light_angle_deg)
     side = scene.lighting.face_light * (u * np.cos(angle) + v * np.sin(angle))
-    gain = (1.0 - (1.0 - EDGE_SHADE) * r2) * (1.0 + side)
+    gain = (1.0 - (1.0 - FACE_STYLE.edge_shade) * r2) * (1.0 + side)
     roi = canvas[y0:y1, x0:x1]
     inside = r2 <= 1.0
     roi[inside] = _skin_colour(scene.identity)[None, :] * gain[inside][:, None]
@@ -389,62 +428,71 @@ def _thickness(place: _Placement, face_units: float) -> int:
     return max(1, int(round(face_units * place.semi_height)))
 
 
+def _stroke(canvas: np.ndarray, place: _Placement, uv: np.ndarray, colour: tuple[float, ...], width: float) -> None:
+    """An open polyline through face-unit points, `width` face units thick."""
+    cv2.polylines(canvas, [_pixels(place.to_frame(uv))], False, colour, _thickness(place, width), cv2.LINE_AA)
+
+
 def _draw_eye(canvas: np.ndarray, ident: FaceIdentity, shape: ExpressionShape, place: _Placement, side: float) -> None:
-    centre = place.to_frame(np.array([side * ident.eye_spacing, ident.eye_height]))
+    style = FACE_STYLE
+    centre = tuple(int(round(t)) for t in place.to_frame(np.array([side * ident.eye_spacing, ident.eye_height])))
     semi_w = ident.eye_size * place.semi_height
-    semi_h = semi_w * 0.62 * shape.eye_opening
+    semi_h = semi_w * style.eye_aspect * shape.eye_opening
+    axes = (int(round(semi_w)), max(1, int(round(semi_h))))
     angle = float(np.degrees(np.arctan2(place.sin, place.cos)))
-    c = tuple(int(round(t)) for t in centre)
-    cv2.ellipse(canvas, c, (int(round(semi_w)), max(1, int(round(semi_h)))), angle, 0, 360, SCLERA, -1, cv2.LINE_AA)
-    iris = max(1, int(round(min(semi_h, semi_w * 0.45))))
-    cv2.circle(canvas, c, iris, (30.0, 25.0, 25.0), -1, cv2.LINE_AA)
-    outline = _thickness(place, 0.018)
-    cv2.ellipse(canvas, c, (int(round(semi_w)), max(1, int(round(semi_h)))), angle, 0, 360, (40.0, 35.0, 35.0), outline, cv2.LINE_AA)
+    cv2.ellipse(canvas, centre, axes, angle, 0, 360, style.sclera, -1, cv2.LINE_AA)
+    iris = max(1, int(round(min(semi_h, semi_w * style.iris_size))))
+    cv2.circle(canvas, centre, iris, style.iris, -1, cv2.LINE_AA)
+    cv2.ellipse(canvas, centre, axes, angle, 0, 360, style.eye_line, _thickness(place, style.eye_line_width), cv2.LINE_AA)
 
 
 def _draw_brow(canvas: np.ndarray, ident: FaceIdentity, shape: ExpressionShape, place: _Placement, side: float) -> None:
     """A thick arched stroke above the eye; its inner end drops for anger, rises for sadness."""
+    style = FACE_STYLE
     angle = shape.brow_angle_deg + (shape.brow_asymmetry_deg if side > 0 else 0.0)
     t = np.linspace(0.0, 1.0, 9)  # 0 = inner end, 1 = outer end
-    inner_u = ident.eye_spacing - 0.6 * ident.brow_length
-    u = inner_u + t * ident.brow_length * 1.6
-    slope = np.tan(np.deg2rad(angle))
-    base_v = ident.eye_height - ident.eye_size * 1.25 - shape.brow_lift
+    span = ident.brow_length * style.brow_span
+    u = ident.eye_spacing - style.brow_inner_start * ident.brow_length + t * span
+    base_v = ident.eye_height - ident.eye_size * style.brow_gap - shape.brow_lift
     # inner end lower (larger v) for positive angle; arch bulges upwards in the middle
-    v = base_v + slope * (0.5 - t) * ident.brow_length * 1.6 - shape.brow_arch * 4.0 * t * (1.0 - t)
-    points = place.to_frame(np.stack([side * u, v], axis=-1))
-    cv2.polylines(canvas, [_pixels(points)], False, (25.0, 30.0, 40.0), _thickness(place, ident.brow_thickness), cv2.LINE_AA)
+    v = base_v + np.tan(np.deg2rad(angle)) * (0.5 - t) * span - shape.brow_arch * style.brow_arch_gain * t * (1.0 - t)
+    _stroke(canvas, place, np.stack([side * u, v], axis=-1), style.brow, ident.brow_thickness)
+
+
+#: Nose ridge from its top (u, dv) with dv from the top (0) or the tip (1), in face units.
+_NOSE_RIDGE = ((0.03, 0.0, 0.0), (0.06, 1.0, -0.04), (0.0, 1.0, 0.0), (-0.08, 1.0, -0.01))
+#: Disgust's wrinkles beside the bridge: (u_in, u_out, dv_in, dv_out) below the nose top, one side.
+_WRINKLES = ((0.07, 0.14, 0.02, 0.06), (0.07, 0.14, 0.07, 0.11))
 
 
 def _draw_nose(canvas: np.ndarray, ident: FaceIdentity, shape: ExpressionShape, place: _Placement, skin: np.ndarray) -> None:
-    shadow = tuple(float(c) for c in skin * 0.62)
-    top_v, tip_v = ident.eye_height + 0.08, ident.eye_height + 0.08 + ident.nose_length
-    ridge = np.array([[0.03, top_v], [0.06, tip_v - 0.04], [0.0, tip_v], [-0.08, tip_v - 0.01]])
-    cv2.polylines(canvas, [_pixels(place.to_frame(ridge))], False, shadow, _thickness(place, 0.03), cv2.LINE_AA)
+    style = FACE_STYLE
+    shadow = tuple(float(c) for c in skin * style.nose_shadow)
+    top_v = ident.eye_height + style.nose_start
+    ridge = np.array([[u, top_v + at_tip * ident.nose_length + dv] for u, at_tip, dv in _NOSE_RIDGE])
+    _stroke(canvas, place, ridge, shadow, style.nose_width)
     if shape.nose_wrinkle:
         for side in (-1.0, 1.0):
-            for k in range(2):
-                dv = 0.05 * k
-                wrinkle = np.array([[side * 0.07, top_v + 0.02 + dv], [side * 0.14, top_v + 0.06 + dv]])
-                cv2.polylines(canvas, [_pixels(place.to_frame(wrinkle))], False, shadow, _thickness(place, 0.025), cv2.LINE_AA)
+            for u0, u1, v0, v1 in _WRINKLES:
+                line = np.array([[side * u0, top_v + v0], [side * u1, top_v + v1]])
+                _stroke(canvas, place, line, shadow, style.wrinkle_width)
 
 
 def _draw_mouth(canvas: np.ndarray, ident: FaceIdentity, shape: ExpressionShape, place: _Placement, skin: np.ndarray) -> None:
     """Upper lip line bent by the curve and tilt; an open mouth is filled dark below it."""
+    style = FACE_STYLE
     half = ident.mouth_width * shape.mouth_stretch
     s = np.linspace(-1.0, 1.0, 17)
     upper_v = ident.mouth_height - shape.mouth_curve * s**2 - shape.mouth_tilt * s
     upper = np.stack([s * half, upper_v], axis=-1)
-    lip = tuple(float(c) for c in skin * np.array([0.55, 0.55, 0.75]))
-    thickness = _thickness(place, 0.035)
+    lip = tuple(float(c) for c in skin * np.array(style.lip))
     if shape.mouth_open > 0.0:
         lower = np.stack([s * half, upper_v + shape.mouth_open * (1.0 - s**2)], axis=-1)
-        outline = np.concatenate([upper, lower[::-1]], axis=0)
-        pts = _pixels(place.to_frame(outline))
-        cv2.fillPoly(canvas, [pts], MOUTH_INSIDE, cv2.LINE_AA)
-        cv2.polylines(canvas, [pts], True, lip, thickness, cv2.LINE_AA)
+        pts = _pixels(place.to_frame(np.concatenate([upper, lower[::-1]], axis=0)))
+        cv2.fillPoly(canvas, [pts], style.mouth_inside, cv2.LINE_AA)
+        cv2.polylines(canvas, [pts], True, lip, _thickness(place, style.mouth_width_line), cv2.LINE_AA)
     else:
-        cv2.polylines(canvas, [_pixels(place.to_frame(upper))], False, lip, thickness, cv2.LINE_AA)
+        _stroke(canvas, place, upper, lip, style.mouth_width_line)
 
 
 def _apply_lighting(frame: np.ndarray, lighting: Lighting, noise_seed: int) -> np.ndarray:

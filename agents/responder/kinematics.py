@@ -3,8 +3,9 @@
 The third agent judges a gesture by where the hand goes, not by how the arm's joints got it
 there. That matters: the NAO arm is redundant and the teacher's guidance sometimes pushes it
 onto another joint-space branch (shoulder roll saturated, pitch swung the other way) for the
-same hand path, which fooled a DTW over joint angles (strike_right taken for heart_sign in 2
-of 270 held-out demonstrations) but not a DTW over hand positions (0 of 270).
+same hand path. A DTW over joint angles took such a strike_right for another action (1 of 270
+held-out demonstrations, seeds 5 and 6; 2-3 of 270 before the gestures' latest IK revision);
+the same DTW over hand positions got all 270 right, with a wider margin.
 
 Forward kinematics of NAO's right arm (axes and offsets from ``sim.nao_model``):
 torso -> shoulder offset -> Ry(RShoulderPitch) Rz(RShoulderRoll) -> upper arm and elbow offset
