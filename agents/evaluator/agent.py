@@ -69,6 +69,8 @@ class EvaluatorAgent(Agent):
         regen = [r for f in self.folds for r in f["regeneration"].values()]
         extra = {
             "live": True,
+            "n_demonstrations": len(self.labels),
+            "n_actions": len({label.action for label in self.labels.values()}),
             "seed": self.params.seed,
             "seconds": time.monotonic() - self.started,
             "regeneration_success_rate": sum(r["success"] for r in regen) / len(regen) if regen else 0.0,
