@@ -112,6 +112,17 @@ def test_duplicate_and_stale_samples_are_dropped() -> None:
     assert segment is not None and list(segment.seqs) == list(range(29)) and seg.dropped_samples == 1
 
 
+def test_a_restarted_publisher_is_followed() -> None:
+    seg = DemoSegmenter()
+    seg.begin("x", 0.0)
+    for s in stream(10):
+        seg.feed_joint_state(*s)
+    for stamp, seq, pos in stream(10, rng_seed=1):  # numbering starts again, time goes on
+        seg.feed_joint_state(stamp + 1.0, seq, pos)
+    segment = seg.end("x", 1.1)
+    assert segment is not None and len(segment.frames) == 16 and seg.dropped_samples == 0
+
+
 def test_a_begin_later_than_the_history_reaches_is_flagged_truncated() -> None:
     samples = stream(100)
     seg = DemoSegmenter(SegmenterParams(history_frames=20))

@@ -11,8 +11,9 @@ arrival order: a demonstration is exactly the frames with begin <= stamp <= end.
   ``flush`` is called when the stream has stopped.
 
 Samples are expected in sequence order (one publisher, reliable and ordered transport); a
-sample whose sequence number is not newer than the last one is a duplicate or stale and is
-dropped. Pure state machine: no clock, no I/O.
+sample whose sequence number and stamp are both not newer than the last one is a duplicate or
+stale and is dropped. A newer stamp with a smaller sequence number is a restarted publisher,
+whose numbering starts again. Pure state machine: no clock, no I/O.
 """
 
 from __future__ import annotations
@@ -86,7 +87,7 @@ class DemoSegmenter:
 
     def feed_joint_state(self, stamp: float, seq: int, positions: Sequence[float]) -> list[Segment]:
         """Take one joint-state sample; return the demonstrations it completes (often none)."""
-        if self._last_seq is not None and seq <= self._last_seq:
+        if self._last_seq is not None and seq <= self._last_seq and stamp <= self._last_stamp:
             self.dropped_samples += 1
             return []
         sample = _Sample(float(stamp), int(seq), np.asarray(positions, dtype=float).ravel())
