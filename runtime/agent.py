@@ -26,6 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from runtime.bus import Bus
 from runtime.config import RerunSettings, ZenohSettings, build_zenoh_config
+from runtime.rerun_sink import close_recording, open_recording
 from runtime.schemas import AgentInfo, Empty, Keys
 
 R = TypeVar("R")
@@ -48,6 +49,7 @@ class AgentContext(BaseModel):
     zenoh: ZenohSettings
     rerun: RerunSettings = Field(default_factory=lambda: RerunSettings(sink="off"))
     run_dir: Path = Field(default_factory=Path.cwd)
+    run_id: str = Field(default="cil", description="Rerun recording id shared by the run's agents")
 
 
 class Agent:
@@ -62,6 +64,8 @@ class Agent:
         self.bus = bus
         self.log = bus.log
         self.started_at = time.time()
+        #: this agent's Rerun stream, or None when the run logs nothing (see runtime.rerun_sink)
+        self.rerun = open_recording(context.rerun, context.run_dir, context.name, context.run_id)
         self._stop = asyncio.Event()
         self._lanes: dict[str, Executor] = {}
 
@@ -99,9 +103,10 @@ class Agent:
         return AgentInfo(name=self.name, cls=self.context.cls_path, pid=os.getpid(), host=socket.gethostname(),
                          started_at=self.started_at, uptime_s=time.time() - self.started_at)
 
-    def _shutdown_executor(self) -> None:
+    def _release(self) -> None:
         for executor in self._lanes.values():
             executor.shutdown(wait=False, cancel_futures=True)
+        close_recording(self.rerun)
 
 
 def open_session(settings: ZenohSettings) -> zenoh.Session:
@@ -141,7 +146,7 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
             await asyncio.shield(bus.close())
             await asyncio.to_thread(session.close)
             if agent is not None:
-                agent._shutdown_executor()
+                agent._release()
 
 
 async def _teardown(agent: Agent, log: logging.Logger) -> None:

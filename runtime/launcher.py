@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
+from runtime import rerun_sink
 from runtime.agent import AgentContext, open_session, serve_agent
 from runtime.bus import Bus
 from runtime.config import AgentSpec, SystemConfig, ZenohSettings, import_class, validate_agent_params
@@ -207,13 +208,18 @@ class Launcher:
         router_settings = cfg.zenoh.model_copy(update={"mode": "router", "listen": self.endpoints})
         session = await asyncio.to_thread(open_session, router_settings)
         bus = Bus(session, cfg.namespace, "launcher")
+        rerun_settings, server = cfg.rerun, None
         try:
             bus.watch_agents(self._on_presence)
             self.out(f"bus: {', '.join(self.endpoints)}  namespace: {cfg.namespace}  run folder: {self.run_dir}")
+            if cfg.rerun.sink == "serve":
+                server, url = rerun_sink.start_server(cfg.rerun.serve_port)
+                rerun_settings = cfg.rerun.model_copy(update={"sink": "connect", "url": url})
+                self.out(f"rerun: serving at {url} (open it with: rerun {url})")
             settings = agent_settings(cfg.zenoh, self.endpoints)
             for spec in cfg.agents:
-                context = AgentContext(name=spec.name, cls_path=spec.cls, namespace=cfg.namespace,
-                                       zenoh=settings, rerun=cfg.rerun, run_dir=self.run_dir)
+                context = AgentContext(name=spec.name, cls_path=spec.cls, namespace=cfg.namespace, zenoh=settings,
+                                       rerun=rerun_settings, run_dir=self.run_dir, run_id=self.run_dir.name)
                 runner_cls = ProcessRunner if cfg.launch.processes == "separate" else TaskRunner
                 slot = _Slot(runner_cls(spec, context))
                 self.slots[spec.name] = slot
@@ -223,6 +229,11 @@ class Launcher:
             await self._stop_all()
             await bus.close()
             await asyncio.to_thread(session.close)
+            if cfg.rerun.sink == "save":
+                target = self.run_dir / cfg.rerun.path
+                if await asyncio.to_thread(rerun_sink.merge_parts, self.run_dir, target):
+                    self.out(f"rerun: recording saved to {target}")
+            rerun_sink.close_recording(server)
 
     async def _on_presence(self, name: str, alive: bool) -> None:
         slot = self.slots.get(name)

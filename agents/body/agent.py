@@ -19,6 +19,7 @@ from collections.abc import Iterator
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from agents.body import viz
 from runtime.agent import Agent
 from runtime.schemas import (CameraFrame, CameraRequest, HandPathCommand, JointState, JointTrajectoryCommand, Keys,
                              MotionStatus, TactileEvent, TouchRequest)
@@ -39,6 +40,7 @@ class BodyParams(BaseModel):
     camera_height: int = Field(default=120, gt=0, le=480)
     max_points: int = Field(default=20_000, gt=1, description="longest accepted command, in samples")
     batch: int = Field(default=10, ge=1, description="samples computed per worker call (lockstep speed)")
+    rerun_every: int = Field(default=2, ge=1, description="log every n-th joint state to Rerun")
 
 
 Command = HandPathCommand | JointTrajectoryCommand | TouchRequest
@@ -139,10 +141,15 @@ class BodyAgent(Agent):
             stamp=self.stamp, seq=self.seq, names=PERCEIVED_JOINTS, positions=tuple(float(a) for a in angles),
             hand=(float(hand[0]), float(hand[1]), float(hand[2]))))
         p = self.params
+        if self.rerun is not None and self.seq % p.rerun_every == 0:
+            viz.log_joint_state(self.rerun, self.stamp, PERCEIVED_JOINTS, angles, hand)
         if p.camera_rate_hz and self.seq % max(1, round(p.rate_hz / p.camera_rate_hz)) == 0:
             image = self.sim.camera_image(p.camera_width, p.camera_height)  # rare: inline is fine
+            bgr = image[:, :, ::-1]
             self.bus.publish(Keys.BODY_CAMERA, CameraFrame(stamp=self.stamp, source="body/head_camera",
-                                                           image=Image.from_bgr(image[:, :, ::-1])))
+                                                           image=Image.from_bgr(bgr)))
+            if self.rerun is not None:
+                viz.log_camera(self.rerun, self.stamp, bgr)
         self.seq += 1
 
     async def _pace(self, wall0: float, sim_elapsed: float) -> None:

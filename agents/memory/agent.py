@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from agents.memory import viz
 from agents.memory.memory import ConceptMemory
 from agents.memory.params import MemoryParams
 from runtime.agent import Agent
@@ -74,6 +75,7 @@ class MemoryAgent(Agent):
         self.demonstrations = 0
         self.last_event = "started"
         self.consolidating = False
+        self.step = 0  # demonstrations scored by this agent: the Rerun timeline
         self.joints: tuple[str, ...] = ()  # names of the sequences' columns, from the demonstrations
         if p.restore and self.snapshot_path.exists():
             await self.offload(self._restore)
@@ -106,9 +108,13 @@ class MemoryAgent(Agent):
         x = event.sequence.to_numpy()
         rec = await self.offload(memory.recognize, x, lane="recognize")
         score = 0 if event.effect is None else (1 if rec.effect == event.effect else -1)
-        self.bus.publish(Keys.SCORES, RecognitionScore(
+        message = RecognitionScore(
             demo_id=event.demo_id, episode=event.episode, predicted=rec.effect, effect=event.effect, score=score,
-            log_likelihood=rec.log_likelihood if np.isfinite(rec.log_likelihood) else None, learned=learned))
+            log_likelihood=rec.log_likelihood if np.isfinite(rec.log_likelihood) else None, learned=learned)
+        self.bus.publish(Keys.SCORES, message)
+        self.step += 1
+        if self.rerun is not None:
+            viz.log_score(self.rerun, self.step, message)
 
     # ---- the learner (one task, strictly in order)
     async def run(self) -> None:
@@ -147,6 +153,10 @@ class MemoryAgent(Agent):
             self.consolidating = False
             formed = len(outcome.formed) if outcome is not None else 0
             self.last_event += f"; consolidated {event.effect}: {formed} cluster(s) formed"
+            if self.rerun is not None:
+                distances = await self.offload(self.memory.prototype_distances, lane="learn")
+                viz.log_protosymbols(self.rerun, self.step, distances.effects, distances.distances,
+                                     list(self.memory.effects))
         await self._save()
         self._publish_state()
 
@@ -177,6 +187,8 @@ class MemoryAgent(Agent):
     async def _regenerate(self, episode: str, effect: str) -> RegenerationResult:
         """Perform a motion generated for ``effect``; the reaction it gets is what it produced."""
         motion = await self.offload(self.memory.generate, effect, lane="learn")
+        if self.rerun is not None:
+            viz.log_generated(self.rerun, effect, self.joints, motion, self.params.rate_hz)
         command_id = f"{episode}-regen-{effect}"
         seen = asyncio.get_running_loop().create_future()
         self._self_motions[command_id] = seen
@@ -205,7 +217,10 @@ class MemoryAgent(Agent):
             consolidating=self.consolidating)
 
     def _publish_state(self) -> None:
-        self.bus.publish(Keys.MEMORY_STATE, self.state())
+        state = self.state()
+        self.bus.publish(Keys.MEMORY_STATE, state)
+        if self.rerun is not None:
+            viz.log_state(self.rerun, self.step, state, list(self.memory.effects))
 
     async def _save(self) -> None:
         await self.offload(self._save_copy, self.snapshot_path, lane="learn")

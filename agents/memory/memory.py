@@ -14,7 +14,7 @@ involved, so the same demonstrations in the same order give the same memory.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 
@@ -256,7 +256,13 @@ def _distance_matrix(state: MemoryState, elements: Sequence[Element]) -> np.ndar
     return symmetric(pseudo_distances([e.model for e in elements], lengths, state.params.distance_samples, rng))
 
 
-def _consolidated(state: MemoryState, effect: str, new_element) -> tuple[MemoryState, ConsolidationResult | None]:
+#: Trains an element: (id, effect, members, n_seen) -> Element (ConceptMemory._new_element).
+ElementFactory = Callable[[int, str, tuple[np.ndarray, ...], int], Element]
+
+
+def _consolidated(
+    state: MemoryState, effect: str, new_element: ElementFactory
+) -> tuple[MemoryState, ConsolidationResult | None]:
     """Cluster the concept's prototypes and exemplars; qualifying clusters become one prototype.
 
     A qualifying cluster with one prototype retrains it (same id); with two or more it merges
@@ -304,14 +310,16 @@ def _consolidated(state: MemoryState, effect: str, new_element) -> tuple[MemoryS
     return replace(state, wm=tuple(wm), ltm=tuple(ltm), next_id=next_id), result
 
 
-def _merge_redundant(ltm: list[Element], effect: str, new_element, params: MemoryParams):
+def _merge_redundant(
+    ltm: list[Element], effect: str, new_element: ElementFactory, params: MemoryParams
+) -> tuple[list[Element], list[tuple[int, int]]]:
     """Merge pairs of the concept's prototypes that one HMM explains about as well as two.
 
     Clustering sees only a snapshot of the concept, so one motion whose demonstrations came in
     two bursts can end up as two prototypes. For each pair an HMM is trained on both members;
     if its ll_min (its worst member) is at most ``merge_tolerance`` (per frame and dimension)
     below the worse of the pair's ll_mins, the two are one perceptual variant. Measured on the
-    simulated NAO data, such duplicates lose ~0.03 nats/frame/dim, distinct actions >= 0.2.
+    simulated NAO data, such duplicates lose about 0.03 nats/frame/dim, distinct actions 0.2 or more.
     Best pair first, until no pair qualifies.
     """
     merged: list[tuple[int, int]] = []

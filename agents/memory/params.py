@@ -41,7 +41,7 @@ class MemoryParams(BaseModel):
         None, ge=1, description="length of each sampled sequence; None: mean member length of lambda_1"
     )
     merge_tolerance: float | None = Field(
-        0.035,
+        0.03,
         ge=0,
         description="merge two prototypes of a concept when one HMM of both loses at most this much ll_min, "
         "in nats per frame and dimension; None: never (the paper's algorithm as written)",

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from agents.perception import viz
 from agents.perception.expression import ExpressionParams, ExpressionRecogniser
 from agents.perception.segmenter import DemoSegmenter, Segment, SegmenterParams
 from runtime.agent import Agent
@@ -118,7 +119,10 @@ class PerceptionAgent(Agent):
     async def _on_view(self, frame: CameraFrame) -> None:
         if self._awaiting_effect() is None:
             return
-        expression, confidence = await self.offload(self.expressions.recognise_expression, frame.image.to_bgr())
+        bgr = frame.image.to_bgr()
+        expression, confidence = await self.offload(self.expressions.recognise_expression, bgr)
+        if self.rerun is not None:
+            viz.log_view(self.rerun, frame.stamp, bgr, expression, confidence)
         if expression in (None, "neutral") or confidence < self.params.min_confidence:
             return
         self._decide(expression, confidence)
@@ -143,6 +147,9 @@ class PerceptionAgent(Agent):
         del self.pending[demo.demo_id]
         seg = demo.segment
         assert seg is not None
+        if self.rerun is not None:
+            viz.log_demonstration(self.rerun, seg.end_stamp, demo.demo_id, demo.effect, demo.confidence,
+                                  len(seg.frames))
         self.bus.publish(Keys.DEMONSTRATIONS, DemonstrationEvent(
             demo_id=demo.demo_id, source=demo.source, episode=demo.episode, learn=demo.learn,
             sequence=NDArray.from_numpy(seg.frames), joints=self.joints, effect=demo.effect,

@@ -43,11 +43,18 @@ def _rotations(angles: np.ndarray, axis: str) -> np.ndarray:
     return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
 
 
-def hand_positions(joint_angles: np.ndarray) -> np.ndarray:
-    """Hand-tip positions (T, 3), metres in the torso frame, of joint angles (T, 4), radians."""
+def arm_points(joint_angles: np.ndarray) -> np.ndarray:
+    """Shoulder, elbow and hand-tip positions (T, 3, 3), metres in the torso frame."""
     q = np.asarray(joint_angles, dtype=float)
     if q.ndim != 2 or q.shape[1] != len(PERCEIVED_JOINTS):
         raise ValueError(f"joint_angles must have shape (T, {len(PERCEIVED_JOINTS)}), got {q.shape}")
     upper = _rotations(q[:, 0], "y") @ _rotations(q[:, 1], "z")
     lower = upper @ _rotations(q[:, 2], "x") @ _rotations(q[:, 3], "z")
-    return np.asarray(RIGHT_SHOULDER) + upper @ _ELBOW_FROM_SHOULDER + lower @ _TIP_FROM_ELBOW
+    shoulder = np.broadcast_to(np.asarray(RIGHT_SHOULDER, dtype=float), (len(q), 3))
+    elbow = shoulder + upper @ _ELBOW_FROM_SHOULDER
+    return np.stack([shoulder, elbow, elbow + lower @ _TIP_FROM_ELBOW], axis=1)
+
+
+def hand_positions(joint_angles: np.ndarray) -> np.ndarray:
+    """Hand-tip positions (T, 3), metres in the torso frame, of joint angles (T, 4), radians."""
+    return arm_points(joint_angles)[:, 2]
