@@ -51,6 +51,9 @@ class TeacherParams(BaseModel):
     lesson_timeout_s: float = Field(default=30.0, gt=0)
     episode_timeout_s: float = Field(default=120.0, gt=0)
     id_prefix: str = Field(default="", description="prefix of demonstration ids (a second teacher uses its own)")
+    announce_episodes: bool = Field(
+        default=True, description="mark episode begin/end (the memory starts afresh at each); an attached "
+        "second teacher sets false to teach into the memory as it is")
 
     @model_validator(mode="after")
     def _replay_needs_dataset(self) -> "TeacherParams":
@@ -135,14 +138,17 @@ class TeacherAgent(Agent):
 
     async def _teach_episode(self, episode: Episode) -> None:
         p = self.params
-        waits_for_memory = p.wait_for == "score"
-        report = self._expect("episode", episode.name) if waits_for_memory else None
-        self.bus.publish(Keys.EPISODES, EpisodeMark(episode=episode.name, phase="begin", demos=len(episode.lessons)))
+        report = self._expect("episode", episode.name) if p.announce_episodes and p.wait_for == "score" else None
+        if p.announce_episodes:
+            self.bus.publish(Keys.EPISODES, EpisodeMark(episode=episode.name, phase="begin",
+                                                        demos=len(episode.lessons)))
         for number, lesson in enumerate(episode.lessons, 1):
             await self._teach(episode.name, lesson)
             if number % 20 == 0 or number == len(episode.lessons):
                 self.log.info("%s: %d/%d demonstrations", episode.name, number, len(episode.lessons))
-        self.bus.publish(Keys.EPISODES, EpisodeMark(episode=episode.name, phase="end", demos=len(episode.lessons)))
+        if p.announce_episodes:
+            self.bus.publish(Keys.EPISODES, EpisodeMark(episode=episode.name, phase="end",
+                                                        demos=len(episode.lessons)))
         if report is not None:
             await self._await(report, p.episode_timeout_s, f"the memory's report of episode {episode.name}")
 

@@ -1,0 +1,62 @@
+"""Teacher, body, third agent and perception over Zenoh: each demonstration event carries the
+effect Table I expects, and no action label reaches the learning side."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from agents.body.agent import BodyAgent
+from agents.perception.agent import PerceptionAgent
+from agents.responder.agent import ResponderAgent
+from agents.teacher.agent import TeacherAgent
+from behaviours.concepts import default_concept_table
+from runtime.agent import Agent
+from runtime.schemas import DemonstrationEvent, EvalLabel, Keys, Reaction
+from tests.conftest import eventually
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+
+class Learner(Agent):
+    """Stands where the memory stands: reads demonstration events (and, to check, the labels)."""
+
+    async def setup(self) -> None:
+        self.events: list[DemonstrationEvent] = []
+        self.labels: dict[str, str] = {}
+        self.reactions: list[Reaction] = []
+        self.bus.subscribe(Keys.DEMONSTRATIONS, self._event)
+        self.bus.subscribe(Keys.EVAL_LABELS, self._label)
+        self.bus.subscribe(Keys.REACTIONS, self._reaction)
+
+    async def _event(self, msg: DemonstrationEvent) -> None:
+        self.events.append(msg)
+
+    async def _label(self, msg: EvalLabel) -> None:
+        self.labels[msg.demo_id] = msg.action
+
+    async def _reaction(self, msg: Reaction) -> None:
+        self.reactions.append(msg)
+
+
+async def test_demonstration_events_carry_the_expected_effect(agents):
+    table = default_concept_table()
+    learner = await agents.start(Learner, "learner")
+    await agents.start(BodyAgent, "body")
+    await agents.start(ResponderAgent, "responder")
+    await agents.start(PerceptionAgent, "perception", PerceptionAgent.Params(per_expression=80))
+    n = len(agents.tasks)
+    await agents.start(TeacherAgent, "teacher", TeacherAgent.Params(
+        per_action=1, seed=11, protocol="train_all", wait_for="demonstration", announce_episodes=False,
+        wait_for_agents=["body", "responder", "perception", "learner"]))
+    await asyncio.wait_for(agents.tasks[n], 180)
+    await eventually(lambda: len(learner.events) == 9, what="9 demonstration events")
+
+    correct = [e.effect == table.effect_of(learner.labels[e.demo_id]) for e in learner.events]
+    assert sum(correct) >= 9, [(learner.labels[e.demo_id], e.effect) for e in learner.events]
+    assert all(e.source == "teacher" and e.learn and len(e.sequence.shape) == 2 for e in learner.events)
+    # the payload the learning side reads names no action
+    actions = set(table.actions)
+    assert not any(a in e.model_dump_json() for e in learner.events for a in actions)
+    assert len(learner.reactions) == 9

@@ -1,0 +1,73 @@
+"""Teacher and body over Zenoh: complete, correctly delimited demonstrations cross the bus."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+
+from agents.body.agent import BodyAgent
+from agents.teacher.agent import TeacherAgent
+from agents.teacher.schedule import build_schedule, dataset_labels
+from behaviours.gestures import draw_variation
+from runtime.agent import Agent
+from runtime.schemas import DemoMark, Delivery, EvalLabel, JointState, Keys
+from sim.nao import NaoSim
+from sim.recording import demo_rng, record_demonstration
+from tests.conftest import eventually
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+ACTIONS = ["strike_right", "hit_chest", "heart_sign"]
+
+
+class Watcher(Agent):
+    """Everything a learning-side listener could see, plus the evaluation key."""
+
+    async def setup(self) -> None:
+        self.states: list[JointState] = []
+        self.marks: list[DemoMark] = []
+        self.labels: list[EvalLabel] = []
+        self.bus.subscribe(Keys.JOINT_STATES, self._state, delivery=Delivery.LOSSLESS, depth=100_000)
+        self.bus.subscribe(Keys.DEMO_MARKS, self._mark)
+        self.bus.subscribe(Keys.EVAL_LABELS, self._label)
+
+    async def _state(self, msg: JointState) -> None:
+        self.states.append(msg)
+
+    async def _mark(self, msg: DemoMark) -> None:
+        self.marks.append(msg)
+
+    async def _label(self, msg: EvalLabel) -> None:
+        self.labels.append(msg)
+
+    def demonstration(self, demo_id: str) -> np.ndarray:
+        begin = next(m.stamp for m in self.marks if m.demo_id == demo_id and m.phase == "begin")
+        end = next(m.stamp for m in self.marks if m.demo_id == demo_id and m.phase == "end")
+        return np.array([s.positions for s in self.states if begin <= s.stamp <= end])
+
+
+async def test_teacher_guides_body_and_demonstrations_are_exact(agents):
+    watcher = await agents.start(Watcher, "watcher")
+    await agents.start(BodyAgent, "body")
+    params = TeacherAgent.Params(per_action=2, seed=3, actions=ACTIONS, protocol="train_all",
+                                 wait_for="motion-end", wait_for_agents=["body", "watcher"], announce_episodes=False)
+    teacher_task_count = len(agents.tasks)
+    await agents.start(TeacherAgent, "teacher", params)
+    teacher = agents.tasks[teacher_task_count]
+    await asyncio.wait_for(teacher, 120)  # the teacher finishes its schedule
+    await eventually(lambda: sum(m.phase == "end" for m in watcher.marks) == 6, what="6 end marks")
+
+    lessons = build_schedule(dataset_labels(tuple(ACTIONS), 2), protocol="train_all", folds=2, fold=None, seed=3)[0]
+    assert [m.demo_id for m in watcher.marks if m.phase == "begin"] == [l.demo_id for l in lessons.lessons]
+    assert {(lab.demo_id, lab.action) for lab in watcher.labels} == {(l.demo_id, l.action) for l in lessons.lessons}
+    seqs = [s.seq for s in watcher.states]
+    assert seqs == list(range(len(seqs)))  # nothing lost, in order
+    with NaoSim() as sim:  # the same demonstrations recorded offline, bit for bit
+        for lesson in lessons.lessons:
+            variation = draw_variation(lesson.action, demo_rng(3, lesson.action, lesson.repetition))
+            expected = record_demonstration(sim, lesson.action, variation)
+            live = watcher.demonstration(lesson.demo_id)
+            assert live.shape == expected.shape
+            assert np.array_equal(live, expected), lesson.demo_id
