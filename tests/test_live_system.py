@@ -1,0 +1,150 @@
+"""The whole system launched from a config: it learns, recognises held-out demonstrations,
+regenerates, agrees exactly with the offline experiment, and records what it did in Rerun."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import re
+import signal
+from pathlib import Path
+
+import pytest
+
+from agents.memory.experiment import run_fold
+from agents.memory.params import MemoryParams
+from behaviours.concepts import ConceptTable, default_concept_table
+from behaviours.protocol import fold_plan
+from runtime.schemas import Keys, MemoryState, SnapshotReply, Empty
+from sim.recording import record_dataset
+from tests.support.processes import CilProcess
+from tests.test_runtime_launch import Client
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+ACTIONS = ["strike_right", "hit_head", "heart_sign"]  # anger, unhappiness, love
+PER_ACTION = 9
+FOLDS = 3
+
+
+def small_config(tmp_path: Path, endpoint: str, *, sink: str = "save", teacher: bool = True,
+                 teacher_params: str = "") -> Path:
+    teacher_block = f"""
+[[agents]]
+name = "teacher"
+class = "agents.teacher.agent:TeacherAgent"
+params = {{ per_action = {PER_ACTION}, seed = 0, protocol = "folds", folds = {FOLDS}, fold = 0, actions = {json.dumps(ACTIONS)} {teacher_params} }}
+""" if teacher else ""
+    path = tmp_path / "small.toml"
+    path.write_text(f"""
+namespace = "small"
+[zenoh]
+listen = ["{endpoint}"]
+[rerun]
+sink = "{sink}"
+[launch]
+max_run_s = 240
+[[agents]]
+name = "body"
+class = "agents.body.agent:BodyAgent"
+[[agents]]
+name = "responder"
+class = "agents.responder.agent:ResponderAgent"
+[[agents]]
+name = "perception"
+class = "agents.perception.agent:PerceptionAgent"
+params = {{ per_expression = 80 }}
+[[agents]]
+name = "memory"
+class = "agents.memory.agent:MemoryAgent"
+[[agents]]
+name = "evaluator"
+class = "agents.evaluator.agent:EvaluatorAgent"
+ends_run = {str(teacher).lower()}
+{teacher_block}
+""")
+    return path
+
+
+def subset_table() -> ConceptTable:
+    table = default_concept_table()
+    entries = [e.model_copy(update={"actions": tuple(a for a in e.actions if a in ACTIONS)})
+               for e in table.concept if set(e.actions) & set(ACTIONS)]
+    return ConceptTable(concept=tuple(entries))
+
+
+def entity_rows(rrd: Path) -> dict[str, int]:
+    from rerun.chunk import RrdReader
+
+    rows: dict[str, int] = {}
+    for line in str(RrdReader(rrd).store().summary()).splitlines():
+        match = re.match(r"(\S+) rows=(\d+)", line)
+        if match:
+            rows[match.group(1)] = rows.get(match.group(1), 0) + int(match.group(2))
+    return rows
+
+
+def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_path, endpoint):
+    run_dir = tmp_path / "run"
+    proc = CilProcess("launch", str(small_config(tmp_path, endpoint)), "--out", str(run_dir))
+    try:
+        assert proc.wait(200) == 0, proc.output
+    finally:
+        proc.kill()
+    live = json.loads((run_dir / "results.json").read_text())
+    fold = live["folds"][0]
+    assert fold["accuracy"] == 1.0 and fold["n_test"] == len(ACTIONS) * PER_ACTION // FOLDS
+    assert live["regeneration_success_rate"] == 1.0
+    assert set(fold["regeneration"]) == {"anger", "unhappiness", "love"}
+    assert {k: v for k, v in fold["prototypes_per_concept"].items() if v} and fold["ltm_size"] >= 1
+    for name in ("report.md", "fig4_scores.png", "fig5_protosymbols.png", "memory.npz", "recording.rrd"):
+        assert (run_dir / name).stat().st_size > 0, name
+
+    # the same demonstrations learned offline, in the same order, give the same memory
+    dataset = record_dataset(per_action=PER_ACTION, seed=0, table=subset_table())
+    plan = fold_plan(dataset.action, FOLDS, 0)[0]
+    offline = run_fold(0, [(dataset.sequences[i], dataset.effect[i]) for i in plan.train_order],
+                       [(dataset.sequences[i], dataset.effect[i]) for i in plan.test],
+                       MemoryParams().model_dump(mode="json"), 0)
+    assert fold["scores"] == offline["scores"]
+    assert (fold["wm_size"], fold["ltm_size"], fold["accuracy"]) == (
+        offline["wm_size"], offline["ltm_size"], offline["accuracy"])
+    table = default_concept_table()
+    assert {table.entry_for_effect(e).name: n for e, n in offline["prototypes_per_effect"].items()} == {
+        c: n for c, n in fold["prototypes_per_concept"].items() if c in {"anger", "unhappiness", "love"}}
+
+    # what the recording holds: memory, body and perception streams
+    rows = entity_rows(run_dir / "recording.rrd")
+    assert rows["/memory/score"] == len(ACTIONS) * PER_ACTION  # every demonstration scored once
+    for entity in ("/memory/size/wm", "/memory/size/ltm", "/memory/graph", "/body/arm", "/body/hand",
+                   "/body/joints/RShoulderPitch", "/perception/view", "/perception/crop",
+                   "/memory/generated/angry/RElbowRoll"):
+        assert rows.get(entity, 0) > 0, (entity, sorted(rows))
+
+
+async def test_attached_teacher_is_learned_too(tmp_path, endpoint):
+    run_dir = tmp_path / "run"
+    system = CilProcess("launch", str(small_config(tmp_path, endpoint, sink="off", teacher=False)),
+                        "--out", str(run_dir))
+    teacher = None
+    client = Client(endpoint)
+    client.bus.namespace = "small"
+    try:
+        system.wait_for("up: memory", 60)
+        system.wait_for("up: perception", 60)
+        teacher = CilProcess("attach", "agents.teacher.agent:TeacherAgent", "--connect", endpoint, "--namespace",
+                             "small", "--name", "teacher2", "--param", "per_action=2", "--param", "id_prefix=t2-",
+                             "--param", "protocol=train_all", "--param", "announce_episodes=false",
+                             "--param", f"actions={json.dumps(ACTIONS)}")
+        assert await asyncio.to_thread(teacher.wait, 120) == 0, teacher.output
+        snapshot: SnapshotReply = await client.bus.request(Keys.SNAPSHOT, Empty(), timeout=10)
+        state: MemoryState = snapshot.state
+        assert state.demonstrations == len(ACTIONS) * 2
+        assert {c.effect for c in state.concepts} == {"angry", "unhappy", "love"}
+        assert Path(snapshot.path).exists()
+    finally:
+        if teacher is not None:
+            teacher.kill()
+        system.signal(signal.SIGTERM)
+        system.wait(15)
+        await client.close()
