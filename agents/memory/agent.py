@@ -144,7 +144,8 @@ class MemoryAgent(Agent):
         self.memory = learner
         self.demonstrations += 1
         self.last_event = f"{event.demo_id}: {result.outcome} ({event.effect})"
-        if learner.needs_consolidation(event.effect):
+        # exactly where observe() itself would cluster: a new exemplar took WM past Num_th
+        if result.outcome == "new_exemplar" and learner.needs_consolidation(event.effect):
             self.consolidating = True
             self._publish_state()
             consolidator = learner.copy()
