@@ -53,14 +53,13 @@ class Bus:
 
     # ------------------------------------------------------------------ publish
     def publish(self, topic: Topic[M], message: M, **key_fields: str) -> None:
-        """Send ``message`` on ``topic``; lossless topics block rather than drop under congestion."""
+        """Send ``message`` on ``topic``; only ``droppable`` topics drop samples under congestion."""
         if not isinstance(message, topic.message):
             raise TypeError(f"{topic.suffix} carries {topic.message.__name__}, got {type(message).__name__}")
         cache_key = (topic.suffix, *key_fields.values()) if key_fields else topic.suffix
         publisher = self._publishers.get(cache_key)
         if publisher is None:
-            congestion = (zenoh.CongestionControl.BLOCK if topic.delivery is Delivery.LOSSLESS
-                          else zenoh.CongestionControl.DROP)
+            congestion = zenoh.CongestionControl.DROP if topic.droppable else zenoh.CongestionControl.BLOCK
             publisher = self.session.declare_publisher(topic.key(self.namespace, **key_fields), encoding=_JSON,
                                                        congestion_control=congestion)
             self._publishers[cache_key] = publisher

@@ -57,6 +57,10 @@ class Topic(Generic[M]):
     delivery: Delivery
     depth: int
     doc: str
+    #: The publisher may drop samples when the network is congested (CongestionControl.DROP).
+    #: Only for streams nobody needs whole; the rest block instead, whatever their subscribers'
+    #: queue policy (joint states are watched latest-only, but perception needs every one).
+    droppable: bool = False
 
     def key(self, namespace: str, **fields: str) -> str:
         return f"{namespace}/{self.suffix.format(**fields)}"
@@ -329,7 +333,8 @@ class Keys:
     JOINT_STATES: ClassVar = Topic("body/joint_states", JointState, Delivery.LATEST, 1,
                                    "measured arm joint angles (latest-only for watchers)")
     TACTILE: ClassVar = Topic("body/tactile", TactileEvent, Delivery.LOSSLESS, 256, "head tactile sensor")
-    BODY_CAMERA: ClassVar = Topic("body/camera", CameraFrame, Delivery.LATEST, 2, "head camera frames")
+    BODY_CAMERA: ClassVar = Topic("body/camera", CameraFrame, Delivery.LATEST, 2, "head camera frames",
+                                  droppable=True)
     MOTION: ClassVar = Topic("body/motion", MotionStatus, Delivery.LOSSLESS, 1024,
                              "begin/end of each motion the body executes")
     HAND_PATH: ClassVar = Topic("body/cmd/hand_path", HandPathCommand, Delivery.LOSSLESS, 256,

@@ -34,7 +34,8 @@ def test_marks_on_time_give_exactly_the_recorded_frames() -> None:
         done += seg.feed_joint_state(stamp, seq, pos)
         if seq == 180:
             result = seg.end("d1", end)
-            assert result is None  # the next frame proves nothing more is due
+            assert result is not None  # the frame stamped at the end is in: nothing more is due
+            done.append(result)
     assert len(done) == 1
     assert np.array_equal(done[0].frames, expected(samples, begin, end))
     assert list(done[0].seqs) == list(range(50, 181)) and not done[0].truncated
@@ -94,9 +95,19 @@ def test_flush_completes_a_demo_when_the_stream_stops() -> None:
     seg.begin("x", samples[5][0])
     for s in samples:
         seg.feed_joint_state(*s)
-    assert seg.end("x", samples[59][0]) is None  # no later frame yet
+    assert seg.end("x", samples[59][0] + 1.0) is None  # frames up to the end may still come
     (segment,) = seg.flush()
     assert len(segment.frames) == 55 and seg.open_demos == ()
+
+
+def test_the_frame_stamped_at_the_end_completes_the_demo() -> None:
+    samples = stream(60)
+    seg = DemoSegmenter()
+    seg.begin("x", samples[5][0])
+    done = [s for sample in samples for s in seg.feed_joint_state(*sample)]
+    assert done == []
+    segment = seg.end("x", samples[59][0])  # the last frame is the end: nothing more is due
+    assert segment is not None and len(segment.frames) == 55
 
 
 def test_duplicate_and_stale_samples_are_dropped() -> None:

@@ -64,7 +64,6 @@ class PerceptionAgent(Agent):
         self.segmenter = DemoSegmenter(SegmenterParams(history_frames=p.history_frames))
         self.pending: dict[str, _Pending] = {}
         self.joints: tuple[str, ...] = ()
-        self.motion_end_stamp = float("-inf")
         self.bus.subscribe(Keys.JOINT_STATES, self._on_joint_state, delivery=Delivery.LOSSLESS, depth=100_000)
         self.bus.subscribe(Keys.DEMO_MARKS, self._on_mark)
         self.bus.subscribe(Keys.MOTION, self._on_motion)
@@ -83,15 +82,6 @@ class PerceptionAgent(Agent):
     async def _on_motion(self, msg: MotionStatus) -> None:
         if msg.by == "robot":  # the teacher's motions are bracketed by its own marks
             self._bracket(msg.command_id, msg.phase, msg.stamp, "self", "default", False)
-        if msg.phase == "end":
-            # The body sends a motion's end after its last joint state, from the same session,
-            # so every frame up to this stamp is in: ended demonstrations can be completed.
-            self.motion_end_stamp = max(self.motion_end_stamp, msg.stamp)
-            self._complete_ended()
-
-    def _complete_ended(self) -> None:
-        for segment in self.segmenter.flush():
-            self._segmented(segment)
 
     def _bracket(self, demo_id: str, phase: str, stamp: float, source: str, episode: str, learn: bool) -> None:
         if phase == "begin":
@@ -103,8 +93,6 @@ class PerceptionAgent(Agent):
         asyncio.get_running_loop().create_task(self._publish_when_done(self.pending[demo_id]))
         if (segment := self.segmenter.end(demo_id, stamp)) is not None:
             self._segmented(segment)
-        elif stamp <= self.motion_end_stamp:
-            self._complete_ended()
 
     def _segmented(self, segment: Segment) -> None:
         demo = self.pending[str(segment.demo_id)]
@@ -143,7 +131,11 @@ class PerceptionAgent(Agent):
             await asyncio.wait_for(demo.decided.wait(), self.params.window_s)
         except TimeoutError:
             demo.decided.set()  # no effect: published as unknown
-        await demo.segmented.wait()
+        try:  # the frame stamped at the end completes the segment; if the stream stopped short
+            await asyncio.wait_for(demo.segmented.wait(), self.params.window_s)
+        except TimeoutError:  # of it, publish what arrived rather than lose the demonstration
+            for segment in self.segmenter.flush():
+                self._segmented(segment)
         del self.pending[demo.demo_id]
         seg = demo.segment
         assert seg is not None

@@ -6,9 +6,10 @@ arrival order: a demonstration is exactly the frames with begin <= stamp <= end.
 
 - A late ``begin`` is fine: recent frames are kept in a bounded history buffer, and those at
   or after the begin stamp join the demonstration when the mark arrives.
-- An early ``end`` is fine: the demonstration stays pending until a frame stamped after the
-  end arrives (the stream is ordered, so none of its frames can still be on the way), or until
-  ``flush`` is called when the stream has stopped.
+- An early ``end`` is fine: the demonstration stays pending until a frame stamped at or after
+  the end arrives (the stream is ordered and the end is inclusive, so none of its frames can
+  still be on the way; the body stamps a motion's end with its last frame's stamp, so that
+  frame itself completes it), or until ``flush`` is called when the stream has stopped.
 
 Samples are expected in sequence order (one publisher, reliable and ordered transport); a
 sample whose sequence number and stamp are both not newer than the last one is a duplicate or
@@ -102,7 +103,7 @@ class DemoSegmenter:
         for demo in self._open.values():
             if sample.stamp >= demo.begin_stamp and (demo.end_stamp is None or sample.stamp <= demo.end_stamp):
                 demo.samples.append(sample)
-        return self._complete(lambda demo: demo.end_stamp is not None and self._last_stamp > demo.end_stamp)
+        return self._complete(lambda demo: demo.end_stamp is not None and self._last_stamp >= demo.end_stamp)
 
     def begin(self, demo_id: DemoId, stamp: float) -> None:
         """A demonstration starts at `stamp`; buffered frames from `stamp` on already belong to it."""
@@ -123,7 +124,7 @@ class DemoSegmenter:
             raise ValueError(f"end: demonstration {demo_id!r} ends at {stamp} before it began at {demo.begin_stamp}")
         demo.end_stamp = float(stamp)
         demo.samples = [s for s in demo.samples if s.stamp <= stamp]
-        done = self._complete(lambda d: d is demo and self._last_stamp > stamp)
+        done = self._complete(lambda d: d is demo and self._last_stamp >= stamp)
         return done[0] if done else None
 
     def flush(self) -> list[Segment]:

@@ -63,11 +63,7 @@ class ResponderAgent(Agent):
     async def _on_motion(self, msg: MotionStatus) -> None:
         if msg.phase == "begin":
             self.segmenter.begin(msg.command_id, msg.stamp)
-            return
-        # The body sends a motion's end after its last joint state (same session, in order):
-        # the motion's frames are all in, so complete it now rather than at the next frame.
-        self.segmenter.end(msg.command_id, msg.stamp)
-        for segment in self.segmenter.flush():
+        elif (segment := self.segmenter.end(msg.command_id, msg.stamp)) is not None:
             await self._react(segment)
 
     async def _react(self, segment: Segment) -> None:
