@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pydantic import BaseModel, ConfigDict, Field
 
 from agents.perception import viz
+from agents.perception.effects import Attribution, EffectMatcher
 from agents.perception.expression import ExpressionParams, ExpressionRecogniser
 from agents.perception.segmenter import DemoSegmenter, Segment, SegmenterParams
 from runtime.agent import Agent
@@ -29,7 +30,7 @@ LOVE = "love"  # the effect a caress on the head means (Table I)
 class PerceptionParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    window_s: float = Field(default=2.0, gt=0, le=60, description="wait for the effect after a demonstration ends")
+    window_s: float = Field(default=5.0, gt=0, le=60, description="wait for the effect after a demonstration ends")
     min_confidence: float = Field(default=0.0, ge=0, le=1, description="weaker expression readings are ignored")
     gallery_seed: int = Field(default=1000, description="seed of the Eigenfaces training gallery")
     per_expression: int = Field(default=150, ge=5, description="gallery faces per expression")
@@ -63,6 +64,7 @@ class PerceptionAgent(Agent):
             seed=p.gallery_seed, per_expression=p.per_expression, n_components=p.n_components))
         self.segmenter = DemoSegmenter(SegmenterParams(history_frames=p.history_frames))
         self.pending: dict[str, _Pending] = {}
+        self.matcher = EffectMatcher()
         self.joints: tuple[str, ...] = ()
         self.bus.subscribe(Keys.JOINT_STATES, self._on_joint_state, delivery=Delivery.LOSSLESS, depth=100_000)
         self.bus.subscribe(Keys.DEMO_MARKS, self._on_mark)
@@ -86,6 +88,7 @@ class PerceptionAgent(Agent):
     def _bracket(self, demo_id: str, phase: str, stamp: float, source: str, episode: str, learn: bool) -> None:
         if phase == "begin":
             self.segmenter.begin(demo_id, stamp)
+            self.matcher.begin(demo_id, stamp)
             self.pending[demo_id] = _Pending(demo_id, source, episode, learn)
             return
         if demo_id not in self.pending:
@@ -93,6 +96,7 @@ class PerceptionAgent(Agent):
         asyncio.get_running_loop().create_task(self._publish_when_done(self.pending[demo_id]))
         if (segment := self.segmenter.end(demo_id, stamp)) is not None:
             self._segmented(segment)
+        self._attribute(self.matcher.end(demo_id, stamp))
 
     def _segmented(self, segment: Segment) -> None:
         demo = self.pending[str(segment.demo_id)]
@@ -100,30 +104,27 @@ class PerceptionAgent(Agent):
         demo.segmented.set()
 
     # ---- effects
-    def _awaiting_effect(self) -> _Pending | None:
-        """The oldest demonstration still without an effect: the one a reaction answers."""
-        return next((d for d in self.pending.values() if not d.decided.is_set()), None)
-
     async def _on_view(self, frame: CameraFrame) -> None:
-        if self._awaiting_effect() is None:
-            return
+        if not self.pending:
+            return  # nobody is waiting for a reaction
         bgr = frame.image.to_bgr()
         expression, confidence = await self.offload(self.expressions.recognise_expression, bgr)
         if self.rerun is not None:
             viz.log_view(self.rerun, frame.stamp, bgr, expression, confidence)
         if expression in (None, "neutral") or confidence < self.params.min_confidence:
             return
-        self._decide(expression, confidence)
+        self._attribute(self.matcher.observe(frame.stamp, expression, confidence))
 
     async def _on_tactile(self, event: TactileEvent) -> None:
         if event.pressed:
-            self._decide(self.params.tactile_effect, 1.0)
+            self._attribute(self.matcher.observe(event.stamp, self.params.tactile_effect, 1.0))
 
-    def _decide(self, effect: str, confidence: float) -> None:
-        demo = self._awaiting_effect()
-        if demo is not None:
-            demo.effect, demo.confidence = effect, confidence
-            demo.decided.set()
+    def _attribute(self, attributions: list[Attribution]) -> None:
+        for a in attributions:
+            demo = self.pending.get(str(a.demo_id))
+            if demo is not None and not demo.decided.is_set():
+                demo.effect, demo.confidence = a.effect, a.confidence
+                demo.decided.set()
 
     async def _publish_when_done(self, demo: _Pending) -> None:
         """After the end mark: wait for the effect (or the window), and for the last frames."""
@@ -131,6 +132,7 @@ class PerceptionAgent(Agent):
             await asyncio.wait_for(demo.decided.wait(), self.params.window_s)
         except TimeoutError:
             demo.decided.set()  # no effect: published as unknown
+        self.matcher.close(demo.demo_id)
         try:  # the frame stamped at the end completes the segment; if the stream stopped short
             await asyncio.wait_for(demo.segmented.wait(), self.params.window_s)
         except TimeoutError:  # of it, publish what arrived rather than lose the demonstration

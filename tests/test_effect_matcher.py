@@ -1,0 +1,37 @@
+"""Reactions are attributed to demonstrations by time, whatever order the messages arrive in."""
+
+from agents.perception.effects import Attribution, EffectMatcher
+
+
+def test_reaction_after_the_end_answers_that_demonstration():
+    m = EffectMatcher()
+    m.begin("a", 0.0)
+    assert m.end("a", 2.0) == []
+    assert m.observe(2.0, "angry", 0.9) == [Attribution("a", "angry", 0.9)]
+
+
+def test_reaction_arriving_before_the_end_mark_waits_for_it():
+    m = EffectMatcher()
+    m.begin("a", 0.0)
+    assert m.observe(2.0, "happy", 0.8) == []
+    assert m.end("a", 2.0) == [Attribution("a", "happy", 0.8)]
+
+
+def test_late_reaction_is_dropped_not_shifted_to_the_next_demonstration():
+    m = EffectMatcher()
+    m.begin("a", 0.0)
+    m.end("a", 2.0)
+    m.close("a")  # its window ran out: published without effect
+    m.begin("b", 3.0)
+    assert m.observe(2.0, "angry", 0.9) == []  # a's reaction, too late
+    assert m.end("b", 5.0) == []
+    assert m.observe(5.0, "love", 1.0) == [Attribution("b", "love", 1.0)]
+
+
+def test_reaction_during_a_demonstration_is_not_its_effect_and_only_first_counts():
+    m = EffectMatcher()
+    m.begin("a", 0.0)
+    assert m.observe(1.0, "angry", 0.9) == []
+    assert m.end("a", 2.0) == []
+    assert m.observe(2.5, "unhappy", 0.7) == [Attribution("a", "unhappy", 0.7)]
+    assert m.observe(2.6, "happy", 0.7) == []
