@@ -48,10 +48,10 @@ class VariationRanges:
 
     duration: float = 0.25  # relative, +-
     amplitude: float = 0.15  # relative size of the whole gesture about its centre, +-
-    stretch: float = 0.10  # relative size along each axis, +-, on top of amplitude
+    stretch: float = 0.05  # relative size along each axis, +-, on top of amplitude
     path_offset_m: float = 0.02  # shift of the gesture, per axis, +-
     start_offset_m: float = 0.02  # shift of the starting hand position, per axis, +-
-    elbow_swivel_rad: float = 0.35  # how the teacher holds the elbow at the start, +-
+    elbow_swivel_rad: float = 0.15  # how the teacher holds the elbow at the start, +-
     rhythm: float = 0.15  # relative jitter of each segment's share of the duration, +-
     tremor_m: float = 0.0015  # amplitude of the hand's physiological tremor
     tremor_hz: tuple[float, float] = (5.0, 10.0)
@@ -71,7 +71,7 @@ class Variation:
     stretch: Vec3 = (1.0, 1.0, 1.0)
     path_offset: Vec3 = (0.0, 0.0, 0.0)
     start_offset: Vec3 = (0.0, 0.0, 0.0)
-    elbow_swivel: float = 0.0  # rad added to RElbowYaw of the posture the arm starts from
+    elbow_swivel: float = 0.0  # rad added to RElbowYaw of the rest pose the arm starts from
     noise_seed: int | None = None  # rhythm and tremor; None: metronomic and steady
 
 
@@ -86,6 +86,9 @@ class Gesture:
     centre: Vec3
     points: tuple[Vec3, ...]
     times: tuple[float, ...]
+    #: How the teacher sets the elbow before starting (rad added to RElbowYaw of the rest pose):
+    #: the same hand path with the elbow out or tucked in is a different posture.
+    elbow_swivel: float = 0.0
 
     @property
     def duration(self) -> float:
@@ -149,17 +152,20 @@ GESTURES: dict[str, Gesture] = {
         points=_HEART + ((0.01, 0.0, 0.0),),
         times=(0.7,) + (0.22,) * (len(_HEART) - 1) + (0.4,),
     ),
-    # Bring the hand to the mouth, hold the kiss, throw it forward and out.
+    # Bring the hand to the mouth, hold the kiss, throw it forward and out; elbow tucked in.
     "air_kiss": Gesture(
         centre=(0.10, -0.02, 0.19),
         points=((0.01, -0.01, -0.01), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.08, -0.11, 0.02), (0.07, -0.13, 0.0)),
         times=(0.8, 0.3, 0.5, 0.35, 0.6),
+        elbow_swivel=0.45,
     ),
-    # Stroke the third agent's cheek slowly, side to side at face height, two and a half times.
+    # Stroke the third agent's cheek slowly, side to side at face height, two and a half times,
+    # the elbow raised so the palm faces the cheek.
     "caress_face": Gesture(
         centre=(0.13, -0.06, 0.215),
         points=((0.0, 0.045, 0.0), (0.01, -0.045, -0.02), (0.0, 0.045, 0.0), (0.01, -0.045, -0.02), (0.0, 0.045, 0.0)),
         times=(0.9, 0.6, 0.6, 0.6, 0.6),
+        elbow_swivel=-0.8,
     ),
     # Raise the flat hand high, chop down through the air in one stroke, hold, draw back.
     "cut_through": Gesture(
@@ -191,7 +197,7 @@ def _uniform3(rng: np.random.Generator, half_width: float) -> Vec3:
 
 def draw_variation(action: str, rng: np.random.Generator, ranges: VariationRanges = VARIATION_RANGES) -> Variation:
     """A random demonstration of ``action``: every field drawn uniformly within ``ranges``."""
-    _check_action(action)
+    gesture = _check_action(action)
     sx, sy, sz = _uniform3(rng, ranges.stretch)
     return Variation(
         duration_scale=1.0 + _uniform(rng, ranges.duration),
@@ -199,15 +205,14 @@ def draw_variation(action: str, rng: np.random.Generator, ranges: VariationRange
         stretch=(1.0 + sx, 1.0 + sy, 1.0 + sz),
         path_offset=_uniform3(rng, ranges.path_offset_m),
         start_offset=_uniform3(rng, ranges.start_offset_m),
-        elbow_swivel=_uniform(rng, ranges.elbow_swivel_rad),
+        elbow_swivel=gesture.elbow_swivel + _uniform(rng, ranges.elbow_swivel_rad),
         noise_seed=int(rng.integers(2**31)),
     )
 
 
 def nominal_variation(action: str) -> Variation:
     """The gesture as designed: nominal tempo, size and place, no rhythm jitter, no tremor."""
-    _check_action(action)
-    return Variation()
+    return Variation(elbow_swivel=_check_action(action).elbow_swivel)
 
 
 def gesture_duration(action: str, variation: Variation) -> float:
