@@ -13,19 +13,22 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from enum import Enum
-from typing import ClassVar, Generic, Literal, TypeVar
+from typing import Annotated, ClassVar, Generic, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
 
 from runtime.wire import Image, NDArray
 
 SCHEMA_VERSION = 1
 
+#: An effect label (what the robot perceives a reaction as): short, lower case, no spaces.
+EffectLabel = Annotated[str, StringConstraints(pattern=r"^[a-z][a-z0-9_-]{0,31}$")]
+
 
 class Message(BaseModel):
-    """Base of every message on the bus: JSON, unknown fields refused, versioned."""
+    """Base of every message on the bus: JSON, unknown fields refused, NaN/inf refused, versioned."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     version: Literal[1] = SCHEMA_VERSION
 
@@ -116,9 +119,15 @@ class JointState(Message):
 
     stamp: float = Field(description="simulation time, s")
     seq: int = Field(ge=0, description="sample counter since the body started")
-    names: tuple[str, ...]
-    positions: tuple[float, ...]
+    names: tuple[str, ...] = Field(max_length=32)
+    positions: tuple[float, ...] = Field(max_length=32)
     hand: tuple[float, float, float] | None = Field(default=None, description="hand in torso frame, m")
+
+    @model_validator(mode="after")
+    def _one_position_per_name(self) -> "JointState":
+        if len(self.names) != len(self.positions):
+            raise ValueError(f"{len(self.positions)} positions for {len(self.names)} names")
+        return self
 
 
 class TactileEvent(Message):
@@ -234,7 +243,7 @@ class DemonstrationEvent(Message):
     learn: bool = Field(default=True, description="false: recognise only (held out, or the robot's own motion)")
     sequence: NDArray = Field(description="(T, D) float joint angles, rad")
     joints: tuple[str, ...]
-    effect: str | None = Field(description="recognised effect label, None when unknown")
+    effect: EffectLabel | None = Field(description="recognised effect label, None when unknown")
     confidence: float = Field(ge=0, le=1)
     stamp_begin: float
     stamp_end: float
@@ -307,7 +316,7 @@ class RecognizeReply(Message):
 
 
 class GenerateRequest(Message):
-    effect: str
+    effect: EffectLabel
 
 
 class GenerateReply(Message):

@@ -46,6 +46,9 @@ class MemoryAgentParams(BaseModel):
     rate_hz: float = Field(default=50.0, gt=0, description="rate of generated motions")
     regenerate: bool = Field(default=True, description="perform each concept at the end of an episode")
     regeneration_timeout_s: float = Field(default=30.0, gt=0)
+    min_frames: int = Field(default=5, ge=1, description="shorter sequences are refused (0.1 s at 50 Hz)")
+    max_frames: int = Field(default=5000, ge=1, description="longer sequences are refused (100 s at 50 Hz)")
+    max_dims: int = Field(default=16, ge=1, description="sequences with more columns are refused")
 
 
 @dataclass
@@ -88,7 +91,22 @@ class MemoryAgent(Agent):
         self.bus.serve(Keys.SNAPSHOT, self._snapshot_request)
 
     # ---- arrivals (the loop): recognise now, learn in order
+    def _sequence(self, array: NDArray) -> np.ndarray:
+        """The sequence of a message, or ValueError saying which limit it breaks."""
+        p = self.params
+        shape = tuple(array.shape)
+        if len(shape) != 2 or not p.min_frames <= shape[0] <= p.max_frames or not 1 <= shape[1] <= p.max_dims:
+            raise ValueError(f"sequence shape {list(shape)}: need (T, D) with {p.min_frames} <= T <= {p.max_frames} "
+                             f"and 1 <= D <= {p.max_dims} (params min_frames, max_frames, max_dims)")
+        x = array.to_numpy().astype(np.float64)
+        if not np.isfinite(x).all():
+            raise ValueError("sequence contains NaN or inf")
+        if self.memory.n_dims is not None and x.shape[1] != self.memory.n_dims:
+            raise ValueError(f"sequence has D={x.shape[1]}, the memory's concepts have D={self.memory.n_dims}")
+        return x
+
     async def _on_demonstration(self, event: DemonstrationEvent) -> None:
+        self._sequence(event.sequence)  # refuse a bad one now, on the error key, before queueing it
         if event.source == "self":
             waiter = self._self_motions.pop(event.demo_id, None)
             if waiter is not None and not waiter.done():
@@ -248,7 +266,7 @@ class MemoryAgent(Agent):
 
     # ---- requests
     async def _recognize_request(self, request: RecognizeRequest) -> RecognizeReply:
-        rec = await self.offload(self.memory.recognize, request.sequence.to_numpy(), lane="recognize")
+        rec = await self.offload(self.memory.recognize, self._sequence(request.sequence), lane="recognize")
         return RecognizeReply(effect=rec.effect,
                               log_likelihood=rec.log_likelihood if np.isfinite(rec.log_likelihood) else None)
 

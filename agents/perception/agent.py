@@ -37,6 +37,7 @@ class PerceptionParams(BaseModel):
     n_components: int = Field(default=50, ge=1)
     tactile_effect: str = LOVE
     history_frames: int = Field(default=2000, ge=10, description="joint states kept for late begin marks")
+    max_image_pixels: int = Field(default=1280 * 960, ge=1, description="larger frames are refused")
 
 
 @dataclass
@@ -105,9 +106,12 @@ class PerceptionAgent(Agent):
 
     # ---- effects
     async def _on_view(self, frame: CameraFrame) -> None:
+        if frame.image.width * frame.image.height > self.params.max_image_pixels:
+            raise ValueError(f"frame {frame.image.width}x{frame.image.height} is over max_image_pixels "
+                             f"({self.params.max_image_pixels})")
+        bgr = frame.image.to_bgr()  # a corrupt frame is refused here, waited for or not
         if not self.pending:
             return  # nobody is waiting for a reaction
-        bgr = frame.image.to_bgr()
         expression, confidence = await self.offload(self.expressions.recognise_expression, bgr)
         if self.rerun is not None:
             viz.log_view(self.rerun, frame.stamp, bgr, expression, confidence)
