@@ -87,6 +87,9 @@ class SimConfig:
     #: The wrist turns the hand about the forearm and hardly moves the tip: a high damping keeps
     #: IK from using it to reach, as a teacher holding the hand would not twist it.
     ik_wrist_damping: float = 1.0
+    #: Commands stay this far inside the joint limits: pybullet's limits are soft constraints a
+    #: moving joint overshoots by a few mrad, and the real NAO stops short of its limits too.
+    limit_margin_rad: float = 0.01
     settle_rounds: int = 5  # IK passes to place the hand at a demonstration's start
     settle_iterations: int = 50
     teaching: MotorGains = TEACHING_GAINS
@@ -141,6 +144,8 @@ class NaoSim:
         self._movable_index = [self._joint[n] for n in movable]
         self.lower = np.array(lower)
         self.upper = np.array(upper)
+        self._command_lower = self.lower + cfg.limit_margin_rad
+        self._command_upper = self.upper - cfg.limit_margin_rad
         self._effort = np.array(effort)
         self._dof = {name: i for i, name in enumerate(movable)}  # position in IK results
         self._perceived_dofs = [self._dof[n] for n in PERCEIVED_JOINTS]
@@ -269,7 +274,7 @@ class NaoSim:
         )
         for index, (angle, velocity, *_) in zip(self._perceived_index, physical):
             p.resetJointState(robot, index, angle, velocity, physicsClientId=cid)
-        return np.clip(np.asarray(solution)[dofs], self.lower[dofs], self.upper[dofs])
+        return np.clip(np.asarray(solution)[dofs], self._command_lower[dofs], self._command_upper[dofs])
 
     def reset_hand_at(self, target_xyz: Sequence[float], posture: Mapping[str, float] | None = None) -> float:
         """Reset to ``posture`` (rest by default), then place the hand at target_xyz by IK alone.
@@ -301,7 +306,7 @@ class NaoSim:
         targets = q if isinstance(q, Mapping) else dict(zip(PERCEIVED_JOINTS, q, strict=True))
         for name, angle in targets.items():
             self._command[self._dof[name]] = angle
-        self._command = np.clip(self._command, self.lower, self.upper)
+        self._command = np.clip(self._command, self._command_lower, self._command_upper)
         self._drive(self._command, self.config.actuated)
         self.step(substeps)
 
