@@ -89,7 +89,7 @@ class SimConfig:
     ik_wrist_damping: float = 1.0
     #: Commands stay this far inside the joint limits: pybullet's limits are soft constraints a
     #: moving joint overshoots by a few mrad, and the real NAO stops short of its limits too.
-    limit_margin_rad: float = 0.01
+    limit_margin_rad: float = 0.03
     settle_rounds: int = 5  # IK passes to place the hand at a demonstration's start
     settle_iterations: int = 50
     teaching: MotorGains = TEACHING_GAINS

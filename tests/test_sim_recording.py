@@ -36,7 +36,7 @@ def test_joints_stay_within_their_limits(sim: NaoSim, action: str) -> None:
     for variation in (nominal_variation(action), draw_variation(action, demo_rng(7, action, 0))):
         q = record_demonstration(sim, action, variation, RATE_HZ)
         assert q.shape == (sample_count(action, variation, RATE_HZ), 4)
-        assert (q >= lower - 1e-3).all() and (q <= upper + 1e-3).all(), (q.min(0), q.max(0))
+        assert (q > lower).all() and (q < upper).all(), (q.min(0) - lower, upper - q.max(0))
 
 
 def test_recorded_angles_are_the_measured_joint_states_not_the_commands(sim: NaoSim) -> None:
