@@ -86,7 +86,9 @@ class Bus:
                 return
             try:
                 await handler(message)
-            except Exception as exc:  # a bad message must not kill the agent
+            except ValueError as exc:  # the handler refused what the message says
+                self.report_error(str(sample.key_expr), f"refused: {exc}", payload)
+            except Exception as exc:  # a bug; it must not kill the agent either
                 self.log.exception("handler for %s failed", sample.key_expr)
                 self.report_error(str(sample.key_expr), f"handler failed: {exc!r}", payload)
 
@@ -111,9 +113,10 @@ class Bus:
                 try:
                     reply = await handler(request)
                 except Exception as exc:
-                    self.log.exception("service %s failed", key_expr)
-                    error = self.report_error(key_expr, f"handler failed: {exc}", payload)
-                    query.reply_err(error.model_dump_json(), encoding=_JSON)
+                    if not isinstance(exc, ValueError):
+                        self.log.exception("service %s failed", key_expr)
+                    reason = f"refused: {exc}" if isinstance(exc, ValueError) else f"handler failed: {exc!r}"
+                    query.reply_err(self.report_error(key_expr, reason, payload).model_dump_json(), encoding=_JSON)
                     return
                 query.reply(key_expr, reply.model_dump_json(), encoding=_JSON)
             finally:

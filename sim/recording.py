@@ -74,6 +74,10 @@ def guided_samples(sim: NaoSim, targets: np.ndarray, posture: Mapping[str, float
         raise ValueError(f"hand targets must have shape (N>=1, 3), got {targets.shape}")
     if not np.isfinite(targets).all():
         raise ValueError("hand targets contain NaN or inf")
+    return _guided(sim, targets, posture, steps)  # checked now, not at the first sample
+
+
+def _guided(sim: NaoSim, targets: np.ndarray, posture: Mapping[str, float], steps: int) -> Iterator[np.ndarray]:
     sim.reset_hand_at(targets[0], posture)
     yield sim.perceived_angles()
     for k in range(1, (len(targets) - 1) // steps + 1):
@@ -90,6 +94,12 @@ def commanded_samples(sim: NaoSim, q_seq: np.ndarray, steps: int) -> Iterator[np
     q_seq = np.asarray(q_seq, dtype=float)
     if q_seq.ndim != 2 or q_seq.shape[1] != len(PERCEIVED_JOINTS) or len(q_seq) < 1:
         raise ValueError(f"q_seq must have shape (T>=1, {len(PERCEIVED_JOINTS)}), got {q_seq.shape}")
+    if not np.isfinite(q_seq).all():
+        raise ValueError("joint targets contain NaN or inf")
+    return _commanded(sim, q_seq, steps)  # checked now, not at the first sample
+
+
+def _commanded(sim: NaoSim, q_seq: np.ndarray, steps: int) -> Iterator[np.ndarray]:
     sim.reset(dict(zip(PERCEIVED_JOINTS, q_seq[0])))
     yield sim.perceived_angles()
     fractions = np.arange(1, steps + 1) / steps

@@ -89,6 +89,10 @@ class BodyAgent(Agent):
             else:
                 await self._perform(command)
 
+    def _refuse(self, command: HandPathCommand | JointTrajectoryCommand, exc: ValueError) -> None:
+        topic = Keys.HAND_PATH if isinstance(command, HandPathCommand) else Keys.JOINT_TRAJECTORY
+        self.bus.report_error(topic.key(self.bus.namespace), f"command {command.command_id}: {exc}")
+
     # ---- motions
     def _start(self, command: HandPathCommand | JointTrajectoryCommand) -> Iterator[np.ndarray]:
         """On the worker thread: reset to the command's start and return its sample iterator."""
@@ -99,8 +103,6 @@ class BodyAgent(Agent):
         if names != PERCEIVED_JOINTS:
             raise ValueError(f"joint trajectory names {list(names)}; the body takes {list(PERCEIVED_JOINTS)}")
         q = command.positions.to_numpy().astype(np.float64)
-        if not np.isfinite(q).all():
-            raise ValueError(f"command {command.command_id}: positions contain NaN or inf")
         if command.rate_hz != self.params.rate_hz:
             q = resample_path(q, command.rate_hz, 1.0 / self.params.rate_hz)
         return commanded_samples(self.sim, q, self.steps)
@@ -119,8 +121,7 @@ class BodyAgent(Agent):
         try:
             samples = await self.offload(self._start, command)
         except ValueError as exc:
-            self.bus.report_error(Keys.HAND_PATH.key(self.bus.namespace) if guided else
-                                  Keys.JOINT_TRAJECTORY.key(self.bus.namespace), str(exc))
+            self._refuse(command, exc)
             return
         first = self.stamp
         wall0 = time.monotonic()
