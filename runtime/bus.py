@@ -14,6 +14,7 @@ from collections.abc import Awaitable, Callable
 from typing import Any, TypeVar
 
 import zenoh
+import zenoh.ext
 from pydantic import ValidationError
 
 from runtime.bridge import Bridge
@@ -25,6 +26,7 @@ Rep = TypeVar("Rep", bound=Message)
 
 _JSON = zenoh.Encoding.APPLICATION_JSON
 _EXCERPT = 120
+_HEARTBEAT_S = 0.5  # durable publishers announce their last sequence number this often
 
 
 class RequestError(RuntimeError):
@@ -48,7 +50,7 @@ class Bus:
         self._declared: list[Any] = []
         self._bridges: list[Bridge] = []
         self._pumps: list[asyncio.Task] = []
-        self._publishers: dict[object, zenoh.Publisher] = {}
+        self._publishers: dict[object, zenoh.Publisher | zenoh.ext.AdvancedPublisher] = {}
         self._closed = False
 
     # ------------------------------------------------------------------ publish
@@ -59,11 +61,18 @@ class Bus:
         cache_key = (topic.suffix, *key_fields.values()) if key_fields else topic.suffix
         publisher = self._publishers.get(cache_key)
         if publisher is None:
-            congestion = zenoh.CongestionControl.DROP if topic.droppable else zenoh.CongestionControl.BLOCK
-            publisher = self.session.declare_publisher(topic.key(self.namespace, **key_fields), encoding=_JSON,
-                                                       congestion_control=congestion)
-            self._publishers[cache_key] = publisher
+            publisher = self._publishers[cache_key] = self._declare_publisher(topic, topic.key(self.namespace,
+                                                                                               **key_fields))
         publisher.put(message.model_dump_json())
+
+    def _declare_publisher(self, topic: Topic, key: str):
+        congestion = zenoh.CongestionControl.DROP if topic.droppable else zenoh.CongestionControl.BLOCK
+        if not topic.durable:
+            return self.session.declare_publisher(key, encoding=_JSON, congestion_control=congestion)
+        return zenoh.ext.declare_advanced_publisher(
+            self.session, key, encoding=_JSON, congestion_control=congestion,
+            cache=zenoh.ext.CacheConfig(max_samples=topic.depth),
+            sample_miss_detection=zenoh.ext.MissDetectionConfig(heartbeat=_HEARTBEAT_S), publisher_detection=True)
 
     # ------------------------------------------------------------------ subscribe
     def subscribe(self, topic: Topic[M], handler: Callable[[M], Awaitable[None]], *,
@@ -93,7 +102,13 @@ class Bus:
                 self.report_error(str(sample.key_expr), f"handler failed: {exc!r}", payload)
 
         self._start(bridge, deliver)
-        self._declared.append(self.session.declare_subscriber(key_expr, _callback(bridge)))
+        if topic.durable:  # recover what was published before we (re)joined, and any gap
+            self._declared.append(zenoh.ext.declare_advanced_subscriber(
+                self.session, key_expr, _callback(bridge), subscriber_detection=True,
+                history=zenoh.ext.HistoryConfig(detect_late_publishers=True, max_samples=topic.depth),
+                recovery=zenoh.ext.RecoveryConfig(heartbeat=True)))
+        else:
+            self._declared.append(self.session.declare_subscriber(key_expr, _callback(bridge)))
 
     # ------------------------------------------------------------------ serve
     def serve(self, service: Service[Req, Rep], handler: Callable[[Req], Awaitable[Rep]], **key_fields: str) -> None:

@@ -64,6 +64,10 @@ class Topic(Generic[M]):
     #: Only for streams nobody needs whole; the rest block instead, whatever their subscribers'
     #: queue policy (joint states are watched latest-only, but perception needs every one).
     droppable: bool = False
+    #: The publisher keeps its last ``depth`` samples and subscribers ask for them when they (re)join
+    #: or detect a gap (zenoh.ext advanced publisher/subscriber): what was published while a
+    #: subscriber was down is recovered. Consumers must tolerate seeing a sample twice.
+    durable: bool = False
 
     def key(self, namespace: str, **fields: str) -> str:
         return f"{namespace}/{self.suffix.format(**fields)}"
@@ -356,7 +360,7 @@ class Keys:
     DEMO_MARKS: ClassVar = Topic("teacher/marks", DemoMark, Delivery.LOSSLESS, 1024,
                                  "begin/end of each demonstration")
     EPISODES: ClassVar = Topic("teacher/episodes", EpisodeMark, Delivery.LOSSLESS, 256,
-                               "begin/end of each teaching episode (fold)")
+                               "begin/end of each teaching episode (fold)", durable=True)
     EVAL_LABELS: ClassVar = Topic("eval/labels", EvalLabel, Delivery.LOSSLESS, 4096,
                                   "ground truth, read only by evaluation")
 
@@ -366,7 +370,7 @@ class Keys:
                                 "what the third agent did (for logs; perception reads the view)")
 
     DEMONSTRATIONS: ClassVar = Topic("perception/demonstrations", DemonstrationEvent, Delivery.LOSSLESS,
-                                     4096, "segmented demonstrations with perceived effect")
+                                     4096, "segmented demonstrations with perceived effect", durable=True)
 
     SCORES: ClassVar = Topic("memory/scores", RecognitionScore, Delivery.LOSSLESS, 4096,
                              "recognition before learning, +1/-1")

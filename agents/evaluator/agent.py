@@ -39,7 +39,9 @@ class EvaluatorAgent(Agent):
         self.table = load_concept_table(self.params.concept_table)
         self.out = self.params.out if self.params.out.is_absolute() else Path(self.context.run_dir) / self.params.out
         self.labels: dict[str, EvalLabel] = {}
-        self.scores: dict[str, list[RecognitionScore]] = defaultdict(list)
+        #: per episode, demo id -> its first score, in arrival order (a restarted memory may
+        #: answer a recovered demonstration again: it counts once)
+        self.scores: dict[str, dict[str, RecognitionScore]] = defaultdict(dict)
         self.folds: list[dict] = []
         self.started = time.monotonic()
         self.results: dict | None = None
@@ -51,10 +53,11 @@ class EvaluatorAgent(Agent):
         self.labels[label.demo_id] = label
 
     async def _on_score(self, score: RecognitionScore) -> None:
-        self.scores[score.episode].append(score)
+        self.scores[score.episode].setdefault(score.demo_id, score)
 
     async def _on_report(self, report: EpisodeReport) -> None:
-        fold = fold_result(len(self.folds), self.labels, self.scores.pop(report.episode, []), report, self.table)
+        fold = fold_result(len(self.folds), self.labels, list(self.scores.pop(report.episode, {}).values()), report,
+                           self.table)
         self.folds.append(fold)
         regen = fold["regeneration"]
         print(f"{report.episode}: accuracy {fold['accuracy']:.1%} on {fold['n_test']} held out, "

@@ -18,8 +18,6 @@ then it publishes an ``EpisodeReport``. After every change the memory is saved a
 from __future__ import annotations
 
 import asyncio
-import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +27,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from agents.memory import viz
 from agents.memory.memory import ConceptMemory
 from agents.memory.params import MemoryParams
+from agents.memory.snapshots import SnapshotStore
 from runtime.agent import Agent
 from runtime.schemas import (ConceptState, DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, GenerateReply,
                              GenerateRequest, JointTrajectoryCommand, Keys, MemoryState, RecognitionScore,
@@ -41,7 +40,8 @@ class MemoryAgentParams(BaseModel):
 
     memory: MemoryParams = Field(default_factory=MemoryParams)
     seed: int = Field(default=0, ge=0, description="seed of each episode's memory (as cil experiment)")
-    snapshot: Path = Field(default=Path("memory.npz"), description="saved after each change; relative: run folder")
+    snapshot: Path = Field(default=Path("memory"), description="snapshot folder, saved after each change; "
+                           "relative: the run folder")
     restore: bool = Field(default=True, description="load the snapshot at start when it exists")
     rate_hz: float = Field(default=50.0, gt=0, description="rate of generated motions")
     regenerate: bool = Field(default=True, description="perform each concept at the end of an episode")
@@ -72,15 +72,22 @@ class MemoryAgent(Agent):
 
     async def setup(self) -> None:
         p = self.params
-        self.snapshot_path = p.snapshot if p.snapshot.is_absolute() else Path(self.context.run_dir) / p.snapshot
+        folder = p.snapshot if p.snapshot.is_absolute() else Path(self.context.run_dir) / p.snapshot
+        self.snapshots = SnapshotStore(folder)
         self.memory = ConceptMemory(p.memory, seed=p.seed)
+        #: demonstration id -> the score it got: a demonstration sent again (a restarted
+        #: perception, history recovered after our own restart) is answered, not learned twice
+        self.processed: dict[str, RecognitionScore] = {}
+        self.queued: set[str] = set()
+        self.scored: dict[str, RecognitionScore] = {}  # scored on arrival, not yet learned
+        self.marks_done: set[str] = set()
         self.episode = "default"
         self.demonstrations = 0
         self.last_event = "started"
         self.consolidating = False
         self.step = 0  # demonstrations scored by this agent: the Rerun timeline
         self.joints: tuple[str, ...] = ()  # names of the sequences' columns, from the demonstrations
-        if p.restore and self.snapshot_path.exists():
+        if p.restore and self.snapshots.exists():
             await self.offload(self._restore)
         self.work: asyncio.Queue[_Learn | _Test | _Episode] = asyncio.Queue()
         self._self_motions: dict[str, asyncio.Future[DemonstrationEvent]] = {}
@@ -112,17 +119,24 @@ class MemoryAgent(Agent):
             if waiter is not None and not waiter.done():
                 waiter.set_result(event)
             return
+        if event.demo_id in self.processed:
+            self.bus.publish(Keys.SCORES, self.processed[event.demo_id])  # seen before: same answer
+            return
+        if event.demo_id in self.queued:
+            return  # a second copy of one still waiting to be learned
+        self.queued.add(event.demo_id)
         self.joints = self.joints or tuple(event.joints)
         if event.learn:
-            await self._score(event, self.memory, learned=event.effect is not None)
+            self.scored[event.demo_id] = await self._score(event, self.memory, learned=event.effect is not None)
             await self.work.put(_Learn(event))
         else:
             await self.work.put(_Test(event))
 
     async def _on_episode(self, mark: EpisodeMark) -> None:
-        await self.work.put(_Episode(mark))
+        if f"{mark.episode}:{mark.phase}" not in self.marks_done:
+            await self.work.put(_Episode(mark))
 
-    async def _score(self, event: DemonstrationEvent, memory: ConceptMemory, learned: bool) -> None:
+    async def _score(self, event: DemonstrationEvent, memory: ConceptMemory, learned: bool) -> RecognitionScore:
         x = event.sequence.to_numpy()
         rec = await self.offload(memory.recognize, x, lane="recognize")
         score = 0 if event.effect is None else (1 if rec.effect == event.effect else -1)
@@ -133,6 +147,7 @@ class MemoryAgent(Agent):
         self.step += 1
         if self.rerun is not None:
             viz.log_score(self.rerun, self.step, message)
+        return message
 
     # ---- the learner (one task, strictly in order)
     async def run(self) -> None:
@@ -140,12 +155,20 @@ class MemoryAgent(Agent):
             item = await self.work.get()
             if isinstance(item, _Learn):
                 await self._learn(item.event)
+                self._done(item.event.demo_id, self.scored.pop(item.event.demo_id))
             elif isinstance(item, _Test):
-                await self._score(item.event, self.memory, learned=False)
+                self._done(item.event.demo_id, await self._score(item.event, self.memory, learned=False))
             elif item.mark.phase == "begin":
                 await self._begin_episode(item.mark)
+                self.marks_done.add(f"{item.mark.episode}:begin")
             else:
                 await self._end_episode(item.mark)
+                self.marks_done.add(f"{item.mark.episode}:end")
+            await self._save()
+
+    def _done(self, demo_id: str, score: RecognitionScore) -> None:
+        self.processed[demo_id] = score
+        self.queued.discard(demo_id)
 
     async def _learn(self, event: DemonstrationEvent) -> None:
         if event.effect is None:
@@ -176,7 +199,6 @@ class MemoryAgent(Agent):
                 distances = await self.offload(self.memory.prototype_distances, lane="learn")
                 viz.log_protosymbols(self.rerun, self.step, distances.effects, distances.distances,
                                      list(self.memory.effects))
-        await self._save()
         self._publish_state()
 
     async def _begin_episode(self, mark: EpisodeMark) -> None:
@@ -185,7 +207,6 @@ class MemoryAgent(Agent):
         self.memory = ConceptMemory(self.params.memory, seed=self.params.seed)
         self.episode, self.demonstrations = mark.episode, 0
         self.last_event = f"episode {mark.episode} begins"
-        await self._save()
         self._publish_state()
 
     async def _end_episode(self, mark: EpisodeMark) -> None:
@@ -199,7 +220,8 @@ class MemoryAgent(Agent):
             ltm_size=self.memory.ltm_size, prototypes_per_effect=self.memory.prototypes_per_effect(),
             prototype_effects=distances.effects, prototype_distances=NDArray.from_numpy(distances.distances),
             regeneration=tuple(results)))
-        await self.offload(self._save_copy, self.snapshot_path.with_name(f"memory-{mark.episode}.npz"), lane="learn")
+        await self.offload(self.memory.save, self.snapshots.folder.with_name(f"memory-{mark.episode}.npz"),
+                           lane="learn")
         self.last_event = f"episode {mark.episode} ends"
         self._publish_state()
 
@@ -242,26 +264,18 @@ class MemoryAgent(Agent):
             viz.log_state(self.rerun, self.step, state, list(self.memory.effects))
 
     async def _save(self) -> None:
-        await self.offload(self._save_copy, self.snapshot_path, lane="learn")
-
-    def _save_copy(self, path: Path) -> None:
-        """Write the memory and its sidecar atomically: a crash leaves the old or the new, whole."""
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        self.memory.save(tmp)
-        os.replace(tmp, path)
-        side = path.with_suffix(".json")
-        side_tmp = side.with_name(side.name + ".tmp")
-        side_tmp.write_text(json.dumps({"episode": self.episode, "demonstrations": self.demonstrations,
-                                        "joints": list(self.joints)}))
-        os.replace(side_tmp, side)
+        state = {"episode": self.episode, "demonstrations": self.demonstrations, "joints": list(self.joints),
+                 "processed": {k: v.model_dump(mode="json") for k, v in self.processed.items()},
+                 "marks_done": sorted(self.marks_done)}
+        await self.offload(self.snapshots.write, self.memory, state, lane="learn")
 
     def _restore(self) -> None:
-        self.memory = ConceptMemory.load(self.snapshot_path)
-        side = json.loads(self.snapshot_path.with_suffix(".json").read_text())
-        self.episode, self.demonstrations = side["episode"], int(side["demonstrations"])
-        self.joints = tuple(side["joints"])
-        self.last_event = f"restored {self.snapshot_path.name}: episode {self.episode}"
+        self.memory, state = self.snapshots.read()
+        self.episode, self.demonstrations = state["episode"], int(state["demonstrations"])
+        self.joints = tuple(state["joints"])
+        self.processed = {k: RecognitionScore.model_validate(v) for k, v in state["processed"].items()}
+        self.marks_done = set(state["marks_done"])
+        self.last_event = f"restored {self.snapshots.current()}: episode {self.episode}"
         self.log.info("%s", self.last_event)
 
     # ---- requests
@@ -277,4 +291,4 @@ class MemoryAgent(Agent):
 
     async def _snapshot_request(self, _: Empty) -> SnapshotReply:
         await self._save()
-        return SnapshotReply(state=self.state(), path=str(self.snapshot_path))
+        return SnapshotReply(state=self.state(), path=str(self.snapshots.current()))

@@ -1,0 +1,80 @@
+"""Faults: the memory agent is SIGKILLed in the middle of a run; the supervisor restarts it, it
+restores its snapshot, recovers what was published while it was down, and ends up exactly as
+the run without a fault (every demonstration learned once). A late-joining memory catches up."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import signal
+
+import pytest
+
+from agents.memory.agent import MemoryAgent
+from agents.memory.experiment import run_fold
+from agents.memory.params import MemoryParams
+from behaviours.protocol import fold_plan
+from runtime.schemas import Empty, Keys, MemoryState, RecognitionScore
+from sim.recording import record_dataset
+from tests.conftest import eventually
+from tests.support.processes import CilProcess
+from tests.test_live_system import ACTIONS, FOLDS, PER_ACTION, small_config, subset_table
+from tests.test_memory_agent import Feeder
+from tests.test_runtime_launch import Client
+
+pytestmark = [pytest.mark.reliability, pytest.mark.integration, pytest.mark.slow]
+
+
+def offline_fold() -> dict:
+    dataset = record_dataset(per_action=PER_ACTION, seed=0, table=subset_table())
+    plan = fold_plan(dataset.action, FOLDS, 0)[0]
+    return run_fold(0, [(dataset.sequences[i], dataset.effect[i]) for i in plan.train_order],
+                    [(dataset.sequences[i], dataset.effect[i]) for i in plan.test],
+                    MemoryParams().model_dump(mode="json"), 0)
+
+
+async def test_memory_killed_mid_run_recovers_everything_exactly_once(tmp_path, endpoint):
+    run_dir = tmp_path / "run"
+    cfg = small_config(tmp_path, endpoint, sink="off")
+    cfg.write_text(cfg.read_text().replace("[launch]", "[launch]\nrestart = { max_restarts = 3, backoff_s = 0.2 }"))
+    proc = CilProcess("launch", str(cfg), "--out", str(run_dir))
+    client = Client(endpoint)
+    client.bus.namespace = "small"
+    scores: list[RecognitionScore] = []
+
+    async def on_score(score: RecognitionScore) -> None:
+        scores.append(score)
+
+    client.bus.subscribe(Keys.SCORES, on_score)
+    try:
+        (up,) = proc.wait_for(r"up: memory \(pid (\d+)\)", 60)
+        await eventually(lambda: len(scores) >= 7, timeout=120, what="7 scores before the fault")
+        os.kill(int(up.group(1)), signal.SIGKILL)
+        assert await asyncio.to_thread(proc.wait, 200) == 0, proc.output
+    finally:
+        proc.kill()
+        await client.close()
+    assert "crashed: memory" in proc.output and len(proc.wait_for(r"up: memory", 1, count=2)) == 2
+
+    fold = json.loads((run_dir / "results.json").read_text())["folds"][0]
+    offline = offline_fold()
+    n_train = len(ACTIONS) * PER_ACTION - len(ACTIONS) * PER_ACTION // FOLDS
+    learned = json.loads(next((run_dir / "memory").glob("gen-*/state.json")).read_text())
+    assert learned["demonstrations"] == n_train  # each training demonstration learned exactly once
+    assert (fold["wm_size"], fold["ltm_size"], fold["accuracy"]) == (
+        offline["wm_size"], offline["ltm_size"], offline["accuracy"])
+    assert fold["regeneration"] and all(r["success"] for r in fold["regeneration"].values())
+
+
+async def test_late_joining_memory_catches_up(agents, tmp_path):
+    dataset = record_dataset(per_action=2, seed=4)
+    feeder = await agents.start(Feeder, "feeder")
+    for k in range(12):  # published before any memory exists
+        feeder.send(f"early-{k}", dataset.sequences[k], dataset.effect[k])
+    await asyncio.sleep(0.5)
+    await agents.start(MemoryAgent, "memory", MemoryAgent.Params(regenerate=False, snapshot=tmp_path / "mem"))
+    await eventually(lambda: feeder.states and feeder.states[-1].demonstrations == 12, timeout=60,
+                     what="the late memory learning all 12")
+    state: MemoryState = (await feeder.bus.request(Keys.SNAPSHOT, Empty(), timeout=10)).state
+    assert state.demonstrations == 12 and len(state.concepts) == len(set(dataset.effect[:12]))
