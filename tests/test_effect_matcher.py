@@ -28,10 +28,12 @@ def test_late_reaction_is_dropped_not_shifted_to_the_next_demonstration():
     assert m.observe(5.0, "love", 1.0) == [Attribution("b", "love", 1.0)]
 
 
-def test_reaction_during_a_demonstration_is_not_its_effect_and_only_first_counts():
+def test_reaction_during_a_demonstration_is_not_its_effect_and_none_after_close():
     m = EffectMatcher()
     m.begin("a", 0.0)
     assert m.observe(1.0, "angry", 0.9) == []
     assert m.end("a", 2.0) == []
     assert m.observe(2.5, "unhappy", 0.7) == [Attribution("a", "unhappy", 0.7)]
-    assert m.observe(2.6, "happy", 0.7) == []
+    assert m.observe(2.6, "unhappy", 0.8) == [Attribution("a", "unhappy", 0.8)]
+    m.close("a")
+    assert m.observe(2.7, "happy", 0.7) == []

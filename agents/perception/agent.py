@@ -32,6 +32,8 @@ class PerceptionParams(BaseModel):
 
     window_s: float = Field(default=5.0, gt=0, le=60, description="wait for the effect after a demonstration ends")
     min_confidence: float = Field(default=0.0, ge=0, le=1, description="weaker expression readings are ignored")
+    votes: int = Field(default=2, ge=1, description="agreeing readings of the face that decide an effect; a "
+                       "single misread view (Eigenfaces is ~99.7 % per frame) then cannot mislabel a demonstration")
     gallery_seed: int = Field(default=1000, description="seed of the Eigenfaces training gallery")
     per_expression: int = Field(default=150, ge=5, description="gallery faces per expression")
     n_components: int = Field(default=50, ge=1)
@@ -51,6 +53,8 @@ class _Pending:
     segment: Segment | None = None
     effect: str | None = None
     confidence: float = 0.0
+    votes: dict[str, int] = field(default_factory=dict)
+    confidences: dict[str, list[float]] = field(default_factory=dict)
     decided: asyncio.Event = field(default_factory=asyncio.Event)
     segmented: asyncio.Event = field(default_factory=asyncio.Event)
 
@@ -121,22 +125,30 @@ class PerceptionAgent(Agent):
 
     async def _on_tactile(self, event: TactileEvent) -> None:
         if event.pressed:
-            self._attribute(self.matcher.observe(event.stamp, self.params.tactile_effect, 1.0))
+            # a touch is unambiguous: it decides alone
+            self._attribute(self.matcher.observe(event.stamp, self.params.tactile_effect, 1.0), self.params.votes)
 
-    def _attribute(self, attributions: list[Attribution]) -> None:
+    def _attribute(self, attributions: list[Attribution], weight: int = 1) -> None:
+        """Tally readings per demonstration; ``votes`` agreeing ones decide its effect."""
         for a in attributions:
             demo = self.pending.get(str(a.demo_id))
-            if demo is not None and not demo.decided.is_set():
-                demo.effect, demo.confidence = a.effect, a.confidence
+            if demo is None or demo.decided.is_set():
+                continue
+            demo.votes[a.effect] = demo.votes.get(a.effect, 0) + weight
+            demo.confidences.setdefault(a.effect, []).append(a.confidence)
+            if demo.votes[a.effect] >= self.params.votes:
+                demo.effect = a.effect
+                demo.confidence = sum(demo.confidences[a.effect]) / len(demo.confidences[a.effect])
                 demo.decided.set()
+                self.matcher.close(a.demo_id)
 
     async def _publish_when_done(self, demo: _Pending) -> None:
         """After the end mark: wait for the effect (or the window), and for the last frames."""
         try:
             await asyncio.wait_for(demo.decided.wait(), self.params.window_s)
-        except TimeoutError:
-            demo.decided.set()  # no effect: published as unknown
-        self.matcher.close(demo.demo_id)
+        except TimeoutError:  # no effect (or no agreement): published as unknown
+            demo.decided.set()
+            self.matcher.close(demo.demo_id)
         try:  # the frame stamped at the end completes the segment; if the stream stopped short
             await asyncio.wait_for(demo.segmented.wait(), self.params.window_s)
         except TimeoutError:  # of it, publish what arrived rather than lose the demonstration

@@ -36,7 +36,11 @@ class Attribution:
 
 
 class EffectMatcher:
-    """Feed it begin/end stamps and reactions; it says which demonstration got which effect."""
+    """Feed it begin/end stamps and reactions; it says which demonstration each reaction answers.
+
+    Every reaction that answers an open demonstration is reported; the caller weighs them
+    (several views of one face) and closes the demonstration once it has decided.
+    """
 
     def __init__(self, history: int = 64) -> None:
         self._demos: deque[_Demo] = deque(maxlen=history)  # by begin stamp
@@ -55,7 +59,7 @@ class EffectMatcher:
         return self._match()
 
     def close(self, demo_id: DemoId) -> None:
-        """The demonstration was published (decided, or its window ran out)."""
+        """The demonstration is decided (or its window ran out): later reactions to it are dropped."""
         self._find(demo_id).closed = True
         self._match()
 
@@ -83,7 +87,6 @@ class EffectMatcher:
             if demo.end is None:
                 waiting.append((stamp, effect, confidence))  # its end mark may still come
             elif demo.end <= stamp:
-                demo.closed = True
                 decided.append(Attribution(demo.demo_id, effect, confidence))
             # stamp inside the demonstration (before its end): a reaction to something else
         self._evidence = waiting

@@ -36,7 +36,7 @@ class ResponderParams(BaseModel):
     face_seed: int = Field(default=4000, description="seed of the rendered faces (identity, pose, light)")
     view_width: int = Field(default=160, ge=64, le=640)
     view_height: int = Field(default=120, ge=48, le=480)
-    frames_per_reaction: int = Field(default=3, ge=1, le=30, description="views of the face after an action")
+    frames_per_reaction: int = Field(default=4, ge=1, le=30, description="views of the face after an action")
     caress_s: float = Field(default=1.6, gt=0, le=10, description="how long a caress lasts")
     history_frames: int = Field(default=2000, ge=10)
 
