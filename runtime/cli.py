@@ -35,7 +35,10 @@ def _add_connection_args(p: argparse.ArgumentParser, need_connect: bool = True) 
     p.add_argument("--mode", choices=("peer", "client"), default="peer",
                    help="Zenoh mode of this process (client: only through a router)")
     p.add_argument("--zenoh", action="append", default=[], metavar="PATH=JSON",
-                   help="raw Zenoh config override, e.g. transport/auth/usrpwd/user='\"bob\"'")
+                   help="raw Zenoh config override, e.g. transport/link/tls/root_ca_certificate='\"ca.pem\"'")
+    p.add_argument("--user", help="Zenoh user/password authentication: this process's user")
+    p.add_argument("--password-env", default="CIL_PASSWORD", metavar="VAR",
+                   help="environment variable holding the password (default: %(default)s)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -121,6 +124,15 @@ def _zenoh_settings(args: argparse.Namespace) -> ZenohSettings:
             extra[path] = json.loads(raw)
         except json.JSONDecodeError as exc:
             raise ConfigError(f"--zenoh {item!r}: value is not JSON ({exc})") from exc
+    if args.user:
+        import os
+
+        from runtime.config import credentials_extra
+
+        password = os.environ.get(args.password_env)
+        if not password:
+            raise ConfigError(f"--user {args.user}: set the password in the environment variable {args.password_env}")
+        extra.update(credentials_extra(args.user, password))
     return ZenohSettings(mode=args.mode, connect=args.connect, extra=extra)
 
 

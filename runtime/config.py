@@ -68,6 +68,70 @@ class RestartPolicy(BaseModel):
     backoff_max_s: float = Field(default=8.0, gt=0)
 
 
+class SecuritySettings(BaseModel):
+    """Zenoh's own user/password authentication and access control, enforced by the launcher's router.
+
+    With ``enabled``, every agent runs in client mode through the router (a router only filters
+    what crosses it), authenticates as its ``user`` from ``credentials``, and the router refuses a
+    ``put`` on each key of ``publishers`` from any user not listed for it. A peer without valid
+    credentials cannot connect at all.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    enabled: bool = False
+    credentials: Path | None = Field(default=None, description="'user:password' per line; relative: config folder")
+    launcher_user: str = Field(default="launcher", description="the router's own identity in credentials")
+    publishers: dict[str, list[str]] = Field(
+        default_factory=dict, description="key (relative to the namespace, wildcards allowed) -> users allowed to put")
+
+    @model_validator(mode="after")
+    def _needs_credentials(self) -> "SecuritySettings":
+        if self.enabled and self.credentials is None:
+            raise ValueError("security.enabled needs credentials = '<file of user:password lines>'")
+        return self
+
+
+def read_credentials(path: Path) -> dict[str, str]:
+    """The user -> password dictionary (the format Zenoh's usrpwd ``dictionary_file`` reads)."""
+    users = {}
+    try:
+        lines = Path(path).read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read credentials: {exc.strerror}") from exc
+    for number, line in enumerate(lines, 1):
+        if line.strip():
+            user, sep, password = line.partition(":")
+            if not sep or not user or not password:
+                raise ConfigError(f"{path}:{number}: expected user:password")
+            users[user] = password
+    return users
+
+
+def credentials_extra(user: str, password: str, dictionary: Path | None = None) -> dict[str, Any]:
+    extra: dict[str, Any] = {"transport/auth/usrpwd/user": user, "transport/auth/usrpwd/password": password}
+    if dictionary is not None:
+        extra["transport/auth/usrpwd/dictionary_file"] = str(dictionary)
+    return extra
+
+
+def access_control(security: SecuritySettings, namespace: str, users: dict[str, str]) -> dict[str, Any]:
+    """Zenoh ACL: for each protected key, deny publishing from every known user not allowed on it."""
+    rules, subjects, policies = [], [], []
+    for n, (suffix, allowed) in enumerate(sorted(security.publishers.items())):
+        others = sorted(set(users) - set(allowed) - {security.launcher_user})
+        if not others:
+            continue
+        # "reply" too: a durable topic's history reaches late subscribers as replies from the
+        # publisher's cache, which a put-only rule would let through
+        rules.append({"id": f"deny-put-{n}", "permission": "deny", "flows": ["ingress"],
+                      "messages": ["put", "delete", "reply", "declare_queryable"],
+                      "key_exprs": sorted({f"{namespace}/{suffix}", f"{namespace}/{suffix}/**".replace("**/**", "**")})})
+        subjects.append({"id": f"not-allowed-{n}", "usernames": others})
+        policies.append({"rules": [f"deny-put-{n}"], "subjects": [f"not-allowed-{n}"]})
+    return {"enabled": True, "default_permission": "allow", "rules": rules, "subjects": subjects, "policies": policies}
+
+
 class AgentSpec(BaseModel):
     """One agent to run: a unique name, the class to import, its params."""
 
@@ -78,6 +142,7 @@ class AgentSpec(BaseModel):
     params: dict[str, Any] = Field(default_factory=dict)
     ends_run: bool = Field(default=False, description="the run ends once every such agent has finished")
     restart: bool = Field(default=True, description="restart this agent when it crashes")
+    user: str | None = Field(default=None, description="its identity in security.credentials")
 
 
 class LaunchSettings(BaseModel):
@@ -100,6 +165,7 @@ class SystemConfig(BaseModel):
     zenoh: ZenohSettings = Field(default_factory=ZenohSettings)
     rerun: RerunSettings = Field(default_factory=RerunSettings)
     launch: LaunchSettings = Field(default_factory=LaunchSettings)
+    security: SecuritySettings = Field(default_factory=SecuritySettings)
     agents: list[AgentSpec] = Field(default_factory=list)
 
     @model_validator(mode="after")
@@ -156,6 +222,15 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> SystemConfig
         cfg = SystemConfig.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(_describe(exc, source)) from exc
+    if cfg.security.enabled:
+        users = read_credentials(cfg.security.credentials)
+        for index, spec in enumerate(cfg.agents):
+            if spec.user not in users:
+                raise ConfigError(f"{source}: agents[{index}] ({spec.name}).user: {spec.user!r} is not in "
+                                  f"{cfg.security.credentials}; security.enabled needs every agent's user there")
+        if cfg.security.launcher_user not in users:
+            raise ConfigError(f"{source}: security.launcher_user {cfg.security.launcher_user!r} is not in "
+                              f"{cfg.security.credentials}")
     for index, spec in enumerate(cfg.agents):
         try:
             validate_agent_params(spec, source, index)
@@ -176,6 +251,9 @@ def load_config(path: str | Path) -> SystemConfig:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+    credentials = data.get("security", {}).get("credentials") if isinstance(data.get("security"), dict) else None
+    if isinstance(credentials, str) and not Path(credentials).is_absolute():
+        data["security"]["credentials"] = str(path.resolve().parent / credentials)  # relative to the config
     return parse_config(data, str(path))
 
 

@@ -30,7 +30,8 @@ from typing import Protocol
 from runtime import rerun_sink
 from runtime.agent import AgentContext, open_session, serve_agent
 from runtime.bus import Bus
-from runtime.config import AgentSpec, SystemConfig, ZenohSettings, import_class, validate_agent_params
+from runtime.config import (AgentSpec, SystemConfig, ZenohSettings, access_control, credentials_extra, import_class,
+                            read_credentials, validate_agent_params)
 
 log = logging.getLogger("cil.launcher")
 
@@ -206,6 +207,12 @@ class Launcher:
     async def run(self) -> LaunchResult:
         cfg = self.config
         router_settings = cfg.zenoh.model_copy(update={"mode": "router", "listen": self.endpoints})
+        users = read_credentials(cfg.security.credentials) if cfg.security.enabled else {}
+        if users:  # authenticate everyone who connects; filter what the listed identities may put
+            me = cfg.security.launcher_user
+            router_settings = router_settings.model_copy(update={"extra": {
+                **router_settings.extra, **credentials_extra(me, users[me], cfg.security.credentials),
+                "access_control": access_control(cfg.security, cfg.namespace, users)}})
         session = await asyncio.to_thread(open_session, router_settings)
         bus = Bus(session, cfg.namespace, "launcher")
         rerun_settings, server = cfg.rerun, None
@@ -218,7 +225,11 @@ class Launcher:
                 self.out(f"rerun: serving at {url} (open it with: rerun {url})")
             settings = agent_settings(cfg.zenoh, self.endpoints)
             for spec in cfg.agents:
-                context = AgentContext(name=spec.name, cls_path=spec.cls, namespace=cfg.namespace, zenoh=settings,
+                zenoh_settings = settings
+                if users:  # through the router, so that its access control sees every message
+                    zenoh_settings = settings.model_copy(update={
+                        "mode": "client", "extra": {**settings.extra, **credentials_extra(spec.user, users[spec.user])}})
+                context = AgentContext(name=spec.name, cls_path=spec.cls, namespace=cfg.namespace, zenoh=zenoh_settings,
                                        rerun=rerun_settings, run_dir=self.run_dir, run_id=self.run_dir.name)
                 runner_cls = ProcessRunner if cfg.launch.processes == "separate" else TaskRunner
                 slot = _Slot(runner_cls(spec, context))

@@ -24,8 +24,9 @@ def child_env() -> dict[str, str]:
 class CilProcess:
     """`python -m runtime.cli ARGS` with its merged output collected line by line."""
 
-    def __init__(self, *args: str, cwd: Path = REPO) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-m", "runtime.cli", *args], cwd=cwd, env=child_env(),
+    def __init__(self, *args: str, cwd: Path = REPO, env: dict[str, str] | None = None) -> None:
+        self.proc = subprocess.Popen([sys.executable, "-m", "runtime.cli", *args], cwd=cwd,
+                                     env={**child_env(), **(env or {})},
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
