@@ -1,6 +1,8 @@
-"""Faults: the memory agent is SIGKILLed in the middle of a run; the supervisor restarts it, it
-restores its snapshot, recovers what was published while it was down, and ends up exactly as
-the run without a fault (every demonstration learned once). A late-joining memory catches up."""
+"""Faults: an agent (memory, perception, body) is SIGKILLed in the middle of a run; the supervisor
+restarts it; the memory restores its snapshot and recovers what was published while it was down
+(durable topics), a lesson lost with the perception or the body is performed again by the
+teacher; the run ends exactly as one without a fault, every demonstration learned once.
+A late-joining memory catches up."""
 
 from __future__ import annotations
 
@@ -34,7 +36,8 @@ def offline_fold() -> dict:
                     MemoryParams().model_dump(mode="json"), 0)
 
 
-async def test_memory_killed_mid_run_recovers_everything_exactly_once(tmp_path, endpoint):
+@pytest.mark.parametrize("victim", ["memory", "perception", "body"])
+async def test_agent_killed_mid_run_and_nothing_is_lost(tmp_path, endpoint, victim):
     run_dir = tmp_path / "run"
     cfg = small_config(tmp_path, endpoint, sink="off")
     cfg.write_text(cfg.read_text().replace("[launch]", "[launch]\nrestart = { max_restarts = 3, backoff_s = 0.2 }"))
@@ -48,19 +51,20 @@ async def test_memory_killed_mid_run_recovers_everything_exactly_once(tmp_path, 
 
     client.bus.subscribe(Keys.SCORES, on_score)
     try:
-        (up,) = proc.wait_for(r"up: memory \(pid (\d+)\)", 60)
+        (up,) = proc.wait_for(rf"up: {victim} \(pid (\d+)\)", 60)
         await eventually(lambda: len(scores) >= 7, timeout=120, what="7 scores before the fault")
         os.kill(int(up.group(1)), signal.SIGKILL)
         assert await asyncio.to_thread(proc.wait, 200) == 0, proc.output
     finally:
         proc.kill()
         await client.close()
-    assert "crashed: memory" in proc.output and len(proc.wait_for(r"up: memory", 1, count=2)) == 2
+    assert f"crashed: {victim}" in proc.output and len(proc.wait_for(rf"up: {victim}", 1, count=2)) == 2
 
     fold = json.loads((run_dir / "results.json").read_text())["folds"][0]
     offline = offline_fold()
     n_train = len(ACTIONS) * PER_ACTION - len(ACTIONS) * PER_ACTION // FOLDS
-    learned = json.loads(next((run_dir / "memory").glob("gen-*/state.json")).read_text())
+    current = (run_dir / "memory" / "CURRENT").read_text().strip()
+    learned = json.loads((run_dir / "memory" / current / "state.json").read_text())
     assert learned["demonstrations"] == n_train  # each training demonstration learned exactly once
     assert (fold["wm_size"], fold["ltm_size"], fold["accuracy"]) == (
         offline["wm_size"], offline["ltm_size"], offline["accuracy"])

@@ -3,7 +3,7 @@
 Commands (the teacher's hand guidance, joint trajectories to perform, a caress on the head)
 are executed one at a time, in arrival order, on the agent's worker thread (pybullet is not
 touched from the event loop). Every sample the body takes is published as a ``JointState``
-stamped with the body's own clock (sample count / rate), and each motion is bracketed by
+stamped with the body's own clock (its start time + sample count / rate), and each motion is bracketed by
 ``MotionStatus`` begin/end carrying the stamps of its first and last sample.
 
 ``time_scale`` paces the publication against the wall clock: 0 runs in lockstep (as fast as
@@ -13,7 +13,9 @@ the physics goes; the recorded sequences are the same at any pace), 1 is real ti
 from __future__ import annotations
 
 import asyncio
+import os
 import time
+from pathlib import Path
 from collections.abc import Iterator
 
 import numpy as np
@@ -55,6 +57,12 @@ class BodyAgent(Agent):
         self.sim: NaoSim = await self.offload(NaoSim, SimConfig(time_step_s=p.time_step_s))
         self.steps = steps_per_sample(p.rate_hz, p.time_step_s)
         self.seq = 0
+        #: The body's clock: samples counted from an origin that only moves forward. In lockstep
+        #: the clock runs ahead of the wall clock, so a restarted body resumes after the last stamp
+        #: its predecessor saved in the run folder (segmenters cut the joint stream by stamp).
+        self.clock_file = Path(self.context.run_dir) / f"{self.name}.clock"
+        saved = float(self.clock_file.read_text()) if self.clock_file.exists() else 0.0
+        self.clock_origin = max(time.time(), saved + 1.0)
         self.commands: asyncio.Queue[Command] = asyncio.Queue()
         self.bus.subscribe(Keys.HAND_PATH, self._enqueue)
         self.bus.subscribe(Keys.JOINT_TRAJECTORY, self._enqueue)
@@ -79,7 +87,7 @@ class BodyAgent(Agent):
 
     @property
     def stamp(self) -> float:
-        return self.seq / self.params.rate_hz
+        return self.clock_origin + self.seq / self.params.rate_hz
 
     async def run(self) -> None:
         while True:
@@ -136,6 +144,12 @@ class BodyAgent(Agent):
                 await self._pace(wall0, last - first)
         self.bus.publish(Keys.MOTION, MotionStatus(command_id=command.command_id, phase="end", stamp=last,
                                                    kind=kind, by=by, frames=frames))
+        self._save_clock()
+
+    def _save_clock(self) -> None:
+        tmp = self.clock_file.with_name(self.clock_file.name + ".tmp")
+        tmp.write_text(repr(self.stamp))
+        os.replace(tmp, self.clock_file)
 
     def _publish_state(self, angles: np.ndarray, hand: np.ndarray) -> None:
         self.bus.publish(Keys.JOINT_STATES, JointState(
@@ -180,3 +194,4 @@ class BodyAgent(Agent):
             self._publish_state(angles, hand)
         if pressed:
             self.bus.publish(Keys.TACTILE, TactileEvent(stamp=self.stamp, pressed=False))
+        self._save_clock()

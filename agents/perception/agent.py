@@ -92,6 +92,9 @@ class PerceptionAgent(Agent):
 
     def _bracket(self, demo_id: str, phase: str, stamp: float, source: str, episode: str, learn: bool) -> None:
         if phase == "begin":
+            if demo_id in self.pending:  # performed again (the teacher retried it): start over
+                self.log.info("%s begins again", demo_id)
+                self.segmenter.cancel(demo_id)
             self.segmenter.begin(demo_id, stamp)
             self.matcher.begin(demo_id, stamp)
             self.pending[demo_id] = _Pending(demo_id, source, episode, learn)

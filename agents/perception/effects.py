@@ -47,6 +47,8 @@ class EffectMatcher:
         self._evidence: list[tuple[float, str, float]] = []
 
     def begin(self, demo_id: DemoId, stamp: float) -> None:
+        """A demonstration begins (again, if it was retried: the new attempt replaces the old)."""
+        self._demos = deque((d for d in self._demos if d.demo_id != demo_id), maxlen=self._demos.maxlen)
         self._demos.append(_Demo(demo_id, float(stamp)))
 
     def end(self, demo_id: DemoId, stamp: float) -> list[Attribution]:

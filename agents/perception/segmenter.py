@@ -115,6 +115,10 @@ class DemoSegmenter:
             truncated=self._forgotten_stamp >= stamp,
         )
 
+    def cancel(self, demo_id: DemoId) -> None:
+        """Forget an open demonstration (it is being performed again: begin it anew)."""
+        self._open.pop(demo_id, None)
+
     def end(self, demo_id: DemoId, stamp: float) -> Segment | None:
         """The demonstration ends at `stamp`: its segment, or None while later frames are due."""
         demo = self._open.get(demo_id)

@@ -62,6 +62,7 @@ class ResponderAgent(Agent):
 
     async def _on_motion(self, msg: MotionStatus) -> None:
         if msg.phase == "begin":
+            self.segmenter.cancel(msg.command_id)  # a motion performed again starts over
             self.segmenter.begin(msg.command_id, msg.stamp)
         elif (segment := self.segmenter.end(msg.command_id, msg.stamp)) is not None:
             await self._react(segment)

@@ -48,7 +48,8 @@ class TeacherParams(BaseModel):
         default="score", description="what ends a lesson: the memory's score, perception's event, the body's motion")
     wait_for_agents: list[str] = Field(default_factory=lambda: ["body", "responder", "perception", "memory"])
     startup_timeout_s: float = Field(default=60.0, gt=0)
-    lesson_timeout_s: float = Field(default=30.0, gt=0)
+    lesson_timeout_s: float = Field(default=15.0, gt=0, description="wait for each stage of a lesson; then retry it")
+    lesson_retries: int = Field(default=3, ge=0, description="times a lesson is performed again before giving up")
     episode_timeout_s: float = Field(default=120.0, gt=0)
     id_prefix: str = Field(default="", description="prefix of demonstration ids (a second teacher uses its own)")
     announce_episodes: bool = Field(
@@ -116,7 +117,7 @@ class TeacherAgent(Agent):
         try:
             return await asyncio.wait_for(future, timeout)
         except TimeoutError as exc:
-            raise RuntimeError(f"{what} did not come within {timeout} s") from exc
+            raise TimeoutError(f"{what} did not come within {timeout} s") from exc
 
     # ---- the job
     async def run(self) -> None:
@@ -150,11 +151,25 @@ class TeacherAgent(Agent):
             self.bus.publish(Keys.EPISODES, EpisodeMark(episode=episode.name, phase="end",
                                                         demos=len(episode.lessons)))
         if report is not None:
-            await self._await(report, p.episode_timeout_s, f"the memory's report of episode {episode.name}")
+            try:
+                await self._await(report, p.episode_timeout_s, f"the memory's report of episode {episode.name}")
+            except TimeoutError as exc:
+                raise RuntimeError(str(exc)) from exc
 
     async def _teach(self, episode: str, lesson: Lesson) -> None:
-        p = self.params
+        """One lesson; when a stage times out (the body, perception or memory restarting), the
+        same demonstration is performed again under the same id: consumers keep the first."""
         command = await self.offload(self._command_for, lesson)
+        for attempt in range(self.params.lesson_retries + 1):
+            try:
+                return await self._attempt(episode, lesson, command)
+            except TimeoutError as exc:
+                if attempt == self.params.lesson_retries:
+                    raise RuntimeError(f"{lesson.demo_id}: {exc} (after {attempt + 1} attempts)") from exc
+                self.log.warning("%s: %s; performing it again", lesson.demo_id, exc)
+
+    async def _attempt(self, episode: str, lesson: Lesson, command: HandPathCommand | JointTrajectoryCommand) -> None:
+        p = self.params
         began = self._expect("motion-begin", lesson.demo_id)
         ended = self._expect("motion-end", lesson.demo_id)
         outcome = ended if p.wait_for == "motion-end" else self._expect(p.wait_for, lesson.demo_id)
