@@ -85,12 +85,27 @@ class Bridge(Generic[T]):
                 self._wakeup.clear()
             await self._wakeup.wait()
 
-    async def pump(self, handle: Callable[[T], Awaitable[None]]) -> None:
-        """Feed every item to ``handle`` in order until the bridge closes."""
+    async def pump(self, handle: Callable[[T], Awaitable[None] | None],
+                   on_error: Callable[[T, Exception], None] | None = None) -> None:
+        """Feed every item to ``handle`` in order until the bridge closes.
+
+        ``handle`` returns the work to await for the item (or None: nothing to do); an exception
+        from that work goes to ``on_error`` when given. Awaiting the handler's own coroutine,
+        with no wrapper coroutine per item, is measurably cheaper at 100k+ items/s.
+        """
         try:
             while True:
                 for item in await self._next_batch():
-                    await handle(item)
+                    work = handle(item)
+                    if work is None:
+                        continue
+                    if on_error is None:
+                        await work
+                        continue
+                    try:
+                        await work
+                    except Exception as exc:
+                        on_error(item, exc)
         except BridgeClosed:
             return
 

@@ -63,7 +63,8 @@ class Bus:
         if publisher is None:
             publisher = self._publishers[cache_key] = self._declare_publisher(topic, topic.key(self.namespace,
                                                                                                **key_fields))
-        publisher.put(message.model_dump_json())
+        # pydantic-core's serializer directly: what model_dump_json does, 0.5 us less per message
+        publisher.put(message.__pydantic_serializer__.to_json(message))
 
     def _declare_publisher(self, topic: Topic, key: str):
         congestion = zenoh.CongestionControl.DROP if topic.droppable else zenoh.CongestionControl.BLOCK
@@ -86,22 +87,29 @@ class Bus:
         key_expr = key or topic.pattern(self.namespace)
         bridge: Bridge[zenoh.Sample] = Bridge(self._loop, delivery or topic.delivery, depth or topic.depth)
 
-        async def deliver(sample: zenoh.Sample) -> None:
+        # pydantic-core's validator directly: what model_validate_json does, ~0.9 us less per
+        # message, a quarter of the cost of decoding a joint state (benchmarks/bus.py)
+        validate_json = topic.message.__pydantic_validator__.validate_json
+
+        def decode(sample: zenoh.Sample) -> Awaitable[None] | None:
+            """The handler's coroutine for a sample, or None when the payload is refused."""
             payload = sample.payload.to_bytes()
             try:
-                message = topic.message.model_validate_json(payload)
+                message = validate_json(payload)
             except ValidationError as exc:
                 self.report_error(str(sample.key_expr), _summarise(exc), payload)
-                return
-            try:
-                await handler(message)
-            except ValueError as exc:  # the handler refused what the message says
+                return None
+            return handler(message)
+
+        def failed(sample: zenoh.Sample, exc: Exception) -> None:
+            payload = sample.payload.to_bytes()
+            if isinstance(exc, ValueError):  # the handler refused what the message says
                 self.report_error(str(sample.key_expr), f"refused: {exc}", payload)
-            except Exception as exc:  # a bug; it must not kill the agent either
-                self.log.exception("handler for %s failed", sample.key_expr)
+            else:  # a bug; it must not kill the agent either
+                self.log.error("handler for %s failed", sample.key_expr, exc_info=exc)
                 self.report_error(str(sample.key_expr), f"handler failed: {exc!r}", payload)
 
-        self._start(bridge, deliver)
+        self._start(bridge, decode, failed)
         if topic.durable:  # recover what was published before we (re)joined, and any gap
             self._declared.append(zenoh.ext.declare_advanced_subscriber(
                 self.session, key_expr, _callback(bridge), subscriber_detection=True,
@@ -223,9 +231,10 @@ class Bus:
         self._declared.append(entity)
         return entity
 
-    def _start(self, bridge: Bridge, consume: Callable[[Any], Awaitable[None]]) -> None:
+    def _start(self, bridge: Bridge, consume: Callable[[Any], Awaitable[None] | None],
+               on_error: Callable[[Any, Exception], None] | None = None) -> None:
         self._bridges.append(bridge)
-        self._pumps.append(self._loop.create_task(bridge.pump(consume), name=f"{self.agent}-pump"))
+        self._pumps.append(self._loop.create_task(bridge.pump(consume, on_error), name=f"{self.agent}-pump"))
 
     async def close(self) -> None:
         """Undeclare everything this bus declared; safe to call twice and under cancellation."""

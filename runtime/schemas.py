@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Annotated, ClassVar, Generic, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
 from runtime.wire import Image, NDArray
 
@@ -127,11 +127,14 @@ class JointState(Message):
     positions: tuple[float, ...] = Field(max_length=32)
     hand: tuple[float, float, float] | None = Field(default=None, description="hand in torso frame, m")
 
-    @model_validator(mode="after")
-    def _one_position_per_name(self) -> "JointState":
+    def check(self) -> None:
+        """Raise ValueError unless there is one position per name.
+
+        A method, not a model validator: an after-validator costs 1.2 us per message (40 % of
+        decoding this one), and joint states are the busiest stream; consumers call it.
+        """
         if len(self.names) != len(self.positions):
             raise ValueError(f"{len(self.positions)} positions for {len(self.names)} names")
-        return self
 
 
 class TactileEvent(Message):

@@ -79,6 +79,7 @@ class PerceptionAgent(Agent):
 
     # ---- segmentation
     async def _on_joint_state(self, msg: JointState) -> None:
+        msg.check()
         self.joints = msg.names
         for segment in self.segmenter.feed_joint_state(msg.stamp, msg.seq, msg.positions):
             self._segmented(segment)

@@ -57,6 +57,7 @@ class ResponderAgent(Agent):
         self.bus.subscribe(Keys.MOTION, self._on_motion)
 
     async def _on_joint_state(self, msg: JointState) -> None:
+        msg.check()
         for segment in self.segmenter.feed_joint_state(msg.stamp, msg.seq, msg.positions):
             await self._react(segment)
 
