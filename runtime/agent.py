@@ -11,9 +11,11 @@ undeclares everything and closes the session.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import functools
 import logging
 import os
+import signal
 import socket
 import time
 from collections.abc import Callable
@@ -147,6 +149,21 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
             await asyncio.to_thread(session.close)
             if agent is not None:
                 agent._release()
+
+
+def run_agent_process(agent_cls: type[Agent], context: AgentContext, params: BaseModel,
+                      ready: Callable[[Agent], None] | None = None) -> None:
+    """Serve one agent in this process until it finishes or SIGTERM/SIGINT asks it to stop."""
+
+    async def main() -> None:
+        task = asyncio.current_task()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.add_signal_handler(sig, task.cancel)
+        with contextlib.suppress(asyncio.CancelledError):
+            await serve_agent(agent_cls, context, params, ready)
+
+    asyncio.run(main())
 
 
 async def _teardown(agent: Agent, log: logging.Logger) -> None:

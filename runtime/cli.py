@@ -156,10 +156,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
 
 
 def cmd_attach(args: argparse.Namespace) -> int:
-    import contextlib
-    import signal
-
-    from runtime.agent import AgentContext, serve_agent
+    from runtime.agent import AgentContext, run_agent_process
     from runtime.config import RerunSettings, import_class, validate_agent_params
 
     name = args.name or args.cls.rpartition(":")[2].lower()
@@ -170,16 +167,8 @@ def cmd_attach(args: argparse.Namespace) -> int:
     context = AgentContext(name=name, cls_path=spec.cls, namespace=cfg.namespace, zenoh=_zenoh_settings(args),
                            rerun=RerunSettings(sink="off"), run_dir=args.run_dir.resolve())
 
-    async def main() -> None:
-        task = asyncio.current_task()
-        loop = asyncio.get_running_loop()
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            loop.add_signal_handler(sig, task.cancel)
-        with contextlib.suppress(asyncio.CancelledError):
-            await serve_agent(import_class(spec.cls), context, params,
-                              ready=lambda _: print(f"attached: {name} ({spec.cls})", flush=True))
-
-    asyncio.run(main())
+    run_agent_process(import_class(spec.cls), context, params,
+                      ready=lambda _: print(f"attached: {name} ({spec.cls})", flush=True))
     return 0
 
 

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Protocol
 
 from runtime import rerun_sink
-from runtime.agent import AgentContext, open_session, serve_agent
+from runtime.agent import AgentContext, open_session, run_agent_process, serve_agent
 from runtime.bus import Bus
 from runtime.config import (AgentSpec, SystemConfig, ZenohSettings, access_control, credentials_extra, import_class,
                             read_credentials, validate_agent_params)
@@ -82,18 +82,7 @@ def agent_process_main(spec_json: str, context_json: str, log_level: int) -> Non
                         stream=sys.stderr)
     spec = AgentSpec.model_validate_json(spec_json)
     context = AgentContext.model_validate_json(context_json)
-    agent_cls = import_class(spec.cls)
-    params = validate_agent_params(spec, "<launcher>", 0)
-
-    async def main() -> None:
-        task = asyncio.current_task()
-        loop = asyncio.get_running_loop()
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            loop.add_signal_handler(sig, task.cancel)
-        with contextlib.suppress(asyncio.CancelledError):
-            await serve_agent(agent_cls, context, params)
-
-    asyncio.run(main())
+    run_agent_process(import_class(spec.cls), context, validate_agent_params(spec, "<launcher>", 0))
 
 
 @dataclass

@@ -23,6 +23,13 @@ DType = Literal["float32", "float64", "int32", "int64", "uint8", "uint16"]
 _CHANNELS = {"bgr8": 3, "rgb8": 3, "mono8": 1}
 
 
+def _check_length(data: str, n_bytes: int, what: str) -> None:
+    """base64 of n bytes is 4 * ceil(n / 3) characters: a size mismatch is refused before decoding."""
+    needed = 4 * ((n_bytes + 2) // 3)
+    if len(data) != needed:
+        raise ValueError(f"{what} needs {n_bytes} bytes ({needed} base64 characters), data has {len(data)}")
+
+
 class NDArray(BaseModel):
     """A dense numeric array: dtype, shape and base64 little-endian C-order bytes."""
 
@@ -37,12 +44,7 @@ class NDArray(BaseModel):
         if any(n < 0 for n in self.shape):
             raise ValueError(f"shape must be non-negative, got {list(self.shape)}")
         expected = int(np.prod(self.shape, dtype=np.int64)) * np.dtype(self.dtype).itemsize
-        # base64 length is 4 * ceil(n / 3): check before decoding anything
-        if len(self.data) != 4 * ((expected + 2) // 3):
-            raise ValueError(
-                f"data holds {len(self.data)} base64 characters, shape {list(self.shape)} of {self.dtype} "
-                f"needs {4 * ((expected + 2) // 3)}"
-            )
+        _check_length(self.data, expected, f"shape {list(self.shape)} of {self.dtype}")
         return self
 
     @classmethod
@@ -77,12 +79,8 @@ class Image(BaseModel):
     def _raw_size_matches(self) -> "Image":
         channels = _CHANNELS.get(self.encoding)
         if channels is not None:
-            expected = self.width * self.height * channels
-            if len(self.data) != 4 * ((expected + 2) // 3):
-                raise ValueError(
-                    f"{self.encoding} image {self.width}x{self.height} needs {expected} bytes, "
-                    f"data has {len(self.data)} base64 characters"
-                )
+            _check_length(self.data, self.width * self.height * channels,
+                          f"{self.encoding} image {self.width}x{self.height}")
         return self
 
     @classmethod

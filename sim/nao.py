@@ -23,8 +23,6 @@ from sim.nao_model import (
     CAMERA_HFOV_DEG,
     CAMERA_LINK,
     HAND_TIP_LINK,
-    HEAD_JOINTS,
-    LEFT_ARM_JOINTS,
     PERCEIVED_JOINTS,
     RIGHT_ARM_JOINTS,
     TACTILE_LINK,

@@ -7,7 +7,6 @@ import threading
 
 import numpy as np
 import pytest
-import zenoh
 
 from runtime.agent import Agent
 from runtime.bridge import Bridge
