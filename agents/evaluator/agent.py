@@ -28,6 +28,7 @@ class EvaluatorParams(BaseModel):
     concept_table: Path = DEFAULT_TABLE_PATH
     episodes: int = Field(default=1, ge=1, description="episode reports that complete the run")
     seed: int = Field(default=0, description="the run's seed, recorded in results.json")
+    progress_every: int = Field(default=27, ge=1, description="print a progress line every this many scores")
     out: Path = Field(default=Path("."), description="results folder; relative: the run folder")
 
 
@@ -53,7 +54,14 @@ class EvaluatorAgent(Agent):
         self.labels[label.demo_id] = label
 
     async def _on_score(self, score: RecognitionScore) -> None:
-        self.scores[score.episode].setdefault(score.demo_id, score)
+        episode = self.scores[score.episode]
+        if score.demo_id in episode:
+            return
+        episode[score.demo_id] = score
+        if len(episode) % self.params.progress_every == 0:  # progress on the console of a long run
+            recent = list(episode.values())[-self.params.progress_every:]
+            print(f"{score.episode}: {len(episode)} demonstrations, last {len(recent)} recognised "
+                  f"{sum(s.score == 1 for s in recent)}/{len(recent)}", flush=True)
 
     async def _on_report(self, report: EpisodeReport) -> None:
         fold = fold_result(len(self.folds), self.labels, list(self.scores.pop(report.episode, {}).values()), report,
