@@ -148,10 +148,10 @@ def run_case(kind: str, mode: str, n: int, paced_hz: float | None) -> tuple[floa
         start = time.monotonic()
         for i in range(n):
             send(i)
-            if paced_hz:
+            if paced_hz:  # sleep most of the gap: a spinning sender would steal the receiver's core
                 target = start + (i + 1) / paced_hz
-                while time.monotonic() < target:
-                    pass
+                while (left := target - time.monotonic()) > 0:
+                    time.sleep(left if left > 2e-4 else 0)
         count, last, latencies = results.get(timeout=180)
         rate = count / (last - start)
     finally:
