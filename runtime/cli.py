@@ -21,7 +21,8 @@ EPILOG = """\
 examples:
   cil launch config/default.toml               one fold of the paper's experiment, live
   cil launch config/paper.toml --out runs/p    all five folds
-  cil attach agents.teacher.agent:TeacherAgent --connect tcp/127.0.0.1:7447 --param per_action=2
+  cil attach agents.teacher.agent:TeacherAgent --connect tcp/127.0.0.1:7447 --name teacher2 \
+      --param id_prefix=t2- --param protocol=train_all --param announce_episodes=false
   cil status --connect tcp/127.0.0.1:7447      which agents are up, their class and uptime
   cil router --listen tcp/0.0.0.0:7447         a router for agents on several machines
   cil keys                                     every key expression and message schema
