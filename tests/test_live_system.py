@@ -97,7 +97,8 @@ def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_pa
     assert live["regeneration_success_rate"] == 1.0
     assert set(fold["regeneration"]) == {"anger", "unhappiness", "love"}
     assert {k: v for k, v in fold["prototypes_per_concept"].items() if v} and fold["ltm_size"] >= 1
-    for name in ("report.md", "fig4_scores.png", "fig5_protosymbols.png", "memory.npz", "recording.rrd"):
+    for name in ("report.md", "fig4_scores.png", "fig5_protosymbols.png", "memory/CURRENT", "memory-fold1.npz",
+                 "recording.rrd"):
         assert (run_dir / name).stat().st_size > 0, name
 
     # the same demonstrations learned offline, in the same order, give the same memory
