@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from behaviours.concepts import ConceptTable
+
 FORMAT_VERSION = 1
 REQUIRED_KEYS = ("frames", "lengths", "action", "concept", "effect", "rate_hz", "seed")
 DEFAULT_JOINTS = ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")
@@ -51,6 +53,14 @@ class DemoDataset:
                 raise ValueError(
                     f"dataset: demonstration {i} has shape {seq.shape}, expected (T>=1, {len(self.joints)})"
                 )
+
+    @classmethod
+    def labelled(cls, sequences: tuple[np.ndarray, ...], actions: tuple[str, ...], table: ConceptTable,
+                 rate_hz: float, seed: int, joints: tuple[str, ...] = DEFAULT_JOINTS) -> "DemoDataset":
+        """A dataset whose concept and effect labels come from the concept table (Table I)."""
+        return cls(sequences=tuple(sequences), action=tuple(actions),
+                   concept=tuple(table.concept_of(a) for a in actions),
+                   effect=tuple(table.effect_of(a) for a in actions), rate_hz=rate_hz, seed=seed, joints=joints)
 
     def __len__(self) -> int:
         return len(self.sequences)

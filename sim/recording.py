@@ -152,12 +152,4 @@ def record_dataset(
                 actions.append(action)
                 if progress is not None:
                     progress(f"{len(sequences)}/{total} {action} ({len(sequences[-1])} frames)")
-    return DemoDataset(
-        sequences=tuple(sequences),
-        action=tuple(actions),
-        concept=tuple(table.concept_of(a) for a in actions),
-        effect=tuple(table.effect_of(a) for a in actions),
-        rate_hz=rate_hz,
-        seed=seed,
-        joints=PERCEIVED_JOINTS,
-    )
+    return DemoDataset.labelled(tuple(sequences), tuple(actions), table, rate_hz, seed, PERCEIVED_JOINTS)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from behaviours.concepts import ConceptTable, default_concept_table
-from behaviours.dataset import DEFAULT_JOINTS, DemoDataset
+from behaviours.dataset import DemoDataset
 
 RATE_HZ = 50.0
 REST = (1.4, -0.15, 1.2, 0.4)
@@ -69,12 +69,4 @@ def synthetic_dataset(per_action: int = 15, seed: int = 0, table: ConceptTable |
         raise ValueError(f"synthetic gestures exist for {sorted(KEYFRAMES)}, not for {unknown}")
     rng = np.random.default_rng(seed)
     actions = [a for _ in range(per_action) for a in table.actions]
-    return DemoDataset(
-        sequences=tuple(gesture(a, rng) for a in actions),
-        action=tuple(actions),
-        concept=tuple(table.concept_of(a) for a in actions),
-        effect=tuple(table.effect_of(a) for a in actions),
-        rate_hz=RATE_HZ,
-        seed=seed,
-        joints=DEFAULT_JOINTS,
-    )
+    return DemoDataset.labelled(tuple(gesture(a, rng) for a in actions), tuple(actions), table, RATE_HZ, seed)
