@@ -45,7 +45,6 @@ class Bridge(Generic[T]):
         self._wakeup = asyncio.Event()
         self._closed = False
         self.dropped = 0
-        self.received = 0
 
     # ---- producer side (any thread)
     def push(self, item: T) -> None:
@@ -63,7 +62,6 @@ class Bridge(Generic[T]):
                         return
             was_empty = not self._items
             self._items.append(item)
-            self.received += 1
         if was_empty:
             try:
                 self._loop.call_soon_threadsafe(self._wakeup.set)
@@ -118,7 +116,3 @@ class Bridge(Generic[T]):
             self._loop.call_soon_threadsafe(self._wakeup.set)
         except RuntimeError:
             pass
-
-    def pending(self) -> int:
-        with self._lock:
-            return len(self._items)
