@@ -365,7 +365,7 @@ class Keys:
     EPISODES: ClassVar = Topic("teacher/episodes", EpisodeMark, Delivery.LOSSLESS, 256,
                                "begin/end of each teaching episode (fold)", durable=True)
     EVAL_LABELS: ClassVar = Topic("eval/labels", EvalLabel, Delivery.LOSSLESS, 4096,
-                                  "ground truth, read only by evaluation")
+                                  "ground truth, read only by evaluation", durable=True)
 
     SCENE_VIEW: ClassVar = Topic("scene/view", CameraFrame, Delivery.LATEST, 4,
                                  "the robot's view of the third agent (rendered face in a frame)")
@@ -376,11 +376,11 @@ class Keys:
                                      4096, "segmented demonstrations with perceived effect", durable=True)
 
     SCORES: ClassVar = Topic("memory/scores", RecognitionScore, Delivery.LOSSLESS, 4096,
-                             "recognition before learning, +1/-1")
+                             "recognition before learning, +1/-1", durable=True)
     REGENERATION: ClassVar = Topic("memory/regeneration", RegenerationResult, Delivery.LOSSLESS, 1024,
                                    "each regenerated motion and the effect it produced")
     EPISODE_REPORTS: ClassVar = Topic("memory/episodes", EpisodeReport, Delivery.LOSSLESS, 256,
-                                      "the memory at the end of each episode")
+                                      "the memory at the end of each episode", durable=True)
     MEMORY_STATE: ClassVar = Topic("memory/state", MemoryState, Delivery.LATEST, 4,
                                    "WM/LTM sizes and maps after each change")
 

@@ -25,7 +25,8 @@ def render(namespace: str = "<ns>") -> str:
     lines = ["| key | message | delivery | what |", "|---|---|---|---|"]
     for _, topic in Keys.topics():
         lines.append(f"| `{topic.key(namespace, agent='<agent>')}` | {topic.message.__name__} | "
-                     f"{topic.delivery.value} ({topic.depth}){', may drop' if topic.droppable else ''} | {topic.doc} |")
+                     f"{topic.delivery.value} ({topic.depth}){', may drop' if topic.droppable else ''}"
+                     f"{', durable' if topic.durable else ''} | {topic.doc} |")
     lines += ["", "| queryable | request | reply | what |", "|---|---|---|---|"]
     for _, service in Keys.services():
         lines.append(f"| `{service.key(namespace, agent='<agent>')}` | {service.request.__name__} | "

@@ -119,7 +119,7 @@ def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_pa
     assert rows["/memory/score"] == len(ACTIONS) * PER_ACTION  # every demonstration scored once
     for entity in ("/memory/size/wm", "/memory/size/ltm", "/memory/graph", "/body/arm", "/body/hand",
                    "/body/joints/RShoulderPitch", "/perception/view", "/perception/crop",
-                   "/memory/generated/angry/RElbowRoll"):
+                   "/memory/generated/angry/RElbowRoll", "/memory/prototypes/fold1/angry/p0/RElbowRoll"):
         assert rows.get(entity, 0) > 0, (entity, sorted(rows))
 
 

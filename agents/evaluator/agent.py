@@ -1,7 +1,8 @@
 """Evaluator agent: watches a live run and writes the same results as ``cil experiment``.
 
 It reads the teacher's evaluation key (which the learning side never reads), the memory's
-scores and its episode reports, and when the expected number of episodes has been reported
+scores and its episode reports (all durable: an evaluator that comes up late, or restarts,
+recovers what it missed), and when the expected number of episodes has been reported
 writes ``results.json``, ``report.md``, ``fig4_scores.png`` and ``fig5_protosymbols.png`` into
 the run folder, with the closed-loop regeneration results added. Then it finishes, which ends
 the run when the config marks it ``ends_run``.
@@ -64,6 +65,8 @@ class EvaluatorAgent(Agent):
                   f"{sum(s.score == 1 for s in recent)}/{len(recent)}", flush=True)
 
     async def _on_report(self, report: EpisodeReport) -> None:
+        if any(f["episode"] == report.episode for f in self.folds):
+            return  # recovered again from history: counted once
         fold = fold_result(len(self.folds), self.labels, list(self.scores.pop(report.episode, {}).values()), report,
                            self.table)
         self.folds.append(fold)

@@ -214,6 +214,8 @@ class MemoryAgent(Agent):
         if self.params.regenerate:
             for effect in self.memory.effects:
                 results.append(await self._regenerate(mark.episode, effect))
+        if self.rerun is not None:
+            await self._log_prototype_motions(mark.episode)
         distances = await self.offload(self.memory.prototype_distances, lane="learn")
         self.bus.publish(Keys.EPISODE_REPORTS, EpisodeReport(
             episode=mark.episode, demonstrations=self.demonstrations, wm_size=self.memory.wm_size,
@@ -225,11 +227,19 @@ class MemoryAgent(Agent):
         self.last_event = f"episode {mark.episode} ends"
         self._publish_state()
 
+    async def _log_prototype_motions(self, episode: str) -> None:
+        """Show in Rerun the motion every prototype of the episode's memory generates."""
+        for effect, count in self.memory.prototypes_per_effect().items():
+            for k in range(count):
+                motion = await self.offload(self.memory.generate, effect, k, lane="learn")
+                viz.log_generated(self.rerun, f"memory/prototypes/{episode}/{effect}/p{k}", self.joints, motion,
+                                  self.params.rate_hz)
+
     async def _regenerate(self, episode: str, effect: str) -> RegenerationResult:
         """Perform a motion generated for ``effect``; the reaction it gets is what it produced."""
         motion = await self.offload(self.memory.generate, effect, lane="learn")
         if self.rerun is not None:
-            viz.log_generated(self.rerun, effect, self.joints, motion, self.params.rate_hz)
+            viz.log_generated(self.rerun, f"memory/generated/{effect}", self.joints, motion, self.params.rate_hz)
         command_id = f"{episode}-regen-{effect}"
         seen = asyncio.get_running_loop().create_future()
         self._self_motions[command_id] = seen

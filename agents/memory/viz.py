@@ -4,7 +4,8 @@ Timeline ``demonstration``: the count of demonstrations the memory has seen in i
 Entities: ``memory/score`` (Fig. 4's +1/-1), ``memory/size/{wm,ltm}``, ``memory/graph`` (the
 concept graph of Fig. 2: concepts linked to their prototypes and exemplars),
 ``memory/protosymbols`` (Fig. 5: classical MDS of the prototypes), ``memory/generated/<effect>``
-(each concept's regenerated motion as joint curves and hand path).
+(the motion each concept regenerated) and ``memory/prototypes/<episode>/<effect>/p<k>`` (the
+motion every prototype generates), as joint curves and hand paths.
 """
 
 from __future__ import annotations
@@ -62,12 +63,12 @@ def log_protosymbols(rec: rr.RecordingStream, step: int, prototype_effects: tupl
                                                labels=list(prototype_effects), radii=0.05))
 
 
-def log_generated(rec: rr.RecordingStream, effect: str, joints: tuple[str, ...], motion: np.ndarray,
+def log_generated(rec: rr.RecordingStream, entity: str, joints: tuple[str, ...], motion: np.ndarray,
                   rate_hz: float) -> None:
-    """A regenerated motion: its joint curves on timeline ``generated_time`` and its hand path."""
+    """A generated motion under ``entity``: joint curves on timeline ``generated_time``, hand path."""
     times = np.arange(len(motion)) / rate_hz
     for j, name in enumerate(joints):
-        rec.send_columns(f"memory/generated/{effect}/{name}", indexes=[rr.TimeColumn("generated_time", duration=times)],
+        rec.send_columns(f"{entity}/{name}", indexes=[rr.TimeColumn("generated_time", duration=times)],
                          columns=rr.Scalars.columns(scalars=motion[:, j]))
     if motion.shape[1] == 4:
-        rec.log(f"memory/generated/{effect}/hand_path", rr.LineStrips3D([hand_positions(motion)]), static=True)
+        rec.log(f"{entity}/hand_path", rr.LineStrips3D([hand_positions(motion)]), static=True)
