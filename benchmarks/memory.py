@@ -32,8 +32,8 @@ from agents.memory import ConceptMemory, MemoryParams  # noqa: E402
 from agents.memory._blas import single_blas_thread  # noqa: E402
 from agents.memory._forward import ModelBank  # noqa: E402
 from agents.memory._train import fit_hmm  # noqa: E402
-from agents.memory.experiment import run_experiment  # noqa: E402
-from agents.memory.synthetic import KEYFRAMES, gesture, synthetic_dataset  # noqa: E402
+from experiment.run import run_experiment  # noqa: E402
+from experiment.synthetic import KEYFRAMES, gesture, synthetic_dataset  # noqa: E402
 
 
 def median_seconds(func: Callable[[], object], repeats: int) -> float:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.perception.evaluate import (action_accuracy, expression_accuracy, frames_per_s,  # noqa: E402
+from experiment.perception import (action_accuracy, expression_accuracy, frames_per_s,  # noqa: E402
                                         held_out_demos, held_out_views, recognition_ms)
 from agents.perception.expression import ExpressionRecogniser  # noqa: E402
 from agents.responder.action_recognizer import ActionRecogniser  # noqa: E402

@@ -86,7 +86,7 @@ def _register_optional(sub: Any) -> None:
     """Subcommands that live with their feature (experiment, recording), when present."""
     import importlib
 
-    for module_name in ("agents.memory.cli", "sim.cli"):
+    for module_name in ("experiment.cli", "sim.cli"):
         try:
             module = importlib.import_module(module_name)
         except ModuleNotFoundError as exc:

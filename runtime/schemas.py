@@ -4,7 +4,7 @@ A key is ``<namespace>/<suffix>``; the namespace comes from config so that sever
 share one Zenoh network. Each ``Topic`` ties a key to its message type and to the queue policy
 its subscribers use; each ``Service`` ties a queryable key to its request and reply types.
 Every message carries ``version``: a receiver refuses a version it does not know instead of
-misreading it. The README's "Wire format" section is generated from this module's contents
+misreading it. docs/wire.md is generated from this module's contents
 (`cil keys`), so the documentation cannot drift from the code.
 """
 

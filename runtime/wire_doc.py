@@ -1,6 +1,6 @@
 """Render the wire format (keys, queue policies, message fields) from ``runtime.schemas``.
 
-`cil keys` prints it; the README's key table was produced by it, so a client in another
+`cil keys` prints it; docs/wire.md's key table was produced by it, so a client in another
 language reads the same facts the Python code enforces.
 """
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.perception.evaluate import expression_accuracy, frames_per_s, held_out_views
+from experiment.perception import expression_accuracy, frames_per_s, held_out_views
 from agents.perception.expression import DEFAULT_EXPRESSION_PARAMS, ExpressionRecogniser
 
 pytestmark = pytest.mark.slow

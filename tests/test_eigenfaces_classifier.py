@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.perception.confidence import margin_confidence
+from signals.confidence import margin_confidence
 from agents.perception.eigenfaces import RULES, EigenfaceClassifier
 from agents.perception.expression import build_gallery
 

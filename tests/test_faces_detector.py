@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from agents.perception.detector import FaceLocation, crop_face, detect_face, locate_face
-from agents.perception.evaluate import MIN_IOU, box_iou, detection_recall, held_out_views
-from agents.responder.faces import DEFAULT_VARIATION, render_scene
+from experiment.perception import MIN_IOU, box_iou, detection_recall, held_out_views
+from sim.faces import DEFAULT_VARIATION, render_scene
 from tests.test_faces_renderer import SIZES, extreme_scenes
 
 

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from agents.responder.faces import (
+from sim.faces import (
     DEFAULT_VARIATION,
     EXPRESSION_SHAPES,
     FaceScene,

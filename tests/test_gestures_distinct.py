@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from behaviours.dtw import dtw_distance, dtw_distances, leave_one_out_nearest
+from signals.dtw import dtw_distance, dtw_distances, leave_one_out_nearest
 from behaviours.gestures import ACTIONS, draw_variation
 from sim.nao import NaoSim
 from sim.recording import demo_rng, record_demonstration

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from agents.memory.experiment import run_fold
+from experiment.run import run_fold
 from agents.memory.params import MemoryParams
 from behaviours.concepts import ConceptTable, default_concept_table
 from behaviours.protocol import fold_plan

@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.memory.experiment import convergence_index, run_experiment
+from experiment.run import run_experiment
+from experiment.summary import convergence_index
 from behaviours.protocol import stratified_folds
-from agents.memory.synthetic import synthetic_dataset
+from experiment.synthetic import synthetic_dataset
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

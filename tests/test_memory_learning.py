@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from agents.memory import ConceptMemory, MemoryParams
-from agents.memory.synthetic import gesture, synthetic_dataset
+from experiment.synthetic import gesture, synthetic_dataset
 from behaviours.concepts import ConceptTable
 
 #: One cluster for everything: the cut-off mu + 10 sigma is above every distance.

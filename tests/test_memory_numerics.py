@@ -13,7 +13,7 @@ from agents.memory._model import GaussianHmm
 from agents.memory._train import fit_hmm
 from agents.memory.mds import classical_mds
 from agents.memory.params import MemoryParams
-from agents.memory.synthetic import KEYFRAMES, gesture
+from experiment.synthetic import KEYFRAMES, gesture
 
 
 def _hmmlearn_score(model: GaussianHmm, x: np.ndarray) -> float:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from agents.memory import ConceptMemory, MemoryParams
-from agents.memory.synthetic import gesture
+from experiment.synthetic import gesture
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ import signal
 import pytest
 
 from agents.memory.agent import MemoryAgent
-from agents.memory.experiment import run_fold
+from experiment.run import run_fold
 from agents.memory.params import MemoryParams
 from behaviours.protocol import fold_plan
 from runtime.schemas import Empty, Keys, MemoryState, RecognitionScore

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.perception.evaluate import action_accuracy, held_out_demos, recognition_ms
+from experiment.perception import action_accuracy, held_out_demos, recognition_ms
 from agents.responder.action_recognizer import DEFAULT_ACTION_PARAMS, ActionRecogniser
-from agents.responder.kinematics import hand_positions
+from sim.kinematics import hand_positions
 from behaviours.gestures import ACTIONS, nominal_variation
 from sim.nao import NaoSim
 from sim.nao_model import PERCEIVED_JOINTS

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.perception.segmenter import DemoSegmenter, SegmenterParams
+from signals.segmenter import DemoSegmenter, SegmenterParams
 from behaviours.gestures import draw_variation
 from sim.nao import NaoSim
 from sim.recording import demo_rng, record_demonstration

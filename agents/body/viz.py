@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from agents.responder.kinematics import arm_points
+from sim.kinematics import arm_points
 
 TIMELINE = "sim_time"
 

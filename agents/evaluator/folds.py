@@ -8,7 +8,7 @@ concept, and the per-concept regeneration outcome.
 
 from __future__ import annotations
 
-from agents.memory.experiment import convergence_index
+from experiment.summary import convergence_index
 from behaviours.concepts import ConceptTable
 from runtime.schemas import EpisodeReport, EvalLabel, RecognitionScore
 

@@ -1,7 +1,7 @@
 """Concept memory of the paper (section III): HMM exemplars in WM, prototypes in LTM, concepts by effect.
 
 Pure and synchronous: no Zenoh, no Rerun. The runtime agent wraps :class:`ConceptMemory`;
-``agents.memory.experiment`` runs the paper's offline 5-fold evaluation on it.
+``experiment.run`` runs the paper's offline 5-fold evaluation on it.
 """
 
 from agents.memory.memory import ConceptMemory

@@ -14,7 +14,7 @@ import numpy as np
 import rerun as rr
 
 from agents.memory.mds import classical_mds
-from agents.responder.kinematics import hand_positions
+from sim.kinematics import hand_positions
 from runtime.schemas import MemoryState, RecognitionScore
 
 TIMELINE = "demonstration"

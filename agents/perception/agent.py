@@ -18,7 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from agents.perception import viz
 from agents.perception.effects import Attribution, EffectMatcher
 from agents.perception.expression import ExpressionParams, ExpressionRecogniser
-from agents.perception.segmenter import DemoSegmenter, Segment, SegmenterParams
+from signals.segmenter import DemoSegmenter, Segment, SegmenterParams
 from runtime.agent import Agent
 from runtime.schemas import (CameraFrame, DemoMark, DemonstrationEvent, Delivery, JointState, Keys, MotionStatus,
                              TactileEvent)

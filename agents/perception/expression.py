@@ -21,7 +21,7 @@ from agents.perception.detector import (
     locate_face,
 )
 from agents.perception.eigenfaces import EigenfaceClassifier
-from agents.responder.faces import DEFAULT_SIZE, Size, render_view
+from sim.faces import DEFAULT_SIZE, Size, render_view
 from behaviours.concepts import EXPRESSIONS
 
 

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.perception.confidence import margin_confidence
-from agents.responder.kinematics import hand_positions
-from behaviours.dtw import dtw_distances
+from signals.confidence import margin_confidence
+from sim.kinematics import hand_positions
+from signals.dtw import dtw_distances
 from behaviours.gestures import ACTIONS, draw_variation, nominal_variation
 from sim.nao import NaoSim, SimConfig
 from sim.recording import DEFAULT_RATE_HZ, demo_rng, record_demonstration

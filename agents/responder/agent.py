@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from agents.perception.segmenter import DemoSegmenter, Segment, SegmenterParams
+from signals.segmenter import DemoSegmenter, Segment, SegmenterParams
 from agents.responder.action_recognizer import ActionRecogniser, ActionRecognitionParams
-from agents.responder.faces import render_view
+from sim.faces import render_view
 from agents.responder.reactions import ReactionErrors, Reactor
 from behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
 from runtime.agent import Agent

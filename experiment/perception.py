@@ -16,7 +16,7 @@ import numpy as np
 from agents.perception.detector import Box, detect_face
 from agents.perception.expression import ExpressionRecogniser
 from agents.responder.action_recognizer import ActionRecogniser
-from agents.responder.faces import DEFAULT_SIZE, Size, render_view
+from sim.faces import DEFAULT_SIZE, Size, render_view
 from behaviours.concepts import EXPRESSIONS
 from behaviours.dataset import DemoDataset
 from sim.recording import record_dataset

@@ -42,7 +42,7 @@ def _load_params(path: Path | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    from agents.memory.experiment import run_experiment
+    from experiment.run import run_experiment
     from behaviours.dataset import DemoDataset
     from sim.recording import record_dataset
 

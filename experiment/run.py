@@ -10,7 +10,6 @@ do not depend on which process finished first.
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import time
 from collections.abc import Callable
@@ -19,18 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.memory._report import write_figures, write_report
 from agents.memory.memory import ConceptMemory
 from agents.memory.params import MemoryParams
 from behaviours.concepts import ConceptTable, default_concept_table
 from behaviours.dataset import DemoDataset
 from behaviours.protocol import fold_plan
-
-
-def convergence_index(scores: list[int]) -> int:
-    """How many demonstrations it took until every later score is +1 (0: never wrong)."""
-    wrong = [i for i, s in enumerate(scores) if s != 1]
-    return wrong[-1] + 1 if wrong else 0
+from experiment.summary import convergence_index, summarise
 
 
 def run_fold(
@@ -107,36 +100,6 @@ def run_experiment(
         "seconds": time.perf_counter() - started,
     }
     return summarise(fold_results, concept_of_effect, extra, out_dir)
-
-
-def summarise(fold_results: list[dict], concept_of_effect: dict[str, str], extra: dict, out_dir: Path) -> dict:
-    """Tables II-III statistics over folds; writes results.json, report.md and Figs. 4-5.
-
-    Shared by the offline experiment and the live run's evaluator, so both write the same
-    files with the same keys (the live run adds its regeneration results through ``extra``).
-    """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    accuracy = np.array([r["accuracy"] for r in fold_results])
-    wm = np.array([r["wm_size"] for r in fold_results])
-    ltm = np.array([r["ltm_size"] for r in fold_results])
-    ddof = 1 if len(fold_results) > 1 else 0
-    results = {
-        "accuracy_mean": float(accuracy.mean()),
-        "accuracy_std": float(accuracy.std(ddof=ddof)),
-        "wm_mean": float(wm.mean()),
-        "wm_std": float(wm.std(ddof=ddof)),
-        "ltm_mean": float(ltm.mean()),
-        "ltm_std": float(ltm.std(ddof=ddof)),
-        "converged_after_max": max(r["converged_after"] for r in fold_results),
-        "concepts": list(concept_of_effect.values()),
-        "folds": fold_results,
-        **extra,
-    }
-    results["mds_fit"] = write_figures(results, out_dir, concept_of_effect)
-    (out_dir / "results.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
-    write_report(results, out_dir / "report.md")
-    return results
 
 
 def _run_all(jobs: list[tuple], workers: int, progress: Callable[[str], None] | None) -> list[dict]:

@@ -1,0 +1,51 @@
+"""What a run of the paper's protocol amounts to: Tables II-III statistics, results.json, report.md, figures.
+
+Pure bookkeeping over per-fold results (no memory, no bus), shared by the offline experiment and
+the live run's evaluator agent, so both write the same files with the same keys.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from experiment.report import write_figures, write_report
+
+
+def convergence_index(scores: list[int]) -> int:
+    """How many demonstrations it took until every later score is +1 (0: never wrong)."""
+    wrong = [i for i, s in enumerate(scores) if s != 1]
+    return wrong[-1] + 1 if wrong else 0
+
+
+
+def summarise(fold_results: list[dict], concept_of_effect: dict[str, str], extra: dict, out_dir: Path) -> dict:
+    """Tables II-III statistics over folds; writes results.json, report.md and Figs. 4-5.
+
+    Shared by the offline experiment and the live run's evaluator, so both write the same
+    files with the same keys (the live run adds its regeneration results through ``extra``).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    accuracy = np.array([r["accuracy"] for r in fold_results])
+    wm = np.array([r["wm_size"] for r in fold_results])
+    ltm = np.array([r["ltm_size"] for r in fold_results])
+    ddof = 1 if len(fold_results) > 1 else 0
+    results = {
+        "accuracy_mean": float(accuracy.mean()),
+        "accuracy_std": float(accuracy.std(ddof=ddof)),
+        "wm_mean": float(wm.mean()),
+        "wm_std": float(wm.std(ddof=ddof)),
+        "ltm_mean": float(ltm.mean()),
+        "ltm_std": float(ltm.std(ddof=ddof)),
+        "converged_after_max": max(r["converged_after"] for r in fold_results),
+        "concepts": list(concept_of_effect.values()),
+        "folds": fold_results,
+        **extra,
+    }
+    results["mds_fit"] = write_figures(results, out_dir, concept_of_effect)
+    (out_dir / "results.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    write_report(results, out_dir / "report.md")
+    return results
