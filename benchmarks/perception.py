@@ -40,6 +40,8 @@ SEEN: dict[str, list] = {"events": [], "labels": []}
 class BusCollector(Agent):
     """Stands where the memory would: collects demonstration events (and the labels, to score)."""
 
+    subscribes = (Keys.DEMONSTRATIONS, Keys.EVAL_LABELS)
+
     async def setup(self) -> None:
         self.bus.subscribe(Keys.DEMONSTRATIONS, self._event)
         self.bus.subscribe(Keys.EVAL_LABELS, self._label)

@@ -28,8 +28,9 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from runtime.bus import Bus
 from runtime.config import RerunSettings, ZenohSettings, build_zenoh_config
+from runtime.interface import Interface
 from runtime.rerun_sink import close_recording, open_recording
-from runtime.schemas import AgentInfo, Empty, Keys
+from runtime.schemas import AgentInfo, Empty, Keys, Service, Topic
 
 R = TypeVar("R")
 
@@ -58,6 +59,13 @@ class Agent:
     """Base of every agent. Subclasses set ``Params`` and override the lifecycle hooks."""
 
     Params: ClassVar[type[BaseModel]] = NoParams
+    #: What the agent's code does on the bus (keys from runtime.schemas; the runtime adds its error
+    #: key and info service). Anything else is refused by the bus when the code declares it, and
+    #: under [security] the router's access control allows exactly these (runtime.access).
+    publishes: ClassVar[tuple[Topic, ...]] = ()
+    subscribes: ClassVar[tuple[Topic, ...]] = ()
+    serves: ClassVar[tuple[Service, ...]] = ()
+    calls: ClassVar[tuple[Service, ...]] = ()
 
     def __init__(self, context: AgentContext, params: BaseModel, bus: Bus) -> None:
         self.context = context
@@ -123,7 +131,7 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
     """
     log = logging.getLogger(f"cil.agent.{context.name}")
     session = await asyncio.to_thread(open_session, context.zenoh)
-    bus = Bus(session, context.namespace, context.name)
+    bus = Bus(session, context.namespace, context.name, interface=Interface.of(agent_cls))
     agent: Agent | None = None
     try:
         agent = agent_cls(context, params, bus)

@@ -18,6 +18,7 @@ import zenoh.ext
 from pydantic import ValidationError
 
 from runtime.bridge import Bridge
+from runtime.interface import Interface, Role
 from runtime.schemas import Delivery, ErrorReport, Keys, Message, Service, Topic
 
 M = TypeVar("M", bound=Message)
@@ -41,8 +42,10 @@ class Bus:
     """One agent's view of the Zenoh network, bound to its event loop."""
 
     def __init__(self, session: zenoh.Session, namespace: str, agent: str,
-                 loop: asyncio.AbstractEventLoop | None = None) -> None:
+                 loop: asyncio.AbstractEventLoop | None = None, interface: Interface | None = None) -> None:
         self.session = session
+        #: an agent's declared keys: anything else is refused (None: a tool, unrestricted)
+        self.interface = interface
         self.namespace = namespace
         self.agent = agent
         self.log = logging.getLogger(f"cil.agent.{agent}")
@@ -53,6 +56,10 @@ class Bus:
         self._publishers: dict[object, zenoh.Publisher | zenoh.ext.AdvancedPublisher] = {}
         self._closed = False
 
+    def _check(self, role: Role, entry: Topic | Service) -> None:
+        if self.interface is not None:
+            self.interface.check(role, entry, self.agent)
+
     # ------------------------------------------------------------------ publish
     def publish(self, topic: Topic[M], message: M, **key_fields: str) -> None:
         """Send ``message`` on ``topic``; only ``droppable`` topics drop samples under congestion."""
@@ -61,6 +68,7 @@ class Bus:
         cache_key = (topic.suffix, *key_fields.values()) if key_fields else topic.suffix
         publisher = self._publishers.get(cache_key)
         if publisher is None:
+            self._check("publishes", topic)
             publisher = self._publishers[cache_key] = self._declare_publisher(topic, topic.key(self.namespace,
                                                                                                **key_fields))
         # pydantic-core's serializer directly: what model_dump_json does, 0.5 us less per message
@@ -84,6 +92,7 @@ class Bus:
         segmenter needs every joint state, not just the latest). ``key`` overrides the key
         expression (default: the topic's key with placeholders as ``*``).
         """
+        self._check("subscribes", topic)
         key_expr = key or topic.pattern(self.namespace)
         bridge: Bridge[zenoh.Sample] = Bridge(self._loop, delivery or topic.delivery, depth or topic.depth)
 
@@ -121,6 +130,7 @@ class Bus:
     # ------------------------------------------------------------------ serve
     def serve(self, service: Service[Req, Rep], handler: Callable[[Req], Awaitable[Rep]], **key_fields: str) -> None:
         """Answer queries on ``service`` with ``handler``; bad requests get an error reply."""
+        self._check("serves", service)
         key_expr = service.key(self.namespace, **key_fields)
         bridge: Bridge[zenoh.Query] = Bridge(self._loop, Delivery.LOSSLESS, 1024)
 
@@ -152,6 +162,7 @@ class Bus:
     async def request(self, service: Service[Req, Rep], request: Req, *, timeout: float = 5.0,
                       **key_fields: str) -> Rep:
         """Ask one replier; raise ``RequestError`` on an error reply or silence."""
+        self._check("calls", service)
         key_expr = service.key(self.namespace, **key_fields)
         replies = await self.query(key_expr, request, timeout=timeout)
         if not replies:
@@ -161,6 +172,7 @@ class Bus:
     async def request_all(self, service: Service[Req, Rep], request: Req, key_expr: str, *,
                           timeout: float = 2.0) -> list[Rep]:
         """Ask every replier matching ``key_expr``; replies that fail to decode are skipped."""
+        self._check("calls", service)
         out = []
         for reply in await self.query(key_expr, request, timeout=timeout):
             try:

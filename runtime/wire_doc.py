@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel
 
+from runtime.interface import RUNTIME_PUBLISHES, RUNTIME_SERVES, agent_classes, roles_by_key
 from runtime.schemas import Keys, Message
 
 
@@ -22,15 +23,27 @@ def _fields(model: type[BaseModel]) -> str:
 
 
 def render(namespace: str = "<ns>") -> str:
-    lines = ["| key | message | delivery | what |", "|---|---|---|---|"]
+    """The key tables, with which agent classes publish and read each key (their declarations)."""
+    roles = roles_by_key(agent_classes())
+    runtime_own = {("publishes", t) for t in RUNTIME_PUBLISHES} | {("serves", s) for s in RUNTIME_SERVES}
+
+    def who(entry: object, role: str) -> str:
+        if (role, entry) in runtime_own:
+            return "every agent, on its own `<agent>`"
+        names = roles.get(entry, {}).get(role, [])
+        return ", ".join(sorted(names)) if names else "-"
+
+    lines = ["| key | message | delivery | published by | subscribed by | what |", "|---|---|---|---|---|---|"]
     for _, topic in Keys.topics():
         lines.append(f"| `{topic.key(namespace, agent='<agent>')}` | {topic.message.__name__} | "
                      f"{topic.delivery.value} ({topic.depth}){', may drop' if topic.droppable else ''}"
-                     f"{', durable' if topic.durable else ''} | {topic.doc} |")
-    lines += ["", "| queryable | request | reply | what |", "|---|---|---|---|"]
+                     f"{', durable' if topic.durable else ''} | {who(topic, 'publishes')} | "
+                     f"{who(topic, 'subscribes')} | {topic.doc} |")
+    lines += ["", "| queryable | request | reply | served by | called by | what |", "|---|---|---|---|---|---|"]
     for _, service in Keys.services():
         lines.append(f"| `{service.key(namespace, agent='<agent>')}` | {service.request.__name__} | "
-                     f"{service.reply.__name__} | {service.doc} |")
+                     f"{service.reply.__name__} | {who(service, 'serves')} | {who(service, 'calls')} | "
+                     f"{service.doc} |")
     lines += ["", f"Liveliness token per agent: `{namespace}/{Keys.LIVELINESS}`", "", "Messages:", ""]
     seen: set[type] = set()
     for _, topic in Keys.topics():

@@ -22,6 +22,8 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 class Learner(Agent):
     """Stands where the memory stands: reads demonstration events (and, to check, the labels)."""
 
+    subscribes = (Keys.DEMONSTRATIONS, Keys.EVAL_LABELS, Keys.REACTIONS)
+
     async def setup(self) -> None:
         self.events: list[DemonstrationEvent] = []
         self.labels: dict[str, str] = {}

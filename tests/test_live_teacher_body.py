@@ -25,6 +25,8 @@ ACTIONS = ["strike_right", "hit_chest", "heart_sign"]
 class Watcher(Agent):
     """Everything a learning-side listener could see, plus the evaluation key."""
 
+    subscribes = (Keys.JOINT_STATES, Keys.DEMO_MARKS, Keys.EVAL_LABELS)
+
     async def setup(self) -> None:
         self.states: list[JointState] = []
         self.marks: list[DemoMark] = []

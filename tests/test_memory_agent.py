@@ -28,6 +28,12 @@ def dataset():
 
 
 class Feeder(Agent):
+    """Stands where perception and the teacher stand: feeds the memory, watches what it says."""
+
+    publishes = (Keys.DEMONSTRATIONS, Keys.EPISODES)
+    subscribes = (Keys.SCORES, Keys.MEMORY_STATE, Keys.EPISODE_REPORTS)
+    calls = (Keys.RECOGNIZE, Keys.SNAPSHOT)
+
     async def setup(self) -> None:
         self.scores: list[RecognitionScore] = []
         self.states: list[MemoryState] = []

@@ -10,6 +10,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
+import zenoh
 
 from agents.body.agent import BodyAgent
 from agents.evaluator.agent import EvaluatorAgent
@@ -104,6 +105,9 @@ def _valid(name: str, payload: bytes) -> bool:
 
 
 class Listener(Agent):
+    subscribes = (Keys.ERRORS,)
+    calls = (Keys.SNAPSHOT, Keys.AGENT_INFO)
+
     async def setup(self) -> None:
         self.reports: list[ErrorReport] = []
         self.bus.subscribe(Keys.ERRORS, self._report)
@@ -123,13 +127,16 @@ async def test_fuzzed_payloads_are_refused_and_nothing_changes(agents, tmp_path)
     before = await listener.bus.request(Keys.SNAPSHOT, Empty(), timeout=10)
     await asyncio.sleep(0.5)
 
+    # Zenoh's default put is congestion control DROP: under load some payloads never left this
+    # process, and "every payload refused" waited for them in vain. BLOCK, as any lossless sender.
     sent: Counter[str] = Counter()
     for name in REFUSER:
         key = getattr(Keys, name).key("test")
+        publisher = listener.bus.declare(listener.bus.session.declare_publisher(
+            key, congestion_control=zenoh.CongestionControl.BLOCK))
         for payload in malformed(name):
-            listener.bus.session.put(key, payload)
+            publisher.put(payload)
             sent[key] += 1
-        await asyncio.sleep(0.05)
 
     refused_queries = 0
     service_payloads = [RNG.bytes(64) for _ in range(10)] + [b'{"version": 2}', b'{"sequence": 1}']

@@ -11,16 +11,19 @@ import pytest
 from runtime.agent import Agent
 from runtime.bridge import Bridge
 from runtime.bus import RequestError
-from runtime.schemas import Delivery, ErrorReport, Keys
+from runtime.interface import UndeclaredKeyError
+from runtime.schemas import Delivery, Empty, ErrorReport, Keys
 from runtime.wire import Image, NDArray
 from tests.conftest import eventually
-from tests.support.agents import ECHO, PING, PONG, EchoAgent, Ping
+from tests.support.agents import ECHO, PING, PONG, EchoAgent, Ping, Sender
 
 pytestmark = pytest.mark.integration
 
 
 class Collector(Agent):
     """Records pongs and error reports it sees."""
+
+    subscribes = (PONG, Keys.ERRORS)
 
     async def setup(self) -> None:
         self.pongs: list[Ping] = []
@@ -38,7 +41,7 @@ class Collector(Agent):
 async def test_typed_pubsub_between_two_agents_in_order(agents):
     collector = await agents.start(Collector, "collector")
     await agents.start(EchoAgent, "echo", EchoAgent.Params(offset=10))
-    sender = await agents.start(Agent, "sender")
+    sender = await agents.start(Sender, "sender")
     await asyncio.sleep(0.3)  # routes between the three sessions settle
     for n in range(200):
         sender.bus.publish(PING, Ping(n=n))
@@ -48,7 +51,7 @@ async def test_typed_pubsub_between_two_agents_in_order(agents):
 
 async def test_request_reply_and_error_reply(agents):
     await agents.start(EchoAgent, "echo", EchoAgent.Params(offset=5))
-    sender = await agents.start(Agent, "sender")
+    sender = await agents.start(Sender, "sender")
     await asyncio.sleep(0.3)
     reply = await sender.bus.request(ECHO, Ping(n=1), agent="echo")
     assert (reply.n, reply.text) == (6, "echo")
@@ -65,7 +68,7 @@ async def test_request_reply_and_error_reply(agents):
 async def test_malformed_payload_is_refused_and_agent_keeps_serving(agents, payload):
     collector = await agents.start(Collector, "collector")
     await agents.start(EchoAgent, "echo")
-    sender = await agents.start(Agent, "sender")
+    sender = await agents.start(Sender, "sender")
     await asyncio.sleep(0.3)
     sender.bus.session.put(PING.key("test"), payload)
     await eventually(lambda: collector.errors, what="an error report")
@@ -85,9 +88,27 @@ async def test_malformed_payload_is_refused_and_agent_keeps_serving(agents, payl
 async def test_liveliness_lists_agents(agents):
     await agents.start(EchoAgent, "echo-a")
     await agents.start(EchoAgent, "echo-b")
-    sender = await agents.start(Agent, "sender")
+    sender = await agents.start(Sender, "sender")
     await asyncio.sleep(0.3)
     assert {"echo-a", "echo-b"} <= set(await sender.bus.live_agents())
+
+
+async def test_bus_refuses_what_the_class_does_not_declare(agents):
+    sender = await agents.start(Sender, "sender")
+    with pytest.raises(UndeclaredKeyError, match=r"publishes 'test/pong/\{agent\}'.*add .* to Sender.publishes"):
+        sender.bus.publish(PONG, Ping(n=1), agent="x")
+    with pytest.raises(UndeclaredKeyError, match="Sender.serves"):
+        sender.bus.serve(ECHO, sender_echo, agent="sender")
+    with pytest.raises(UndeclaredKeyError, match="add Keys.SCORES to Sender.subscribes"):
+        sender.bus.subscribe(Keys.SCORES, sender_echo)
+    with pytest.raises(UndeclaredKeyError, match="add Keys.SNAPSHOT to Sender.calls"):
+        await sender.bus.request(Keys.SNAPSHOT, Empty())
+    sender.bus.publish(PING, Ping(n=1))  # declared: fine
+    sender.bus.publish(Keys.ERRORS, ErrorReport(agent="sender", key="k", error="e"), agent="sender")  # the runtime's
+
+
+async def sender_echo(request: Ping) -> Ping:
+    return request
 
 
 # ---------------------------------------------------------------- bridge and wire, without the network

@@ -50,6 +50,9 @@ Command = HandPathCommand | JointTrajectoryCommand | TouchRequest
 
 class BodyAgent(Agent):
     Params = BodyParams
+    publishes = (Keys.JOINT_STATES, Keys.MOTION, Keys.TACTILE, Keys.BODY_CAMERA)
+    subscribes = (Keys.HAND_PATH, Keys.JOINT_TRAJECTORY, Keys.TOUCH)
+    serves = (Keys.CAMERA_SNAPSHOT,)
     params: BodyParams
 
     async def setup(self) -> None:

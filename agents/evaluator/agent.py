@@ -35,6 +35,7 @@ class EvaluatorParams(BaseModel):
 
 class EvaluatorAgent(Agent):
     Params = EvaluatorParams
+    subscribes = (Keys.EVAL_LABELS, Keys.SCORES, Keys.EPISODE_REPORTS)
     params: EvaluatorParams
 
     async def setup(self) -> None:

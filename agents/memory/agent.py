@@ -68,6 +68,9 @@ class _Episode:
 
 class MemoryAgent(Agent):
     Params = MemoryAgentParams
+    publishes = (Keys.SCORES, Keys.MEMORY_STATE, Keys.EPISODE_REPORTS, Keys.REGENERATION, Keys.JOINT_TRAJECTORY)
+    subscribes = (Keys.DEMONSTRATIONS, Keys.EPISODES)
+    serves = (Keys.RECOGNIZE, Keys.GENERATE, Keys.SNAPSHOT)
     params: MemoryAgentParams
 
     async def setup(self) -> None:

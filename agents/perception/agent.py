@@ -61,6 +61,8 @@ class _Pending:
 
 class PerceptionAgent(Agent):
     Params = PerceptionParams
+    publishes = (Keys.DEMONSTRATIONS,)
+    subscribes = (Keys.JOINT_STATES, Keys.DEMO_MARKS, Keys.MOTION, Keys.SCENE_VIEW, Keys.TACTILE)
     params: PerceptionParams
 
     async def setup(self) -> None:

@@ -43,6 +43,8 @@ class ResponderParams(BaseModel):
 
 class ResponderAgent(Agent):
     Params = ResponderParams
+    publishes = (Keys.TOUCH, Keys.SCENE_VIEW, Keys.REACTIONS)
+    subscribes = (Keys.JOINT_STATES, Keys.MOTION)
     params: ResponderParams
 
     async def setup(self) -> None:

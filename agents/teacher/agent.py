@@ -67,6 +67,8 @@ class TeacherParams(BaseModel):
 
 class TeacherAgent(Agent):
     Params = TeacherParams
+    publishes = (Keys.EVAL_LABELS, Keys.HAND_PATH, Keys.JOINT_TRAJECTORY, Keys.DEMO_MARKS, Keys.EPISODES)
+    subscribes = (Keys.MOTION, Keys.SCORES, Keys.DEMONSTRATIONS, Keys.EPISODE_REPORTS)
     params: TeacherParams
 
     async def setup(self) -> None:

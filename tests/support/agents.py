@@ -30,6 +30,9 @@ class EchoAgent(Agent):
     """Answers every ping on its pong key and every echo request, adding ``offset``."""
 
     Params = EchoParams
+    publishes = (PONG,)
+    subscribes = (PING,)
+    serves = (ECHO,)
 
     async def setup(self) -> None:
         self.bus.subscribe(PING, self.on_ping)
@@ -42,6 +45,13 @@ class EchoAgent(Agent):
         if request.text == "fail":
             raise ValueError("asked to fail")
         return Ping(n=request.n + self.params.offset, text=self.name)
+
+
+class Sender(Agent):
+    """Pings and asks echo agents: what a test drives them with."""
+
+    publishes = (PING,)
+    calls = (ECHO,)
 
 
 class CrashParams(BaseModel):
