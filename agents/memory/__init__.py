@@ -9,6 +9,7 @@ from agents.memory.params import MemoryParams
 from agents.memory.results import (
     ClusterOutcome,
     ConsolidationResult,
+    ImportResult,
     ObserveResult,
     PrototypeDistances,
     Recognition,
@@ -18,6 +19,7 @@ __all__ = [
     "ClusterOutcome",
     "ConceptMemory",
     "ConsolidationResult",
+    "ImportResult",
     "MemoryParams",
     "ObserveResult",
     "PrototypeDistances",

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.memory import _storage
+from agents.memory import _storage, transfer
 from agents.memory._blas import single_blas_thread
 from agents.memory._cluster import complete_link_clusters, cutoff, qualifies
 from agents.memory._distance import pseudo_distances, symmetric
@@ -33,6 +33,7 @@ from agents.memory.params import MemoryParams
 from agents.memory.results import (
     ClusterOutcome,
     ConsolidationResult,
+    ImportResult,
     ObserveResult,
     PrototypeDistances,
     Recognition,
@@ -231,6 +232,54 @@ class ConceptMemory:
     def load(cls, path: str | Path) -> "ConceptMemory":
         """Read a file written by :meth:`save`; damaged or foreign files raise ValueError."""
         return cls._from_state(_storage.read(Path(path)))
+
+    # ----- knowledge transfer (format and merge rules in agents/memory/transfer.py) -----
+
+    def export_concepts(self, effects: Sequence[str] | None = None, *, joints: Sequence[str] | None = None,
+                        include_sequences: bool = False) -> dict:
+        """The JSON-ready concept document of every concept (or of ``effects``).
+
+        ``joints`` names the D columns (the memory itself does not know them); member
+        sequences travel only with ``include_sequences``.
+        """
+        return transfer.export_document(self._state, effects=effects, joints=joints,
+                                        include_sequences=include_sequences)
+
+    @single_blas_thread
+    def import_concepts(self, document: object, *, joints: Sequence[str] | None = None) -> ImportResult:
+        """Merge a concept document (a mapping or its JSON) into this memory.
+
+        Unknown concepts are added as they are. For a concept both know, elements this memory
+        already holds exactly are skipped, the other imported prototypes and exemplars join
+        the local ones, and the concept's prototypes go through the redundant-prototype merge
+        (two copies of one gesture end as one); the exemplars are clustered at the concept's
+        next consolidation, as any exemplar. A document that does not fit (format, version, D,
+        ``joints``, limits, non-finite numbers) raises ValueError and leaves the memory unchanged.
+        """
+        doc = transfer.read_document(document)
+        s = self._state
+        transfer.check_compatible(doc, s, joints)
+        before = self.prototypes_per_effect()
+        wm, ltm, next_id = list(s.wm), list(s.ltm), s.next_id
+        fresh = [e for e in doc.elements if not transfer.already_known(e, ltm if e.prototype else wm)]
+        for imported in fresh:
+            element = transfer.as_element(imported, next_id, s.seed, s.params.max_members)
+            (ltm if imported.prototype else wm).append(element)
+            next_id += 1
+        added = tuple(e for e in doc.effects if e not in s.concepts)
+        merged = tuple(e for e in doc.effects if e in s.concepts)
+        state = replace(s, concepts=s.concepts + added, wm=tuple(wm), ltm=tuple(ltm), next_id=next_id,
+                        n_dims=s.n_dims if s.n_dims is not None else (doc.n_dims or None))
+        if s.params.merge_tolerance is not None:
+            ltm = list(state.ltm)
+            for effect in merged:
+                ltm, _ = _merge_redundant(ltm, effect, self._new_element, s.params)
+            state = replace(state, ltm=tuple(ltm))
+        self._state = state
+        n_protos = sum(e.prototype for e in fresh)
+        return ImportResult(added=added, merged=merged, prototypes_imported=n_protos,
+                            exemplars_imported=len(fresh) - n_protos, duplicates=len(doc.elements) - len(fresh),
+                            prototypes_before=before, prototypes_after=self.prototypes_per_effect())
 
     # ----- helpers -----
 

@@ -72,3 +72,16 @@ class PrototypeDistances:
     ids: tuple[int, ...]
     effects: tuple[str, ...]
     distances: np.ndarray
+
+
+@dataclass(frozen=True)
+class ImportResult:
+    """What an import merged (ConceptMemory.import_concepts)."""
+
+    added: tuple[str, ...]  # concepts this memory did not know, added as they were
+    merged: tuple[str, ...]  # concepts both knew, consolidated after the import
+    prototypes_imported: int
+    exemplars_imported: int
+    duplicates: int  # elements this memory already held exactly (e.g. a copy that came back): skipped
+    prototypes_before: dict[str, int]  # per concept, before the import
+    prototypes_after: dict[str, int]
