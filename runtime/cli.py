@@ -16,12 +16,13 @@ from pathlib import Path
 from typing import Any
 
 from runtime.config import AgentSpec, ConfigError, ZenohSettings, load_config, parse_config
+from runtime.console import say
 
 EPILOG = """\
 examples:
   cil launch config/default.toml               one fold of the paper's experiment, live
   cil launch config/paper.toml --out runs/p    all five folds
-  cil attach agents.teacher.agent:TeacherAgent --connect tcp/127.0.0.1:7447 --name teacher2 \
+  cil attach agents.teacher.agent:TeacherAgent --connect tcp/127.0.0.1:7447 --name teacher2 \\
       --param id_prefix=t2- --param protocol=train_all --param announce_episodes=false
   cil status --connect tcp/127.0.0.1:7447      which agents are up, their class and uptime
   cil router --listen tcp/0.0.0.0:7447         a router for agents on several machines
@@ -152,7 +153,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
         updates["launch"] = cfg.launch.model_copy(update={"processes": args.processes})
     cfg = cfg.model_copy(update=updates)
     run_dir = args.out or _default_run_dir(args.config)
-    result = asyncio.run(launch(cfg, run_dir.resolve(), out=lambda line: print(line, flush=True)))
+    result = asyncio.run(launch(cfg, run_dir.resolve(), out=say))
     return result.exit_code
 
 
@@ -169,22 +170,54 @@ def cmd_attach(args: argparse.Namespace) -> int:
                            rerun=RerunSettings(sink="off"), run_dir=args.run_dir.resolve())
 
     run_agent_process(import_class(spec.cls), context, params,
-                      ready=lambda _: print(f"attached: {name} ({spec.cls})", flush=True))
+                      ready=lambda _: say(f"attached: {name} ({spec.cls})"))
     return 0
 
 
+def _reachable(endpoint: str, timeout: float = 1.0) -> bool | None:
+    """Whether a TCP endpoint accepts a connection; None for a protocol this cannot probe."""
+    import socket
+
+    proto, _, address = endpoint.partition("/")
+    host, _, port = address.rpartition(":")
+    if proto not in ("tcp", "tls") or not port.isdigit():
+        return None
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError:
+        return False
+    return True
+
+
+def no_link_reason(endpoints: list[str], authenticating: bool) -> str:
+    """Why a session opened on ``endpoints`` found no router or peer there, in the user's words."""
+    closed = [ep for ep in endpoints if _reachable(ep) is False]
+    if closed and len(closed) == len(endpoints):
+        return (f"could not connect to {', '.join(closed)}: nothing listens there (is the system running? "
+                "`cil launch` prints its bus endpoint)")
+    if authenticating:
+        return (f"authentication refused by {', '.join(endpoints)}: check --user and the password in "
+                "--password-env, and that the user is in the system's credentials file")
+    return (f"connected to {', '.join(endpoints)} but the system refused the session: it may be secured "
+            "(pass --user and set the password in CIL_PASSWORD) or not be a Zenoh endpoint")
+
+
 def cmd_status(args: argparse.Namespace) -> int:
+    import zenoh
+
     from runtime.agent import open_session
     from runtime.bus import Bus
     from runtime.schemas import AgentInfo, Empty, Keys
 
     settings = _zenoh_settings(args)
 
-    async def main() -> list[AgentInfo]:
+    async def main() -> list[AgentInfo] | None:
         session = await asyncio.to_thread(open_session, settings)
         bus = Bus(session, args.namespace, "cil-status")
         try:
             await asyncio.sleep(0.3)  # let the link come up and declarations propagate
+            if not list(session.info.routers_zid()) and not list(session.info.peers_zid()):
+                return None
             live = await bus.live_agents(timeout=args.timeout)
             infos = {i.name: i for i in await bus.request_all(
                 Keys.AGENT_INFO, Empty(), f"{args.namespace}/" + Keys.AGENT_INFO.suffix.format(agent="*"),
@@ -195,7 +228,13 @@ def cmd_status(args: argparse.Namespace) -> int:
             await bus.close()
             await asyncio.to_thread(session.close)
 
-    agents = asyncio.run(main())
+    try:
+        agents = asyncio.run(main())
+    except zenoh.ZError:  # client mode: opening fails when no router lets it in
+        agents = None
+    if agents is None:
+        print(f"cil status: {no_link_reason(args.connect, bool(args.user))}", file=sys.stderr)
+        return 1
     if not agents:
         print(f"no live agents in namespace {args.namespace!r} via {', '.join(args.connect)}")
         return 1

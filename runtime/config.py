@@ -58,6 +58,8 @@ class RerunSettings(BaseModel):
     path: str = Field(default="recording.rrd", description="for sink='save': file, relative to the run folder")
     url: str = Field(default="rerun+http://127.0.0.1:9876/proxy", description="for sink='connect'")
     serve_port: int = Field(default=9876, ge=1, le=65535, description="for sink='serve'")
+    serve_bind: str = Field(default="127.0.0.1", description="for sink='serve': address the server listens on "
+                            "(loopback unless told otherwise, e.g. '0.0.0.0' for viewers on other machines)")
 
 
 class RestartPolicy(BaseModel):

@@ -209,9 +209,11 @@ class Launcher:
             bus.watch_agents(self._on_presence)
             self.out(f"bus: {', '.join(self.endpoints)}  namespace: {cfg.namespace}  run folder: {self.run_dir}")
             if cfg.rerun.sink == "serve":
-                server, url = rerun_sink.start_server(cfg.rerun.serve_port)
+                server, url = await asyncio.to_thread(rerun_sink.start_server, cfg.rerun.serve_port,
+                                                      cfg.rerun.serve_bind)
                 rerun_settings = cfg.rerun.model_copy(update={"sink": "connect", "url": url})
-                self.out(f"rerun: serving at {url} (open it with: rerun {url})")
+                self.out(f"rerun: serving on {cfg.rerun.serve_bind}:{cfg.rerun.serve_port} until the run ends "
+                         f"(open it with: rerun {url})")
             settings = agent_settings(cfg.zenoh, self.endpoints)
             for spec in cfg.agents:
                 zenoh_settings = settings
@@ -230,10 +232,20 @@ class Launcher:
             await bus.close()
             await asyncio.to_thread(session.close)
             if cfg.rerun.sink == "save":
-                target = self.run_dir / cfg.rerun.path
-                if await asyncio.to_thread(rerun_sink.merge_parts, self.run_dir, target):
-                    self.out(f"rerun: recording saved to {target}")
-            rerun_sink.close_recording(server)
+                await self._save_recording(self.run_dir / cfg.rerun.path)
+            rerun_sink.stop_server(server)
+
+    async def _save_recording(self, target: Path) -> None:
+        """Merge the agents' parts into one file: tens of seconds for a long run, so say so first."""
+        size = rerun_sink.parts_size(self.run_dir)
+        if not size:
+            return
+        self.out(f"rerun: saving the recording ({size / 1e6:.0f} MB) to {target} ...")
+        started = time.monotonic()
+        if await asyncio.to_thread(rerun_sink.merge_parts, self.run_dir, target):
+            self.out(f"rerun: recording saved in {time.monotonic() - started:.0f} s")
+        else:
+            self.out(f"rerun: could not merge the recording; its parts stay in {self.run_dir / rerun_sink.PARTS_DIR}")
 
     async def _on_presence(self, name: str, alive: bool) -> None:
         slot = self.slots.get(name)
@@ -307,5 +319,23 @@ async def launch(config: SystemConfig, run_dir: Path, out=print) -> LaunchResult
     finally:
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.remove_signal_handler(sig)
+    for line in output_lines(run_dir):
+        out(line)
     out(f"run {result.reason}; exit {result.exit_code}")
     return result
+
+
+#: What a run folder's top-level files are, by suffix, for the launcher's closing lines.
+_OUTPUT_KINDS = {".md": "report", ".json": "results", ".png": "figure", ".rrd": "recording"}
+
+
+def output_lines(run_dir: Path) -> list[str]:
+    """One line per report, results file, figure and recording the run left in its folder."""
+    files = sorted((p for p in run_dir.iterdir() if p.is_file() and p.suffix in _OUTPUT_KINDS),
+                   key=lambda p: (list(_OUTPUT_KINDS).index(p.suffix), p.name))
+    lines = []
+    for path in files:
+        kind = _OUTPUT_KINDS[path.suffix]
+        hint = f"  (open it with: rerun {path})" if kind == "recording" else ""
+        lines.append(f"{kind + ':':<11}{path}{hint}")
+    return lines

@@ -3,7 +3,8 @@
 - ``save``: each agent writes ``rerun/<agent>.rrd`` in the run folder (one process cannot
   append to another's file); all share the run's recording id, and the launcher merges them
   into one ``recording.rrd`` at the end (``rerun rrd merge``).
-- ``serve``: the launcher hosts a gRPC server; agents stream to it; open it with
+- ``serve``: the launcher starts a gRPC server (``rerun --serve-grpc``, on loopback unless
+  ``serve_bind`` says otherwise) that stops with the run; agents stream to it; open it with
   ``rerun rerun+http://127.0.0.1:<port>/proxy``.
 - ``connect``: agents stream to a viewer or server already running at ``url``.
 - ``off``: nothing is logged (and nothing is buffered).
@@ -15,8 +16,10 @@ message to one archetype. Time comes from the data, never the wall clock.
 from __future__ import annotations
 
 import shutil
+import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from runtime.config import RerunSettings
@@ -53,6 +56,11 @@ def rerun_cli() -> str | None:
     return str(beside) if beside.exists() else shutil.which("rerun")
 
 
+def parts_size(run_dir: Path) -> int:
+    """Bytes of the agents' part files waiting to be merged."""
+    return sum(p.stat().st_size for p in (Path(run_dir) / PARTS_DIR).glob("*.rrd"))
+
+
 def merge_parts(run_dir: Path, target: Path) -> Path | None:
     """Merge the agents' part files into ``target``; keep the parts if the merge fails."""
     parts = sorted((Path(run_dir) / PARTS_DIR).glob("*.rrd"))
@@ -68,10 +76,37 @@ def merge_parts(run_dir: Path, target: Path) -> Path | None:
     return target
 
 
-def start_server(port: int) -> tuple[object, str]:
-    """Host a gRPC server in this process (the launcher) for ``sink = "serve"``; its URL."""
-    import rerun as rr
+def start_server(port: int, bind: str = "127.0.0.1", timeout: float = 10.0) -> tuple[subprocess.Popen, str]:
+    """Start a gRPC server for ``sink = "serve"`` on ``bind:port``; the process and its URL.
 
-    rec = rr.RecordingStream(APPLICATION_ID)
-    url = rec.serve_grpc(grpc_port=port)
-    return rec, url
+    The SDK's own ``serve_grpc`` listens on every interface; the ``rerun`` executable takes a
+    bind address, so the launcher runs that and stops it with the run (``stop_server``).
+    """
+    cli = rerun_cli()
+    if cli is None:
+        raise RuntimeError("rerun sink 'serve' needs the rerun executable (it ships with rerun-sdk)")
+    proc = subprocess.Popen([cli, "--serve-grpc", "--bind", bind, "--port", str(port)],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    host = "127.0.0.1" if bind in ("0.0.0.0", "::") else bind
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            socket.create_connection((host, port), timeout=0.2).close()
+            break
+        except OSError:
+            if proc.poll() is not None or time.monotonic() > deadline:
+                proc.kill()
+                raise RuntimeError(f"rerun server did not start on {bind}:{port} (is the port taken? "
+                                   "set rerun.serve_port)") from None
+            time.sleep(0.05)
+    return proc, f"rerun+http://{host}:{port}/proxy"
+
+
+def stop_server(proc: subprocess.Popen | None) -> None:
+    if proc is not None and proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)

@@ -6,20 +6,37 @@ language reads the same facts the Python code enforces.
 
 from __future__ import annotations
 
+import types
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
+
 from pydantic import BaseModel
 
 from runtime.interface import RUNTIME_PUBLISHES, RUNTIME_SERVES, agent_classes, roles_by_key
 from runtime.schemas import Keys, Message
 
 
+def type_text(ann: Any) -> str:
+    """A field's type as a reader of any language reads it: ``str matching ^[a-z]...$``, ``float | None``."""
+    origin, args = get_origin(ann), get_args(ann)
+    if origin is Annotated:
+        base, *metadata = args
+        pattern = next((m.pattern for m in metadata if getattr(m, "pattern", None)), None)
+        return type_text(base) + (f" matching {pattern}" if pattern else "")
+    if origin in (Union, types.UnionType):
+        return " | ".join(type_text(a) for a in args)
+    if origin is Literal:
+        return "Literal[" + ", ".join(repr(a) for a in args) + "]"
+    if origin is not None:
+        return f"{getattr(origin, '__name__', str(origin))}[{', '.join(type_text(a) for a in args)}]"
+    if ann is Ellipsis:
+        return "..."
+    if ann is type(None):
+        return "None"
+    return ann.__name__ if isinstance(ann, type) else str(ann).replace("typing.", "")
+
+
 def _fields(model: type[BaseModel]) -> str:
-    parts = []
-    for name, field in model.model_fields.items():
-        ann = field.annotation
-        annotation = ann.__name__ if isinstance(ann, type) else str(ann)
-        annotation = annotation.replace("typing.", "").replace("runtime.wire.", "")
-        parts.append(f"`{name}`: {annotation}")
-    return ", ".join(parts)
+    return ", ".join(f"`{name}`: {type_text(field.annotation)}" for name, field in model.model_fields.items())
 
 
 def render(namespace: str = "<ns>") -> str:
@@ -44,7 +61,8 @@ def render(namespace: str = "<ns>") -> str:
         lines.append(f"| `{service.key(namespace, agent='<agent>')}` | {service.request.__name__} | "
                      f"{service.reply.__name__} | {who(service, 'serves')} | {who(service, 'calls')} | "
                      f"{service.doc} |")
-    lines += ["", f"Liveliness token per agent: `{namespace}/{Keys.LIVELINESS}`", "", "Messages:", ""]
+    lines += ["", f"Liveliness token per agent: `{namespace}/{Keys.LIVELINESS.format(agent='<agent>')}`", "",
+              "Messages:", ""]
     seen: set[type] = set()
     for _, topic in Keys.topics():
         seen.add(topic.message)

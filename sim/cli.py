@@ -28,17 +28,21 @@ def run(args: argparse.Namespace) -> int:
     table = load_concept_table(args.concepts) if args.concepts else default_concept_table()
     total = args.per_action * len(table.actions)
     started = time.perf_counter()
+    live = sys.stderr.isatty()  # one updating line on a terminal, plain lines in a log
 
     def progress(line: str) -> None:
         done = int(line.split("/", 1)[0])
         if done % len(table.actions) == 0 or done == total:
-            print(f"\rrecording {done}/{total}", end="", file=sys.stderr, flush=True)
+            print(f"\rrecording {done}/{total}" if live else f"recording {done}/{total}",
+                  end="" if live else "\n", file=sys.stderr, flush=True)
 
     dataset = record_dataset(per_action=args.per_action, seed=args.seed, rate_hz=args.rate, table=table,
                              progress=progress)
     path = dataset.save(args.out)
     seconds = time.perf_counter() - started
     motion = sum(len(s) for s in dataset.sequences) / dataset.rate_hz
-    print(f"\nwrote {path}: {len(dataset)} demonstrations, {motion:.0f} s of motion in {seconds:.1f} s "
+    if live:
+        print(file=sys.stderr)
+    print(f"wrote {path}: {len(dataset)} demonstrations, {motion:.0f} s of motion in {seconds:.1f} s "
           f"({motion / seconds:.0f}x real time)")
     return 0

@@ -17,7 +17,6 @@ from pathlib import Path
 from types import TracebackType
 
 import numpy as np
-import pybullet as p
 
 from sim.nao_model import (
     CAMERA_HFOV_DEG,
@@ -28,7 +27,10 @@ from sim.nao_model import (
     TACTILE_LINK,
     TACTILE_PAD_RADIUS,
 )
+from sim.quiet_import import import_quietly
 from sim.urdf import URDF_PATH
+
+p = import_quietly("pybullet", r"pybullet build time:")
 
 #: The NAO's usual standing posture with arms down (Aldebaran's "init" pose, rounded).
 REST_POSE: dict[str, float] = {

@@ -84,6 +84,18 @@ def entity_rows(rrd: Path) -> dict[str, int]:
     return rows
 
 
+#: What a library prints on its own: banners, warnings, tracebacks. A launch prints none of it.
+LIBRARY_NOISE = re.compile(r"pybullet|hmmlearn|degenerate solution|Warning|Traceback|^\s+File \"")
+#: A log line of a level a user notices, and the logger that wrote it.
+LOUD_LOG = re.compile(r"^\S+ \S+ (\S+) (WARNING|ERROR|CRITICAL) ")
+
+
+def foreign_lines(lines: list[str]) -> list[str]:
+    """Lines of a launch's output that are not the system's own."""
+    return [line for line in lines if LIBRARY_NOISE.search(line)
+            or ((m := LOUD_LOG.match(line)) and not m.group(1).startswith("cil."))]
+
+
 def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_path, endpoint):
     run_dir = tmp_path / "run"
     proc = CilProcess("launch", str(small_config(tmp_path, endpoint)), "--out", str(run_dir))
@@ -91,6 +103,10 @@ def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_pa
         assert proc.wait(200) == 0, proc.output
     finally:
         proc.kill()
+    assert not foreign_lines(proc.lines), proc.output
+    assert any(re.fullmatch(r"fold1: accuracy .* \(fold 1/1\)", line) for line in proc.lines), proc.output
+    for name in ("report.md", "results.json", "fig4_scores.png", "recording.rrd"):
+        assert any(line.endswith(str(run_dir / name)) or f"{run_dir / name}  (open" in line for line in proc.lines), name
     live = json.loads((run_dir / "results.json").read_text())
     fold = live["folds"][0]
     assert fold["accuracy"] == 1.0 and fold["n_test"] == len(ACTIONS) * PER_ACTION // FOLDS

@@ -20,6 +20,7 @@ from agents.evaluator.folds import fold_result
 from experiment.summary import summarise
 from behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
 from runtime.agent import Agent
+from runtime.console import say
 from runtime.schemas import EpisodeReport, EvalLabel, Keys, RecognitionScore
 
 
@@ -62,8 +63,8 @@ class EvaluatorAgent(Agent):
         episode[score.demo_id] = score
         if len(episode) % self.params.progress_every == 0:  # progress on the console of a long run
             recent = list(episode.values())[-self.params.progress_every:]
-            print(f"{score.episode}: {len(episode)} demonstrations, last {len(recent)} recognised "
-                  f"{sum(s.score == 1 for s in recent)}/{len(recent)}", flush=True)
+            say(f"{score.episode}: {len(episode)} demonstrations, last {len(recent)} recognised "
+                f"{sum(s.score == 1 for s in recent)}/{len(recent)}")
 
     async def _on_report(self, report: EpisodeReport) -> None:
         if any(f["episode"] == report.episode for f in self.folds):
@@ -72,10 +73,10 @@ class EvaluatorAgent(Agent):
                            self.table)
         self.folds.append(fold)
         regen = fold["regeneration"]
-        print(f"{report.episode}: accuracy {fold['accuracy']:.1%} on {fold['n_test']} held out, "
-              f"WM {fold['wm_size']}, LTM {fold['ltm_size']}, score +1 after {fold['converged_after']}, "
-              f"regeneration {sum(r['success'] for r in regen.values())}/{len(regen)} "
-              f"({len(self.folds)}/{self.params.episodes})", flush=True)
+        say(f"{report.episode}: accuracy {fold['accuracy']:.1%} on {fold['n_test']} held out, "
+            f"WM {fold['wm_size']}, LTM {fold['ltm_size']}, score +1 after {fold['converged_after']}, "
+            f"regeneration {sum(r['success'] for r in regen.values())}/{len(regen)} "
+            f"(fold {len(self.folds)}/{self.params.episodes})")
         if len(self.folds) >= self.params.episodes:
             self.results = await self.offload(self._write)
             self.stop()

@@ -9,6 +9,7 @@ that floors variances and keeps states no frame visited, so hmmlearn never retur
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 
 import numpy as np
@@ -22,6 +23,34 @@ from agents.memory.params import MemoryParams
 _IMPLEMENTATIONS = ("scaling", "log")
 #: Below this posterior mass a state is treated as unvisited and keeps its previous mean.
 _UNVISITED_MASS = 1e-10
+
+log = logging.getLogger("cil.memory")
+
+
+class _DegenerateFitNotice(logging.Filter):
+    """Drops hmmlearn's "Fitting a model with N free scalar parameters with only M data points
+    will result in a degenerate solution" warning, and says once, at debug level, why.
+
+    hmmlearn warns on every fit of a short or high-dimensional sequence: hundreds of lines for
+    one dataset. The variance floor (``min_covar``, kept by the M-step below) is this memory's
+    answer to such fits, so the warning tells the user nothing they can act on.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.said = False
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if "degenerate solution" not in str(record.msg):
+            return True
+        if not self.said:
+            self.said = True
+            log.debug("hmmlearn: %s; the variance floor (min_covar) keeps such fits finite",
+                      record.getMessage())
+        return False
+
+
+_DEGENERATE_NOTICE = _DegenerateFitNotice()
 
 
 class _FlooredGaussianHMM(GaussianHMM):
@@ -98,6 +127,7 @@ def fit_hmm(sequences: Sequence[np.ndarray], params: MemoryParams) -> GaussianHm
     transmat = _initial_transmat(n_states, mean_duration, params.topology)
 
     lengths = [len(s) for s in centred]
+    logging.getLogger("hmmlearn.base").addFilter(_DEGENERATE_NOTICE)  # idempotent
     failure: ValueError | None = None
     for implementation in _IMPLEMENTATIONS:
         hmm = _FlooredGaussianHMM(

@@ -1,0 +1,46 @@
+"""Import a C extension that prints a banner at import time, without the banner.
+
+pybullet prints ``pybullet build time: ...`` from C (on stderr in the wheels here, stdout in
+others) in every process that imports it: four lines per launch that are not the system's.
+Python-level redirection cannot catch a C ``printf``, so the helper points file descriptors 1
+and 2 at a temporary file for the import, flushes C's stdio buffers, and writes back whatever
+else was printed meanwhile, so no real output is lost.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib
+import os
+import re
+import sys
+import tempfile
+from types import ModuleType
+
+_LIBC = ctypes.CDLL(None)
+
+
+def import_quietly(module_name: str, banner: str) -> ModuleType:
+    """``importlib.import_module(module_name)`` with output lines matching ``banner`` dropped."""
+    if module_name in sys.modules:
+        return sys.modules[module_name]
+    pattern = re.compile(banner)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    captured: list[tuple[int, int, tempfile._TemporaryFileWrapper]] = []
+    for fd in (1, 2):
+        tmp = tempfile.TemporaryFile()
+        captured.append((fd, os.dup(fd), tmp))
+        os.dup2(tmp.fileno(), fd)
+    try:
+        return importlib.import_module(module_name)
+    finally:
+        _LIBC.fflush(None)
+        for fd, saved, tmp in captured:
+            os.dup2(saved, fd)
+            os.close(saved)
+            tmp.seek(0)
+            kept = [line for line in tmp.read().splitlines(keepends=True) if not pattern.match(line.decode(errors="replace"))]
+            tmp.close()
+            if kept:
+                os.write(fd, b"".join(kept))

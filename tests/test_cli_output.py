@@ -1,0 +1,79 @@
+"""What a newcomer reads on the console: `cil status` says why it found nothing, `cil --help`
+shows runnable examples, the launcher names every output of a run, library banners stay out."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from runtime.agent import open_session
+from runtime.config import ZenohSettings, credentials_extra
+from runtime.launcher import output_lines
+from tests.support.processes import REPO, child_env, run_cil
+
+
+def test_status_against_a_closed_port_says_it_could_not_connect(endpoint):
+    for mode in ("peer", "client"):
+        result = run_cil("status", "--connect", endpoint, "--mode", mode, "--timeout", "0.5")
+        assert result.returncode == 1
+        assert f"could not connect to {endpoint}" in result.stderr, result.stderr
+        assert "no live agents" not in result.stdout + result.stderr
+
+
+@pytest.mark.integration
+def test_status_against_a_secured_system_says_authentication_was_refused(endpoint, tmp_path):
+    credentials = tmp_path / "credentials.txt"
+    credentials.write_text("launcher:l-secret\nobserver:o-secret\n")
+    router = open_session(ZenohSettings(mode="router", listen=[endpoint],
+                                        extra=credentials_extra("launcher", "l-secret", credentials)))
+    try:
+        anonymous = run_cil("status", "--connect", endpoint, "--timeout", "0.5")
+        assert anonymous.returncode == 1
+        assert "refused the session" in anonymous.stderr and "--user" in anonymous.stderr, anonymous.stderr
+        wrong = subprocess.run([sys.executable, "-m", "runtime.cli", "status", "--connect", endpoint, "--user",
+                                "observer", "--timeout", "0.5"], cwd=REPO, capture_output=True, text=True,
+                               env={**child_env(), "CIL_PASSWORD": "wrong"}, timeout=60)
+        assert wrong.returncode == 1
+        assert "authentication refused" in wrong.stderr, wrong.stderr
+        right = subprocess.run([sys.executable, "-m", "runtime.cli", "status", "--connect", endpoint, "--user",
+                                "observer", "--timeout", "0.5"], cwd=REPO, capture_output=True, text=True,
+                               env={**child_env(), "CIL_PASSWORD": "o-secret"}, timeout=60)
+        assert "no live agents" in right.stdout, right.stdout + right.stderr
+    finally:
+        router.close()
+
+
+def test_help_examples_are_commands_a_shell_can_run():
+    result = run_cil("--help")
+    assert result.returncode == 0
+    lines = result.stdout.splitlines()
+    attach = next(i for i, line in enumerate(lines) if "cil attach" in line)
+    assert lines[attach].rstrip().endswith("\\"), lines[attach]  # continued, not one line with a gap
+    assert "   --param" not in lines[attach]
+
+
+def test_closing_lines_name_report_results_figures_and_recording(tmp_path):
+    for name in ("report.md", "results.json", "fig4_scores.png", "fig5_protosymbols.png", "recording.rrd",
+                 "body.clock", "memory-fold1.npz"):
+        (tmp_path / name).write_text("x")
+    lines = output_lines(tmp_path)
+    assert [line.split()[0] for line in lines] == ["report:", "results:", "figure:", "figure:", "recording:"]
+    assert f"{tmp_path / 'report.md'}" in lines[0] and f"rerun {tmp_path / 'recording.rrd'}" in lines[-1]
+
+
+def test_record_demos_progress_is_plain_lines_in_a_log(tmp_path):
+    result = run_cil("record-demos", "--per-action", "1", "--out", str(tmp_path / "demos.npz"), timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "\r" not in result.stderr + result.stdout
+    assert "recording 9/9" in result.stderr.splitlines()
+    assert result.stdout.startswith(f"wrote {tmp_path / 'demos.npz'}: 9 demonstrations")
+
+
+def test_keys_prints_readable_types_and_angle_placeholders():
+    result = run_cil("keys")
+    assert result.returncode == 0
+    assert "StringConstraints" not in result.stdout and "{agent}" not in result.stdout
+    assert "`effect`: str matching ^[a-z][a-z0-9_-]{0,31}$ | None" in result.stdout
+    assert "`<ns>/agents/<agent>`" in result.stdout
