@@ -160,10 +160,11 @@ class Bus:
 
     # ------------------------------------------------------------------ request
     async def request(self, service: Service[Req, Rep], request: Req, *, timeout: float = 5.0,
-                      **key_fields: str) -> Rep:
-        """Ask one replier; raise ``RequestError`` on an error reply or silence."""
+                      namespace: str | None = None, **key_fields: str) -> Rep:
+        """Ask one replier (in ``namespace``, default this bus's: another robot on the network);
+        raise ``RequestError`` on an error reply or silence."""
         self._check("calls", service)
-        key_expr = service.key(self.namespace, **key_fields)
+        key_expr = service.key(namespace or self.namespace, **key_fields)
         replies = await self.query(key_expr, request, timeout=timeout)
         if not replies:
             raise RequestError(f"no reply on {key_expr} within {timeout} s (is its agent running?)")

@@ -25,6 +25,7 @@ examples:
   cil attach agents.teacher.agent:TeacherAgent --connect tcp/127.0.0.1:7447 --name teacher2 \\
       --param id_prefix=t2- --param protocol=train_all --param announce_episodes=false
   cil status --connect tcp/127.0.0.1:7447      which agents are up, their class and uptime
+  cil transfer --connect tcp/127.0.0.1:7447 --from nao1 --to nao3    nao3 learns what nao1 knows
   cil router --listen tcp/0.0.0.0:7447         a router for agents on several machines
   cil keys                                     every key expression and message schema
 """
@@ -87,7 +88,7 @@ def _register_optional(sub: Any) -> None:
     """Subcommands that live with their feature (experiment, recording), when present."""
     import importlib
 
-    for module_name in ("experiment.cli", "sim.cli"):
+    for module_name in ("experiment.cli", "sim.cli", "runtime.transfer"):
         try:
             module = importlib.import_module(module_name)
         except ModuleNotFoundError as exc:

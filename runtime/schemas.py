@@ -13,9 +13,9 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from enum import Enum
-from typing import Annotated, ClassVar, Generic, Literal, TypeVar
+from typing import Annotated, Any, ClassVar, Generic, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
 
 from runtime.wire import Image, NDArray
 
@@ -23,6 +23,9 @@ SCHEMA_VERSION = 1
 
 #: An effect label (what the robot perceives a reaction as): short, lower case, no spaces.
 EffectLabel = Annotated[str, StringConstraints(pattern=r"^[a-z][a-z0-9_-]{0,31}$")]
+#: A key namespace: one robot (or system) on a shared Zenoh network, e.g. ``nao1`` or ``site-a/nao2``.
+NAMESPACE_PATTERN = r"^[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*$"
+Namespace = Annotated[str, StringConstraints(pattern=NAMESPACE_PATTERN, max_length=128)]
 
 
 class Message(BaseModel):
@@ -338,6 +341,52 @@ class SnapshotReply(Message):
     path: str = Field(description="where the snapshot on disk is")
 
 
+class ExportRequest(Message):
+    """Ask a memory for its concepts (knowledge transfer to another robot)."""
+
+    effects: tuple[EffectLabel, ...] | None = Field(default=None, max_length=256,
+                                                    description="concepts to export; default every one")
+    sequences: bool = Field(default=False, description="include every element's member sequences (larger; an "
+                            "importer otherwise samples pseudo-members from each HMM to retrain it)")
+
+
+class ExportReply(Message):
+    document: dict[str, Any] = Field(description="concept document: format 'cil-concepts', version 1, per concept "
+                                     "its prototypes and exemplars as HMM parameters (docs/memory.md#transfer)")
+    prototypes_per_effect: dict[str, int] = Field(description="what the document holds, per concept")
+
+
+class ImportRequest(Message):
+    """Merge concepts into a memory: a document, or the namespace of a robot to fetch them from."""
+
+    document: dict[str, Any] | None = Field(default=None, description="a concept document (ExportReply.document)")
+    source: Namespace | None = Field(default=None, description="fetch the document from <source>/memory/export")
+    effects: tuple[EffectLabel, ...] | None = Field(default=None, max_length=256,
+                                                    description="with source: only these concepts")
+    sequences: bool = Field(default=False, description="with source: ask for member sequences too")
+
+    @model_validator(mode="after")
+    def _one_origin(self) -> "ImportRequest":
+        if (self.document is None) == (self.source is None):
+            raise ValueError("give exactly one of document and source")
+        return self
+
+
+class ImportReply(Message):
+    """What an import merged: concepts added and merged, prototypes per concept before and after."""
+
+    source: str | None = Field(description="namespace the document came from (None: sent in the request)")
+    added: tuple[str, ...] = Field(description="concepts the memory did not know")
+    merged: tuple[str, ...] = Field(description="concepts both knew, merged with the local ones")
+    prototypes_imported: int
+    exemplars_imported: int
+    duplicates: int = Field(description="elements the memory already held exactly, skipped")
+    prototypes_before: dict[str, int]
+    prototypes_after: dict[str, int]
+    wm_size: int
+    ltm_size: int
+
+
 # --------------------------------------------------------------------------- registry
 
 class Keys:
@@ -392,6 +441,10 @@ class Keys:
     GENERATE: ClassVar = Service("memory/generate", GenerateRequest, GenerateReply,
                                  "a motion for this effect from its prototypes")
     SNAPSHOT: ClassVar = Service("memory/snapshot", Empty, SnapshotReply, "the memory's state, saved")
+    MEMORY_EXPORT: ClassVar = Service("memory/export", ExportRequest, ExportReply,
+                                      "the memory's concepts as a concept document (knowledge transfer)")
+    MEMORY_IMPORT: ClassVar = Service("memory/import", ImportRequest, ImportReply,
+                                      "merge a concept document, or another robot's concepts, into the memory")
 
     #: liveliness token of each agent (a liveliness key, not a data key)
     LIVELINESS: ClassVar[str] = "agents/{agent}"

@@ -94,7 +94,7 @@ def test_knowledge_that_comes_back_twice_is_kept_once(halves, fold) -> None:
     third = ConceptMemory(seed=3)
     third.import_concepts(one.export_concepts())
     again = third.import_concepts(two.export_concepts())
-    assert set(again.merged) == set(third.effects) and again.prototypes_imported == 0
+    assert again.added == again.merged == () and again.prototypes_imported == 0
     assert again.duplicates == one.ltm_size + one.wm_size
     assert third.prototypes_per_effect() == one.prototypes_per_effect()
     assert _accuracy(third, fold) == 1.0

@@ -18,8 +18,11 @@ then it publishes an ``EpisodeReport``. After every change the memory is saved a
 from __future__ import annotations
 
 import asyncio
+import json
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -29,9 +32,11 @@ from agents.memory.memory import ConceptMemory
 from agents.memory.params import MemoryParams
 from agents.memory.snapshots import SnapshotStore
 from runtime.agent import Agent
-from runtime.schemas import (ConceptState, DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, GenerateReply,
-                             GenerateRequest, JointTrajectoryCommand, Keys, MemoryState, RecognitionScore,
-                             RecognizeReply, RecognizeRequest, RegenerationResult, SnapshotReply)
+from runtime.bus import RequestError
+from runtime.schemas import (ConceptState, DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, ExportReply,
+                             ExportRequest, GenerateReply, GenerateRequest, ImportReply, ImportRequest,
+                             JointTrajectoryCommand, Keys, MemoryState, RecognitionScore, RecognizeReply,
+                             RecognizeRequest, RegenerationResult, SnapshotReply)
 from runtime.wire import NDArray
 
 
@@ -49,6 +54,7 @@ class MemoryAgentParams(BaseModel):
     min_frames: int = Field(default=5, ge=1, description="shorter sequences are refused (0.1 s at 50 Hz)")
     max_frames: int = Field(default=5000, ge=1, description="longer sequences are refused (100 s at 50 Hz)")
     max_dims: int = Field(default=16, ge=1, description="sequences with more columns are refused")
+    transfer_timeout_s: float = Field(default=30.0, gt=0, description="wait for another robot's export")
 
 
 @dataclass
@@ -66,11 +72,22 @@ class _Episode:
     mark: EpisodeMark
 
 
+@dataclass
+class _Job:
+    """A request answered in order with learning (an export sees every demonstration received
+    before it, an import merges after them); ``done`` gets the reply."""
+
+    run: Callable[[], Awaitable[Any]]
+    done: asyncio.Future
+    changes_memory: bool
+
+
 class MemoryAgent(Agent):
     Params = MemoryAgentParams
     publishes = (Keys.SCORES, Keys.MEMORY_STATE, Keys.EPISODE_REPORTS, Keys.REGENERATION, Keys.JOINT_TRAJECTORY)
     subscribes = (Keys.DEMONSTRATIONS, Keys.EPISODES)
-    serves = (Keys.RECOGNIZE, Keys.GENERATE, Keys.SNAPSHOT)
+    serves = (Keys.RECOGNIZE, Keys.GENERATE, Keys.SNAPSHOT, Keys.MEMORY_EXPORT, Keys.MEMORY_IMPORT)
+    calls = (Keys.MEMORY_EXPORT,)  # another robot's, to import from it
     params: MemoryAgentParams
 
     async def setup(self) -> None:
@@ -92,13 +109,15 @@ class MemoryAgent(Agent):
         self.joints: tuple[str, ...] = ()  # names of the sequences' columns, from the demonstrations
         if p.restore and self.snapshots.exists():
             await self.offload(self._restore)
-        self.work: asyncio.Queue[_Learn | _Test | _Episode] = asyncio.Queue()
+        self.work: asyncio.Queue[_Learn | _Test | _Episode | _Job] = asyncio.Queue()
         self._self_motions: dict[str, asyncio.Future[DemonstrationEvent]] = {}
         self.bus.subscribe(Keys.DEMONSTRATIONS, self._on_demonstration)
         self.bus.subscribe(Keys.EPISODES, self._on_episode)
         self.bus.serve(Keys.RECOGNIZE, self._recognize_request)
         self.bus.serve(Keys.GENERATE, self._generate_request)
         self.bus.serve(Keys.SNAPSHOT, self._snapshot_request)
+        self.bus.serve(Keys.MEMORY_EXPORT, self._export_request)
+        self.bus.serve(Keys.MEMORY_IMPORT, self._import_request)
 
     # ---- arrivals (the loop): recognise now, learn in order
     def _sequence(self, array: NDArray) -> np.ndarray:
@@ -161,6 +180,10 @@ class MemoryAgent(Agent):
                 self._done(item.event.demo_id, self.scored.pop(item.event.demo_id))
             elif isinstance(item, _Test):
                 self._done(item.event.demo_id, await self._score(item.event, self.memory, learned=False))
+            elif isinstance(item, _Job):
+                await self._answer(item)
+                if not item.changes_memory:
+                    continue
             elif item.mark.phase == "begin":
                 await self._begin_episode(item.mark)
                 self.marks_done.add(f"{item.mark.episode}:begin")
@@ -203,6 +226,37 @@ class MemoryAgent(Agent):
                 viz.log_protosymbols(self.rerun, self.step, distances.effects, distances.distances,
                                      list(self.memory.effects))
         self._publish_state()
+
+    async def _answer(self, job: _Job) -> None:
+        try:
+            result = await job.run()
+        except ValueError as exc:
+            if not job.done.done():  # the requester may have given up waiting
+                job.done.set_exception(exc)
+            return
+        if not job.done.done():
+            job.done.set_result(result)
+
+    async def _in_order(self, run: Callable[[], Awaitable[Any]], changes_memory: bool) -> Any:
+        done = asyncio.get_running_loop().create_future()
+        await self.work.put(_Job(run, done, changes_memory))
+        return await done
+
+    async def _import(self, document: dict, source: str | None) -> ImportReply:
+        learner = self.memory.copy()
+        result = await self.offload(learner.import_concepts, json.dumps(document), joints=self.joints or None,
+                                    lane="learn")
+        self.memory = learner
+        self.joints = self.joints or tuple(document.get("joints") or ())  # a robot taught nothing yet
+        self.last_event = f"imported from {source or 'a document'}: added {list(result.added)}, merged " \
+                          f"{list(result.merged)}"
+        self.log.info("%s", self.last_event)
+        self._publish_state()
+        return ImportReply(source=source, added=result.added, merged=result.merged,
+                           prototypes_imported=result.prototypes_imported, exemplars_imported=result.exemplars_imported,
+                           duplicates=result.duplicates, prototypes_before=result.prototypes_before,
+                           prototypes_after=result.prototypes_after, wm_size=self.memory.wm_size,
+                           ltm_size=self.memory.ltm_size)
 
     async def _begin_episode(self, mark: EpisodeMark) -> None:
         if mark.episode == self.episode and self.demonstrations:
@@ -301,6 +355,34 @@ class MemoryAgent(Agent):
         motion = await self.offload(self.memory.generate, request.effect, lane="recognize")
         return GenerateReply(effect=request.effect, rate_hz=self.params.rate_hz, joints=self.joints,
                              positions=NDArray.from_numpy(np.asarray(motion, dtype=np.float64)))
+
+    async def _export_request(self, request: ExportRequest) -> ExportReply:
+        """The concepts as learned from every demonstration received before the request."""
+
+        async def export() -> ExportReply:
+            memory = self.memory
+            document = await self.offload(memory.export_concepts, request.effects, joints=self.joints or None,
+                                          include_sequences=request.sequences, lane="learn")
+            counts = memory.prototypes_per_effect()
+            return ExportReply(document=document,
+                               prototypes_per_effect={c["effect"]: counts[c["effect"]] for c in document["concepts"]})
+
+        return await self._in_order(export, changes_memory=False)
+
+    async def _import_request(self, request: ImportRequest) -> ImportReply:
+        """Merge a document, or another robot's concepts fetched from its memory, in order with learning."""
+        document = request.document
+        if request.source is not None:
+            if request.source == self.bus.namespace:
+                raise ValueError(f"source {request.source!r} is this robot's own namespace")
+            try:
+                exported = await self.bus.request(Keys.MEMORY_EXPORT, ExportRequest(
+                    effects=request.effects, sequences=request.sequences), namespace=request.source,
+                    timeout=self.params.transfer_timeout_s)
+            except RequestError as exc:
+                raise ValueError(f"cannot fetch concepts from {request.source!r}: {exc}") from exc
+            document = exported.document
+        return await self._in_order(lambda: self._import(document, request.source), changes_memory=True)
 
     async def _snapshot_request(self, _: Empty) -> SnapshotReply:
         await self._save()

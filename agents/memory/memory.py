@@ -267,7 +267,7 @@ class ConceptMemory:
             (ltm if imported.prototype else wm).append(element)
             next_id += 1
         added = tuple(e for e in doc.effects if e not in s.concepts)
-        merged = tuple(e for e in doc.effects if e in s.concepts)
+        merged = tuple(e for e in doc.effects if e in s.concepts and any(f.effect == e for f in fresh))
         state = replace(s, concepts=s.concepts + added, wm=tuple(wm), ltm=tuple(ltm), next_id=next_id,
                         n_dims=s.n_dims if s.n_dims is not None else (doc.n_dims or None))
         if s.params.merge_tolerance is not None:

@@ -79,7 +79,7 @@ class ImportResult:
     """What an import merged (ConceptMemory.import_concepts)."""
 
     added: tuple[str, ...]  # concepts this memory did not know, added as they were
-    merged: tuple[str, ...]  # concepts both knew, consolidated after the import
+    merged: tuple[str, ...]  # concepts both knew that got new elements, merged with the local ones
     prototypes_imported: int
     exemplars_imported: int
     duplicates: int  # elements this memory already held exactly (e.g. a copy that came back): skipped

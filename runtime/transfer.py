@@ -1,0 +1,78 @@
+"""`cil transfer`: move what one robot knows to another over the network.
+
+One command, two requests: it asks robot B's memory what it knows (``<B>/memory/export``, no
+sequences), then asks it to import from robot A (``<B>/memory/import`` with ``source = A``: B's
+memory fetches A's concept document itself), and prints what B knew before and after. Any
+Zenoh client can do the same with the two services (docs/wire.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+from collections.abc import Callable
+from typing import Any
+
+from runtime.bus import Bus, RequestError
+from runtime.config import ConfigError, ZenohSettings
+from runtime.schemas import ExportRequest, ImportReply, ImportRequest, Keys
+
+
+def register(sub: Any) -> None:
+    from runtime.cli import _add_connection_args
+
+    p = sub.add_parser("transfer", help="move one robot's concepts into another robot's memory",
+                       description="Robot TO's memory imports the concepts of robot FROM's memory (both running "
+                       "on one Zenoh network, under their own namespaces); prints what TO knew before and after.")
+    p.add_argument("--from", dest="source", required=True, metavar="NS_A", help="namespace of the robot that knows")
+    p.add_argument("--to", dest="target", required=True, metavar="NS_B", help="namespace of the robot that learns")
+    p.add_argument("--concepts", nargs="+", metavar="EFFECT", help="only these concepts (effect labels, e.g. angry)")
+    p.add_argument("--sequences", action="store_true",
+                   help="send member sequences too (larger; otherwise B samples pseudo-members from each HMM)")
+    p.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for each answer (default: %(default)s)")
+    _add_connection_args(p)
+    p.set_defaults(run=run)
+
+
+def describe(prototypes: dict[str, int]) -> str:
+    return ", ".join(f"{effect} ({n} prototype{'s' if n != 1 else ''})" for effect, n in prototypes.items()) or "nothing"
+
+
+async def transfer(bus: Bus, source: str, target: str, effects: list[str] | None, sequences: bool, timeout: float,
+                   out: Callable[[str], None]) -> ImportReply:
+    """Print what ``target`` knows, import ``source``'s concepts into it, print what it knows now."""
+    before = await bus.request(Keys.MEMORY_EXPORT, ExportRequest(), namespace=target, timeout=timeout)
+    out(f"{target} knew: {describe(before.prototypes_per_effect)}")
+    reply = await bus.request(Keys.MEMORY_IMPORT, ImportRequest(source=source, effects=effects, sequences=sequences),
+                              namespace=target, timeout=timeout)
+    out(f"{target} imported from {source}: added {', '.join(reply.added) or 'none'}; merged "
+        f"{', '.join(reply.merged) or 'none'}; {reply.prototypes_imported} prototypes, {reply.exemplars_imported} "
+        f"exemplars, {reply.duplicates} already known")
+    out(f"{target} knows: {describe(reply.prototypes_after)} (WM {reply.wm_size}, LTM {reply.ltm_size})")
+    return reply
+
+
+def run(args: argparse.Namespace) -> int:
+    from runtime.agent import open_session
+    from runtime.cli import _zenoh_settings
+
+    if args.source == args.target:
+        raise ConfigError(f"--from and --to are both {args.source!r}: name two robots")
+    settings: ZenohSettings = _zenoh_settings(args)
+
+    async def main() -> int:
+        session = await asyncio.to_thread(open_session, settings)
+        bus = Bus(session, args.target, "cil-transfer")
+        try:
+            await asyncio.sleep(0.3)  # let the link come up and declarations propagate
+            await transfer(bus, args.source, args.target, args.concepts, args.sequences, args.timeout,
+                           lambda line: print(line, flush=True))
+            return 0
+        except RequestError as exc:
+            print(f"cil transfer: {exc}", flush=True)
+            return 1
+        finally:
+            await bus.close()
+            await asyncio.to_thread(session.close)
+
+    return asyncio.run(main())

@@ -1,0 +1,176 @@
+"""Knowledge transfer over Zenoh: robots' memories under their own namespaces export and import
+concepts; `cil transfer` moves them on one router and across two linked routers ("sites");
+a raw zenoh client's bad document is refused and leaves the memory as it was."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import socket
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zenoh
+
+from agents.memory import ConceptMemory
+from agents.memory.agent import MemoryAgent
+from agents.memory.snapshots import SnapshotStore
+from behaviours.protocol import fold_plan
+from experiment.synthetic import synthetic_dataset
+from runtime.agent import AgentContext, open_session, serve_agent
+from runtime.bus import Bus
+from runtime.config import ZenohSettings
+from runtime.schemas import ExportRequest, Keys, RecognizeRequest
+from runtime.wire import NDArray
+from tests.support.processes import CilProcess, child_env
+
+pytestmark = [pytest.mark.integration]
+
+JOINTS = ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")
+FIRST = {"angry", "unhappy"}
+
+
+@pytest.fixture(scope="module")
+def taught():
+    """One fold split by concept between two memories, as the fleet's nao1 and nao2 are taught."""
+    dataset = synthetic_dataset(per_action=10, seed=0)
+    plan = fold_plan(dataset.action, 5, 0)[0]
+    memories = (ConceptMemory(seed=0), ConceptMemory(seed=0))
+    for i in plan.train_order:
+        memories[dataset.effect[i] not in FIRST].observe(dataset.sequences[i], dataset.effect[i])
+    return dataset, plan, memories
+
+
+def free_port(host: str) -> int:
+    with socket.socket() as sock:
+        sock.bind((host, 0))
+        return sock.getsockname()[1]
+
+
+class Robots:
+    """Memory agents of several robots in this test's loop, each under its own namespace."""
+
+    def __init__(self, tmp_path: Path) -> None:
+        self.tmp_path = tmp_path
+        self.tasks: list[asyncio.Task] = []
+
+    async def start(self, namespace: str, settings: ZenohSettings, memory: ConceptMemory | None) -> MemoryAgent:
+        folder = self.tmp_path / namespace
+        if memory is not None:  # the robot as a taught one left it: its snapshot
+            SnapshotStore(folder).write(memory, {"episode": "taught", "demonstrations": 1, "joints": list(JOINTS),
+                                                 "processed": {}, "marks_done": []})
+        ready: asyncio.Future = asyncio.get_running_loop().create_future()
+        context = AgentContext(name="memory", cls_path="agents.memory.agent:MemoryAgent", namespace=namespace,
+                               zenoh=settings, run_dir=self.tmp_path)
+        params = MemoryAgent.Params(snapshot=folder, regenerate=False)
+        task = asyncio.create_task(serve_agent(MemoryAgent, context, params, ready=ready.set_result))
+        self.tasks.append(task)
+        await asyncio.wait_for(ready, 20)
+        return ready.result()
+
+    async def stop(self) -> None:
+        for task in self.tasks:
+            task.cancel()
+        for task in self.tasks:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+
+
+@pytest.fixture
+async def robots(tmp_path):
+    fleet = Robots(tmp_path)
+    try:
+        yield fleet
+    finally:
+        await fleet.stop()
+
+
+async def cil_transfer(*args: str) -> tuple[int, str]:
+    """`cil transfer` as a child process, awaited without blocking the agents on this loop."""
+    proc = await asyncio.create_subprocess_exec(sys.executable, "-m", "runtime.cli", "transfer", *args,
+                                                env=child_env(), stdout=asyncio.subprocess.PIPE,
+                                                stderr=asyncio.subprocess.STDOUT)
+    out, _ = await asyncio.wait_for(proc.communicate(), 90)
+    return proc.returncode, out.decode()
+
+
+async def accuracy(bus: Bus, namespace: str, dataset, plan) -> float:
+    right = 0
+    for i in plan.test:
+        reply = await bus.request(Keys.RECOGNIZE, RecognizeRequest(sequence=NDArray.from_numpy(dataset.sequences[i])),
+                                  namespace=namespace, timeout=10)
+        right += reply.effect == dataset.effect[i]
+    return right / len(plan.test)
+
+
+async def test_cil_transfer_merges_two_robots_into_a_third(robots, taught, endpoint):
+    dataset, plan, (first, second) = taught
+    router = open_session(ZenohSettings(mode="router", listen=[endpoint]))
+    peer = ZenohSettings(connect=[endpoint])
+    session = open_session(peer)
+    bus = Bus(session, "tools", "test")
+    try:
+        await robots.start("nao1", peer, first)
+        await robots.start("nao2", peer, second)
+        await robots.start("nao3", peer, None)
+        code, out = await cil_transfer("--connect", endpoint, "--from", "nao1", "--to", "nao3")
+        assert code == 0, out
+        assert "nao3 knew: nothing" in out and "added angry, unhappy" in out.replace("unhappy, angry", "angry, unhappy")
+        code, out = await cil_transfer("--connect", endpoint, "--from", "nao2", "--to", "nao3", "--sequences")
+        assert code == 0, out
+        assert "merged none" in out and "knows: " in out
+        assert await accuracy(bus, "nao3", dataset, plan) == 1.0
+        exported = await bus.request(Keys.MEMORY_EXPORT, ExportRequest(), namespace="nao3")
+        assert exported.document["joints"] == list(JOINTS)  # nao3 was taught nothing: it adopts the joints
+        assert exported.prototypes_per_effect == {**first.prototypes_per_effect(), **second.prototypes_per_effect()}
+
+        # a raw zenoh client sends a document of another version: refused, memory unchanged
+        bad = dict(exported.document, version=2)
+        replies = await asyncio.to_thread(lambda: list(session.get(  # off the loop: the agents answer on it
+            "nao3/memory/import", payload=json.dumps({"document": bad}), timeout=10)))
+        assert replies and replies[0].err is not None
+        assert "version 2 is not supported" in replies[0].err.payload.to_string()
+        again = await bus.request(Keys.MEMORY_EXPORT, ExportRequest(), namespace="nao3")
+        assert again.prototypes_per_effect == exported.prototypes_per_effect
+
+        code, out = await cil_transfer("--connect", endpoint, "--from", "nao9", "--to", "nao3", "--timeout", "3")
+        assert code == 1 and "cannot fetch concepts from 'nao9'" in out
+    finally:
+        await bus.close()
+        session.close()
+        router.close()
+
+
+async def test_cil_transfer_across_two_linked_routers(robots, taught):
+    """Two sites, each a `cil router` on its own loopback address, linked router to router; every
+    robot and the transfer tool connect only to their own site's router."""
+    dataset, plan, (first, _) = taught
+    site_a, site_b = f"tcp/127.0.0.2:{free_port('127.0.0.2')}", f"tcp/127.0.0.3:{free_port('127.0.0.3')}"
+    router_a = CilProcess("router", "--listen", site_a)
+    router_b = CilProcess("router", "--listen", site_b, "--connect", site_a)
+    session = None
+    try:
+        router_a.wait_for("router listening")
+        router_b.wait_for("router listening")
+        await robots.start("nao1", ZenohSettings(mode="client", connect=[site_a]), first)
+        await robots.start("nao2", ZenohSettings(mode="client", connect=[site_b]), None)
+        code, out = await cil_transfer("--mode", "client", "--connect", site_b, "--from", "nao1", "--to", "nao2")
+        assert code == 0, out
+        assert "nao2 knew: nothing" in out and "imported from nao1" in out
+        session = open_session(ZenohSettings(mode="client", connect=[site_b]))
+        bus = Bus(session, "tools", "test")
+        try:
+            dataset_first = [i for i in plan.test if dataset.effect[i] in FIRST]
+            assert await accuracy(bus, "nao2", dataset, type(plan)([], dataset_first)) == 1.0
+        finally:
+            await bus.close()
+    finally:
+        if session is not None:
+            session.close()
+        for router in (router_b, router_a):
+            router.signal()
+            with contextlib.suppress(Exception):
+                router.wait(10)
