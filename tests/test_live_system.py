@@ -9,6 +9,7 @@ import re
 import signal
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from experiment.run import run_fold
@@ -96,6 +97,37 @@ def foreign_lines(lines: list[str]) -> list[str]:
             or ((m := LOUD_LOG.match(line)) and not m.group(1).startswith("cil."))]
 
 
+def joint_columns(rrd: Path, entity: str, column: str) -> list:
+    from rerun.chunk import RrdReader
+
+    values = []
+    for chunk in RrdReader(rrd).store().stream():
+        if str(chunk.entity_path) == entity:
+            batch = chunk.to_record_batch()
+            values += batch.column(batch.schema.names.index(column)).to_pylist()
+    return values
+
+
+def assert_model_follows_measured_angles(rrd: Path) -> None:
+    """Each joint transform the body logged is the URDF joint at the angle it measured."""
+    import rerun.urdf as rru
+
+    from sim.urdf import URDF_PATH
+
+    tree = rru.UrdfTree.from_file_path(URDF_PATH)
+    for name in ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll"):
+        joint = tree.get_joint_by_name(name)
+        measured = [row[0] for row in joint_columns(rrd, f"/body/joints/{name}", "Scalars:scalars")]
+        quaternions = [row[0] for row in joint_columns(rrd, f"/body/transforms/{name}", "Transform3D:quaternion")]
+        frames = {(p[0], c[0]) for p, c in zip(joint_columns(rrd, f"/body/transforms/{name}", "Transform3D:parent_frame"),
+                                                 joint_columns(rrd, f"/body/transforms/{name}", "Transform3D:child_frame"))}
+        assert frames == {(joint.parent_link, joint.child_link)}, (name, frames)
+        assert len(quaternions) == len(measured) > 100, name
+        q = np.array(quaternions)
+        angles = 2 * np.arctan2(q[:, :3] @ np.array(joint.axis), q[:, 3])
+        assert np.allclose(angles, measured, atol=1e-5), name
+
+
 def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_path, endpoint):
     run_dir = tmp_path / "run"
     proc = CilProcess("launch", str(small_config(tmp_path, endpoint)), "--out", str(run_dir))
@@ -133,7 +165,10 @@ def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_pa
     # what the recording holds: memory, body and perception streams
     rows = entity_rows(run_dir / "recording.rrd")
     assert rows["/memory/score"] == len(ACTIONS) * PER_ACTION  # every demonstration scored once
-    for entity in ("/memory/size/wm", "/memory/size/ltm", "/memory/graph", "/body/arm", "/body/hand",
+    # the NAO itself: its URDF model once, every measured joint's transform per logged state
+    assert any(e.startswith("/body/nao/visual_geometries/RForeArm") for e in rows), sorted(rows)
+    assert_model_follows_measured_angles(run_dir / "recording.rrd")
+    for entity in ("/memory/size/wm", "/memory/size/ltm", "/memory/graph", "/body/hand",
                    "/body/joints/RShoulderPitch", "/perception/view", "/perception/crop",
                    "/memory/generated/angry/RElbowRoll", "/memory/prototypes/fold1/angry/p0/RElbowRoll"):
         assert rows.get(entity, 0) > 0, (entity, sorted(rows))

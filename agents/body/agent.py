@@ -60,6 +60,7 @@ class BodyAgent(Agent):
         self.sim: NaoSim = await self.offload(NaoSim, SimConfig(time_step_s=p.time_step_s))
         self.steps = steps_per_sample(p.rate_hz, p.time_step_s)
         self.seq = 0
+        self.view = viz.BodyView(self.rerun, PERCEIVED_JOINTS) if self.rerun is not None else None
         #: The body's clock: samples counted from an origin that only moves forward. In lockstep
         #: the clock runs ahead of the wall clock, so a restarted body resumes after the last stamp
         #: its predecessor saved in the run folder (segmenters cut the joint stream by stamp).
@@ -159,15 +160,15 @@ class BodyAgent(Agent):
             stamp=self.stamp, seq=self.seq, names=PERCEIVED_JOINTS, positions=tuple(float(a) for a in angles),
             hand=(float(hand[0]), float(hand[1]), float(hand[2]))))
         p = self.params
-        if self.rerun is not None and self.seq % p.rerun_every == 0:
-            viz.log_joint_state(self.rerun, self.stamp, PERCEIVED_JOINTS, angles, hand)
+        if self.view is not None and self.seq % p.rerun_every == 0:
+            self.view.log_joint_state(self.stamp, angles, hand)
         if p.camera_rate_hz and self.seq % max(1, round(p.rate_hz / p.camera_rate_hz)) == 0:
             image = self.sim.camera_image(p.camera_width, p.camera_height)  # rare: inline is fine
             bgr = image[:, :, ::-1]
             self.bus.publish(Keys.BODY_CAMERA, CameraFrame(stamp=self.stamp, source="body/head_camera",
                                                            image=Image.from_bgr(bgr)))
-            if self.rerun is not None:
-                viz.log_camera(self.rerun, self.stamp, bgr)
+            if self.view is not None:
+                self.view.log_camera(self.stamp, bgr)
         self.seq += 1
 
     async def _pace(self, wall0: float, sim_elapsed: float) -> None:
