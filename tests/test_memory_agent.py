@@ -121,3 +121,12 @@ async def test_memory_restores_its_snapshot(agents, dataset, tmp_path):
     assert after.state.model_copy(update={"last_event": ""}) == before.state.model_copy(update={"last_event": ""})
     assert after.state.last_event.startswith("restored")
     assert await feeder.bus.request(Keys.RECOGNIZE, probe) == answer
+
+    # a demonstration sent again is answered with the score it got before, and not learned again
+    recorded = next(s for s in feeder.scores if s.demo_id == "d7")
+    feeder.send("d7", dataset.sequences[30], dataset.effect[30])
+    await eventually(lambda: [s.demo_id for s in feeder.scores].count("d7") == 2, timeout=10,
+                     what="the repeated demonstration's score")
+    assert [s for s in feeder.scores if s.demo_id == "d7"] == [recorded, recorded]
+    again = await feeder.bus.request(Keys.SNAPSHOT, Empty(), timeout=10)
+    assert again.state.demonstrations == 12

@@ -129,3 +129,52 @@ def test_classical_mds_keeps_only_positive_eigenvalues() -> None:
     assert (result.eigenvalues < 0).any()
     assert result.coords.shape[1] == (result.eigenvalues > 0).sum()
     assert 0 < result.fit < 1
+
+
+
+_TWO_LANES = """
+import threading
+from threadpoolctl import ThreadpoolController
+from agents.memory._blas import single_blas_thread
+
+def blas_threads():
+    return {lib.num_threads for lib in ThreadpoolController().select(user_api="blas").lib_controllers}
+
+first_inside, second_inside, first_left = threading.Event(), threading.Event(), threading.Event()
+seen = {}
+
+@single_blas_thread
+def first():
+    first_inside.set()
+    assert second_inside.wait(10)
+
+@single_blas_thread
+def second():
+    second_inside.set()
+    assert first_left.wait(10)
+    seen["inside, after the other left"] = blas_threads()
+
+a = threading.Thread(target=lambda: (first(), first_left.set()))
+a.start()
+assert first_inside.wait(10)
+b = threading.Thread(target=second)
+b.start()
+a.join(10)
+b.join(10)
+print(seen["inside, after the other left"], blas_threads())
+"""
+
+
+def test_blas_limit_holds_for_two_worker_threads_at_once() -> None:
+    """The memory agent's two lanes compute at once: the first to leave must not lift the limit
+    under the other (a fresh process, as an agent is: BLAS counts are process-wide)."""
+    import subprocess
+    import sys
+
+    from tests.support.processes import REPO, child_env
+
+    env = {**child_env(), "OPENBLAS_NUM_THREADS": "2"}
+    out = subprocess.run([sys.executable, "-c", _TWO_LANES], cwd=REPO, env=env, capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["{1}", "{1}"]

@@ -14,11 +14,18 @@ MAX_ABS_VALUE = 1e100
 
 
 def as_sequence(x: object, n_dims: int | None, name: str = "x") -> np.ndarray:
-    """Return x as a read-only float64 (T, D) array, or raise ValueError saying what is wrong."""
-    try:
-        arr = np.array(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a numeric (T, D) array: {exc}") from exc
+    """Return x as a read-only float64 (T, D) array, or raise ValueError saying what is wrong.
+
+    An array this function returned (read-only float64, owning its data) is checked again but
+    not copied again: a demonstration is decoded once however many calls it goes through.
+    """
+    if isinstance(x, np.ndarray) and x.dtype == np.float64 and not x.flags.writeable and x.flags.owndata:
+        arr = x
+    else:
+        try:
+            arr = np.array(x, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name} must be a numeric (T, D) array: {exc}") from exc
     if arr.ndim != 2:
         raise ValueError(f"{name} must be 2-D with shape (T, D), got {arr.ndim}-D shape {arr.shape}")
     if arr.shape[0] < 1 or arr.shape[1] < 1:

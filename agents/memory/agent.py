@@ -28,6 +28,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from agents.memory import viz
+from agents.memory._input import as_sequence
+from agents.memory.ledger import Ledger
 from agents.memory.memory import ConceptMemory
 from agents.memory.params import MemoryParams
 from agents.memory.snapshots import SnapshotStore
@@ -60,11 +62,13 @@ class MemoryAgentParams(BaseModel):
 @dataclass
 class _Learn:
     event: DemonstrationEvent
+    x: np.ndarray  # its sequence, decoded and checked once on arrival
 
 
 @dataclass
 class _Test:
     event: DemonstrationEvent
+    x: np.ndarray
 
 
 @dataclass
@@ -95,12 +99,12 @@ class MemoryAgent(Agent):
         folder = p.snapshot if p.snapshot.is_absolute() else Path(self.context.run_dir) / p.snapshot
         self.snapshots = SnapshotStore(folder)
         self.memory = ConceptMemory(p.memory, seed=p.seed)
-        #: demonstration id -> the score it got: a demonstration sent again (a restarted
-        #: perception, history recovered after our own restart) is answered, not learned twice
-        self.processed: dict[str, RecognitionScore] = {}
+        #: every demonstration processed and the score it got, and the episode marks done: a
+        #: demonstration sent again (a restarted perception, history recovered after our own
+        #: restart) is answered, not learned twice. Append-only, beside the snapshots.
+        self.ledger = Ledger(self.snapshots.folder / "ledger.jsonl")
         self.queued: set[str] = set()
         self.scored: dict[str, RecognitionScore] = {}  # scored on arrival, not yet learned
-        self.marks_done: set[str] = set()
         self.episode = "default"
         self.demonstrations = 0
         self.last_event = "started"
@@ -108,7 +112,9 @@ class MemoryAgent(Agent):
         self.step = 0  # demonstrations scored by this agent: the Rerun timeline
         self.joints: tuple[str, ...] = ()  # names of the sequences' columns, from the demonstrations
         if p.restore and self.snapshots.exists():
-            await self.offload(self._restore)
+            await self.offload(self._restore, lane="learn")
+        else:
+            await self.offload(self.ledger.load, 0, lane="learn")
         self.work: asyncio.Queue[_Learn | _Test | _Episode | _Job] = asyncio.Queue()
         self._self_motions: dict[str, asyncio.Future[DemonstrationEvent]] = {}
         self.bus.subscribe(Keys.DEMONSTRATIONS, self._on_demonstration)
@@ -119,47 +125,48 @@ class MemoryAgent(Agent):
         self.bus.serve(Keys.MEMORY_EXPORT, self._export_request)
         self.bus.serve(Keys.MEMORY_IMPORT, self._import_request)
 
+    async def teardown(self) -> None:
+        if hasattr(self, "ledger"):
+            await self.offload(self.ledger.close, lane="learn")
+
     # ---- arrivals (the loop): recognise now, learn in order
     def _sequence(self, array: NDArray) -> np.ndarray:
-        """The sequence of a message, or ValueError saying which limit it breaks."""
+        """The sequence of a message, decoded once (read-only, what the memory takes without
+        copying), or ValueError saying which limit it breaks."""
         p = self.params
         shape = tuple(array.shape)
         if len(shape) != 2 or not p.min_frames <= shape[0] <= p.max_frames or not 1 <= shape[1] <= p.max_dims:
             raise ValueError(f"sequence shape {list(shape)}: need (T, D) with {p.min_frames} <= T <= {p.max_frames} "
                              f"and 1 <= D <= {p.max_dims} (params min_frames, max_frames, max_dims)")
-        x = array.to_numpy().astype(np.float64)
-        if not np.isfinite(x).all():
-            raise ValueError("sequence contains NaN or inf")
-        if self.memory.n_dims is not None and x.shape[1] != self.memory.n_dims:
-            raise ValueError(f"sequence has D={x.shape[1]}, the memory's concepts have D={self.memory.n_dims}")
-        return x
+        return as_sequence(array.to_numpy(), self.memory.n_dims, "sequence")
 
     async def _on_demonstration(self, event: DemonstrationEvent) -> None:
-        self._sequence(event.sequence)  # refuse a bad one now, on the error key, before queueing it
+        x = self._sequence(event.sequence)  # refuse a bad one now, on the error key, before queueing it
         if event.source == "self":
             waiter = self._self_motions.pop(event.demo_id, None)
             if waiter is not None and not waiter.done():
                 waiter.set_result(event)
             return
-        if event.demo_id in self.processed:
-            self.bus.publish(Keys.SCORES, self.processed[event.demo_id])  # seen before: same answer
+        if event.demo_id in self.ledger:  # seen before: the same answer
+            recorded = await self.offload(self.ledger.score, event.demo_id, lane="recognize")
+            self.bus.publish(Keys.SCORES, RecognitionScore.model_validate(recorded))
             return
         if event.demo_id in self.queued:
             return  # a second copy of one still waiting to be learned
         self.queued.add(event.demo_id)
         self.joints = self.joints or tuple(event.joints)
         if event.learn:
-            self.scored[event.demo_id] = await self._score(event, self.memory, learned=event.effect is not None)
-            await self.work.put(_Learn(event))
+            self.scored[event.demo_id] = await self._score(event, x, self.memory, learned=event.effect is not None)
+            await self.work.put(_Learn(event, x))
         else:
-            await self.work.put(_Test(event))
+            await self.work.put(_Test(event, x))
 
     async def _on_episode(self, mark: EpisodeMark) -> None:
-        if f"{mark.episode}:{mark.phase}" not in self.marks_done:
+        if f"{mark.episode}:{mark.phase}" not in self.ledger.marks:
             await self.work.put(_Episode(mark))
 
-    async def _score(self, event: DemonstrationEvent, memory: ConceptMemory, learned: bool) -> RecognitionScore:
-        x = event.sequence.to_numpy()
+    async def _score(self, event: DemonstrationEvent, x: np.ndarray, memory: ConceptMemory,
+                     learned: bool) -> RecognitionScore:
         rec = await self.offload(memory.recognize, x, lane="recognize")
         score = 0 if event.effect is None else (1 if rec.effect == event.effect else -1)
         message = RecognitionScore(
@@ -176,32 +183,31 @@ class MemoryAgent(Agent):
         while True:
             item = await self.work.get()
             if isinstance(item, _Learn):
-                await self._learn(item.event)
-                self._done(item.event.demo_id, self.scored.pop(item.event.demo_id))
+                await self._learn(item.event, item.x)
+                await self._done(item.event.demo_id, self.scored.pop(item.event.demo_id))
             elif isinstance(item, _Test):
-                self._done(item.event.demo_id, await self._score(item.event, self.memory, learned=False))
+                await self._done(item.event.demo_id, await self._score(item.event, item.x, self.memory, learned=False))
             elif isinstance(item, _Job):
                 await self._answer(item)
                 if not item.changes_memory:
                     continue
-            elif item.mark.phase == "begin":
-                await self._begin_episode(item.mark)
-                self.marks_done.add(f"{item.mark.episode}:begin")
             else:
-                await self._end_episode(item.mark)
-                self.marks_done.add(f"{item.mark.episode}:end")
+                if item.mark.phase == "begin":
+                    await self._begin_episode(item.mark)
+                else:
+                    await self._end_episode(item.mark)
+                await self.offload(self.ledger.add_mark, f"{item.mark.episode}:{item.mark.phase}", lane="learn")
             await self._save()
 
-    def _done(self, demo_id: str, score: RecognitionScore) -> None:
-        self.processed[demo_id] = score
+    async def _done(self, demo_id: str, score: RecognitionScore) -> None:
+        await self.offload(self.ledger.add_score, demo_id, score.__pydantic_serializer__.to_json(score), lane="learn")
         self.queued.discard(demo_id)
 
-    async def _learn(self, event: DemonstrationEvent) -> None:
+    async def _learn(self, event: DemonstrationEvent, x: np.ndarray) -> None:
         if event.effect is None:
             self.last_event = f"{event.demo_id}: effect unknown, not learned"
             self._publish_state()
             return
-        x = event.sequence.to_numpy()
         learner = self.memory.copy()
         try:
             result = await self.offload(learner.observe, x, event.effect, consolidate=False, lane="learn")
@@ -331,17 +337,25 @@ class MemoryAgent(Agent):
             viz.log_state(self.rerun, self.step, state, list(self.memory.effects))
 
     async def _save(self) -> None:
-        state = {"episode": self.episode, "demonstrations": self.demonstrations, "joints": list(self.joints),
-                 "processed": {k: v.model_dump(mode="json") for k, v in self.processed.items()},
-                 "marks_done": sorted(self.marks_done)}
-        await self.offload(self.snapshots.write, self.memory, state, lane="learn")
+        memory, state = self.memory, {"episode": self.episode, "demonstrations": self.demonstrations,
+                                      "joints": list(self.joints)}
+        # on the learn lane, after every ledger append queued before it: the size it records
+        # covers exactly the demonstrations this memory has learned
+        await self.offload(lambda: self.snapshots.write(memory, {**state, "ledger_bytes": self.ledger.size}),
+                           lane="learn")
 
     def _restore(self) -> None:
         self.memory, state = self.snapshots.read()
         self.episode, self.demonstrations = state["episode"], int(state["demonstrations"])
         self.joints = tuple(state["joints"])
-        self.processed = {k: RecognitionScore.model_validate(v) for k, v in state["processed"].items()}
-        self.marks_done = set(state["marks_done"])
+        if "processed" in state:  # a snapshot from before the ledger: its bookkeeping moves into one
+            self.ledger.load(0)
+            for demo_id, score in state["processed"].items():
+                self.ledger.add_score(demo_id, json.dumps(score).encode())
+            for mark in state["marks_done"]:
+                self.ledger.add_mark(mark)
+        else:
+            self.ledger.load(int(state["ledger_bytes"]))
         self.last_event = f"restored {self.snapshots.current()}: episode {self.episode}"
         self.log.info("%s", self.last_event)
 

@@ -1,9 +1,9 @@
 """Crash-safe snapshots of the memory agent: the memory and its bookkeeping, switched atomically.
 
 A snapshot is a generation folder ``gen-<n>/`` holding ``memory.npz`` (``ConceptMemory.save``:
-JSON + arrays, never pickle) and ``state.json`` (the agent's bookkeeping: which demonstrations
-and marks it has processed, so that a restarted agent that is sent them again learns each
-exactly once). A generation is written under a temporary name, renamed when complete, and only
+JSON + arrays, never pickle) and ``state.json`` (the agent's counters and how many bytes of its
+append-only ledger of processed demonstrations the snapshot covers, ``agents/memory/ledger.py``;
+so its size does not grow with the number of demonstrations learned). A generation is written under a temporary name, renamed when complete, and only
 then named in ``CURRENT`` (replaced atomically). A crash at any moment leaves the previous
 generation current; older generations beyond ``keep`` are removed.
 """
