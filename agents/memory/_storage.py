@@ -66,7 +66,9 @@ def write(path: Path, state: MemoryState) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("wb") as fh:  # a file object keeps numpy from appending ".npz" to the name
-        np.savez_compressed(fh, **arrays)
+        # stored, not deflated: member sequences are noisy floats that zlib shrinks by ~5 % for 4x
+        # the time, and the memory agent writes a snapshot after every demonstration
+        np.savez(fh, **arrays)
     os.replace(tmp, path)
     return path
 
