@@ -20,8 +20,9 @@ from runtime.console import say
 
 EPILOG = """\
 examples:
-  cil launch config/default.toml               one fold of the paper's experiment, live
-  cil launch config/paper.toml --out runs/p    all five folds
+  cil launch default                           one fold of the paper's experiment, live
+  cil launch paper --out runs/p                all five folds
+  cil launch --list                            the shipped configs (a path to a TOML file works too)
   cil attach agents.teacher.agent:TeacherAgent --connect tcp/127.0.0.1:7447 --name teacher2 \\
       --param id_prefix=t2- --param protocol=train_all --param announce_episodes=false
   cil status --connect tcp/127.0.0.1:7447      which agents are up, their class and uptime
@@ -55,7 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("launch", help="start every agent of a config and supervise them",
                        description="Start every agent of CONFIG (each in its own process by default), print "
                        "which are up, restart crashed ones, stop all on Ctrl-C/SIGTERM.")
-    p.add_argument("config", type=Path, help="TOML file, e.g. config/default.toml")
+    p.add_argument("config", nargs="?", help="a shipped config's name (default, paper: see --list) or a TOML file")
+    p.add_argument("--list", action="store_true", help="name the configs shipped with cil and exit")
     p.add_argument("--out", type=Path, help="run folder (default: a new folder under runs/)")
     p.add_argument("--rerun", choices=("off", "save", "serve", "connect"), help="override the config's Rerun sink")
     p.add_argument("--processes", choices=("separate", "single"), help="override launch.processes")
@@ -143,17 +145,37 @@ def _default_run_dir(config_path: Path) -> Path:
     return Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-{config_path.stem}"
 
 
+def _config_summary(path: Path) -> str:
+    """What a config runs: the first clause of its opening comment."""
+    import re
+
+    comment = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if not line.startswith("#"):
+            break
+        comment.append(line.lstrip("# ").strip())
+    return re.split(r"[:.;]\s", " ".join(comment) + " ", maxsplit=1)[0].strip()
+
+
 def cmd_launch(args: argparse.Namespace) -> int:
+    from runtime.config_files import resolve_config, shipped_configs
     from runtime.launcher import launch
 
-    cfg = load_config(args.config)
+    if args.list:
+        for name, path in shipped_configs().items():
+            print(f"{name:<12} {_config_summary(path)}  ({path})")
+        return 0
+    if args.config is None:
+        raise ConfigError("launch needs CONFIG: a shipped config's name (cil launch --list) or a TOML file")
+    config_path = resolve_config(args.config)
+    cfg = load_config(config_path)
     updates: dict[str, Any] = {}
     if args.rerun:
         updates["rerun"] = cfg.rerun.model_copy(update={"sink": args.rerun})
     if args.processes:
         updates["launch"] = cfg.launch.model_copy(update={"processes": args.processes})
     cfg = cfg.model_copy(update=updates)
-    run_dir = args.out or _default_run_dir(args.config)
+    run_dir = args.out or _default_run_dir(config_path)
     result = asyncio.run(launch(cfg, run_dir.resolve(), out=say))
     return result.exit_code
 

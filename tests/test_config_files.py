@@ -1,0 +1,47 @@
+"""`cil launch NAME` finds the configs shipped with cil from any directory; a path still works."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tomllib
+
+import pytest
+
+from runtime.config import ConfigError, load_config
+from runtime.config_files import resolve_config, shipped_configs
+from tests.support.processes import REPO, child_env
+
+
+def test_shipped_configs_are_the_config_package_files():
+    shipped = shipped_configs()
+    assert {"default", "paper"} <= set(shipped)
+    assert shipped["default"].read_bytes() == (REPO / "config" / "default.toml").read_bytes()
+    assert load_config(shipped["paper"]).agents  # every shipped config is valid
+
+
+def test_names_resolve_from_any_directory_and_paths_still_work(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert resolve_config("default") == shipped_configs()["default"]
+    assert resolve_config("paper.toml") == shipped_configs()["paper"]
+    mine = tmp_path / "default.toml"  # a file of the same name in the working directory wins
+    mine.write_text('namespace = "mine"\n')
+    assert resolve_config("default.toml").resolve() == mine
+    assert resolve_config(str(mine)) == mine
+    with pytest.raises(ConfigError, match=r"nosuch: no such config file.*shipped: .*default.*paper"):
+        resolve_config("nosuch")
+
+
+def test_pyproject_ships_the_config_package():
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())
+    assert "config" in project["tool"]["setuptools"]["packages"]["find"]["include"]
+    assert "*.toml" in project["tool"]["setuptools"]["package-data"]["*"]
+
+
+def test_launch_list_names_the_shipped_configs_outside_the_checkout(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "runtime.cli", "launch", "--list"], cwd=tmp_path,
+                            env=child_env(), capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    names = [line.split()[0] for line in result.stdout.splitlines()]
+    assert {"default", "paper"} <= set(names)
+    assert "One fold of the paper's protocol, live" in result.stdout
