@@ -61,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="run folder (default: a new folder under runs/)")
     p.add_argument("--rerun", choices=("off", "save", "serve", "connect"), help="override the config's Rerun sink")
     p.add_argument("--processes", choices=("separate", "single"), help="override launch.processes")
+    p.add_argument("--record", action="store_true", help="record the bus to bus.mcap in the run folder "
+                   "(as [record] enabled = true; see docs/recording.md)")
 
     p = sub.add_parser("attach", help="start one more agent that joins a running system",
                        description="Start one agent in this process and connect it to a running system.")
@@ -90,7 +92,7 @@ def _register_optional(sub: Any) -> None:
     """Subcommands that live with their feature (experiment, recording), when present."""
     import importlib
 
-    for module_name in ("experiment.cli", "sim.cli", "runtime.transfer"):
+    for module_name in ("experiment.cli", "sim.cli", "runtime.transfer", "runtime.bag.cli"):
         try:
             module = importlib.import_module(module_name)
         except ModuleNotFoundError as exc:
@@ -174,6 +176,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
         updates["rerun"] = cfg.rerun.model_copy(update={"sink": args.rerun})
     if args.processes:
         updates["launch"] = cfg.launch.model_copy(update={"processes": args.processes})
+    if args.record:
+        updates["record"] = cfg.record.model_copy(update={"enabled": True})
     cfg = cfg.model_copy(update=updates)
     run_dir = args.out or _default_run_dir(config_path)
     result = asyncio.run(launch(cfg, run_dir.resolve(), out=say))

@@ -62,6 +62,23 @@ class RerunSettings(BaseModel):
                             "(loopback unless told otherwise, e.g. '0.0.0.0' for viewers on other machines)")
 
 
+class RecordSettings(BaseModel):
+    """``[record]``: record the run's bus traffic to an MCAP file in the run folder (``cil launch --record``)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    enabled: bool = False
+    path: str = Field(default="bus.mcap", description="file, relative to the run folder")
+    keys: list[str] = Field(default_factory=list, description="keys to record, relative to the namespace, "
+                            "wildcards allowed; empty: every key of the namespace")
+    compression: Literal["zstd", "lz4", "none"] = "zstd"
+    chunk_size: int = Field(default=1 << 20, ge=1 << 12, description="bytes of messages per compressed chunk")
+    drop_backlog: int = Field(default=2000, ge=1, description="samples waiting to be written beyond which "
+                              "droppable keys (camera) are dropped, counted in the file")
+    max_backlog: int = Field(default=500_000, ge=1, description="samples waiting beyond which lossless keys "
+                             "wait (back-pressure on their publishers) instead of being dropped")
+
+
 class RestartPolicy(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -168,6 +185,7 @@ class SystemConfig(BaseModel):
     rerun: RerunSettings = Field(default_factory=RerunSettings)
     launch: LaunchSettings = Field(default_factory=LaunchSettings)
     security: SecuritySettings = Field(default_factory=SecuritySettings)
+    record: RecordSettings = Field(default_factory=RecordSettings)
     agents: list[AgentSpec] = Field(default_factory=list)
 
     @model_validator(mode="after")

@@ -29,6 +29,7 @@ from typing import Protocol
 
 from runtime import rerun_sink
 from runtime.agent import AgentContext, open_session, run_agent_process, serve_agent
+from runtime.bag.recorder import Recorder
 from runtime.bus import Bus
 from runtime.config import (AgentSpec, SystemConfig, ZenohSettings, access_control, credentials_extra, import_class,
                             read_credentials, validate_agent_params)
@@ -204,10 +205,15 @@ class Launcher:
                 "access_control": access_control(cfg.security, cfg.namespace, users)}})
         session = await asyncio.to_thread(open_session, router_settings)
         bus = Bus(session, cfg.namespace, "launcher")
-        rerun_settings, server = cfg.rerun, None
+        rerun_settings, server, recorder = cfg.rerun, None, None
         try:
             bus.watch_agents(self._on_presence)
             self.out(f"bus: {', '.join(self.endpoints)}  namespace: {cfg.namespace}  run folder: {self.run_dir}")
+            if cfg.record.enabled:  # on the router's own session, before any agent exists: nothing is missed
+                recorder = Recorder(session, cfg.namespace, self.run_dir / cfg.record.path, cfg.record,
+                                    {"config": cfg.model_dump_json(by_alias=True), "run_dir": str(self.run_dir)})
+                recorder.start()
+                self.out(f"record: {', '.join(recorder.patterns)} to {recorder.path}")
             if cfg.rerun.sink == "serve":
                 server, url = await asyncio.to_thread(rerun_sink.start_server, cfg.rerun.serve_port,
                                                       cfg.rerun.serve_bind)
@@ -229,6 +235,8 @@ class Launcher:
             return await self._supervise()
         finally:
             await self._stop_all()
+            if recorder is not None:
+                self.out((await asyncio.to_thread(recorder.stop)).line())
             await bus.close()
             await asyncio.to_thread(session.close)
             if cfg.rerun.sink == "save":

@@ -1,0 +1,81 @@
+"""`cil record`, `cil replay` and `cil bag info`: argument parsing only, the work is in this package."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+from runtime.bag.mcapio import BagError
+
+
+def register(sub: Any) -> None:
+    from runtime.cli import _add_connection_args
+
+    p = sub.add_parser("record", help="record a running system's bus traffic to an MCAP file",
+                       description="Join a running system and record every key of its namespace (or --keys) "
+                       "to an MCAP file until Ctrl-C, or until the run ends (--until-finished).")
+    p.add_argument("--keys", nargs="+", default=[], metavar="KEY",
+                   help="keys relative to the namespace, wildcards allowed (default: every key, '**')")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE.mcap", help="the recording to write")
+    p.add_argument("--until-finished", action="store_true",
+                   help="stop once every agent of the namespace that was seen has gone (the run ended)")
+    p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    _add_connection_args(p)
+    p.set_defaults(run=_guard(run_record))
+
+    bag = sub.add_parser("bag", help="inspect MCAP recordings", description="Inspect MCAP recordings.")
+    bag_sub = bag.add_subparsers(dest="bag_command", required=True, metavar="COMMAND")
+    p = bag_sub.add_parser("info", help="duration, start, end and per key: type, count, rate, bytes")
+    p.add_argument("file", type=Path, help="an MCAP file written by cil record or cil launch --record")
+    p.set_defaults(run=_guard(run_info))
+
+
+def _guard(command):
+    """Bad files and arguments end in one clear line on stderr, never a traceback."""
+
+    def run(args: argparse.Namespace) -> int:
+        try:
+            return command(args)
+        except BagError as exc:
+            print(f"cil {args.command}: {exc}", file=sys.stderr)
+            return 2
+
+    return run
+
+
+def run_record(args: argparse.Namespace) -> int:
+    from runtime.agent import open_session
+    from runtime.bag.recorder import Recorder, watch_run_end
+    from runtime.cli import _zenoh_settings
+    from runtime.config import RecordSettings
+
+    settings = RecordSettings(enabled=True, keys=args.keys, compression=args.compression)
+    session = open_session(_zenoh_settings(args))
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    recorder = Recorder(session, args.namespace, args.out, settings, {"connect": ",".join(args.connect)})
+    watch = watch_run_end(session, args.namespace, stop.set) if args.until_finished else None
+    try:
+        recorder.start()
+        until = "until the run ends" if args.until_finished else "Ctrl-C to stop"
+        print(f"recording {', '.join(recorder.patterns)} to {args.out} ({until})", flush=True)
+        stop.wait()
+    finally:
+        if watch is not None:
+            watch.undeclare()
+        stats = recorder.stop()
+        session.close()
+    print(stats.line(), flush=True)
+    return 0
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from runtime.bag.info import bag_info, render
+
+    print(render(bag_info(args.file)))
+    return 0

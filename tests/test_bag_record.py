@@ -1,0 +1,184 @@
+"""`cil launch --record`: a real launched run recorded to MCAP; every lossless key holds exactly what
+its publishers sent, every message decodes as its channel's model, and `cil bag info` says so."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import zenoh
+import zenoh.ext
+
+from runtime.agent import open_session
+from runtime.bag.channels import METADATA_LOSS, METADATA_RUN, describe_key
+from runtime.bag.mcapio import iter_messages, read_summary
+from runtime.bus import Bus
+from runtime.config import ZenohSettings, parse_config
+from runtime.launcher import launch
+from runtime.schemas import EvalLabel, Keys
+from tests.support.processes import REPO, CilProcess, child_env
+
+pytestmark = [pytest.mark.integration]
+
+ACTIONS = ["strike_right", "hit_head", "heart_sign"]
+
+
+def tiny_config(endpoint: str, namespace: str = "tiny") -> dict:
+    """Three actions, three demonstrations each, one fold: 6 learned, 3 held out, 3 regenerated."""
+    agents = [
+        {"name": "body", "class": "agents.body.agent:BodyAgent"},
+        {"name": "responder", "class": "agents.responder.agent:ResponderAgent"},
+        {"name": "perception", "class": "agents.perception.agent:PerceptionAgent", "params": {"per_expression": 80}},
+        {"name": "memory", "class": "agents.memory.agent:MemoryAgent"},
+        {"name": "evaluator", "class": "agents.evaluator.agent:EvaluatorAgent", "ends_run": True},
+        {"name": "teacher", "class": "agents.teacher.agent:TeacherAgent",
+         "params": {"per_action": 3, "seed": 0, "protocol": "folds", "folds": 3, "fold": 0, "actions": ACTIONS}},
+    ]
+    return {"namespace": namespace, "zenoh": {"listen": [endpoint]}, "rerun": {"sink": "off"},
+            "launch": {"max_run_s": 240, "processes": "single"}, "record": {"enabled": True}, "agents": agents}
+
+
+def free_endpoint() -> str:
+    from tests.conftest import free_port
+
+    return f"tcp/127.0.0.1:{free_port()}"
+
+
+@pytest.fixture(scope="module")
+def recorded_run(tmp_path_factory) -> tuple[Path, Counter]:
+    """A launched tiny run with ``[record] enabled``; what every agent's bus published, counted at
+    ``Bus.publish`` (all agents run in this process: ``launch.processes = "single"``)."""
+    run_dir = tmp_path_factory.mktemp("recorded") / "A"
+    published: Counter[str] = Counter()
+    original = Bus.publish
+
+    def counting(self, topic, message, **fields):
+        published[topic.key(self.namespace, **fields)] += 1
+        return original(self, topic, message, **fields)
+
+    Bus.publish = counting
+    try:
+        lines: list[str] = []
+        result = asyncio.run(launch(parse_config(tiny_config(free_endpoint()), "tiny"), run_dir, out=lines.append))
+    finally:
+        Bus.publish = original
+    assert result.exit_code == 0, "\n".join(lines)
+    assert any(line.startswith("record: ") and "dropped: none" in line for line in lines), lines
+    return run_dir, published
+
+
+def test_every_lossless_key_holds_exactly_what_was_published(recorded_run):
+    run_dir, published = recorded_run
+    recorded = Counter(channel.topic for channel, _ in iter_messages(run_dir / "bus.mcap"))
+    lossless = {key: n for key, n in published.items() if not describe_key(key, "tiny").droppable}
+    assert lossless[Keys.DEMONSTRATIONS.key("tiny")] == 12  # 9 taught + 3 regenerated
+    assert {key: recorded[key] for key in lossless} == lossless
+    assert set(recorded) <= set(published)  # nothing recorded that nobody sent
+    loss = read_summary(run_dir / "bus.mcap").metadata[METADATA_LOSS]
+    assert json.loads(loss["dropped"]) == {}
+    assert json.loads(loss["recorded"]) == dict(recorded)
+
+
+def test_channels_carry_jsonschema_and_every_message_decodes_as_its_model(recorded_run):
+    run_dir, _ = recorded_run
+    bag = read_summary(run_dir / "bus.mcap")
+    assert bag.summary.chunk_indexes and all(c.compression == "zstd" for c in bag.summary.chunk_indexes)
+    for channel in bag.channels.values():
+        schema = bag.schemas[channel.schema_id]
+        topic = describe_key(channel.topic, "tiny").topic
+        assert (channel.message_encoding, schema.encoding) == ("json", "jsonschema")
+        assert schema.name == f"cil.{topic.message.__name__}"
+        assert json.loads(schema.data) == topic.message.model_json_schema()
+    decoded = 0
+    for channel, message in iter_messages(run_dir / "bus.mcap"):
+        describe_key(channel.topic, "tiny").topic.message.model_validate_json(message.data)
+        assert message.publish_time > 0 and abs(message.log_time - message.publish_time) < 5e9
+        decoded += 1
+    assert decoded == bag.summary.statistics.message_count > 0
+    run = bag.metadata[METADATA_RUN]
+    assert run["namespace"] == "tiny" and run["version"] == "0.1.0"
+    assert parse_config(json.loads(run["config"]), "recorded").agents[-1].name == "teacher"
+
+
+def test_bag_info_lists_every_key_with_type_count_rate_and_bytes(recorded_run):
+    run_dir, _ = recorded_run
+    proc = subprocess.run([sys.executable, "-m", "runtime.cli", "bag", "info", str(run_dir / "bus.mcap")],
+                          capture_output=True, text=True, cwd=REPO, env=child_env(), timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    counts = Counter(channel.topic for channel, _ in iter_messages(run_dir / "bus.mcap"))
+    out = proc.stdout
+    assert "namespace:   tiny" in out and "dropped:     none" in out
+    duration = float(out.split("duration:")[1].split()[0])
+    assert 0 < duration < 240
+    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.startswith("tiny/")}
+    assert set(rows) == set(counts)
+    for key, row in rows.items():
+        assert row[1] == f"cil.{describe_key(key, 'tiny').topic.message.__name__}"
+        assert int(row[2]) == counts[key] and float(row[3]) >= 0 and int(row[4]) > 0
+    assert f"messages:    {sum(counts.values())} on {len(counts)} channels" in out
+
+
+@pytest.mark.parametrize("damage", ["truncated", "not mcap", "flipped chunk", "empty"])
+def test_damaged_file_is_refused_with_a_clear_message(recorded_run, tmp_path, damage):
+    data = (recorded_run[0] / "bus.mcap").read_bytes()
+    bad = tmp_path / "bad.mcap"
+    if damage == "truncated":
+        bad.write_bytes(data[: len(data) // 2])
+    elif damage == "not mcap":
+        bad.write_bytes(b"{\"not\": \"an mcap file\"}\n" * 10)
+    elif damage == "flipped chunk":
+        middle = len(data) // 3
+        bad.write_bytes(data[:middle] + bytes(b ^ 0xFF for b in data[middle:middle + 64]) + data[middle + 64:])
+    else:
+        bad.write_bytes(b"")
+    proc = subprocess.run([sys.executable, "-m", "runtime.cli", "bag", "info", str(bad)],
+                          capture_output=True, text=True, cwd=REPO, env=child_env(), timeout=60)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr + proc.stdout
+    assert proc.stderr.startswith(f"cil bag: {bad}: ")
+    expected = {"truncated": "truncated", "not mcap": "not an MCAP file", "flipped chunk": "corrupt",
+                "empty": "not an MCAP file"}[damage]
+    assert expected in proc.stderr, proc.stderr
+
+
+def test_cil_record_joins_late_and_records_durable_history(tmp_path, endpoint):
+    """A durable topic's history reaches a recorder that joins after it was published; a plain key
+    is recorded from the moment the recorder is up; --until-finished ends with the run."""
+    router = open_session(ZenohSettings(mode="router", listen=[endpoint]))
+    publisher_session = open_session(ZenohSettings(connect=[endpoint]))
+    token = publisher_session.liveliness().declare_token("late/" + Keys.LIVELINESS.format(agent="teacher"))
+    labels = zenoh.ext.declare_advanced_publisher(
+        publisher_session, Keys.EVAL_LABELS.key("late"), cache=zenoh.ext.CacheConfig(max_samples=100),
+        publisher_detection=True, congestion_control=zenoh.CongestionControl.BLOCK,
+        sample_miss_detection=zenoh.ext.MissDetectionConfig(heartbeat=0.5))
+    out = tmp_path / "late.mcap"
+    recorder = None
+    try:
+        for i in range(5):
+            labels.put(EvalLabel(demo_id=f"d{i}", action="air_kiss").model_dump_json())
+        recorder = CilProcess("record", "--connect", endpoint, "--namespace", "late", "--out", str(out),
+                              "--until-finished")
+        recorder.wait_for("recording late/", 60)
+        time.sleep(1.0)
+        for i in range(5, 8):
+            labels.put(EvalLabel(demo_id=f"d{i}", action="air_kiss").model_dump_json())
+        publisher_session.put(Keys.TACTILE.key("late"), b'{"version":1,"stamp":1.0,"pressed":true}',
+                              congestion_control=zenoh.CongestionControl.BLOCK)
+        time.sleep(0.5)
+        token.undeclare()  # the only agent goes: the run has ended
+        assert recorder.wait(30) == 0, recorder.output
+    finally:
+        if recorder is not None:
+            recorder.kill()
+        labels.undeclare()
+        publisher_session.close()
+        router.close()
+    assert "record: 9 messages on 2 keys" in recorder.output
+    ids = [json.loads(m.data)["demo_id"] for c, m in iter_messages(out) if c.topic == "late/eval/labels"]
+    assert ids == [f"d{i}" for i in range(8)]
