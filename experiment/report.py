@@ -26,20 +26,45 @@ PAPER_TABLE_III = {"accuracy": (100.00, 0.00), "wm": (18.00, 5.92), "ltm": (10.2
 
 
 def smoothed_mean_scores(folds: list[dict]) -> np.ndarray:
-    """Scores averaged over folds (up to the shortest fold), then a moving average of 10."""
+    """Scores averaged over folds (up to the shortest fold), then a trailing mean of 10.
+
+    Point i is the mean of demonstrations max(1, i-9)..i, so the curve starts at the first
+    demonstration (the first nine points average what there is so far).
+    """
     n = min(len(f["scores"]) for f in folds)
     mean = np.mean([f["scores"][:n] for f in folds], axis=0)
-    window = min(SMOOTHING_WINDOW, n)
-    return np.convolve(mean, np.ones(window) / window, mode="valid")
+    sums = np.cumsum(mean)
+    window_sums = sums - np.concatenate([np.zeros(SMOOTHING_WINDOW), sums[:-SMOOTHING_WINDOW]])[:n]
+    return window_sums / np.minimum(np.arange(1, n + 1), SMOOTHING_WINDOW)
+
+
+def concept_colour(concepts: list[str], concept: str) -> tuple:
+    """One colour per concept, by its place in the concept table: the same in every run."""
+    return plt.cm.tab10(concepts.index(concept) % 10)
+
+
+def concept_label(concept: str, effect: str) -> str:
+    """``anger (angry)``: figures and tables use concept names, results and recordings effect names."""
+    return f"{concept} ({effect})"
+
+
+def folds_text(n: int) -> str:
+    return "1 fold" if n == 1 else f"mean of {n} folds"
 
 
 def write_figures(results: dict, out_dir: Path, concept_of_effect: dict[str, str]) -> dict:
     """fig4_scores.png and fig5_protosymbols.png; returns the MDS fit of the last fold."""
-    curve = smoothed_mean_scores(results["folds"])
+    folds = results["folds"]
+    curve = smoothed_mean_scores(folds)
     fig, ax = plt.subplots(figsize=(7, 3.5))
-    ax.plot(np.arange(len(curve)) + SMOOTHING_WINDOW, curve)
+    ax.plot(np.arange(1, len(curve) + 1), curve, label=f"trailing mean of {SMOOTHING_WINDOW}")
     ax.axhline(1.0, color="grey", lw=0.5)
-    ax.set(xlabel="demonstration", ylabel=f"score (mean of folds, window {SMOOTHING_WINDOW})", ylim=(-1.05, 1.05))
+    converged = max(f["converged_after"] for f in folds)
+    ax.axvline(converged + 0.5, color="grey", ls="--", lw=0.8,
+               label=f"every score +1 after demonstration {converged}")
+    ax.set(xlabel="demonstration", ylabel=f"score ({folds_text(len(folds))})", ylim=(-1.05, 1.05),
+           xlim=(0.5, len(curve) + 0.5))
+    ax.legend(loc="lower right", fontsize=8)
     ax.set_title("Fig. 4: recorded scores over demonstrations")
     fig.tight_layout()
     fig.savefig(out_dir / "fig4_scores.png", dpi=120)
@@ -54,10 +79,13 @@ def write_figures(results: dict, out_dir: Path, concept_of_effect: dict[str, str
         embedding = classical_mds(np.array(last["prototype_distances"]), n_components=3)
         coords = np.zeros((len(effects), 3))
         coords[:, : embedding.coords.shape[1]] = embedding.coords
+        table = list(concept_of_effect.values())
+        effect_of = {c: e for e, c in concept_of_effect.items()}
         concepts = [concept_of_effect[e] for e in effects]
-        for i, concept in enumerate(dict.fromkeys(concepts)):
+        for concept in sorted(set(concepts), key=table.index):
             mask = np.array([c == concept for c in concepts])
-            ax.scatter(*coords[mask].T, color=plt.cm.tab10(i), label=concept, s=40)
+            ax.scatter(*coords[mask].T, color=concept_colour(table, concept), label=concept_label(concept, effect_of[concept]),
+                       s=40)
         mds = {
             "fit": embedding.fit,
             "dimensions": int(embedding.coords.shape[1]),
@@ -75,18 +103,35 @@ def _fmt(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.2f}"
 
 
+def _header(results: dict) -> list[str]:
+    """Title and what was run; a live run counts its demonstrations per fold, as its progress lines do."""
+    folds = results["folds"]
+    seed, seconds = results["seed"], results["seconds"]
+    if not results.get("live"):
+        return ["# Offline concept-learning experiment", "",
+                f"{results['n_demonstrations']} demonstrations of {results['n_actions']} actions, "
+                f"{len(folds)}-fold cross validation, seed {seed}, {seconds:.1f} s."]
+    counts = sorted({(len(f["scores"]), f["n_test"]) for f in folds})
+    per_fold = "; ".join(f"{n_train + n_test} demonstrations ({n_train} learned, {n_test} held out)"
+                         for n_train, n_test in counts)
+    return ["# Live concept-learning run", "",
+            f"Live, over the bus: {len(folds)} {'fold' if len(folds) == 1 else 'folds'} of the paper's protocol, "
+            f"each {per_fold}, {results['n_actions']} actions, seed {seed}, {seconds:.1f} s."]
+
+
 def write_report(results: dict, path: Path) -> None:
     concepts = results["concepts"]
+    effect_of = {c: e for e, c in results["concept_of_effect"].items()}
     comparable = tuple(c.lower() for c in concepts) == PAPER_CONCEPTS and len(results["folds"]) == len(PAPER_TABLE_II)
     lines = [
-        "# Offline concept-learning experiment",
-        "",
-        f"{results['n_demonstrations']} demonstrations of {results['n_actions']} actions, "
-        f"{len(results['folds'])}-fold cross validation, seed {results['seed']}, {results['seconds']:.1f} s.",
+        *_header(results),
         "",
         "## Table II: number of HMM prototypes per concept (this run / paper)",
         "",
-        "| Experiment | " + " | ".join(concepts) + " | Sum |",
+        "Concepts are named as in the paper, with the effect that names them on the bus, in results.json "
+        "and in the recording in brackets.",
+        "",
+        "| Experiment | " + " | ".join(concept_label(c, effect_of[c]) for c in concepts) + " | Sum |",
         "|---" * (len(concepts) + 2) + "|",
     ]
     for k, fold in enumerate(results["folds"]):
@@ -113,7 +158,9 @@ def write_report(results: dict, path: Path) -> None:
         "",
         "Scores stay at +1 after demonstration "
         + ", ".join(str(f["converged_after"]) for f in results["folds"])
-        + " (per fold). ![Fig. 4](fig4_scores.png)",
+        + f" (per fold). Fig. 4 draws the {folds_text(len(results['folds']))} as a trailing mean of "
+        f"{SMOOTHING_WINDOW} demonstrations, which reaches +1 only {SMOOTHING_WINDOW} demonstrations after "
+        "the last -1 (the dashed line marks the last -1). ![Fig. 4](fig4_scores.png)",
         "",
         f"Classical MDS of the last fold's prototypes: fit {_fmt(results['mds_fit']['fit'])} with "
         f"{results['mds_fit']['dimensions']} positive axes shown, "

@@ -42,6 +42,7 @@ def summarise(fold_results: list[dict], concept_of_effect: dict[str, str], extra
         "ltm_std": float(ltm.std(ddof=ddof)),
         "converged_after_max": max(r["converged_after"] for r in fold_results),
         "concepts": list(concept_of_effect.values()),
+        "concept_of_effect": dict(concept_of_effect),
         "folds": fold_results,
         **extra,
     }

@@ -85,7 +85,7 @@ class EvaluatorAgent(Agent):
         regen = [r for f in self.folds for r in f["regeneration"].values()]
         extra = {
             "live": True,
-            "n_demonstrations": len(self.labels),
+            "n_demonstrations": max(len(f["scores"]) + f["n_test"] for f in self.folds),  # per fold
             "n_actions": len({label.action for label in self.labels.values()}),
             "seed": self.params.seed,
             "seconds": time.monotonic() - self.started,
