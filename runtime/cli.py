@@ -67,7 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("attach", help="start one more agent that joins a running system",
                        description="Start one agent in this process and connect it to a running system.")
     p.add_argument("cls", metavar="package.module:Class", help="the agent class to run")
-    p.add_argument("--name", help="agent name (default: the class name, lower case)")
+    p.add_argument("--name", help="agent name (default: --user, else the class name, lower case); under "
+                   "[security] it must be the identity's name, whose liveliness and error keys it may use")
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="agent param; VALUE is JSON if it parses, else a string; KEY may be dotted (a.b=1)")
     p.add_argument("--run-dir", type=Path, default=Path.cwd(), help="folder for the agent's files")
@@ -188,7 +189,7 @@ def cmd_attach(args: argparse.Namespace) -> int:
     from runtime.agent import AgentContext, run_agent_process
     from runtime.config import RerunSettings, import_class, validate_agent_params
 
-    name = args.name or args.cls.rpartition(":")[2].lower()
+    name = args.name or args.user or args.cls.rpartition(":")[2].lower()  # under security: the identity
     raw = {"namespace": args.namespace, "agents": [{"name": name, "class": args.cls, "params": parse_params(args.param)}]}
     cfg = parse_config(raw, "cil attach")
     spec: AgentSpec = cfg.agents[0]

@@ -87,13 +87,47 @@ class RestartPolicy(BaseModel):
     backoff_max_s: float = Field(default=8.0, gt=0)
 
 
+class TlsFiles(BaseModel):
+    """PEM files for Zenoh's TLS links (``tls/HOST:PORT`` endpoints); relative paths: the config folder."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    ca: Path = Field(description="certificate authority that signed the router's (and clients') certificates")
+    cert: Path | None = Field(default=None, description="this side's certificate: the router's in [security], an "
+                              "agent's own client certificate in [[agents]] (mutual TLS)")
+    key: Path | None = Field(default=None, description="the private key of cert")
+    mutual: bool = Field(default=False, description="in [security]: the router also asks every client for a "
+                         "certificate signed by ca (mutual TLS)")
+
+    @model_validator(mode="after")
+    def _cert_and_key_together(self) -> "TlsFiles":
+        if (self.cert is None) != (self.key is None):
+            raise ValueError("tls needs both cert and key, or neither")
+        return self
+
+
+def tls_extra(ca: Path, cert: Path | None = None, key: Path | None = None, *, listen: bool = False,
+              mutual: bool = False) -> dict[str, Any]:
+    """Zenoh config paths for TLS: a listener presents cert/key; a client trusts ca (and, for
+    mutual TLS, presents its own cert/key)."""
+    extra: dict[str, Any] = {"transport/link/tls/root_ca_certificate": str(ca)}
+    if cert is not None and key is not None:
+        side = "listen" if listen else "connect"
+        extra[f"transport/link/tls/{side}_certificate"] = str(cert)
+        extra[f"transport/link/tls/{side}_private_key"] = str(key)
+    if mutual:
+        extra["transport/link/tls/enable_mtls"] = True
+    return extra
+
+
 class SecuritySettings(BaseModel):
-    """Zenoh's own user/password authentication and access control, enforced by the launcher's router.
+    """Zenoh user/password authentication and deny-by-default access control at the launcher's router.
 
     With ``enabled``, every agent runs in client mode through the router (a router only filters
-    what crosses it), authenticates as its ``user`` from ``credentials``, and the router refuses a
-    ``put`` on each key of ``publishers`` from any user not listed for it. A peer without valid
-    credentials cannot connect at all.
+    what crosses it) and authenticates as its ``user`` from ``credentials``. The router allows
+    each identity exactly what its agent's class declares (``runtime.access``); ``attach`` names
+    the identities that may join later and the class each one attaches as; ``readers`` may watch
+    every topic (a recorder, ``cil status``). Any other identity can connect and do nothing.
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -101,8 +135,22 @@ class SecuritySettings(BaseModel):
     enabled: bool = False
     credentials: Path | None = Field(default=None, description="'user:password' per line; relative: config folder")
     launcher_user: str = Field(default="launcher", description="the router's own identity in credentials")
-    publishers: dict[str, list[str]] = Field(
-        default_factory=dict, description="key (relative to the namespace, wildcards allowed) -> users allowed to put")
+    attach: dict[str, str] = Field(
+        default_factory=dict, description="identity -> agent class it may attach as (package.module:Class), with "
+        "that class's permissions under the agent name = the identity")
+    readers: list[str] = Field(default_factory=list, description="identities that may subscribe to every topic, "
+                               "watch liveliness and ask agents/<agent>; they can publish nothing")
+    tls: TlsFiles | None = Field(default=None, description="TLS on the router's links: its cert/key and the CA "
+                                 "every agent trusts; zenoh.listen endpoints must then be tls/HOST:PORT")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _publishers_are_gone(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "publishers" in data:
+            raise ValueError("security.publishers is gone: each identity may now do exactly what its agent's class "
+                             "declares; name extra identities in security.attach = { <user> = '<package.module:Class>' }"
+                             " (see docs/security.md)")
+        return data
 
     @model_validator(mode="after")
     def _needs_credentials(self) -> "SecuritySettings":
@@ -134,23 +182,6 @@ def credentials_extra(user: str, password: str, dictionary: Path | None = None) 
     return extra
 
 
-def access_control(security: SecuritySettings, namespace: str, users: dict[str, str]) -> dict[str, Any]:
-    """Zenoh ACL: for each protected key, deny publishing from every known user not allowed on it."""
-    rules, subjects, policies = [], [], []
-    for n, (suffix, allowed) in enumerate(sorted(security.publishers.items())):
-        others = sorted(set(users) - set(allowed) - {security.launcher_user})
-        if not others:
-            continue
-        # "reply" too: a durable topic's history reaches late subscribers as replies from the
-        # publisher's cache, which a put-only rule would let through
-        rules.append({"id": f"deny-put-{n}", "permission": "deny", "flows": ["ingress"],
-                      "messages": ["put", "delete", "reply", "declare_queryable"],
-                      "key_exprs": sorted({f"{namespace}/{suffix}", f"{namespace}/{suffix}/**".replace("**/**", "**")})})
-        subjects.append({"id": f"not-allowed-{n}", "usernames": others})
-        policies.append({"rules": [f"deny-put-{n}"], "subjects": [f"not-allowed-{n}"]})
-    return {"enabled": True, "default_permission": "allow", "rules": rules, "subjects": subjects, "policies": policies}
-
-
 class AgentSpec(BaseModel):
     """One agent to run: a unique name, the class to import, its params."""
 
@@ -162,6 +193,8 @@ class AgentSpec(BaseModel):
     ends_run: bool = Field(default=False, description="the run ends once every such agent has finished")
     restart: bool = Field(default=True, description="restart this agent when it crashes")
     user: str | None = Field(default=None, description="its identity in security.credentials")
+    tls: TlsFiles | None = Field(default=None, description="its own TLS files (client certificate for mutual "
+                                 "TLS, or another CA); default: security.tls")
 
 
 class LaunchSettings(BaseModel):
@@ -236,6 +269,32 @@ def validate_agent_params(spec: AgentSpec, source: str, index: int) -> BaseModel
         raise ConfigError(_describe(exc, source, prefix=f"agents[{index}] ({spec.name}).params")) from exc
 
 
+def _check_identities(cfg: SystemConfig, users: dict[str, str], source: str) -> None:
+    """Attach and reader identities must exist; attach classes must be agent classes; TLS needs tls/ endpoints."""
+    from runtime.agent import Agent
+
+    security = cfg.security
+    for user, cls_path in security.attach.items():
+        if user not in users:
+            raise ConfigError(f"{source}: security.attach.{user}: no such user in {security.credentials}")
+        try:
+            agent_cls = import_class(cls_path)
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: security.attach.{user}: {exc}") from exc
+        if not (isinstance(agent_cls, type) and issubclass(agent_cls, Agent)):
+            raise ConfigError(f"{source}: security.attach.{user}: {cls_path} is not an agent class")
+    for user in security.readers:
+        if user not in users:
+            raise ConfigError(f"{source}: security.readers: {user!r} is not in {security.credentials}")
+    if security.tls is not None:
+        if security.tls.cert is None:
+            raise ConfigError(f"{source}: security.tls needs cert and key: the router's certificate")
+        plain = [ep for ep in cfg.zenoh.listen if not ep.startswith("tls/")]
+        if plain:
+            raise ConfigError(f"{source}: zenoh.listen {plain}: with security.tls every endpoint must be "
+                              "tls/HOST:PORT (e.g. tls/127.0.0.1:7447)")
+
+
 def parse_config(data: dict[str, Any], source: str = "<config>") -> SystemConfig:
     """Validate a config mapping and every agent's params; raise ConfigError naming the field."""
     try:
@@ -251,6 +310,7 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> SystemConfig
         if cfg.security.launcher_user not in users:
             raise ConfigError(f"{source}: security.launcher_user {cfg.security.launcher_user!r} is not in "
                               f"{cfg.security.credentials}")
+        _check_identities(cfg, users, source)
     for index, spec in enumerate(cfg.agents):
         try:
             validate_agent_params(spec, source, index)
@@ -271,10 +331,25 @@ def load_config(path: str | Path) -> SystemConfig:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
-    credentials = data.get("security", {}).get("credentials") if isinstance(data.get("security"), dict) else None
-    if isinstance(credentials, str) and not Path(credentials).is_absolute():
-        data["security"]["credentials"] = str(path.resolve().parent / credentials)  # relative to the config
+    _resolve_paths(data, path.resolve().parent)
     return parse_config(data, str(path))
+
+
+def _resolve_paths(data: dict[str, Any], folder: Path) -> None:
+    """Credentials and TLS files given relative to the config file are found beside it."""
+    def resolve(table: Any, *names: str) -> None:
+        if isinstance(table, dict):
+            for name in names:
+                if isinstance(table.get(name), str) and not Path(table[name]).is_absolute():
+                    table[name] = str(folder / table[name])
+
+    security = data.get("security")
+    if isinstance(security, dict):
+        resolve(security, "credentials")
+        resolve(security.get("tls"), "ca", "cert", "key")
+    for spec in data.get("agents", []) if isinstance(data.get("agents"), list) else []:
+        if isinstance(spec, dict):
+            resolve(spec.get("tls"), "ca", "cert", "key")
 
 
 def build_zenoh_config(settings: ZenohSettings) -> zenoh.Config:

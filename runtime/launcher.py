@@ -31,8 +31,10 @@ from runtime import rerun_sink
 from runtime.agent import AgentContext, open_session, run_agent_process, serve_agent
 from runtime.bag.recorder import Recorder
 from runtime.bus import Bus
-from runtime.config import (AgentSpec, SystemConfig, ZenohSettings, access_control, credentials_extra, import_class,
-                            read_credentials, validate_agent_params)
+from runtime.access import Grant, access_control
+from runtime.config import (AgentSpec, SystemConfig, ZenohSettings, credentials_extra, import_class, read_credentials,
+                            tls_extra, validate_agent_params)
+from runtime.interface import Interface
 
 log = logging.getLogger("cil.launcher")
 
@@ -51,7 +53,7 @@ def concrete_endpoints(endpoints: list[str]) -> list[str]:
     for ep in endpoints:
         proto, _, address = ep.partition("/")
         host, _, port = address.rpartition(":")
-        if proto in ("tcp", "udp") and port == "0":
+        if proto in ("tcp", "udp", "tls") and port == "0":
             ep = f"{proto}/{host}:{free_tcp_port(host.strip('[]'))}"
         out.append(ep)
     return out
@@ -184,7 +186,8 @@ class Launcher:
         self.config = config
         self.run_dir = run_dir
         self.out = out
-        self.endpoints = concrete_endpoints(config.zenoh.listen or ["tcp/127.0.0.1:0"])
+        default = "tls/127.0.0.1:0" if config.security.enabled and config.security.tls else "tcp/127.0.0.1:0"
+        self.endpoints = concrete_endpoints(config.zenoh.listen or [default])
         self._stop_reason: str | None = None
         self._stopping = asyncio.Event()
         self.slots: dict[str, _Slot] = {}
@@ -198,11 +201,9 @@ class Launcher:
         cfg = self.config
         router_settings = cfg.zenoh.model_copy(update={"mode": "router", "listen": self.endpoints})
         users = read_credentials(cfg.security.credentials) if cfg.security.enabled else {}
-        if users:  # authenticate everyone who connects; filter what the listed identities may put
-            me = cfg.security.launcher_user
+        if users:  # authenticate everyone who connects; each identity may do what its class declares
             router_settings = router_settings.model_copy(update={"extra": {
-                **router_settings.extra, **credentials_extra(me, users[me], cfg.security.credentials),
-                "access_control": access_control(cfg.security, cfg.namespace, users)}})
+                **router_settings.extra, **self._router_security(users)}})
         session = await asyncio.to_thread(open_session, router_settings)
         bus = Bus(session, cfg.namespace, "launcher")
         rerun_settings, server, recorder = cfg.rerun, None, None
@@ -225,7 +226,7 @@ class Launcher:
                 zenoh_settings = settings
                 if users:  # through the router, so that its access control sees every message
                     zenoh_settings = settings.model_copy(update={
-                        "mode": "client", "extra": {**settings.extra, **credentials_extra(spec.user, users[spec.user])}})
+                        "mode": "client", "extra": {**settings.extra, **self._agent_security(spec, users)}})
                 context = AgentContext(name=spec.name, cls_path=spec.cls, namespace=cfg.namespace, zenoh=zenoh_settings,
                                        rerun=rerun_settings, run_dir=self.run_dir, run_id=self.run_dir.name)
                 runner_cls = ProcessRunner if cfg.launch.processes == "separate" else TaskRunner
@@ -254,6 +255,31 @@ class Launcher:
             self.out(f"rerun: recording saved in {time.monotonic() - started:.0f} s")
         else:
             self.out(f"rerun: could not merge the recording; its parts stay in {self.run_dir / rerun_sink.PARTS_DIR}")
+
+    def _router_security(self, users: dict[str, str]) -> dict[str, object]:
+        """The router's credentials, its access control (generated from the agents' classes) and TLS."""
+        security, me = self.config.security, self.config.security.launcher_user
+        grants = [Grant(spec.user, spec.name, Interface.of(import_class(spec.cls)))
+                  for spec in self.config.agents if spec.user is not None]
+        grants += [Grant(user, user, Interface.of(import_class(cls))) for user, cls in security.attach.items()]
+        extra = {**credentials_extra(me, users[me], security.credentials),
+                 "access_control": access_control(grants, security.readers, self.config.namespace)}
+        if security.tls is not None:
+            extra.update(tls_extra(security.tls.ca, security.tls.cert, security.tls.key, listen=True,
+                                   mutual=security.tls.mutual))
+        return extra
+
+    def _agent_security(self, spec: AgentSpec, users: dict[str, str]) -> dict[str, object]:
+        """An agent's credentials and, with TLS, the CA it trusts and its own certificate (mutual TLS)."""
+        assert spec.user is not None
+        extra: dict[str, object] = credentials_extra(spec.user, users[spec.user])
+        system = self.config.security.tls
+        if system is not None:
+            own = spec.tls or system
+            mutual = system.mutual
+            extra.update(tls_extra(own.ca, own.cert if mutual else None, own.key if mutual else None,
+                                   mutual=mutual))
+        return extra
 
     async def _on_presence(self, name: str, alive: bool) -> None:
         slot = self.slots.get(name)

@@ -8,7 +8,7 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field
 
 from runtime.agent import Agent
-from runtime.schemas import Delivery, Message, Service, Topic
+from runtime.schemas import Delivery, Keys, Message, Service, Topic
 
 
 class Ping(Message):
@@ -93,3 +93,11 @@ class FinishingAgent(Agent):
 
     async def run(self) -> None:
         await asyncio.sleep(self.params.after_s)
+
+
+class Observer(Agent):
+    """What a test watches a secured system with (an attach identity): the body's clock, the
+    scores and labels, and the memory's answers."""
+
+    subscribes = (Keys.JOINT_STATES, Keys.SCORES, Keys.EVAL_LABELS)
+    calls = (Keys.SNAPSHOT, Keys.RECOGNIZE)

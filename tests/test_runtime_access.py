@@ -1,0 +1,98 @@
+"""The router's access control is generated from the agent classes' declarations: deny by default,
+each identity exactly its class's keys, nothing outside the namespace; security config errors say
+what to fix."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from agents.memory.agent import MemoryAgent
+from agents.teacher.agent import TeacherAgent
+from runtime.access import Grant, access_control
+from runtime.config import ConfigError, load_config
+from runtime.interface import Interface, agent_classes
+from runtime.schemas import Keys
+
+
+def allowed(acl: dict, user: str, flow: str, message: str) -> set[str]:
+    policy = next((p for p in acl["policies"] if p["subjects"] == [f"user-{user}"]), None)
+    if policy is None:
+        return set()
+    rules = {r["id"]: r for r in acl["rules"]}
+    return {k for rid in policy["rules"] for k in rules[rid]["key_exprs"]
+            if rules[rid]["flows"] == [flow] and rules[rid]["messages"] == [message]}
+
+
+def test_each_identity_may_do_exactly_what_its_class_declares():
+    acl = access_control([Grant("t", "teacher", Interface.of(TeacherAgent)),
+                          Grant("m", "memory", Interface.of(MemoryAgent))], ["rec"], "cil")
+    assert acl["default_permission"] == "deny"
+    assert all(r["permission"] == "allow" for r in acl["rules"])
+    assert all(k.startswith("cil/") for r in acl["rules"] for k in r["key_exprs"])
+    teacher_puts = allowed(acl, "t", "ingress", "put")
+    assert "cil/teacher/marks" in teacher_puts and "cil/body/cmd/hand_path" in teacher_puts
+    assert "cil/memory/scores" not in teacher_puts and "cil/errors/teacher" in teacher_puts
+    assert "cil/memory/scores" in allowed(acl, "m", "ingress", "put")
+    assert "cil/memory/scores" in allowed(acl, "t", "egress", "put")  # the teacher reads scores
+    assert allowed(acl, "t", "ingress", "declare_queryable") == {"cil/agents/teacher",
+                                                                 "cil/teacher/episodes/@adv/pub/**",
+                                                                 "cil/eval/labels/@adv/pub/**"}
+    assert "cil/memory/recognize" in allowed(acl, "m", "ingress", "declare_queryable")
+    assert allowed(acl, "t", "ingress", "liveliness_token") >= {"cil/agents/teacher"}
+    assert "cil/agents/memory" not in allowed(acl, "t", "ingress", "liveliness_token")
+    # a reader reads every topic and writes nothing; an unknown identity gets no rule at all
+    assert "cil/body/joint_states" in allowed(acl, "rec", "egress", "put")
+    assert allowed(acl, "rec", "ingress", "put") == set() and allowed(acl, "rec", "ingress", "reply") == set()
+    assert allowed(acl, "nobody", "egress", "put") == set()
+
+
+def test_every_product_agent_class_declares_its_keys():
+    classes = {c.__name__ for c in agent_classes()}
+    assert classes >= {"BodyAgent", "MemoryAgent", "PerceptionAgent", "ResponderAgent", "TeacherAgent",
+                       "EvaluatorAgent"}
+    for cls in agent_classes():
+        face = Interface.of(cls)
+        assert face.subscribes and Keys.ERRORS in face.publishes and Keys.AGENT_INFO in face.serves, cls
+
+
+SECURE = """
+[security]
+enabled = true
+credentials = "cred.txt"
+{extra}
+[[agents]]
+name = "echo"
+class = "tests.support.agents:EchoAgent"
+user = "echo"
+"""
+
+
+@pytest.mark.parametrize("extra, match", [
+    ('publishers = { "x" = ["echo"] }', "security.publishers is gone.*security.attach"),
+    ('attach = { ghost = "agents.teacher.agent:TeacherAgent" }', "security.attach.ghost: no such user"),
+    ('attach = { echo = "runtime.config:ZenohSettings" }', "is not an agent class"),
+    ('attach = { echo = "agents.teacher.agent:Nope" }', "security.attach.echo: .*no class 'Nope'"),
+    ('readers = ["ghost"]', "security.readers: 'ghost' is not in"),
+    ('tls = { ca = "ca.pem" }', "security.tls needs cert and key"),
+    ('tls = { ca = "ca.pem", cert = "c.pem" }', "tls needs both cert and key"),
+])
+def test_security_config_errors_name_the_fix(tmp_path: Path, extra: str, match: str):
+    (tmp_path / "cred.txt").write_text("launcher:l\necho:e\n")
+    path = tmp_path / "secure.toml"
+    path.write_text(SECURE.format(extra=extra))
+    with pytest.raises(ConfigError, match=match):
+        load_config(path)
+
+
+def test_tls_needs_tls_endpoints_and_paths_are_relative_to_the_config(tmp_path: Path):
+    (tmp_path / "cred.txt").write_text("launcher:l\necho:e\n")
+    path = tmp_path / "secure.toml"
+    tls = 'tls = { ca = "ca.pem", cert = "router.pem", key = "router.key" }'
+    path.write_text('[zenoh]\nlisten = ["tcp/127.0.0.1:0"]\n' + SECURE.format(extra=tls))
+    with pytest.raises(ConfigError, match=r"with security.tls every endpoint must be tls/"):
+        load_config(path)
+    path.write_text('[zenoh]\nlisten = ["tls/127.0.0.1:0"]\n' + SECURE.format(extra=tls))
+    cfg = load_config(path)
+    assert cfg.security.tls is not None and cfg.security.tls.ca == tmp_path / "ca.pem"
