@@ -15,7 +15,7 @@ swings, and how often it repeats.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -55,6 +55,14 @@ class VariationRanges:
     rhythm: float = 0.15  # relative jitter of each segment's share of the duration, +-
     tremor_m: float = 0.0015  # amplitude of the hand's physiological tremor
     tremor_hz: tuple[float, float] = (5.0, 10.0)
+
+    def scaled(self, factor: float) -> "VariationRanges":
+        """Every half-width (not the tremor's frequencies) times ``factor``: a more or less careful teacher."""
+        if not factor >= 0:
+            raise ValueError(f"variation scale must be >= 0, got {factor}")
+        widths = ("duration", "amplitude", "stretch", "path_offset_m", "start_offset_m", "elbow_swivel_rad",
+                  "rhythm", "tremor_m")
+        return replace(self, **{name: getattr(self, name) * factor for name in widths})
 
 
 VARIATION_RANGES = VariationRanges()

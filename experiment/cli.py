@@ -1,4 +1,4 @@
-"""`cil experiment`: the paper's offline k-fold evaluation of the concept memory."""
+"""`cil experiment`: the paper's offline k-fold evaluation of the concept memory, its baselines and conditions."""
 
 from __future__ import annotations
 
@@ -12,53 +12,122 @@ from typing import Any
 def register(sub: Any) -> None:
     p = sub.add_parser("experiment", help="the paper's offline k-fold experiment on the concept memory",
                        description="Learn the demonstrations fold by fold (scoring each before learning it), "
-                       "classify the held-out fold, and write results.json, report.md and Figs. 4-5.")
+                       "classify the held-out fold, run the baselines on the same folds, and write results.json, "
+                       "report.md and Figs. 4-5. With --conditions: the grid of conditions (conditions.json, "
+                       "fig_conditions.png).")
     p.add_argument("--folds", type=int, default=5, help="k of k-fold cross validation (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the split, the order and the memory")
+    p.add_argument("--seed", type=int, default=0, help="seed of the recording, the split, the order and the memory")
+    p.add_argument("--seeds", type=int, nargs="+", metavar="SEED",
+                   help="several seeds, their folds pooled (the reported figures: --seeds 0 1 2 3 4)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--dataset", type=Path, help="a file written by cil record-demos (default: record one now)")
+    p.add_argument("--dataset", type=Path, help="a file written by cil record-demos (default: record one per seed)")
     p.add_argument("--per-action", type=int, default=15, help="when recording: demonstrations per action")
-    p.add_argument("--params", type=Path, help="JSON or TOML file of MemoryParams fields to override")
+    p.add_argument("--preset", default="default",
+                   help="base memory parameters: 'paper' (every choice as the paper writes it) or 'default'")
+    p.add_argument("--params", type=Path, help="JSON or TOML file of MemoryParams fields to override the preset")
+    p.add_argument("--baselines", nargs="*", metavar="NAME",
+                   help="baselines learned on the same folds (default: all of no_consolidation, hmm_per_concept, "
+                   "dtw_1nn; none: --baselines with no name)")
+    p.add_argument("--conditions", action="store_true",
+                   help="run the conditions grid (fewer demonstrations, more variation, wrong reactions) for the "
+                   "paper and default presets and the baselines instead")
     p.add_argument("--workers", type=int, default=2, help="folds learned in parallel processes")
     p.set_defaults(run=run)
 
 
-def _load_params(path: Path | None):
+def _load_params(path: Path | None, preset: str):
     import tomllib
 
     from pydantic import ValidationError
 
-    from agents.memory.params import MemoryParams
+    from agents.memory.params import preset_params
     from runtime.config import ConfigError
 
     if path is None:
-        return MemoryParams()
+        return preset_params(preset)
     text = path.read_text(encoding="utf-8")
     try:
         data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
-        return MemoryParams.model_validate(data)
+        return preset_params(preset, **data)
     except (ValueError, ValidationError) as exc:
         raise ConfigError(f"{path}: invalid memory params: {exc}") from exc
 
 
-def run(args: argparse.Namespace) -> int:
-    from experiment.run import run_experiment
-    from behaviours.dataset import DemoDataset
+def _record(per_action: int, seed: int, scale: float = 1.0):
     from sim.recording import record_dataset
 
     started = time.perf_counter()
-    params = _load_params(args.params)
+    print(f"recording {per_action} demonstrations per action (seed {seed}, variation x{scale:g}) ...", flush=True)
+    dataset = record_dataset(per_action=per_action, seed=seed, variation_scale=scale)
+    print(f"recorded {len(dataset)} demonstrations in {time.perf_counter() - started:.1f} s", flush=True)
+    return dataset
+
+
+def _check_names(args: argparse.Namespace) -> None:
+    """--preset and --baselines name known things (checked here: importing them at start-up is slow)."""
+    from agents.memory.params import PRESETS
+    from experiment.baselines import BASELINES
+    from runtime.config import ConfigError
+
+    if args.preset not in PRESETS:
+        raise ConfigError(f"--preset: unknown preset {args.preset!r}; use one of {sorted(PRESETS)}")
+    args.baselines = list(BASELINES) if args.baselines is None else args.baselines
+    unknown = [n for n in args.baselines if n not in BASELINES]
+    if unknown:
+        raise ConfigError(f"--baselines: unknown {unknown}; use any of {list(BASELINES)}")
+    seeds = args.seeds or [args.seed]
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError(f"--seeds: each seed once, got {seeds}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from behaviours.dataset import DemoDataset
+
+    started = time.perf_counter()
+    _check_names(args)
+    seeds = args.seeds or [args.seed]
+    if args.conditions:
+        return _run_conditions(args, seeds, started)
+    params = _load_params(args.params, args.preset)
     if args.dataset:
         dataset = DemoDataset.load(args.dataset)
         print(f"dataset {args.dataset}: {len(dataset)} demonstrations")
+        datasets = {seed: dataset for seed in seeds}
     else:
-        print(f"recording {args.per_action} demonstrations per action (seed {args.seed}) ...", flush=True)
-        dataset = record_dataset(per_action=args.per_action, seed=args.seed)
-        dataset.save(args.out / "dataset.npz")
-        print(f"recorded {len(dataset)} demonstrations in {time.perf_counter() - started:.1f} s", flush=True)
-    results = run_experiment(dataset, args.folds, args.seed, out_dir=args.out, params=params,
-                             progress=lambda line: print(line, flush=True), workers=args.workers)
-    print(f"accuracy {100 * results['accuracy_mean']:.1f} +- {100 * results['accuracy_std']:.1f} %, "
+        datasets = {}
+        for seed in seeds:
+            datasets[seed] = _record(args.per_action, seed)
+            datasets[seed].save(args.out / ("dataset.npz" if len(seeds) == 1 else f"dataset-seed{seed}.npz"))
+    from experiment.run import run_seeds
+
+    results = run_seeds(datasets, args.folds, out_dir=args.out, params=params, workers=args.workers,
+                        progress=lambda line: print(line, flush=True), baselines=args.baselines)
+    print(f"{args.preset}: accuracy {100 * results['accuracy_mean']:.1f} +- {100 * results['accuracy_std']:.1f} %, "
           f"WM {results['wm_mean']:.1f} +- {results['wm_std']:.2f}, LTM {results['ltm_mean']:.1f} +- "
-          f"{results['ltm_std']:.2f}; total {time.perf_counter() - started:.1f} s -> {args.out}/results.json")
+          f"{results['ltm_std']:.2f} over {len(results['folds'])} folds")
+    for name, stats in results.get("baselines", {}).items():
+        print(f"{name}: accuracy {100 * stats['accuracy_mean']:.1f} +- {100 * stats['accuracy_std']:.1f} %, "
+              f"models kept {stats['models_kept_mean']:.1f}, recognition {stats['recognition_ms_mean']:.1f} ms")
+    print(f"total {time.perf_counter() - started:.1f} s -> {args.out}/results.json")
+    return 0
+
+
+def _run_conditions(args: argparse.Namespace, seeds: list[int], started: float) -> int:
+    from experiment.conditions import GRID, run_conditions
+    from runtime.config import ConfigError
+
+    if args.dataset or args.params:
+        raise ConfigError("--conditions records its own datasets (one per seed and variation scale) and runs both "
+                          "presets: drop --dataset and --params")
+    scales = sorted({v for c in ("variation", "test_variation") for v in GRID[c]})
+    datasets = {seed: {scale: _record(args.per_action, seed, scale) for scale in scales} for seed in seeds}
+    summary = run_conditions(datasets, args.folds, out_dir=args.out, baselines=args.baselines, workers=args.workers,
+                             progress=lambda line: print(line, flush=True))
+    for condition, data in summary["conditions"].items():
+        print(f"{condition} {data['values']}:")
+        for name in summary["lines"]:
+            accuracy = " ".join(f"{100 * a:5.1f}" for a in data[name]["accuracy_mean"])
+            kept = " ".join(f"{k:5.1f}" for k in data[name]["models_kept_mean"])
+            print(f"  {name:>16}: accuracy % {accuracy} | models kept {kept}")
+    print(f"total {time.perf_counter() - started:.1f} s -> {args.out}/conditions.json, fig_conditions.png")
     return 0

@@ -106,7 +106,7 @@ def _fmt(value: float | None) -> str:
 def _header(results: dict) -> list[str]:
     """Title and what was run; a live run counts its demonstrations per fold, as its progress lines do."""
     folds = results["folds"]
-    seed, seconds = results["seed"], results["seconds"]
+    seed, seconds = _seeds(results), results["seconds"]
     if not results.get("live"):
         return ["# Offline concept-learning experiment", "",
                 f"{results['n_demonstrations']} demonstrations of {results['n_actions']} actions, "
@@ -167,5 +167,42 @@ def write_report(results: dict, path: Path) -> None:
         f"{results['mds_fit']['negative_eigenvalues']} negative eigenvalues dropped. "
         "![Fig. 5](fig5_protosymbols.png)",
         "",
+        *baselines_table(results),
     ]
     path.write_text("\n".join(lines), encoding="utf-8")
+
+
+def _seeds(results: dict) -> str:
+    seeds = results.get("seeds", [results["seed"]])
+    return ", ".join(str(s) for s in seeds) if len(seeds) > 1 else str(seeds[0])
+
+
+#: Baselines table: (column header, key prefix, format of mean and std).
+BASELINE_COLUMNS = (
+    ("accuracy %", "accuracy", lambda v: f"{100 * v:.2f}"),
+    ("models kept (WM + LTM)", "models_kept", lambda v: f"{v:.1f}"),
+    ("models consulted per recognition", "models_consulted", lambda v: f"{v:.1f}"),
+    ("recognition ms", "recognition_ms", lambda v: f"{v:.2f}"),
+    ("scores stay +1 after", "converged_after", lambda v: f"{v:.1f}"),
+    ("saved memory kB", "memory_bytes", lambda v: f"{v / 1000:.0f}"),
+)
+
+
+def baselines_table(results: dict) -> list[str]:
+    """Markdown lines: this configuration's columns, then each baseline's (mean +- std over folds)."""
+    if "baselines" not in results:
+        return []
+    rows = [("this configuration", results)] + list(results["baselines"].items())
+    lines = [
+        "## Baselines: the same folds, the same order",
+        "",
+        "| | " + " | ".join(header for header, _, _ in BASELINE_COLUMNS) + " |",
+        "|---" * (len(BASELINE_COLUMNS) + 1) + "|",
+    ]
+    for name, stats in rows:
+        cells = [
+            f"{fmt(stats[key + '_mean'])} +- {fmt(stats[key + '_std'])}" if key + "_mean" in stats else "n/a"
+            for _, key, fmt in BASELINE_COLUMNS
+        ]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines + [""]

@@ -3,27 +3,29 @@
 Protocol: demonstrations are split into folds stratified by action (seeded). For each fold the
 memory learns the other folds' demonstrations one at a time in a seeded shuffled order,
 scoring each one *before* learning it (+1 if its effect is recognised, -1 if wrong or
-unknown: Fig. 4), then classifies the held-out fold (Table III's accuracy). Folds are
-independent, so they run in parallel processes; results are gathered by fold index, so they
-do not depend on which process finished first.
+unknown: Fig. 4), then classifies the held-out fold (Table III's accuracy). The baselines of
+``experiment.baselines`` learn the same folds in the same order. Several seeds (each its own
+recorded dataset, split and order) pool their folds. Folds are independent, so they run in
+parallel processes; results are gathered by (seed, fold), so they do not depend on which
+process finished first.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from agents.memory.memory import ConceptMemory
 from agents.memory.params import MemoryParams
 from behaviours.concepts import ConceptTable, default_concept_table
 from behaviours.dataset import DemoDataset
 from behaviours.protocol import fold_plan
-from experiment.summary import convergence_index, summarise
+from experiment.baselines import MemoryLearner, evaluate, run_baselines
+from experiment.summary import summarise
 
 
 def run_fold(
@@ -32,28 +34,34 @@ def run_fold(
     test: list[tuple[np.ndarray, str]],
     params_json: dict,
     seed: int,
+    baselines: Sequence[str] = (),
 ) -> dict:
-    """Learn ``train`` in order (scoring each demonstration first), then classify ``test``."""
+    """Learn ``train`` in order (scoring each demonstration first), then classify ``test``.
+
+    ``baselines`` (names of ``experiment.baselines.BASELINES``) learn the same split too;
+    their columns land under the fold's ``"baselines"``.
+    """
     started = time.perf_counter()
-    memory = ConceptMemory(MemoryParams.model_validate(params_json), seed=seed)
-    scores = []
-    for x, effect in train:
-        scores.append(1 if memory.recognize(x).effect == effect else -1)
-        memory.observe(x, effect)
-    correct = sum(memory.recognize(x).effect == effect for x, effect in test)
+    params = MemoryParams.model_validate(params_json)
+    learner = MemoryLearner(params, seed)
+    columns = evaluate(learner, train, test)
+    memory = learner.memory
     distances = memory.prototype_distances()
-    return {
+    seconds = time.perf_counter() - started
+    result = {
         "fold": fold,
-        "accuracy": correct / len(test),
+        "seed": seed,
+        **columns,
         "wm_size": memory.wm_size,
         "ltm_size": memory.ltm_size,
         "prototypes_per_effect": memory.prototypes_per_effect(),
-        "scores": scores,
-        "converged_after": convergence_index(scores),
-        "seconds": time.perf_counter() - started,
+        "seconds": seconds,
         "prototype_effects": list(distances.effects),
         "prototype_distances": distances.distances.tolist(),
     }
+    if baselines:
+        result["baselines"] = run_baselines(baselines, params, seed, train, test)
+    return result
 
 
 def run_experiment(
@@ -66,22 +74,50 @@ def run_experiment(
     progress: Callable[[str], None] | None = None,
     workers: int = 2,
     table: ConceptTable | None = None,
+    baselines: Sequence[str] = (),
 ) -> dict:
     """Run the k-fold experiment, write results.json, report.md and the two figures; return results."""
-    started = time.perf_counter()
-    params = params or MemoryParams()
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    jobs = []
-    for k, plan in enumerate(fold_plan(dataset.action, folds, seed)):
-        jobs.append((
+    return run_seeds({seed: dataset}, folds, out_dir=out_dir, params=params, progress=progress,
+                     workers=workers, table=table, baselines=baselines)
+
+
+def fold_jobs(dataset: DemoDataset, folds: int, seed: int, params: MemoryParams, baselines: Sequence[str]) -> list[tuple]:
+    """run_fold's arguments for every fold of one seed's split."""
+    return [
+        (
             k,
             [(dataset.sequences[i], dataset.effect[i]) for i in plan.train_order],
             [(dataset.sequences[i], dataset.effect[i]) for i in plan.test],
             params.model_dump(mode="json"),
             seed,
-        ))
+            tuple(baselines),
+        )
+        for k, plan in enumerate(fold_plan(dataset.action, folds, seed))
+    ]
+
+
+def run_seeds(
+    datasets: Mapping[int, DemoDataset],
+    folds: int = 5,
+    *,
+    out_dir: Path,
+    params: MemoryParams | None = None,
+    progress: Callable[[str], None] | None = None,
+    workers: int = 2,
+    table: ConceptTable | None = None,
+    baselines: Sequence[str] = (),
+) -> dict:
+    """The k-fold experiment on each seed's dataset, all folds pooled into one results.json.
+
+    Statistics (mean +- std) are over every (seed, fold); each fold records its seed.
+    """
+    started = time.perf_counter()
+    params = params or MemoryParams()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    jobs = [job for seed, dataset in datasets.items() for job in fold_jobs(dataset, folds, seed, params, baselines)]
     fold_results = _run_all(jobs, workers, progress)
+    dataset = next(iter(datasets.values()))
 
     table = table or default_concept_table()
     if set(dataset.effect) <= set(table.effects):  # Table I order for the report's columns
@@ -95,7 +131,8 @@ def run_experiment(
         "n_actions": len(set(dataset.action)),
         "n_demonstrations": len(dataset),
         "params": params.model_dump(mode="json"),
-        "seed": seed,
+        "seed": next(iter(datasets)),
+        "seeds": list(datasets),
         "workers": workers,
         "seconds": time.perf_counter() - started,
     }
@@ -105,10 +142,13 @@ def run_experiment(
 def _run_all(jobs: list[tuple], workers: int, progress: Callable[[str], None] | None) -> list[dict]:
     """Run the folds inline (workers <= 1) or on a spawn-started process pool."""
 
+    per_seed = len({job[0] for job in jobs})
+
     def report(result: dict) -> None:
         if progress is not None:
+            seed = f"seed {result['seed']} " if per_seed != len(jobs) else ""
             progress(
-                f"fold {result['fold'] + 1}/{len(jobs)}: accuracy {100 * result['accuracy']:.1f}%, "
+                f"{seed}fold {result['fold'] + 1}/{per_seed}: accuracy {100 * result['accuracy']:.1f}%, "
                 f"WM {result['wm_size']}, LTM {result['ltm_size']}, "
                 f"scores +1 after {result['converged_after']} demos, {result['seconds']:.1f} s"
             )
@@ -125,4 +165,5 @@ def _run_all(jobs: list[tuple], workers: int, progress: Callable[[str], None] | 
             for future in futures:
                 results.append(future.result())
                 report(results[-1])
-    return sorted(results, key=lambda r: r["fold"])
+    order = {(job[4], job[0]): n for n, job in enumerate(jobs)}
+    return sorted(results, key=lambda r: order[r["seed"], r["fold"]])

@@ -20,6 +20,31 @@ def convergence_index(scores: list[int]) -> int:
     return wrong[-1] + 1 if wrong else 0
 
 
+#: The columns every configuration and baseline reports per fold (experiment.baselines.evaluate).
+COLUMNS = ("accuracy", "models_kept", "models_consulted", "recognition_ms", "converged_after", "memory_bytes")
+
+
+def column_stats(folds: list[dict]) -> dict:
+    """Mean and std (over folds) of each of COLUMNS that the folds carry, as ``<column>_mean/_std``."""
+    ddof = 1 if len(folds) > 1 else 0
+    stats: dict[str, float] = {}
+    for column in COLUMNS:
+        if all(column in f for f in folds):
+            values = np.array([f[column] for f in folds], dtype=float)
+            stats[f"{column}_mean"] = float(values.mean())
+            stats[f"{column}_std"] = float(values.std(ddof=ddof))
+    return stats
+
+
+def baseline_stats(fold_results: list[dict]) -> dict[str, dict]:
+    """Per baseline (present in every fold): its column statistics and its per-fold rows."""
+    names = [n for n in fold_results[0].get("baselines", {}) if all(n in f.get("baselines", {}) for f in fold_results)]
+    out = {}
+    for name in names:
+        rows = [{"seed": f.get("seed"), "fold": f["fold"], **f["baselines"][name]} for f in fold_results]
+        out[name] = {**column_stats(rows), "folds": rows}
+    return out
+
 
 def summarise(fold_results: list[dict], concept_of_effect: dict[str, str], extra: dict, out_dir: Path) -> dict:
     """Tables II-III statistics over folds; writes results.json, report.md and Figs. 4-5.
@@ -41,11 +66,15 @@ def summarise(fold_results: list[dict], concept_of_effect: dict[str, str], extra
         "ltm_mean": float(ltm.mean()),
         "ltm_std": float(ltm.std(ddof=ddof)),
         "converged_after_max": max(r["converged_after"] for r in fold_results),
+        **column_stats(fold_results),
         "concepts": list(concept_of_effect.values()),
         "concept_of_effect": dict(concept_of_effect),
-        "folds": fold_results,
+        "folds": [{k: v for k, v in r.items() if k != "baselines"} for r in fold_results],
         **extra,
     }
+    baselines = baseline_stats(fold_results)
+    if baselines:
+        results["baselines"] = baselines
     results["mds_fit"] = write_figures(results, out_dir, concept_of_effect)
     (out_dir / "results.json").write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     write_report(results, out_dir / "report.md")

@@ -7,14 +7,27 @@ Pure numpy: each row of the cost table is computed at once, for many references 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
 
-def _frame_costs(query_row: np.ndarray, refs: np.ndarray) -> np.ndarray:
-    """Euclidean distance of one query frame (D,) to every frame of padded refs (N, L, D)."""
-    return np.linalg.norm(refs - query_row, axis=-1)
+#: Query frames whose costs are computed in one matrix product (bounds the (chunk, N, L) table).
+COST_CHUNK = 64
+
+
+def _frame_costs(query: np.ndarray, refs: np.ndarray) -> Iterator[np.ndarray]:
+    """Euclidean distance of each query frame (D,) to every frame of padded refs (N, L, D), frame by frame.
+
+    |q - r|^2 = |q|^2 + |r|^2 - 2 q.r for a chunk of frames at once: one matrix product instead of
+    an (N, L, D) difference per frame.
+    """
+    flat = refs.reshape(-1, refs.shape[-1])
+    ref_sq = np.einsum("ij,ij->i", flat, flat)
+    for start in range(0, len(query), COST_CHUNK):
+        chunk = query[start : start + COST_CHUNK]
+        sq = np.einsum("ij,ij->i", chunk, chunk)[:, None] + ref_sq[None, :] - 2.0 * chunk @ flat.T
+        yield from np.sqrt(np.maximum(sq, 0.0)).reshape(len(chunk), *refs.shape[:2])
 
 
 def dtw_distances(query: np.ndarray, references: Sequence[np.ndarray]) -> np.ndarray:
@@ -34,11 +47,10 @@ def dtw_distances(query: np.ndarray, references: Sequence[np.ndarray]) -> np.nda
     refs = np.zeros((len(references), width, query.shape[1]))
     for i, r in enumerate(references):
         refs[i, : len(r)] = r
-    cost = _frame_costs(query[0], refs)
-    row = np.cumsum(cost, axis=1)
+    costs = _frame_costs(query, refs)
+    row = np.cumsum(next(costs), axis=1)
     inf_column = np.full((len(references), 1), np.inf)
-    for frame in query[1:]:
-        cost = _frame_costs(frame, refs)
+    for cost in costs:
         diagonal = np.concatenate([inf_column, row[:, :-1]], axis=1)
         m = cost + np.minimum(diagonal, row)
         running = np.cumsum(cost, axis=1)

@@ -75,5 +75,6 @@ def test_parallel_folds_give_the_same_results_as_inline(small_run, tmp_path: Pat
     results, _ = small_run
     dataset = synthetic_dataset(per_action=4, seed=0)
     parallel = run_experiment(dataset, folds=2, seed=0, out_dir=tmp_path, workers=2)
+    timings = {"seconds", "recognition_ms"}
     for a, b in zip(results["folds"], parallel["folds"]):
-        assert {k: v for k, v in a.items() if k != "seconds"} == {k: v for k, v in b.items() if k != "seconds"}
+        assert {k: v for k, v in a.items() if k not in timings} == {k: v for k, v in b.items() if k not in timings}

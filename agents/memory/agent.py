@@ -25,13 +25,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from agents.memory import viz
 from agents.memory._input import as_sequence
 from agents.memory.ledger import Ledger
 from agents.memory.memory import ConceptMemory
-from agents.memory.params import MemoryParams
+from agents.memory.params import PRESETS, MemoryParams
 from agents.memory.snapshots import SnapshotStore
 from runtime.agent import Agent
 from runtime.bus import RequestError
@@ -45,6 +45,8 @@ from runtime.wire import NDArray
 class MemoryAgentParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
+    preset: str = Field(default="default", description="named base of `memory`: 'default' or 'paper' "
+                        "(MemoryParams.paper()); fields given in `memory` override it")
     memory: MemoryParams = Field(default_factory=MemoryParams)
     seed: int = Field(default=0, ge=0, description="seed of each episode's memory (as cil experiment)")
     snapshot: Path = Field(default=Path("memory"), description="snapshot folder, saved after each change; "
@@ -57,6 +59,22 @@ class MemoryAgentParams(BaseModel):
     max_frames: int = Field(default=5000, ge=1, description="longer sequences are refused (100 s at 50 Hz)")
     max_dims: int = Field(default=16, ge=1, description="sequences with more columns are refused")
     transfer_timeout_s: float = Field(default=30.0, gt=0, description="wait for another robot's export")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _apply_preset(cls, data: object) -> object:
+        """`memory` = the preset's parameters with the fields given explicitly on top."""
+        if not isinstance(data, dict):
+            return data
+        name = data.get("preset", "default")
+        if name not in PRESETS:
+            raise ValueError(f"preset: unknown memory preset {name!r}; use one of {sorted(PRESETS)}")
+        given = data.get("memory", {})
+        if isinstance(given, MemoryParams):
+            given = given.model_dump(exclude_unset=True)
+        if not isinstance(given, dict):
+            return data  # the field's own validation names the problem
+        return {**data, "memory": {**PRESETS[name]().model_dump(), **given}}
 
 
 @dataclass

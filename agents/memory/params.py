@@ -4,11 +4,16 @@ Section IV-A of the paper fixes three numbers (10 states, K_cutoff 0.5, Num_th 3
 minimum-elements rule; everything else it leaves open is a field here, with its default and
 the reason for it in ``docs/memory.md``. The model is frozen so a memory, its copies and a
 saved file always agree on what produced them.
+
+Two named presets (``PRESETS``, :func:`preset_params`): ``"default"`` is this class's defaults,
+chosen on the tuning seeds of ``experiment.seeds.TUNING_SEEDS`` (100-104), never on the seeds
+the results are reported on; ``"paper"`` (:meth:`MemoryParams.paper`) takes every choice the
+paper writes down literally.
 """
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -50,3 +55,37 @@ class MemoryParams(BaseModel):
     generation_smoothing: float = Field(
         0.5, ge=0, description="Gaussian smoothing of a generated motion, in mean state durations"
     )
+
+    @classmethod
+    def paper(cls) -> "MemoryParams":
+        """Every choice as the paper writes it (docs/memory.md, "The paper preset").
+
+        Literal readings: recall uses LTM prototypes only (III-B), prototypes are never merged
+        beyond what clustering does (merge_tolerance None), ll_min is the minimum *log
+        likelihood* of the members (raw, not per frame), eq. 8 draws one sequence x^1 from
+        lambda_1, and a prototype is trained on all its cluster's elements (no member cap
+        below the experiment's size). What the paper does not say (topology, covariance,
+        variance floor, Baum-Welch iterations, generation) stays at the defaults.
+        """
+        return cls(
+            recall_scope="ltm",
+            merge_tolerance=None,
+            ll_min_mode="raw",
+            distance_samples=1,
+            max_members=PAPER_MAX_MEMBERS,
+        )
+
+
+#: No cap in effect: more than any concept of the paper's 135-demonstration experiment holds.
+PAPER_MAX_MEMBERS = 1000
+#: The named presets: a name picks the base parameters, explicit fields override them.
+PRESETS = {"default": MemoryParams, "paper": MemoryParams.paper}
+
+
+def preset_params(name: str, **overrides: Any) -> MemoryParams:
+    """The preset ``name`` with ``overrides`` (MemoryParams fields) applied; ValueError on an unknown name."""
+    try:
+        base = PRESETS[name]()
+    except KeyError:
+        raise ValueError(f"unknown memory preset {name!r}; known: {sorted(PRESETS)}") from None
+    return MemoryParams.model_validate({**base.model_dump(), **overrides})

@@ -1,0 +1,55 @@
+"""Named memory presets: the paper's literal reading and the defaults, in the CLI, the agent and the configs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from pydantic import ValidationError
+
+from agents.memory.agent import MemoryAgentParams
+from agents.memory.params import PAPER_MAX_MEMBERS, PRESETS, MemoryParams, preset_params
+from runtime.config import ConfigError, load_config, validate_agent_params
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_paper_preset_takes_every_choice_the_paper_writes() -> None:
+    paper, default = MemoryParams.paper(), MemoryParams()
+    literal = {"recall_scope": "ltm", "merge_tolerance": None, "ll_min_mode": "raw", "distance_samples": 1,
+               "max_members": PAPER_MAX_MEMBERS}
+    assert {k: getattr(paper, k) for k in literal} == literal
+    assert (paper.n_states, paper.k_cutoff, paper.num_th) == (10, 0.5, 3)  # section IV-A
+    assert (paper.min_exemplars_with_prototype, paper.min_exemplars_alone) == (1, 3)
+    # what the paper does not say stays at the defaults
+    unsaid = set(MemoryParams.model_fields) - set(literal)
+    assert {k: getattr(paper, k) for k in unsaid} == {k: getattr(default, k) for k in unsaid}
+    assert PRESETS["default"]() == default and PRESETS["paper"]() == paper
+
+
+def test_preset_params_overrides_and_names_an_unknown_preset() -> None:
+    assert preset_params("paper", recall_scope="concept").recall_scope == "concept"
+    assert preset_params("paper", recall_scope="concept").merge_tolerance is None
+    with pytest.raises(ValueError, match=r"unknown memory preset 'papr'; known: \['default', 'paper'\]"):
+        preset_params("papr")
+
+
+def test_memory_agent_params_preset_is_the_base_and_explicit_fields_override() -> None:
+    assert MemoryAgentParams().memory == MemoryParams()
+    assert MemoryAgentParams(preset="paper").memory == MemoryParams.paper()
+    mixed = MemoryAgentParams.model_validate({"preset": "paper", "memory": {"recall_scope": "concept"}}).memory
+    assert mixed == MemoryParams.paper().model_copy(update={"recall_scope": "concept"})
+    explicit = MemoryAgentParams(preset="paper", memory=MemoryParams(merge_tolerance=0.05)).memory
+    assert explicit.merge_tolerance == 0.05 and explicit.recall_scope == "ltm"
+    with pytest.raises(ValidationError, match=r"preset: unknown memory preset 'best'"):
+        MemoryAgentParams(preset="best")
+
+
+def test_configs_run_their_presets_and_a_bad_preset_names_the_file_and_field() -> None:
+    for name, expected in (("paper", MemoryParams.paper()), ("default", MemoryParams())):
+        config = load_config(REPO / "config" / f"{name}.toml")
+        index, spec = next((i, a) for i, a in enumerate(config.agents) if a.name == "memory")
+        assert validate_agent_params(spec, f"{name}.toml", index).memory == expected
+    spec = spec.model_copy(update={"params": {"preset": "nope"}})
+    with pytest.raises(ConfigError, match=r"(?s)bad\.toml.*memory.*unknown memory preset 'nope'"):
+        validate_agent_params(spec, "bad.toml", index)
