@@ -60,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--list", action="store_true", help="name the configs shipped with cil and exit")
     p.add_argument("--out", type=Path, help="run folder (default: a new folder under runs/)")
     p.add_argument("--rerun", choices=("off", "save", "serve", "connect"), help="override the config's Rerun sink")
-    p.add_argument("--processes", choices=("separate", "single"), help="override launch.processes")
+    p.add_argument("--processes", choices=("separate", "single", "namespace"), help="override launch.processes")
     p.add_argument("--record", action="store_true", help="record the bus to bus.mcap in the run folder "
                    "(as [record] enabled = true; see docs/recording.md)")
 

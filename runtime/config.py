@@ -18,6 +18,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 import zenoh
 
+from runtime.schemas import NAMESPACE_PATTERN
+
 
 class ConfigError(ValueError):
     """A config file that cannot be used; the message says where and how to fix it."""
@@ -195,13 +197,17 @@ class AgentSpec(BaseModel):
     user: str | None = Field(default=None, description="its identity in security.credentials")
     tls: TlsFiles | None = Field(default=None, description="its own TLS files (client certificate for mutual "
                                  "TLS, or another CA); default: security.tls")
+    namespace: str | None = Field(
+        default=None, pattern=NAMESPACE_PATTERN, description="its key namespace, e.g. one robot of a fleet; default: "
+        "the config's. Its files go to the sub-folder <run folder>/<namespace>")
 
 
 class LaunchSettings(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    processes: Literal["separate", "single"] = Field(
-        default="separate", description="separate: one spawned OS process per agent; single: all in one"
+    processes: Literal["separate", "single", "namespace"] = Field(
+        default="separate", description="separate: one spawned OS process per agent; single: all in the launcher's; "
+        "namespace: one process per namespace (a robot's agents share one, a crash restarts them together)"
     )
     restart: RestartPolicy = Field(default_factory=RestartPolicy)
     shutdown_timeout_s: float = Field(default=4.0, gt=0, le=30)
@@ -213,7 +219,7 @@ class SystemConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    namespace: str = Field(default="cil", pattern=r"^[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*$")
+    namespace: str = Field(default="cil", pattern=NAMESPACE_PATTERN)
     zenoh: ZenohSettings = Field(default_factory=ZenohSettings)
     rerun: RerunSettings = Field(default_factory=RerunSettings)
     launch: LaunchSettings = Field(default_factory=LaunchSettings)
@@ -223,11 +229,23 @@ class SystemConfig(BaseModel):
 
     @model_validator(mode="after")
     def _names_unique(self) -> "SystemConfig":
-        names = [a.name for a in self.agents]
-        dupes = sorted({n for n in names if names.count(n) > 1})
+        labels = [self.label(a) for a in self.agents]
+        dupes = sorted({n for n in labels if labels.count(n) > 1})
         if dupes:
-            raise ValueError(f"agent names must be unique, repeated: {dupes}")
+            raise ValueError(f"agent names must be unique, repeated: {dupes} (a name may repeat in another namespace)")
+        others = sorted({self.namespace_of(a) for a in self.agents} - {self.namespace})
+        if self.security.enabled and others:
+            raise ValueError(f"security.enabled protects the config's namespace {self.namespace!r} only; agents use "
+                             f"{others}: run one config per namespace, or leave agents' namespace unset")
         return self
+
+    def namespace_of(self, spec: AgentSpec) -> str:
+        return spec.namespace or self.namespace
+
+    def label(self, spec: AgentSpec) -> str:
+        """How the launcher names an agent: its name, prefixed by its namespace when not the config's."""
+        namespace = self.namespace_of(spec)
+        return spec.name if namespace == self.namespace else f"{namespace}/{spec.name}"
 
 
 def import_class(path: str) -> type:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 import multiprocessing
 import os
@@ -125,6 +126,60 @@ class ProcessRunner:
             await asyncio.to_thread(proc.join, 1.0)
 
 
+def group_process_main(specs_json: list[str], contexts_json: list[str], log_level: int) -> None:
+    """Entry point of a spawned process that serves several agents (``launch.processes = "namespace"``)."""
+    logging.basicConfig(level=log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s",
+                        stream=sys.stderr)
+    specs = [AgentSpec.model_validate_json(s) for s in specs_json]
+    members = [(spec, import_class(spec.cls), AgentContext.model_validate_json(c),
+                validate_agent_params(spec, "<launcher>", 0)) for spec, c in zip(specs, contexts_json)]
+
+    async def main() -> None:
+        task = asyncio.current_task()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.add_signal_handler(sig, task.cancel)
+        with contextlib.suppress(asyncio.CancelledError):
+            await serve_group(members)
+
+    asyncio.run(main())
+
+
+async def serve_group(members: list[tuple[AgentSpec, type, AgentContext, object]]) -> None:
+    """Serve agents side by side until those that end the run (else all) finish; one failure
+    cancels the others and is raised, so the supervisor restarts the group."""
+    tasks = {asyncio.create_task(serve_agent(cls, context, params), name=f"cil-{spec.name}"): spec
+             for spec, cls, context, params in members}
+    awaited = {t for t, spec in tasks.items() if spec.ends_run} or set(tasks)
+    pending = set(tasks)
+    try:
+        while awaited & pending:
+            done, pending = await asyncio.wait(pending, return_when=asyncio.FIRST_COMPLETED)
+            for finished in done:
+                if not finished.cancelled() and finished.exception() is not None:
+                    raise finished.exception()
+    finally:
+        for task in pending:
+            task.cancel()
+        await asyncio.gather(*pending, return_exceptions=True)
+
+
+@dataclass
+class GroupRunner(ProcessRunner):
+    """The agents of one namespace (one robot) as tasks of one spawned process."""
+
+    members: tuple[tuple[AgentSpec, AgentContext], ...] = ()
+
+    def start(self) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self.process = ctx.Process(
+            target=group_process_main, name=f"cil-{self.context.namespace}", daemon=False,
+            args=([spec.model_dump_json(by_alias=True) for spec, _ in self.members],
+                  [context.model_dump_json() for _, context in self.members],
+                  logging.getLogger().getEffectiveLevel()))
+        self.process.start()
+
+
 @dataclass
 class TaskRunner:
     """An agent as a task of the launcher's own loop (``launch.processes = "single"``)."""
@@ -166,6 +221,8 @@ class TaskRunner:
 @dataclass
 class _Slot:
     runner: Runner
+    restart: bool = True  # restart it when it crashes (every agent in it allows that)
+    ends_run: bool = False  # it holds an agent marked ends_run
     restarts: int = 0
     restart_at: float | None = None
     state: str = "starting"  # starting | running | finished | failed | restarting
@@ -191,6 +248,7 @@ class Launcher:
         self._stop_reason: str | None = None
         self._stopping = asyncio.Event()
         self.slots: dict[str, _Slot] = {}
+        self.slot_of: dict[str, _Slot] = {}  # each agent's label -> the slot that runs it
 
     def request_stop(self, reason: str) -> None:
         if self._stop_reason is None:
@@ -207,8 +265,11 @@ class Launcher:
         session = await asyncio.to_thread(open_session, router_settings)
         bus = Bus(session, cfg.namespace, "launcher")
         rerun_settings, server, recorder = cfg.rerun, None, None
+        buses = [bus] + [Bus(session, ns, "launcher") for ns in sorted(  # presence in each robot's namespace
+            {cfg.namespace_of(a) for a in cfg.agents} - {cfg.namespace})]
         try:
-            bus.watch_agents(self._on_presence)
+            for watcher in buses:
+                watcher.watch_agents(functools.partial(self._on_presence, watcher.namespace))
             self.out(f"bus: {', '.join(self.endpoints)}  namespace: {cfg.namespace}  run folder: {self.run_dir}")
             if cfg.record.enabled:  # on the router's own session, before any agent exists: nothing is missed
                 recorder = Recorder(session, cfg.namespace, self.run_dir / cfg.record.path, cfg.record,
@@ -222,22 +283,36 @@ class Launcher:
                 self.out(f"rerun: serving on {cfg.rerun.serve_bind}:{cfg.rerun.serve_port} until the run ends "
                          f"(open it with: rerun {url})")
             settings = agent_settings(cfg.zenoh, self.endpoints)
+            groups: dict[str, list[tuple[AgentSpec, AgentContext]]] = {}
             for spec in cfg.agents:
                 zenoh_settings = settings
                 if users:  # through the router, so that its access control sees every message
                     zenoh_settings = settings.model_copy(update={
                         "mode": "client", "extra": {**settings.extra, **self._agent_security(spec, users)}})
-                context = AgentContext(name=spec.name, cls_path=spec.cls, namespace=cfg.namespace, zenoh=zenoh_settings,
-                                       rerun=rerun_settings, run_dir=self.run_dir, run_id=self.run_dir.name)
-                runner_cls = ProcessRunner if cfg.launch.processes == "separate" else TaskRunner
-                slot = _Slot(runner_cls(spec, context))
-                self.slots[spec.name] = slot
-                slot.runner.start()
+                namespace = cfg.namespace_of(spec)
+                run_dir = self.run_dir if namespace == cfg.namespace else self.run_dir / namespace
+                context = AgentContext(name=spec.name, cls_path=spec.cls, namespace=namespace, zenoh=zenoh_settings,
+                                       rerun=rerun_settings, run_dir=run_dir, run_id=self.run_dir.name)
+                group = namespace if cfg.launch.processes == "namespace" else cfg.label(spec)
+                groups.setdefault(group, []).append((spec, context))
+            for label, members in groups.items():
+                spec, context = members[0]
+                if cfg.launch.processes == "namespace":
+                    runner: Runner = GroupRunner(spec, context, members=tuple(members))
+                else:
+                    runner = (ProcessRunner if cfg.launch.processes == "separate" else TaskRunner)(spec, context)
+                slot = self.slots[label] = _Slot(runner, restart=all(s.restart for s, _ in members),
+                                                 ends_run=any(s.ends_run for s, _ in members))
+                self.slot_of.update({cfg.label(s): slot for s, _ in members})
+                Path(context.run_dir).mkdir(parents=True, exist_ok=True)
+                runner.start()
             return await self._supervise()
         finally:
             await self._stop_all()
             if recorder is not None:
                 self.out((await asyncio.to_thread(recorder.stop)).line())
+            for watcher in buses[1:]:
+                await watcher.close()
             await bus.close()
             await asyncio.to_thread(session.close)
             if cfg.rerun.sink == "save":
@@ -281,8 +356,10 @@ class Launcher:
                                    mutual=mutual))
         return extra
 
-    async def _on_presence(self, name: str, alive: bool) -> None:
-        slot = self.slots.get(name)
+    async def _on_presence(self, namespace: str, name: str, alive: bool) -> None:
+        if namespace != self.config.namespace:
+            name = f"{namespace}/{name}"
+        slot = self.slot_of.get(name)
         if alive:
             if slot is not None:
                 slot.state = "running"
@@ -294,7 +371,7 @@ class Launcher:
     async def _supervise(self) -> LaunchResult:
         cfg = self.config
         started = time.monotonic()
-        enders = [s.name for s in cfg.agents if s.ends_run]
+        enders = [label for label, slot in self.slots.items() if slot.ends_run]
         while not self._stopping.is_set():
             now = time.monotonic()
             if cfg.launch.max_run_s is not None and now - started > cfg.launch.max_run_s:
@@ -315,7 +392,7 @@ class Launcher:
                     self.out(f"finished: {name}")
                     continue
                 policy = cfg.launch.restart
-                if slot.runner.spec.restart and slot.restarts < policy.max_restarts:
+                if slot.restart and slot.restarts < policy.max_restarts:
                     delay = min(policy.backoff_s * 2 ** slot.restarts, policy.backoff_max_s)
                     slot.restarts += 1
                     slot.state, slot.restart_at = "restarting", now + delay

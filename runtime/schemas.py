@@ -224,6 +224,20 @@ class EpisodeMark(Message):
     demos: int = Field(ge=0, description="demonstrations in the episode")
 
 
+class TeachingProgress(Message):
+    """A teacher that holds before the test phase says it has taught an episode's training set."""
+
+    episode: str
+    stage: Literal["trained"] = "trained"
+    taught: int = Field(ge=0, description="training demonstrations it gave")
+
+
+class ResumeRequest(Message):
+    """Let a teacher that holds (``hold_before_test``) go on with the episode's test phase."""
+
+    episode: str
+
+
 class EvalLabel(Message):
     """Ground truth of a demonstration; only evaluation reads it, never the learning side."""
 
@@ -413,6 +427,10 @@ class Keys:
                                  "begin/end of each demonstration")
     EPISODES: ClassVar = Topic("teacher/episodes", EpisodeMark, Delivery.LOSSLESS, 256,
                                "begin/end of each teaching episode (fold)", durable=True)
+    TEACHING_PROGRESS: ClassVar = Topic("teacher/progress", TeachingProgress, Delivery.LOSSLESS, 256,
+                                        "a holding teacher has taught an episode's training set", durable=True)
+    TEACHER_RESUME: ClassVar = Service("teacher/resume", ResumeRequest, Empty,
+                                       "let a holding teacher go on with the test phase")
     EVAL_LABELS: ClassVar = Topic("eval/labels", EvalLabel, Delivery.LOSSLESS, 4096,
                                   "ground truth, read only by evaluation", durable=True)
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from agents.evaluator.folds import fold_result
+from experiment.folds import fold_result
 from experiment.summary import summarise
 from behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
 from runtime.agent import Agent

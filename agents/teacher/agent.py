@@ -16,13 +16,14 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from agents.teacher.schedule import Episode, Lesson, build_schedule, dataset_labels
+from agents.teacher.schedule import Episode, Lesson, build_schedule, dataset_labels, only_training_of
 from behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
 from behaviours.dataset import DemoDataset
 from behaviours.gestures import draw_variation
 from runtime.agent import Agent
-from runtime.schemas import (DemoMark, EpisodeMark, EpisodeReport, EvalLabel, HandPathCommand,
-                             JointTrajectoryCommand, Keys, MotionStatus, RecognitionScore, DemonstrationEvent)
+from runtime.schemas import (DemoMark, DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, EvalLabel,
+                             HandPathCommand, JointTrajectoryCommand, Keys, MotionStatus, RecognitionScore,
+                             ResumeRequest, TeachingProgress)
 from runtime.wire import NDArray
 from sim.recording import demo_rng, guidance_path, start_posture
 
@@ -52,6 +53,13 @@ class TeacherParams(BaseModel):
     lesson_retries: int = Field(default=3, ge=0, description="times a lesson is performed again before giving up")
     episode_timeout_s: float = Field(default=120.0, gt=0)
     id_prefix: str = Field(default="", description="prefix of demonstration ids (a second teacher uses its own)")
+    teach: list[str] | None = Field(
+        default=None, description="concepts (names, e.g. anger) whose training demonstrations this teacher gives; "
+        "default all. The held-out fold is demonstrated whole, so robots taught different concepts share one test")
+    hold_before_test: bool = Field(
+        default=False, description="after an episode's training set, say so on teacher/progress and wait for "
+        "teacher/resume before the test phase (a fleet exchanges concepts meanwhile)")
+    hold_timeout_s: float = Field(default=600.0, gt=0, description="wait this long for teacher/resume")
     announce_episodes: bool = Field(
         default=True, description="mark episode begin/end (the memory starts afresh at each); an attached "
         "second teacher sets false to teach into the memory as it is")
@@ -62,12 +70,16 @@ class TeacherParams(BaseModel):
             raise ValueError("source = 'replay' needs dataset = '<file written by cil record-demos>'")
         if self.fold is not None and self.fold >= self.folds:
             raise ValueError(f"fold must be < folds ({self.folds}), got {self.fold}")
+        if self.hold_before_test and not self.announce_episodes:
+            raise ValueError("hold_before_test needs announce_episodes = true (the hold is per episode)")
         return self
 
 
 class TeacherAgent(Agent):
     Params = TeacherParams
-    publishes = (Keys.EVAL_LABELS, Keys.HAND_PATH, Keys.JOINT_TRAJECTORY, Keys.DEMO_MARKS, Keys.EPISODES)
+    publishes = (Keys.EVAL_LABELS, Keys.HAND_PATH, Keys.JOINT_TRAJECTORY, Keys.DEMO_MARKS, Keys.EPISODES,
+                 Keys.TEACHING_PROGRESS)
+    serves = (Keys.TEACHER_RESUME,)
     subscribes = (Keys.MOTION, Keys.SCORES, Keys.DEMONSTRATIONS, Keys.EPISODE_REPORTS)
     params: TeacherParams
 
@@ -86,11 +98,18 @@ class TeacherAgent(Agent):
             labels = dataset_labels(actions, p.per_action)
         self.episodes = build_schedule(labels, protocol=p.protocol, folds=p.folds, fold=p.fold,
                                        seed=p.seed if p.order_seed is None else p.order_seed, id_prefix=p.id_prefix)
+        if p.teach is not None:
+            unknown = sorted(set(p.teach) - {e.name for e in table.concept})
+            if unknown:
+                raise ValueError(f"teach: concepts {unknown} are not in the concept table {p.concept_table}")
+            self.episodes = only_training_of(self.episodes, {a for a in table.actions if table.concept_of(a) in p.teach})
+        self._resumed: set[str] = set()
         self._waiters: dict[tuple[str, str], asyncio.Future] = {}
         self.bus.subscribe(Keys.MOTION, self._on_motion)
         self.bus.subscribe(Keys.SCORES, self._on_score)
         self.bus.subscribe(Keys.DEMONSTRATIONS, self._on_demonstration)
         self.bus.subscribe(Keys.EPISODE_REPORTS, self._on_report)
+        self.bus.serve(Keys.TEACHER_RESUME, self._on_resume)
 
     # ---- outcomes the teacher waits for, keyed by (kind, id)
     def _resolve(self, kind: str, ident: str, value: object) -> None:
@@ -109,6 +128,23 @@ class TeacherAgent(Agent):
 
     async def _on_report(self, msg: EpisodeReport) -> None:
         self._resolve("episode", msg.episode, msg)
+
+    async def _on_resume(self, request: ResumeRequest) -> Empty:
+        self._resumed.add(request.episode)
+        self._resolve("resume", request.episode, request)
+        return Empty()
+
+    async def _hold(self, episode: Episode) -> None:
+        """Say the training set is taught; wait until someone lets the test phase begin."""
+        resumed = self._expect("resume", episode.name)
+        taught = sum(lesson.learn for lesson in episode.lessons)
+        self.bus.publish(Keys.TEACHING_PROGRESS, TeachingProgress(episode=episode.name, taught=taught))
+        self.log.info("%s: %d training demonstrations taught; holding until teacher/resume", episode.name, taught)
+        if episode.name not in self._resumed:
+            try:
+                await self._await(resumed, self.params.hold_timeout_s, f"teacher/resume for {episode.name}")
+            except TimeoutError as exc:
+                raise RuntimeError(str(exc)) from exc
 
     def _expect(self, kind: str, ident: str) -> asyncio.Future:
         future = asyncio.get_running_loop().create_future()
@@ -145,7 +181,11 @@ class TeacherAgent(Agent):
         if p.announce_episodes:
             self.bus.publish(Keys.EPISODES, EpisodeMark(episode=episode.name, phase="begin",
                                                         demos=len(episode.lessons)))
+        held = False
         for number, lesson in enumerate(episode.lessons, 1):
+            if p.hold_before_test and not lesson.learn and not held:
+                await self._hold(episode)
+                held = True
             await self._teach(episode.name, lesson)
             if number % 20 == 0 or number == len(episode.lessons):
                 self.log.info("%s: %d/%d demonstrations", episode.name, number, len(episode.lessons))

@@ -58,3 +58,10 @@ def build_schedule(labels: tuple[tuple[str, int], ...], *, protocol: str, folds:
         episodes.append(Episode(name, tuple(_lessons(name, labels, plan.train_order, True)
                                             + _lessons(name, labels, plan.test, False))))
     return tuple(episodes)
+
+
+def only_training_of(episodes: tuple[Episode, ...], actions: set[str]) -> tuple[Episode, ...]:
+    """The same episodes teaching only ``actions``' training demonstrations; every held-out one stays
+    (a fleet's robots are each taught some concepts and all tested on one fold)."""
+    return tuple(Episode(e.name, tuple(lesson for lesson in e.lessons if not lesson.learn or lesson.action in actions))
+                 for e in episodes)

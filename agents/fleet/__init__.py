@@ -1,0 +1,1 @@
+"""Fleet coordinator: robots taught different concepts exchange them, then all are tested."""
