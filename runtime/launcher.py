@@ -121,7 +121,7 @@ class ProcessRunner:
         while proc.exitcode is None and time.monotonic() < deadline:
             await asyncio.sleep(_POLL_S)
         if proc.exitcode is None:
-            log.warning("%s did not stop within %.1f s: killing it", self.spec.name, timeout)
+            log.warning("%s did not stop within %.1f s: killing it", self.process.name.removeprefix("cil-"), timeout)
             proc.kill()
             await asyncio.to_thread(proc.join, 1.0)
 
