@@ -18,6 +18,7 @@ from behaviours.concepts import ConceptTable, default_concept_table
 from behaviours.protocol import fold_plan
 from runtime.schemas import Keys, MemoryState, SnapshotReply, Empty
 from sim.recording import record_dataset
+from tests.support.ids import assert_opaque
 from tests.support.processes import CilProcess
 from tests.test_runtime_launch import Client
 
@@ -144,6 +145,9 @@ def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_pa
     assert fold["accuracy"] == 1.0 and fold["n_test"] == len(ACTIONS) * PER_ACTION // FOLDS
     assert live["regeneration_success_rate"] == 1.0
     assert set(fold["regeneration"]) == {"anger", "unhappiness", "love"}
+    table = default_concept_table()
+    assert_opaque([r["command_id"] for r in fold["regeneration"].values()],
+                  [(c, next(e.effect for e in table.concept if e.name == c)) for c in fold["regeneration"]])
     assert {k: v for k, v in fold["prototypes_per_concept"].items() if v} and fold["ltm_size"] >= 1
     for name in ("report.md", "fig4_scores.png", "fig5_protosymbols.png", "memory/CURRENT", "memory-fold1.npz",
                  "recording.rrd"):
@@ -158,7 +162,6 @@ def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_pa
     assert fold["scores"] == offline["scores"]
     assert (fold["wm_size"], fold["ltm_size"], fold["accuracy"]) == (
         offline["wm_size"], offline["ltm_size"], offline["accuracy"])
-    table = default_concept_table()
     assert {table.entry_for_effect(e).name: n for e, n in offline["prototypes_per_effect"].items()} == {
         c: n for c, n in fold["prototypes_per_concept"].items() if c in {"anger", "unhappiness", "love"}}
 

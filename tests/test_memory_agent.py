@@ -1,5 +1,7 @@
 """The memory agent over Zenoh: learns in order while consolidating in the background, equals
-the offline fold, answers while it clusters, reports unknown effects, restores its snapshot."""
+the offline fold score for score (each against the memory of the demonstrations before it, even
+when consolidation is slow), answers other agents at once while it clusters, reports unknown
+effects, restores its snapshot."""
 
 from __future__ import annotations
 
@@ -97,8 +99,41 @@ async def test_burst_of_demonstrations_learned_in_order_equals_offline(agents, d
     assert sum(s.score == 1 for s in test_scores) / len(test_scores) == offline["accuracy"]
     unknown = next(s for s in feeder.scores if s.demo_id == "unknown")
     assert unknown.score == 0 and not unknown.learned
-    train_ids = [s.demo_id for s in feeder.scores if s.demo_id.startswith("train-")]
-    assert train_ids == [f"train-{k}" for k in range(len(plan.train_order))]  # in order, none lost
+    train = [s for s in feeder.scores if s.demo_id.startswith("train-")]
+    assert [s.demo_id for s in train] == [f"train-{k}" for k in range(len(plan.train_order))]  # in order, none lost
+    assert [s.score for s in train] == offline["scores"]  # a burst queued behind consolidations scores as offline
+
+
+async def test_slow_consolidation_keeps_scores_exact_and_replies_prompt(agents, dataset, tmp_path):
+    """Demonstration n is scored against the memory of 1..n-1 however long consolidating takes,
+    while recognize requests are answered at once from the last settled memory."""
+    delay = 1.5
+    memory_params = MemoryAgent.Params(regenerate=False, snapshot=tmp_path / "mem", consolidation_delay_s=delay)
+    await agents.start(MemoryAgent, "memory", memory_params)
+    feeder = await agents.start(Feeder, "feeder")
+    await asyncio.sleep(0.3)
+    order = [i for i in fold_plan(dataset.action, 5, 0)[0].train_order if dataset.effect[i] in ("angry", "love")][:12]
+    feeder.bus.publish(Keys.EPISODES, EpisodeMark(episode="e1", phase="begin", demos=len(order)))
+    for k, i in enumerate(order):  # a burst: most wait behind a consolidation
+        feeder.send(f"train-{k}", dataset.sequences[i], dataset.effect[i])
+
+    probe = RecognizeRequest(sequence=NDArray.from_numpy(dataset.sequences[order[0]]))
+    latencies = []
+    deadline = time.monotonic() + 120
+    while len(feeder.scores) < len(order):
+        assert time.monotonic() < deadline, f"only {len(feeder.scores)} scores"
+        if feeder.states and feeder.states[-1].consolidating:
+            sent = time.monotonic()
+            reply = await feeder.bus.request(Keys.RECOGNIZE, probe, timeout=delay)
+            latencies.append(time.monotonic() - sent)
+            assert reply.effect is not None
+        await asyncio.sleep(0.05)
+    offline = run_fold(0, [(dataset.sequences[i], dataset.effect[i]) for i in order],
+                       [(dataset.sequences[order[0]], dataset.effect[order[0]])], MemoryParams().model_dump(mode="json"), 0)
+    assert [s.demo_id for s in feeder.scores] == [f"train-{k}" for k in range(len(order))]
+    assert [s.score for s in feeder.scores] == offline["scores"]
+    assert sum(s.consolidating for s in feeder.states) >= 2  # several slow consolidations happened
+    assert len(latencies) >= 5 and max(latencies) < delay / 3, latencies
 
 
 async def test_memory_restores_its_snapshot(agents, dataset, tmp_path):

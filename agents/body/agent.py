@@ -7,7 +7,10 @@ stamped with the body's own clock (its start time + sample count / rate), and ea
 ``MotionStatus`` begin/end carrying the stamps of its first and last sample.
 
 ``time_scale`` paces the publication against the wall clock: 0 runs in lockstep (as fast as
-the physics goes; the recorded sequences are the same at any pace), 1 is real time.
+the physics goes; the recorded sequences are the same at any pace), 1 is real time. Between
+motions the clock runs with the wall clock, as a real robot's does: a third agent that stamps
+what it shows by the body's time (the last stamp it saw plus the time since) then stamps it
+between the motion it answers and the next one.
 """
 
 from __future__ import annotations
@@ -67,6 +70,7 @@ class BodyAgent(Agent):
         self.clock_file = Path(self.context.run_dir) / f"{self.name}.clock"
         saved = float(self.clock_file.read_text()) if self.clock_file.exists() else 0.0
         self.clock_origin = max(time.time(), saved + 1.0)
+        self.idle_since: float | None = time.monotonic()  # None while a motion or caress runs
         self.commands: asyncio.Queue[Command] = asyncio.Queue()
         self.bus.subscribe(Keys.HAND_PATH, self._enqueue)
         self.bus.subscribe(Keys.JOINT_TRAJECTORY, self._enqueue)
@@ -91,7 +95,17 @@ class BodyAgent(Agent):
 
     @property
     def stamp(self) -> float:
-        return self.clock_origin + self.seq / self.params.rate_hz
+        idle = 0.0 if self.idle_since is None else time.monotonic() - self.idle_since
+        return self.clock_origin + self.seq / self.params.rate_hz + idle
+
+    def _wake(self) -> None:
+        """A motion starts: the time spent idle joins the clock, which then counts samples."""
+        if self.idle_since is not None:
+            self.clock_origin += time.monotonic() - self.idle_since
+            self.idle_since = None
+
+    def _rest(self) -> None:
+        self.idle_since = time.monotonic()
 
     async def run(self) -> None:
         while True:
@@ -135,6 +149,7 @@ class BodyAgent(Agent):
         except ValueError as exc:
             self._refuse(command, exc)
             return
+        self._wake()
         first = self.stamp
         wall0 = time.monotonic()
         frames = 0
@@ -148,6 +163,7 @@ class BodyAgent(Agent):
                 await self._pace(wall0, last - first)
         self.bus.publish(Keys.MOTION, MotionStatus(command_id=command.command_id, phase="end", stamp=last,
                                                    kind=kind, by=by, frames=frames))
+        self._rest()
         self._save_clock()
 
     def _save_clock(self) -> None:
@@ -191,11 +207,14 @@ class BodyAgent(Agent):
 
     async def _caress(self, request: TouchRequest) -> None:
         pressed = False
-        for angles, hand, touching in await self.offload(self._caress_samples, request):
+        samples = await self.offload(self._caress_samples, request)
+        self._wake()
+        for angles, hand, touching in samples:
             if touching != pressed:
                 pressed = touching
                 self.bus.publish(Keys.TACTILE, TactileEvent(stamp=self.stamp, pressed=pressed))
             self._publish_state(angles, hand)
         if pressed:
             self.bus.publish(Keys.TACTILE, TactileEvent(stamp=self.stamp, pressed=False))
+        self._rest()
         self._save_clock()

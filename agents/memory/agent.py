@@ -1,11 +1,12 @@
 """Memory agent: the concept memory on the bus, learning in order, consolidating in the background.
 
 Each demonstration event is first recognised (the paper's +1/-1 score, published), then
-learned. Learning is strictly in arrival order on the ``learn`` lane, and a consolidation
-(clustering a concept's HMMs) runs there on a copy of the memory while the loop keeps
-recognising new demonstrations and answering requests against the last settled memory; the
-learned state replaces it only when the work is done. So the memory ends up exactly as the
-offline experiment's, demonstration for demonstration, while nothing waits on a clustering.
+learned, strictly in arrival order: the score of training demonstration n is always computed
+against the memory that has learned demonstrations 1..n-1, exactly the paper's learning curve
+and the offline experiment's, however long a consolidation takes. Learning and consolidation
+(clustering a concept's HMMs) run on the ``learn`` lane on a copy of the memory, while the loop
+answers other agents' requests (``memory/recognize``, ``memory/generate``) at once from the last
+settled memory; the learned state replaces it only when the work is done.
 
 Held-out demonstrations (``learn = false``) are recognised once everything before them is
 learned, as the offline experiment classifies its test fold with the final memory.
@@ -19,6 +20,8 @@ from __future__ import annotations
 
 import asyncio
 import json
+import time
+import zlib
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,11 +38,14 @@ from agents.memory.params import PRESETS, MemoryParams
 from agents.memory.snapshots import SnapshotStore
 from runtime.agent import Agent
 from runtime.bus import RequestError
+from runtime.ids import opaque_ids
 from runtime.schemas import (ConceptState, DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, ExportReply,
                              ExportRequest, GenerateReply, GenerateRequest, ImportReply, ImportRequest,
                              JointTrajectoryCommand, Keys, MemoryState, RecognitionScore, RecognizeReply,
                              RecognizeRequest, RegenerationResult, SnapshotReply)
 from runtime.wire import NDArray
+
+_COMMAND_ID_STREAM = 15  # seeds the regeneration command ids apart from the memory's own draws
 
 
 class MemoryAgentParams(BaseModel):
@@ -59,6 +65,9 @@ class MemoryAgentParams(BaseModel):
     max_frames: int = Field(default=5000, ge=1, description="longer sequences are refused (100 s at 50 Hz)")
     max_dims: int = Field(default=16, ge=1, description="sequences with more columns are refused")
     transfer_timeout_s: float = Field(default=30.0, gt=0, description="wait for another robot's export")
+    consolidation_delay_s: float = Field(
+        default=0.0, ge=0, le=60, description="test hook: every consolidation takes this much longer (a slow "
+        "machine); scores and replies must not change")
 
     @model_validator(mode="before")
     @classmethod
@@ -122,7 +131,6 @@ class MemoryAgent(Agent):
         #: restart) is answered, not learned twice. Append-only, beside the snapshots.
         self.ledger = Ledger(self.snapshots.folder / "ledger.jsonl")
         self.queued: set[str] = set()
-        self.scored: dict[str, RecognitionScore] = {}  # scored on arrival, not yet learned
         self.episode = "default"
         self.demonstrations = 0
         self.last_event = "started"
@@ -173,19 +181,15 @@ class MemoryAgent(Agent):
             return  # a second copy of one still waiting to be learned
         self.queued.add(event.demo_id)
         self.joints = self.joints or tuple(event.joints)
-        if event.learn:
-            self.scored[event.demo_id] = await self._score(event, x, self.memory, learned=event.effect is not None)
-            await self.work.put(_Learn(event, x))
-        else:
-            await self.work.put(_Test(event, x))
+        await self.work.put(_Learn(event, x) if event.learn else _Test(event, x))
 
     async def _on_episode(self, mark: EpisodeMark) -> None:
         if f"{mark.episode}:{mark.phase}" not in self.ledger.marks:
             await self.work.put(_Episode(mark))
 
-    async def _score(self, event: DemonstrationEvent, x: np.ndarray, memory: ConceptMemory,
-                     learned: bool) -> RecognitionScore:
-        rec = await self.offload(memory.recognize, x, lane="recognize")
+    async def _score(self, event: DemonstrationEvent, x: np.ndarray, learned: bool) -> RecognitionScore:
+        """Recognise ``event`` with the memory as it stands after everything queued before it."""
+        rec = await self.offload(self.memory.recognize, x, lane="recognize")
         score = 0 if event.effect is None else (1 if rec.effect == event.effect else -1)
         message = RecognitionScore(
             demo_id=event.demo_id, episode=event.episode, predicted=rec.effect, effect=event.effect, score=score,
@@ -201,10 +205,11 @@ class MemoryAgent(Agent):
         while True:
             item = await self.work.get()
             if isinstance(item, _Learn):
+                score = await self._score(item.event, item.x, learned=item.event.effect is not None)
                 await self._learn(item.event, item.x)
-                await self._done(item.event.demo_id, self.scored.pop(item.event.demo_id))
+                await self._done(item.event.demo_id, score)
             elif isinstance(item, _Test):
-                await self._done(item.event.demo_id, await self._score(item.event, item.x, self.memory, learned=False))
+                await self._done(item.event.demo_id, await self._score(item.event, item.x, learned=False))
             elif isinstance(item, _Job):
                 await self._answer(item)
                 if not item.changes_memory:
@@ -240,7 +245,7 @@ class MemoryAgent(Agent):
             self.consolidating = True
             self._publish_state()
             consolidator = learner.copy()
-            outcome = await self.offload(consolidator.consolidate, event.effect, lane="learn")
+            outcome = await self.offload(self._consolidate, consolidator, event.effect, lane="learn")
             self.memory = consolidator
             self.consolidating = False
             formed = len(outcome.formed) if outcome is not None else 0
@@ -250,6 +255,11 @@ class MemoryAgent(Agent):
                 viz.log_protosymbols(self.rerun, self.step, distances.effects, distances.distances,
                                      list(self.memory.effects))
         self._publish_state()
+
+    def _consolidate(self, memory: ConceptMemory, effect: str) -> ConsolidationResult | None:
+        """On the learn lane: cluster ``effect``'s models (after the test hook's delay, if set)."""
+        time.sleep(self.params.consolidation_delay_s)
+        return memory.consolidate(effect)
 
     async def _answer(self, job: _Job) -> None:
         try:
@@ -293,8 +303,10 @@ class MemoryAgent(Agent):
     async def _end_episode(self, mark: EpisodeMark) -> None:
         results = []
         if self.params.regenerate:
-            for effect in self.memory.effects:
-                results.append(await self._regenerate(mark.episode, effect))
+            effects = self.memory.effects
+            rng = np.random.default_rng([self.params.seed, _COMMAND_ID_STREAM, zlib.crc32(mark.episode.encode())])
+            for effect, command_id in zip(effects, opaque_ids(rng, len(effects))):
+                results.append(await self._regenerate(mark.episode, effect, command_id))
         if self.rerun is not None:
             await self._log_prototype_motions(mark.episode)
         distances = await self.offload(self.memory.prototype_distances, lane="learn")
@@ -316,12 +328,13 @@ class MemoryAgent(Agent):
                 viz.log_generated(self.rerun, f"memory/prototypes/{episode}/{effect}/p{k}", self.joints, motion,
                                   self.params.rate_hz)
 
-    async def _regenerate(self, episode: str, effect: str) -> RegenerationResult:
-        """Perform a motion generated for ``effect``; the reaction it gets is what it produced."""
+    async def _regenerate(self, episode: str, effect: str, command_id: str) -> RegenerationResult:
+        """Perform a motion generated for ``effect`` under the opaque ``command_id`` (drawn from
+        the seed and the episode: the same ids if a restarted memory performs them again); the
+        reaction it gets is what it produced."""
         motion = await self.offload(self.memory.generate, effect, lane="learn")
         if self.rerun is not None:
             viz.log_generated(self.rerun, f"memory/generated/{effect}", self.joints, motion, self.params.rate_hz)
-        command_id = f"{episode}-regen-{effect}"
         seen = asyncio.get_running_loop().create_future()
         self._self_motions[command_id] = seen
         self.bus.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(

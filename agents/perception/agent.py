@@ -71,7 +71,7 @@ class PerceptionAgent(Agent):
             seed=p.gallery_seed, per_expression=p.per_expression, n_components=p.n_components))
         self.segmenter = DemoSegmenter(SegmenterParams(history_frames=p.history_frames))
         self.pending: dict[str, _Pending] = {}
-        self.matcher = EffectMatcher()
+        self.matcher = EffectMatcher(p.window_s)
         self.joints: tuple[str, ...] = ()
         self.bus.subscribe(Keys.JOINT_STATES, self._on_joint_state, delivery=Delivery.LOSSLESS, depth=100_000)
         self.bus.subscribe(Keys.DEMO_MARKS, self._on_mark)

@@ -1,11 +1,14 @@
 """Which demonstration a reaction answers: attribution by time, not by arrival order.
 
-A reaction seen at stamp ``s`` (a face in the view, a touch on the head; stamped by the body's
-clock, like the joint states) answers the latest demonstration that began at or before ``s``,
-provided that demonstration had ended by ``s``. Everything else is discarded: a reaction to a
-demonstration that was already published (it came too late), or one seen while no demonstration
-had ended. Marks and reactions travel on different keys, so either may arrive first: evidence
-waits until the end mark of the demonstration it may belong to arrives.
+A reaction seen at stamp ``s`` (a face in the view, a touch on the head; stamped with the time
+it was captured on the body's clock, like the joint states) answers the demonstration whose end
+most recently precedes it, provided that end is at most ``window_s`` before ``s``: the third
+agent reacts after a human's delay, when the robot may already be busy with something else, so
+a robot with a real camera can only go by when it saw what. Everything else is discarded: a
+reaction to a demonstration that was already published (it came too late), one further than
+``window_s`` from any end, or one seen before any demonstration had ended. Marks and reactions
+travel on different keys, so either may arrive first: evidence waits while a demonstration
+that began before it has not reported its end (that end may precede the evidence).
 
 Without this, one late reaction (a loaded machine, a slow third agent) shifts every later
 effect by one demonstration. Pure state machine: no clock, no I/O.
@@ -42,7 +45,10 @@ class EffectMatcher:
     (several views of one face) and closes the demonstration once it has decided.
     """
 
-    def __init__(self, history: int = 64) -> None:
+    def __init__(self, window_s: float, history: int = 64) -> None:
+        if window_s <= 0:
+            raise ValueError(f"window_s must be > 0, got {window_s}")
+        self.window_s = float(window_s)
         self._demos: deque[_Demo] = deque(maxlen=history)  # by begin stamp
         self._evidence: list[tuple[float, str, float]] = []
 
@@ -71,25 +77,26 @@ class EffectMatcher:
                 return demo
         raise ValueError(f"demonstration {demo_id!r} never began")
 
-    def _answers(self, stamp: float) -> _Demo | None:
-        """The latest demonstration begun at or before ``stamp``."""
-        latest = None
-        for demo in self._demos:
-            if demo.begin <= stamp and (latest is None or demo.begin >= latest.begin):
-                latest = demo
-        return latest
+    def _owner(self, stamp: float) -> _Demo | None:
+        """The demonstration whose end latest precedes ``stamp``, if within the window."""
+        ended = [d for d in self._demos if d.end is not None and d.end <= stamp]
+        owner = max(ended, key=lambda d: d.end, default=None)
+        return owner if owner is not None and stamp - owner.end <= self.window_s else None
+
+    def _end_pending(self, stamp: float) -> bool:
+        """Whether the last demonstration begun by ``stamp`` has yet to report its end (the
+        body performs one motion at a time, so only that end can still fall before it)."""
+        begun = [d for d in self._demos if d.begin <= stamp]
+        return bool(begun) and max(begun, key=lambda d: d.begin).end is None
 
     def _match(self) -> list[Attribution]:
         decided: list[Attribution] = []
         waiting = []
         for stamp, effect, confidence in self._evidence:
-            demo = self._answers(stamp)
-            if demo is None or demo.closed:
-                continue  # nobody to answer, or too late: dropped
-            if demo.end is None:
-                waiting.append((stamp, effect, confidence))  # its end mark may still come
-            elif demo.end <= stamp:
+            if self._end_pending(stamp):
+                waiting.append((stamp, effect, confidence))
+            elif (demo := self._owner(stamp)) is not None and not demo.closed:
                 decided.append(Attribution(demo.demo_id, effect, confidence))
-            # stamp inside the demonstration (before its end): a reaction to something else
+            # else: nobody to answer, too late, or out of every window: dropped
         self._evidence = waiting
         return decided

@@ -5,14 +5,22 @@ robot's own motions alike: it is told nothing), names the action with its own ge
 (DTW over hand paths, ``action_recognizer``), and reacts: a facial expression the robot sees in
 its view, or a caress on the robot's head tactile sensor. It never reads the robot's memory nor
 the teacher's evaluation key.
+
+It reacts with a human's timing: after a delay drawn per reaction (``delay_s``), and every face
+frame it shows carries the time it was captured on the body's clock, which it knows only from
+what it sees (the latest joint state or motion stamp, plus the wall time elapsed since), never
+the stamp of the motion it answers. So the robot must attribute reactions by time, as it would
+with a real camera.
 """
 
 from __future__ import annotations
 
+import asyncio
+import time
 from pathlib import Path
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from signals.segmenter import DemoSegmenter, Segment, SegmenterParams
 from agents.responder.action_recognizer import ActionRecogniser, ActionRecognitionParams
@@ -39,6 +47,18 @@ class ResponderParams(BaseModel):
     frames_per_reaction: int = Field(default=4, ge=1, le=30, description="views of the face after an action")
     caress_s: float = Field(default=1.6, gt=0, le=10, description="how long a caress lasts")
     history_frames: int = Field(default=2000, ge=10)
+    delay_s: tuple[float, float] = Field(
+        default=(0.3, 1.2), description="a reaction comes after a delay drawn uniformly from [low, high] s, "
+        "per reaction; (0, 0) reacts at once")
+    delay_seed: int = Field(default=5000, description="seed of the reaction delays")
+
+    @field_validator("delay_s")
+    @classmethod
+    def _delay_range(cls, value: tuple[float, float]) -> tuple[float, float]:
+        low, high = value
+        if not 0 <= low <= high <= 60:
+            raise ValueError(f"delay_s must be [low, high] with 0 <= low <= high <= 60 s, got {list(value)}")
+        return value
 
 
 class ResponderAgent(Agent):
@@ -55,15 +75,33 @@ class ResponderAgent(Agent):
         self.reactor = Reactor(table, ReactionErrors(p.error_rate, p.missing_share, p.error_seed))
         self.segmenter = DemoSegmenter(SegmenterParams(history_frames=p.history_frames))
         self.reactions = 0
+        self.delays = np.random.default_rng(p.delay_seed)
+        self.clock: tuple[float, float] | None = None  # (latest body stamp seen, monotonic time it came)
+        self.pending: set[asyncio.Task] = set()  # reactions waiting out their delay
         self.bus.subscribe(Keys.JOINT_STATES, self._on_joint_state, delivery=Delivery.LOSSLESS, depth=100_000)
         self.bus.subscribe(Keys.MOTION, self._on_motion)
 
+    async def teardown(self) -> None:
+        for task in self.pending:
+            task.cancel()
+
+    def _saw(self, stamp: float) -> None:
+        if self.clock is None or stamp >= self.clock[0]:
+            self.clock = (stamp, time.monotonic())
+
+    def body_time(self) -> float:
+        """Now on the body's clock, as far as this agent can tell."""
+        stamp, seen = self.clock if self.clock is not None else (0.0, time.monotonic())
+        return stamp + time.monotonic() - seen
+
     async def _on_joint_state(self, msg: JointState) -> None:
         msg.check()
+        self._saw(msg.stamp)
         for segment in self.segmenter.feed_joint_state(msg.stamp, msg.seq, msg.positions):
             await self._react(segment)
 
     async def _on_motion(self, msg: MotionStatus) -> None:
+        self._saw(msg.stamp)
         if msg.phase == "begin":
             self.segmenter.cancel(msg.command_id)  # a motion performed again starts over
             self.segmenter.begin(msg.command_id, msg.stamp)
@@ -71,24 +109,33 @@ class ResponderAgent(Agent):
             await self._react(segment)
 
     async def _react(self, segment: Segment) -> None:
+        """Name the action and decide the reaction now (in motion order: seeded draws stay
+        reproducible); show it after the delay, without holding up the joint stream."""
         motion_id = str(segment.demo_id)
         action, confidence = await self.offload(self.recogniser.recognise, segment.frames)
         reaction = self.reactor.react(action)
-        self.log.debug("%s looks like %s (%.2f): %s", motion_id, action, confidence, reaction)
-        if reaction is None:
-            kind, expression = "none", "neutral"
-        else:
-            kind, expression = reaction[0], reaction[1] or "neutral"
+        delay = float(self.delays.uniform(*self.params.delay_s))
+        self.log.debug("%s looks like %s (%.2f): %s in %.2f s", motion_id, action, confidence, reaction, delay)
+        kind, expression = ("none", "neutral") if reaction is None else (reaction[0], reaction[1] or "neutral")
+        if kind != "caress":
+            self.reactions += 1  # each face shown is a new view of the person: its own seed
+        task = asyncio.get_running_loop().create_task(self._show(motion_id, kind, expression, self.reactions, delay))
+        self.pending.add(task)
+        task.add_done_callback(self.pending.discard)
+
+    async def _show(self, motion_id: str, kind: str, expression: str, view: int, delay: float) -> None:
+        start = time.monotonic()
+        frames = [] if kind == "caress" else await self.offload(self._render, expression, view)
+        await asyncio.sleep(max(0.0, start + delay - time.monotonic()))
         if kind == "caress":
             self.bus.publish(Keys.TOUCH, TouchRequest(duration_s=self.params.caress_s))
-        else:
-            for frame in await self.offload(self._render, expression):
-                self.bus.publish(Keys.SCENE_VIEW, CameraFrame(stamp=segment.end_stamp, source="responder/face",
-                                                              image=Image.from_bgr(frame)))
+        for frame in frames:
+            self.bus.publish(Keys.SCENE_VIEW, CameraFrame(stamp=self.body_time(), source="responder/face",
+                                                          image=Image.from_bgr(frame)))
         self.bus.publish(Keys.REACTIONS, Reaction(motion_id=motion_id, kind=kind, expression=expression))
 
-    def _render(self, expression: str) -> list[np.ndarray]:
+    def _render(self, expression: str, view: int) -> list[np.ndarray]:
+        """The frames of one reaction, drawn while the delay runs."""
         p = self.params
-        self.reactions += 1
-        rng = np.random.default_rng([p.face_seed, self.reactions])
+        rng = np.random.default_rng([p.face_seed, view])
         return [render_view(expression, rng, (p.view_width, p.view_height))[0] for _ in range(p.frames_per_reaction)]
