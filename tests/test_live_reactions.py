@@ -28,6 +28,8 @@ WINDOW_S = 2.0  # on time: <= 0.9 s; late: >= 3.0 s
 
 
 class Watcher(Agent):
+    subscribes = (Keys.DEMONSTRATIONS, Keys.EVAL_LABELS, Keys.DEMO_MARKS, Keys.SCENE_VIEW, Keys.TACTILE)
+
     async def setup(self) -> None:
         self.events: list[DemonstrationEvent] = []
         self.labels: dict[str, str] = {}

@@ -35,6 +35,7 @@ from agents.memory._input import as_sequence
 from agents.memory.ledger import Ledger
 from agents.memory.memory import ConceptMemory
 from agents.memory.params import PRESETS, MemoryParams
+from agents.memory.results import ConsolidationResult
 from agents.memory.snapshots import SnapshotStore
 from runtime.agent import Agent
 from runtime.bus import RequestError
