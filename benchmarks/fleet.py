@@ -12,7 +12,7 @@
    demonstrations learned per second for each N (ratio against N = 1), and every robot is asked to
    recognise a sequence every 0.2 s meanwhile: recognition p99 per robot.
 
-    python benchmarks/fleet.py [--demos 40] [--repeats 5] [--fleet runs/x/fleet.json]
+    python benchmarks/fleet.py [--demos 108] [--repeats 5] [--fleet runs/x/fleet.json]
 
 Last line: one JSON object with transfer_ms, accuracy_min, learn_per_s, recognition_p99_ms, ...
 The machine is shared (2 cores): read medians and ratios.
@@ -39,7 +39,6 @@ from agents.memory import ConceptMemory  # noqa: E402
 from agents.memory.agent import MemoryAgent  # noqa: E402
 from agents.memory.snapshots import SnapshotStore  # noqa: E402
 from behaviours.protocol import fold_plan  # noqa: E402
-from experiment.synthetic import synthetic_dataset  # noqa: E402
 from runtime.agent import AgentContext, open_session, serve_agent  # noqa: E402
 from runtime.bus import Bus  # noqa: E402
 from runtime.config import ZenohSettings, parse_config  # noqa: E402
@@ -51,7 +50,7 @@ JOINTS = ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")
 
 
 def nine_prototype_memory(dataset) -> ConceptMemory:
-    """One fold's training set learned offline: one prototype per action (9) on the synthetic data."""
+    """Fold 1's training set of the simulated NAO's demonstrations, learned offline: 9 prototypes."""
     memory = ConceptMemory(seed=0)
     for i in fold_plan(dataset.action, 5, 0)[0].train_order:
         memory.observe(dataset.sequences[i], dataset.effect[i])
@@ -75,6 +74,7 @@ async def transfer_times(memory: ConceptMemory, repeats: int, tmp: Path) -> dict
         tasks.append(asyncio.create_task(serve_agent(MemoryAgent, context, MemoryAgent.Params(
             snapshot=folder, regenerate=False), ready=ready.set_result)))
         await asyncio.wait_for(ready, 30)
+        await asyncio.sleep(0.5)  # let its queryables reach the router before anyone asks
 
     session = open_session(peer)
     bus = Bus(session, "bench", "bench")
@@ -137,6 +137,8 @@ SCALING_CONFIG = """namespace = "bench"
 listen = ["{endpoint}"]
 [rerun]
 sink = "off"
+[launch]
+shutdown_timeout_s = 10
 {agents}
 """
 ROBOT = """[[agents]]
@@ -216,7 +218,10 @@ async def scaling(n_robots: int, n_demos: int, dataset, tmp: Path) -> dict:
 
 
 async def main_async(args: argparse.Namespace) -> dict:
-    dataset = synthetic_dataset(per_action=15, seed=0)
+    from sim.recording import record_dataset
+
+    print("recording the demonstrations (simulated NAO, 135) ...", flush=True)
+    dataset = record_dataset(per_action=15, seed=0)
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         memory = nine_prototype_memory(dataset)
@@ -247,7 +252,7 @@ async def main_async(args: argparse.Namespace) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--demos", type=int, default=40, help="demonstrations each robot learns in the scaling runs")
+    ap.add_argument("--demos", type=int, default=108, help="demonstrations each robot learns in the scaling runs")
     ap.add_argument("--repeats", type=int, default=5, help="imports timed per variant (median)")
     ap.add_argument("--fleet", type=Path, help="fleet.json of a finished fleet run (default: run the small fleet)")
     args = ap.parse_args()
