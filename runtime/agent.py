@@ -18,7 +18,7 @@ import os
 import signal
 import socket
 import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from concurrent.futures import Executor, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
@@ -162,16 +162,21 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
 def run_agent_process(agent_cls: type[Agent], context: AgentContext, params: BaseModel,
                       ready: Callable[[Agent], None] | None = None) -> None:
     """Serve one agent in this process until it finishes or SIGTERM/SIGINT asks it to stop."""
+    run_until_stopped(lambda: serve_agent(agent_cls, context, params, ready))
 
-    async def main() -> None:
+
+def run_until_stopped(main: Callable[[], Awaitable[None]]) -> None:
+    """Run ``main()`` on a new event loop until it returns or SIGTERM/SIGINT cancels it."""
+
+    async def guarded() -> None:
         task = asyncio.current_task()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, task.cancel)
         with contextlib.suppress(asyncio.CancelledError):
-            await serve_agent(agent_cls, context, params, ready)
+            await main()
 
-    asyncio.run(main())
+    asyncio.run(guarded())
 
 
 async def _teardown(agent: Agent, log: logging.Logger) -> None:

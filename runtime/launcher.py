@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Protocol
 
 from runtime import rerun_sink
-from runtime.agent import AgentContext, open_session, run_agent_process, serve_agent
+from runtime.agent import AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent
 from runtime.bag.recorder import Recorder
 from runtime.bus import Bus
 from runtime.access import Grant, access_control
@@ -134,15 +134,7 @@ def group_process_main(specs_json: list[str], contexts_json: list[str], log_leve
     members = [(spec, import_class(spec.cls), AgentContext.model_validate_json(c),
                 validate_agent_params(spec, "<launcher>", 0)) for spec, c in zip(specs, contexts_json)]
 
-    async def main() -> None:
-        task = asyncio.current_task()
-        loop = asyncio.get_running_loop()
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            loop.add_signal_handler(sig, task.cancel)
-        with contextlib.suppress(asyncio.CancelledError):
-            await serve_group(members)
-
-    asyncio.run(main())
+    run_until_stopped(lambda: serve_group(members))
 
 
 async def serve_group(members: list[tuple[AgentSpec, type, AgentContext, object]]) -> None:

@@ -60,11 +60,14 @@ class AgentHarness:
     def settings(self) -> ZenohSettings:
         return ZenohSettings(connect=[self.endpoint])
 
-    async def start(self, agent_cls: type[A], name: str, params=None) -> A:
-        """Start an agent, wait until its setup is done, return the instance."""
+    async def start(self, agent_cls: type[A], name: str, params=None, *, namespace: str | None = None,
+                    zenoh: ZenohSettings | None = None) -> A:
+        """Start an agent (in this harness's namespace and linked to its router unless told otherwise),
+        wait until its setup is done, return the instance."""
         ready: asyncio.Future[Agent] = asyncio.get_running_loop().create_future()
         context = AgentContext(name=name, cls_path=f"{agent_cls.__module__}:{agent_cls.__name__}",
-                               namespace=self.namespace, zenoh=self.settings(), run_dir=self.tmp_path)
+                               namespace=namespace or self.namespace, zenoh=zenoh or self.settings(),
+                               run_dir=self.tmp_path)
         params = params if params is not None else agent_cls.Params()
         task = asyncio.create_task(serve_agent(agent_cls, context, params, ready=ready.set_result))
         self.tasks.append(task)

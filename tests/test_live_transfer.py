@@ -9,9 +9,7 @@ import contextlib
 import json
 import socket
 import sys
-from pathlib import Path
 
-import numpy as np
 import pytest
 import zenoh
 
@@ -20,7 +18,7 @@ from agents.memory.agent import MemoryAgent
 from agents.memory.snapshots import SnapshotStore
 from behaviours.protocol import fold_plan
 from experiment.synthetic import synthetic_dataset
-from runtime.agent import AgentContext, open_session, serve_agent
+from runtime.agent import open_session
 from runtime.bus import Bus
 from runtime.config import ZenohSettings
 from runtime.schemas import ExportRequest, Keys, RecognizeRequest
@@ -50,42 +48,14 @@ def free_port(host: str) -> int:
         return sock.getsockname()[1]
 
 
-class Robots:
-    """Memory agents of several robots in this test's loop, each under its own namespace."""
-
-    def __init__(self, tmp_path: Path) -> None:
-        self.tmp_path = tmp_path
-        self.tasks: list[asyncio.Task] = []
-
-    async def start(self, namespace: str, settings: ZenohSettings, memory: ConceptMemory | None) -> MemoryAgent:
-        folder = self.tmp_path / namespace
-        if memory is not None:  # the robot as a taught one left it: its snapshot
-            SnapshotStore(folder).write(memory, {"episode": "taught", "demonstrations": 1, "joints": list(JOINTS),
-                                                 "processed": {}, "marks_done": []})
-        ready: asyncio.Future = asyncio.get_running_loop().create_future()
-        context = AgentContext(name="memory", cls_path="agents.memory.agent:MemoryAgent", namespace=namespace,
-                               zenoh=settings, run_dir=self.tmp_path)
-        params = MemoryAgent.Params(snapshot=folder, regenerate=False)
-        task = asyncio.create_task(serve_agent(MemoryAgent, context, params, ready=ready.set_result))
-        self.tasks.append(task)
-        await asyncio.wait_for(ready, 20)
-        return ready.result()
-
-    async def stop(self) -> None:
-        for task in self.tasks:
-            task.cancel()
-        for task in self.tasks:
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await task
-
-
-@pytest.fixture
-async def robots(tmp_path):
-    fleet = Robots(tmp_path)
-    try:
-        yield fleet
-    finally:
-        await fleet.stop()
+async def start_memory(agents, namespace: str, settings: ZenohSettings, memory: ConceptMemory | None) -> None:
+    """A robot's memory agent under its own namespace, restored from its taught snapshot if any."""
+    folder = agents.tmp_path / namespace
+    if memory is not None:
+        SnapshotStore(folder).write(memory, {"episode": "taught", "demonstrations": 1, "joints": list(JOINTS),
+                                             "processed": {}, "marks_done": []})
+    await agents.start(MemoryAgent, "memory", MemoryAgent.Params(snapshot=folder, regenerate=False),
+                       namespace=namespace, zenoh=settings)
 
 
 async def cil_transfer(*args: str) -> tuple[int, str]:
@@ -106,16 +76,15 @@ async def accuracy(bus: Bus, namespace: str, dataset, plan) -> float:
     return right / len(plan.test)
 
 
-async def test_cil_transfer_merges_two_robots_into_a_third(robots, taught, endpoint):
+async def test_cil_transfer_merges_two_robots_into_a_third(agents, taught, endpoint):
     dataset, plan, (first, second) = taught
-    router = open_session(ZenohSettings(mode="router", listen=[endpoint]))
-    peer = ZenohSettings(connect=[endpoint])
+    peer = agents.settings()
     session = open_session(peer)
     bus = Bus(session, "tools", "test")
     try:
-        await robots.start("nao1", peer, first)
-        await robots.start("nao2", peer, second)
-        await robots.start("nao3", peer, None)
+        await start_memory(agents, "nao1", peer, first)
+        await start_memory(agents, "nao2", peer, second)
+        await start_memory(agents, "nao3", peer, None)
         code, out = await cil_transfer("--connect", endpoint, "--from", "nao1", "--to", "nao3")
         assert code == 0, out
         assert "nao3 knew: nothing" in out and "added angry, unhappy" in out.replace("unhappy, angry", "angry, unhappy")
@@ -141,10 +110,9 @@ async def test_cil_transfer_merges_two_robots_into_a_third(robots, taught, endpo
     finally:
         await bus.close()
         session.close()
-        router.close()
 
 
-async def test_cil_transfer_across_two_linked_routers(robots, taught):
+async def test_cil_transfer_across_two_linked_routers(agents, taught):
     """Two sites, each a `cil router` on its own loopback address, linked router to router; every
     robot and the transfer tool connect only to their own site's router."""
     dataset, plan, (first, _) = taught
@@ -155,8 +123,8 @@ async def test_cil_transfer_across_two_linked_routers(robots, taught):
     try:
         router_a.wait_for("router listening")
         router_b.wait_for("router listening")
-        await robots.start("nao1", ZenohSettings(mode="client", connect=[site_a]), first)
-        await robots.start("nao2", ZenohSettings(mode="client", connect=[site_b]), None)
+        await start_memory(agents, "nao1", ZenohSettings(mode="client", connect=[site_a]), first)
+        await start_memory(agents, "nao2", ZenohSettings(mode="client", connect=[site_b]), None)
         code, out = await cil_transfer("--mode", "client", "--connect", site_b, "--from", "nao1", "--to", "nao2")
         assert code == 0, out
         assert "nao2 knew: nothing" in out and "imported from nao1" in out
