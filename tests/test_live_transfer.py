@@ -125,9 +125,13 @@ async def test_cil_transfer_across_two_linked_routers(agents, taught):
         router_b.wait_for("router listening")
         await start_memory(agents, "nao1", ZenohSettings(mode="client", connect=[site_a]), first)
         await start_memory(agents, "nao2", ZenohSettings(mode="client", connect=[site_b]), None)
+        code, out = await cil_transfer("--mode", "client", "--connect", site_b, "--from", "nao1", "--to", "nao2",
+                                       "--concepts", "angry")
+        assert code == 0, out
+        assert "nao2 knew: nothing" in out and "imported from nao1: added angry;" in out
         code, out = await cil_transfer("--mode", "client", "--connect", site_b, "--from", "nao1", "--to", "nao2")
         assert code == 0, out
-        assert "nao2 knew: nothing" in out and "imported from nao1" in out
+        assert "imported from nao1: added unhappy;" in out
         session = open_session(ZenohSettings(mode="client", connect=[site_b]))
         bus = Bus(session, "tools", "test")
         try:
