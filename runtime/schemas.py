@@ -459,6 +459,9 @@ class Keys:
     GENERATE: ClassVar = Service("memory/generate", GenerateRequest, GenerateReply,
                                  "a motion for this effect from its prototypes")
     SNAPSHOT: ClassVar = Service("memory/snapshot", Empty, SnapshotReply, "the memory's state, saved")
+    MEMORY_LEARN: ClassVar = Service("memory/learn", DemonstrationEvent, RecognitionScore,
+                                     "learn this demonstration; the reply is its score once learned and saved, "
+                                     "the same score again for a demo_id sent before (retry freely)")
     MEMORY_EXPORT: ClassVar = Service("memory/export", ExportRequest, ExportReply,
                                       "the memory's concepts as a concept document (knowledge transfer)")
     MEMORY_IMPORT: ClassVar = Service("memory/import", ImportRequest, ImportReply,

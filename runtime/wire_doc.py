@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin
 from pydantic import BaseModel
 
 from runtime.interface import RUNTIME_PUBLISHES, RUNTIME_SERVES, agent_classes, roles_by_key
-from runtime.schemas import Keys, Message
+from runtime.schemas import Keys, Message, Topic
 
 
 def type_text(ann: Any) -> str:
@@ -39,6 +39,13 @@ def _fields(model: type[BaseModel]) -> str:
     return ", ".join(f"`{name}`: {type_text(field.annotation)}" for name, field in model.model_fields.items())
 
 
+def publisher_qos(topic: Topic) -> str:
+    """What a foreign publisher must set on this key (docs/wire.md says why)."""
+    if topic.droppable:
+        return "DROP allowed"
+    return "BLOCK, advanced publisher with cache" if topic.durable else "BLOCK"
+
+
 def render(namespace: str = "<ns>") -> str:
     """The key tables, with which agent classes publish and read each key (their declarations)."""
     roles = roles_by_key(agent_classes())
@@ -50,11 +57,12 @@ def render(namespace: str = "<ns>") -> str:
         names = roles.get(entry, {}).get(role, [])
         return ", ".join(sorted(names)) if names else "-"
 
-    lines = ["| key | message | delivery | published by | subscribed by | what |", "|---|---|---|---|---|---|"]
+    lines = ["| key | message | delivery | publish with | published by | subscribed by | what |",
+             "|---|---|---|---|---|---|---|"]
     for _, topic in Keys.topics():
         lines.append(f"| `{topic.key(namespace, agent='<agent>')}` | {topic.message.__name__} | "
                      f"{topic.delivery.value} ({topic.depth}){', may drop' if topic.droppable else ''}"
-                     f"{', durable' if topic.durable else ''} | {who(topic, 'publishes')} | "
+                     f"{', durable' if topic.durable else ''} | {publisher_qos(topic)} | {who(topic, 'publishes')} | "
                      f"{who(topic, 'subscribes')} | {topic.doc} |")
     lines += ["", "| queryable | request | reply | served by | called by | what |", "|---|---|---|---|---|---|"]
     for _, service in Keys.services():

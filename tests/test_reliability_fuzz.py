@@ -146,6 +146,7 @@ async def test_fuzzed_payloads_are_refused_and_nothing_changes(agents, tmp_path)
                 (Keys.GENERATE.key("test"), service_payloads + [b'{"version": 1, "effect": "nosuch"}',
                                                                 b'{"version": 1, "effect": "Bad Effect"}']),
                 (Keys.SNAPSHOT.key("test"), service_payloads),
+                (Keys.MEMORY_LEARN.key("test"), service_payloads + [json.dumps(p).encode() for p in SEMANTIC["DEMONSTRATIONS"]]),
                 (Keys.CAMERA_SNAPSHOT.key("test"), service_payloads + [b'{"version": 1, "width": 100000}']),
                 (Keys.AGENT_INFO.key("test", agent="memory"), service_payloads)]
     for key, payloads in services:

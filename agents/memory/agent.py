@@ -118,7 +118,7 @@ class MemoryAgent(Agent):
     Params = MemoryAgentParams
     publishes = (Keys.SCORES, Keys.MEMORY_STATE, Keys.EPISODE_REPORTS, Keys.REGENERATION, Keys.JOINT_TRAJECTORY)
     subscribes = (Keys.DEMONSTRATIONS, Keys.EPISODES)
-    serves = (Keys.RECOGNIZE, Keys.GENERATE, Keys.SNAPSHOT, Keys.MEMORY_EXPORT, Keys.MEMORY_IMPORT)
+    serves = (Keys.RECOGNIZE, Keys.GENERATE, Keys.SNAPSHOT, Keys.MEMORY_EXPORT, Keys.MEMORY_IMPORT, Keys.MEMORY_LEARN)
     calls = (Keys.MEMORY_EXPORT,)  # another robot's, to import from it
     params: MemoryAgentParams
 
@@ -132,6 +132,9 @@ class MemoryAgent(Agent):
         #: restart) is answered, not learned twice. Append-only, beside the snapshots.
         self.ledger = Ledger(self.snapshots.folder / "ledger.jsonl")
         self.queued: set[str] = set()
+        #: memory/learn requests waiting for their demonstration to be learned and saved, by id
+        self.acks: dict[str, list[asyncio.Future[RecognitionScore]]] = {}
+        self.saving: str | None = None  # processed, in the ledger, its snapshot not yet written
         self.episode = "default"
         self.demonstrations = 0
         self.last_event = "started"
@@ -151,6 +154,7 @@ class MemoryAgent(Agent):
         self.bus.serve(Keys.SNAPSHOT, self._snapshot_request)
         self.bus.serve(Keys.MEMORY_EXPORT, self._export_request)
         self.bus.serve(Keys.MEMORY_IMPORT, self._import_request)
+        self.bus.serve(Keys.MEMORY_LEARN, self._learn_request)
 
     async def teardown(self) -> None:
         if hasattr(self, "ledger"):
@@ -175,8 +179,11 @@ class MemoryAgent(Agent):
                 waiter.set_result(event)
             return
         if event.demo_id in self.ledger:  # seen before: the same answer
-            recorded = await self.offload(self.ledger.score, event.demo_id, lane="recognize")
-            self.bus.publish(Keys.SCORES, RecognitionScore.model_validate(recorded))
+            recorded = RecognitionScore.model_validate(
+                await self.offload(self.ledger.score, event.demo_id, lane="recognize"))
+            self.bus.publish(Keys.SCORES, recorded)
+            if event.demo_id != self.saving:  # else the learner acknowledges it once saved
+                self._acknowledge(event.demo_id, recorded)
             return
         if event.demo_id in self.queued:
             return  # a second copy of one still waiting to be learned
@@ -205,12 +212,15 @@ class MemoryAgent(Agent):
     async def run(self) -> None:
         while True:
             item = await self.work.get()
+            processed: RecognitionScore | None = None
             if isinstance(item, _Learn):
-                score = await self._score(item.event, item.x, learned=item.event.effect is not None)
+                processed = await self._score(item.event, item.x, learned=item.event.effect is not None)
                 await self._learn(item.event, item.x)
-                await self._done(item.event.demo_id, score)
             elif isinstance(item, _Test):
-                await self._done(item.event.demo_id, await self._score(item.event, item.x, learned=False))
+                processed = await self._score(item.event, item.x, learned=False)
+            if processed is not None:
+                self.saving = processed.demo_id
+                await self._done(processed.demo_id, processed)
             elif isinstance(item, _Job):
                 await self._answer(item)
                 if not item.changes_memory:
@@ -222,6 +232,34 @@ class MemoryAgent(Agent):
                     await self._end_episode(item.mark)
                 await self.offload(self.ledger.add_mark, f"{item.mark.episode}:{item.mark.phase}", lane="learn")
             await self._save()
+            if processed is not None:
+                self.saving = None
+                self._acknowledge(processed.demo_id, processed)
+
+    async def _learn_request(self, event: DemonstrationEvent) -> RecognitionScore:
+        """memory/learn: a demonstration handed over with an answer, for clients that must know it
+        arrived. It joins the same queue as the topic's; the reply comes once it is learned and the
+        memory saved. Idempotent by ``demo_id``: a retry (or a copy that also came on the topic)
+        waits for the same learning or gets the recorded score, and is never learned twice."""
+        if event.source != "teacher":
+            raise ValueError("memory/learn takes demonstrations to learn (source 'teacher'); the robot's own "
+                             "motions come on perception/demonstrations")
+        done: asyncio.Future[RecognitionScore] = asyncio.get_running_loop().create_future()
+        self.acks.setdefault(event.demo_id, []).append(done)
+        try:
+            await self._on_demonstration(event)  # refuses a bad one (an error reply), queues a new one
+            return await done
+        finally:
+            waiting = self.acks.get(event.demo_id, [])
+            if done in waiting:
+                waiting.remove(done)
+            if not waiting:
+                self.acks.pop(event.demo_id, None)
+
+    def _acknowledge(self, demo_id: str, score: RecognitionScore) -> None:
+        for done in self.acks.pop(demo_id, []):
+            if not done.done():
+                done.set_result(score)
 
     async def _done(self, demo_id: str, score: RecognitionScore) -> None:
         await self.offload(self.ledger.add_score, demo_id, score.__pydantic_serializer__.to_json(score), lane="learn")
