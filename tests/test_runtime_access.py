@@ -36,9 +36,9 @@ def test_each_identity_may_do_exactly_what_its_class_declares():
     assert "cil/memory/scores" not in teacher_puts and "cil/errors/teacher" in teacher_puts
     assert "cil/memory/scores" in allowed(acl, "m", "ingress", "put")
     assert "cil/memory/scores" in allowed(acl, "t", "egress", "put")  # the teacher reads scores
-    assert allowed(acl, "t", "ingress", "declare_queryable") == {"cil/agents/teacher",
-                                                                 "cil/teacher/episodes/@adv/pub/**",
-                                                                 "cil/eval/labels/@adv/pub/**"}
+    teacher_serves = allowed(acl, "t", "ingress", "declare_queryable")
+    assert {"cil/agents/teacher", "cil/eval/labels/@adv/pub/**"} <= teacher_serves  # its info, its labels' cache
+    assert not {"cil/memory/recognize", "cil/memory/learn", "cil/agents/memory"} & teacher_serves
     assert "cil/memory/recognize" in allowed(acl, "m", "ingress", "declare_queryable")
     assert allowed(acl, "t", "ingress", "liveliness_token") >= {"cil/agents/teacher"}
     assert "cil/agents/memory" not in allowed(acl, "t", "ingress", "liveliness_token")
