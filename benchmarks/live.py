@@ -5,7 +5,10 @@ memory consolidates, and robustness to a third agent that reacts wrongly.
    system's own time), wall clock of the whole command, and what results.json says.
 2. Latency: a memory agent alone is fed the 135 recorded demonstrations at a steady rate by
    this process; latency = demonstration event published -> its score received, split by
-   whether the memory was consolidating at that moment (its state says so).
+   whether the memory was consolidating at that moment (its state says so). A score waits for
+   every demonstration before it to be learned (docs/memory.md, score semantics), so at a rate
+   faster than learning this includes the queue. Beside it, a ``memory/recognize`` request made
+   whenever the memory is consolidating: answered from the settled memory, it must not wait.
 3. Noise: the default run with the third agent wrong (or silent) 5 % and 10 % of the time.
 
     python benchmarks/live.py [--skip-paper] [--rate 20]
@@ -36,7 +39,8 @@ from runtime.agent import open_session  # noqa: E402
 from runtime.bus import Bus  # noqa: E402
 from runtime.config import ZenohSettings  # noqa: E402
 from runtime.launcher import free_tcp_port  # noqa: E402
-from runtime.schemas import DemonstrationEvent, EpisodeMark, Keys, MemoryState, RecognitionScore  # noqa: E402
+from runtime.schemas import (DemonstrationEvent, EpisodeMark, Keys, MemoryState, RecognitionScore,  # noqa: E402
+                             RecognizeRequest)
 from runtime.wire import NDArray  # noqa: E402
 
 
@@ -88,6 +92,8 @@ async def latency_run(rate_hz: float) -> dict:
 
         bus.subscribe(Keys.SCORES, on_score)
         bus.subscribe(Keys.MEMORY_STATE, on_state)
+        recognize_ms: list[float] = []
+        probe = RecognizeRequest(sequence=NDArray.from_numpy(dataset.sequences[0]))
         try:
             while "memory" not in await bus.live_agents(timeout=0.5):
                 await asyncio.sleep(0.2)
@@ -102,7 +108,11 @@ async def latency_run(rate_hz: float) -> dict:
                 consolidating_at[demo_id] = state["consolidating"]
                 sent[demo_id] = time.perf_counter()
                 bus.publish(Keys.DEMONSTRATIONS, event)
-                await asyncio.sleep(1.0 / rate_hz)
+                if state["consolidating"]:
+                    started = time.perf_counter()
+                    await bus.request(Keys.RECOGNIZE, probe, timeout=10)
+                    recognize_ms.append(1e3 * (time.perf_counter() - started))
+                await asyncio.sleep(max(0.0, sent[demo_id] + 1.0 / rate_hz - time.perf_counter()))
             deadline = time.perf_counter() + 30
             while len(got) < len(sent) and time.perf_counter() < deadline:
                 await asyncio.sleep(0.05)
@@ -113,7 +123,7 @@ async def latency_run(rate_hz: float) -> dict:
             proc.wait(10)
     all_ms = [1e3 * (got[d] - sent[d]) for d in sent if d in got]
     during = [1e3 * (got[d] - sent[d]) for d in sent if d in got and consolidating_at[d]]
-    return {"all": all_ms, "during": during, "lost": len(sent) - len(all_ms)}
+    return {"all": all_ms, "during": during, "lost": len(sent) - len(all_ms), "recognize": recognize_ms}
 
 
 def pct(values: list[float], q: float) -> float:
@@ -152,7 +162,9 @@ def main() -> None:
     latency = asyncio.run(latency_run(args.rate))
     figures.update(latency_p50_ms=pct(latency["during"], 50), latency_p99_ms=pct(latency["during"], 99),
                    latency_all_p50_ms=pct(latency["all"], 50), latency_all_p99_ms=pct(latency["all"], 99),
-                   latency_samples_during_consolidation=len(latency["during"]), latency_lost=latency["lost"])
+                   latency_samples_during_consolidation=len(latency["during"]), latency_lost=latency["lost"],
+                   recognize_during_consolidation_p50_ms=pct(latency["recognize"], 50),
+                   recognize_during_consolidation_p99_ms=pct(latency["recognize"], 99))
 
     print(f"{'run':<26} {'seconds':>8} {'accuracy':>9} {'WM':>6} {'LTM':>6} {'regen':>6}")
     for name, seconds, res in rows:
@@ -161,6 +173,8 @@ def main() -> None:
     print(f"\nrecognition latency at {args.rate:g} demos/s: during consolidation p50 {figures['latency_p50_ms']} ms, "
           f"p99 {figures['latency_p99_ms']} ms ({len(latency['during'])} samples); all p50 "
           f"{figures['latency_all_p50_ms']} ms, p99 {figures['latency_all_p99_ms']} ms; lost {latency['lost']}")
+    print(f"memory/recognize while consolidating: p50 {figures['recognize_during_consolidation_p50_ms']} ms, p99 "
+          f"{figures['recognize_during_consolidation_p99_ms']} ms ({len(latency['recognize'])} requests)")
     print(json.dumps(figures))
 
 
