@@ -102,6 +102,10 @@ def _key(entry: Topic | Service, namespace: str, agent: str) -> str:
     return entry.key(namespace, **{**fields, "agent": agent}) if fields else entry.key(namespace)
 
 
+def _pattern(service: Service, namespace: str) -> str:
+    return service.key(namespace, **{n: "*" for n in _placeholders(service.suffix)})
+
+
 def _placeholders(suffix: str) -> list[str]:
     return [name for _, name, _, _ in string.Formatter().parse(suffix) if name]
 
@@ -116,8 +120,10 @@ def grant_rules(grant: Grant, namespace: str) -> _Rules:
         _subscribe(rules, topic, topic.pattern(namespace))
     for service in face.serves:
         _serve(rules, _key(service, namespace, grant.agent))
+        if _placeholders(service.suffix):  # asked for all at once (`cil status` gets <ns>/agents/*)
+            rules.allow(EGRESS, ("query",), _pattern(service, namespace))
     for service in face.calls:
-        _call(rules, service.key(namespace, **{n: "*" for n in _placeholders(service.suffix)}))
+        _call(rules, _pattern(service, namespace))
     _liveliness(rules, namespace, grant.agent)
     return rules
 
@@ -127,7 +133,7 @@ def reader_rules(namespace: str) -> _Rules:
     rules = _Rules()
     for _, topic in Keys.topics():
         _subscribe(rules, topic, topic.pattern(namespace))
-    _call(rules, Keys.AGENT_INFO.key(namespace, agent="*"))
+    _call(rules, _pattern(Keys.AGENT_INFO, namespace))
     _liveliness(rules, namespace, None)
     return rules
 

@@ -43,6 +43,11 @@ def _add_connection_args(p: argparse.ArgumentParser, need_connect: bool = True) 
     p.add_argument("--user", help="Zenoh user/password authentication: this process's user")
     p.add_argument("--password-env", default="CIL_PASSWORD", metavar="VAR",
                    help="environment variable holding the password (default: %(default)s)")
+    p.add_argument("--tls-ca", type=Path, metavar="PEM", help="TLS: the CA that signed the router's certificate "
+                   "(connect to tls/HOST:PORT endpoints)")
+    p.add_argument("--tls-cert", type=Path, metavar="PEM", help="TLS: this client's certificate, for a router "
+                   "that asks for one (mutual TLS)")
+    p.add_argument("--tls-key", type=Path, metavar="PEM", help="TLS: the private key of --tls-cert")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -141,7 +146,27 @@ def _zenoh_settings(args: argparse.Namespace) -> ZenohSettings:
         if not password:
             raise ConfigError(f"--user {args.user}: set the password in the environment variable {args.password_env}")
         extra.update(credentials_extra(args.user, password))
+    if args.tls_ca or args.tls_cert or args.tls_key:
+        extra.update(_tls_args(args))
     return ZenohSettings(mode=args.mode, connect=args.connect, extra=extra)
+
+
+def _tls_args(args: argparse.Namespace) -> dict[str, Any]:
+    from runtime.config import tls_extra
+
+    if args.tls_ca is None:
+        raise ConfigError("--tls-cert/--tls-key need --tls-ca: the CA that signed the router's certificate")
+    if (args.tls_cert is None) != (args.tls_key is None):
+        raise ConfigError("--tls-cert and --tls-key go together")
+    for flag, path in (("--tls-ca", args.tls_ca), ("--tls-cert", args.tls_cert), ("--tls-key", args.tls_key)):
+        if path is not None and not path.is_file():
+            raise ConfigError(f"{flag} {path}: no such file")
+    plain = [ep for ep in args.connect if not ep.startswith("tls/")]
+    if plain:
+        raise ConfigError(f"--connect {plain}: with --tls-ca connect to tls/HOST:PORT endpoints")
+    resolve = (lambda p: p.resolve() if p is not None else None)
+    return tls_extra(resolve(args.tls_ca), resolve(args.tls_cert), resolve(args.tls_key),
+                     mutual=args.tls_cert is not None)
 
 
 def _default_run_dir(config_path: Path) -> Path:

@@ -100,4 +100,4 @@ class Observer(Agent):
     scores and labels, and the memory's answers."""
 
     subscribes = (Keys.JOINT_STATES, Keys.SCORES, Keys.EVAL_LABELS)
-    calls = (Keys.SNAPSHOT, Keys.RECOGNIZE)
+    calls = (Keys.SNAPSHOT, Keys.RECOGNIZE, Keys.MEMORY_LEARN)
