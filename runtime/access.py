@@ -131,8 +131,10 @@ def grant_rules(grant: Grant, namespace: str) -> _Rules:
 def reader_rules(namespace: str) -> _Rules:
     """A reader (a recorder, `cil status`): every topic and who is up; it writes nothing."""
     rules = _Rules()
-    for _, topic in Keys.topics():
+    for _, topic in Keys.topics():  # durable topics' history channels, one by one
         _subscribe(rules, topic, topic.pattern(namespace))
+    rules.allow(INGRESS, ("declare_subscriber",), f"{namespace}/**")  # a recorder takes the whole namespace
+    rules.allow(EGRESS, ("put",), f"{namespace}/**")
     _call(rules, _pattern(Keys.AGENT_INFO, namespace))
     _liveliness(rules, namespace, None)
     return rules

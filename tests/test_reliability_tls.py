@@ -2,7 +2,7 @@
 top, its certificate authority and every certificate made at test time. A plaintext client, one
 whose certificate another CA signed, one with no certificate and one with no credentials are all
 refused; an authorised client, over TLS, hands the memory demonstrations and they are learned;
-`cil status --tls-ca ...` lists the agents."""
+`cil record` and `cil status` with --tls-ca, as a reader identity, record and list them."""
 
 from __future__ import annotations
 
@@ -55,6 +55,13 @@ tls = {{ ca = "pki/cil-test-ca.pem", cert = "pki/memory.pem", key = "pki/memory.
 """)
 
 
+def recorded(path, topic: str) -> int:
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return sum(1 for _, channel, _ in make_reader(f).iter_messages() if channel.topic == topic)
+
+
 def refused(settings: ZenohSettings) -> str:
     """The error of a session that cannot open (the router refused the link)."""
     try:
@@ -90,6 +97,12 @@ async def test_tls_refuses_every_unauthorised_client_and_an_authorised_one_teach
         for what, settings in attempts.items():
             assert "Unable to connect" in await asyncio.to_thread(refused, settings), what
 
+        # a reader records the namespace over TLS meanwhile (cil record as identity ops)
+        tls_flags = ["--tls-ca", str(ca.ca), "--tls-cert", str(observer_cert.cert), "--tls-key", str(observer_cert.key)]
+        record = CilProcess("record", "--connect", endpoint, "--namespace", "tls", "--mode", "client", "--user", "ops",
+                            *tls_flags, "--out", str(tmp_path / "tls.mcap"), env={"CIL_PASSWORD": USERS["ops"]})
+        record.wait_for("recording", 60)
+
         # the authorised client: CA, its own certificate, its credentials; learned over TLS
         session = open_session(ZenohSettings(mode="client", connect=[endpoint], extra={**login, **mtls}))
         bus = Bus(session, "tls", "observer", interface=Interface.of(Observer))
@@ -103,10 +116,14 @@ async def test_tls_refuses_every_unauthorised_client_and_an_authorised_one_teach
         state = (await bus.request(Keys.SNAPSHOT, Empty(), timeout=20)).state
         assert state.demonstrations == 6 and {c.effect for c in state.concepts} == {"angry", "love"}
 
+        await asyncio.sleep(1.0)
+        record.signal(signal.SIGTERM)
+        assert await asyncio.to_thread(record.wait, 30) == 0, record.output
+        assert recorded(tmp_path / "tls.mcap", "tls/memory/scores") == 6, record.output
+
         # and the command line over TLS: a reader lists the agents
         status = CilProcess("status", "--connect", endpoint, "--namespace", "tls", "--mode", "client",
-                            "--user", "ops", "--tls-ca", str(ca.ca), "--tls-cert", str(observer_cert.cert),
-                            "--tls-key", str(observer_cert.key), env={"CIL_PASSWORD": USERS["ops"]})
+                            "--user", "ops", *tls_flags, env={"CIL_PASSWORD": USERS["ops"]})
         assert await asyncio.to_thread(status.wait, 60) == 0, status.output
         assert "memory" in status.output and "agents.memory.agent:MemoryAgent" in status.output
     finally:

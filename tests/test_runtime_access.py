@@ -44,6 +44,8 @@ def test_each_identity_may_do_exactly_what_its_class_declares():
     assert "cil/agents/memory" not in allowed(acl, "t", "ingress", "liveliness_token")
     # a reader reads every topic and writes nothing; an unknown identity gets no rule at all
     assert "cil/body/joint_states" in allowed(acl, "rec", "egress", "put")
+    assert "cil/**" in allowed(acl, "rec", "ingress", "declare_subscriber")  # cil record's subscription
+    assert allowed(acl, "rec", "ingress", "query") & {"cil/memory/learn", "cil/memory/import", "cil/**"} == set()
     assert allowed(acl, "rec", "ingress", "put") == set() and allowed(acl, "rec", "ingress", "reply") == set()
     assert allowed(acl, "nobody", "egress", "put") == set()
 
