@@ -75,13 +75,7 @@ class Bus:
         publisher.put(message.__pydantic_serializer__.to_json(message))
 
     def _declare_publisher(self, topic: Topic, key: str):
-        congestion = zenoh.CongestionControl.DROP if topic.droppable else zenoh.CongestionControl.BLOCK
-        if not topic.durable:
-            return self.session.declare_publisher(key, encoding=_JSON, congestion_control=congestion)
-        return zenoh.ext.declare_advanced_publisher(
-            self.session, key, encoding=_JSON, congestion_control=congestion,
-            cache=zenoh.ext.CacheConfig(max_samples=topic.depth),
-            sample_miss_detection=zenoh.ext.MissDetectionConfig(heartbeat=_HEARTBEAT_S), publisher_detection=True)
+        return declare_topic_publisher(self.session, topic, key)
 
     # ------------------------------------------------------------------ subscribe
     def subscribe(self, topic: Topic[M], handler: Callable[[M], Awaitable[None]], *,
@@ -271,6 +265,19 @@ class Bus:
         await asyncio.gather(*self._pumps, return_exceptions=True)
         self._declared.clear()
         self._publishers.clear()
+
+
+def declare_topic_publisher(session: zenoh.Session, topic: Topic, key: str, *, lossless: bool = False):
+    """The publisher a topic's policy asks for: congestion control DROP only for droppable topics
+    (BLOCK for every topic when ``lossless``), an advanced publisher with a cache for durable ones."""
+    droppable = topic.droppable and not lossless
+    congestion = zenoh.CongestionControl.DROP if droppable else zenoh.CongestionControl.BLOCK
+    if not topic.durable:
+        return session.declare_publisher(key, encoding=_JSON, congestion_control=congestion)
+    return zenoh.ext.declare_advanced_publisher(
+        session, key, encoding=_JSON, congestion_control=congestion,
+        cache=zenoh.ext.CacheConfig(max_samples=topic.depth),
+        sample_miss_detection=zenoh.ext.MissDetectionConfig(heartbeat=_HEARTBEAT_S), publisher_detection=True)
 
 
 def _callback(bridge: Bridge) -> zenoh.handlers.Callback:

@@ -75,10 +75,10 @@ class RecordSettings(BaseModel):
                             "wildcards allowed; empty: every key of the namespace")
     compression: Literal["zstd", "lz4", "none"] = "zstd"
     chunk_size: int = Field(default=1 << 20, ge=1 << 12, description="bytes of messages per compressed chunk")
-    drop_backlog: int = Field(default=2000, ge=1, description="samples waiting to be written beyond which "
-                              "droppable keys (camera) are dropped, counted in the file")
-    max_backlog: int = Field(default=500_000, ge=1, description="samples waiting beyond which lossless keys "
-                             "wait (back-pressure on their publishers) instead of being dropped")
+    queue_depth: int = Field(default=65536, ge=16, description="samples Zenoh holds for the recorder per "
+                             "subscription; when full, lossless publishers wait (back-pressure), nothing is dropped")
+    drop_lag_s: float = Field(default=1.0, gt=0, description="a sample of a droppable key (camera) this much "
+                              "older than its Zenoh timestamp when the writer reaches it is dropped, and counted")
 
 
 class RestartPolicy(BaseModel):

@@ -24,6 +24,7 @@ import signal
 import socket
 import sys
 import time
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -241,6 +242,9 @@ class Launcher:
         self._stopping = asyncio.Event()
         self.slots: dict[str, _Slot] = {}
         self.slot_of: dict[str, _Slot] = {}  # each agent's label -> the slot that runs it
+        #: set once every agent of the config has been up (what a companion such as a replay waits for)
+        self.all_up = asyncio.Event()
+        self._seen_up: set[str] = set()
 
     def request_stop(self, reason: str) -> None:
         if self._stop_reason is None:
@@ -355,6 +359,9 @@ class Launcher:
         if alive:
             if slot is not None:
                 slot.state = "running"
+                self._seen_up.add(name)
+                if self._seen_up >= set(self.slot_of):
+                    self.all_up.set()
             pid = f" (pid {slot.runner.pid})" if slot is not None else " (attached)"
             self.out(f"up: {name}{pid}")
         else:
@@ -410,18 +417,27 @@ class Launcher:
         await asyncio.gather(*(s.runner.stop(timeout) for s in self.slots.values()))
 
 
-async def launch(config: SystemConfig, run_dir: Path, out=print) -> LaunchResult:
-    """Run a config until it completes, fails or gets SIGINT/SIGTERM."""
+async def launch(config: SystemConfig, run_dir: Path, out=print,
+                 beside: Callable[[Launcher], Awaitable[None]] | None = None) -> LaunchResult:
+    """Run a config until it completes, fails or gets SIGINT/SIGTERM.
+
+    ``beside(launcher)`` runs as a task next to the system (``cil replay --launch`` feeds it a
+    recording); it is cancelled if still running when the run ends.
+    """
     run_dir.mkdir(parents=True, exist_ok=True)
     launcher = Launcher(config, run_dir, out)
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGTERM, signal.SIGINT):
         loop.add_signal_handler(sig, launcher.request_stop, f"stopped by {signal.Signals(sig).name}")
+    companion = loop.create_task(beside(launcher)) if beside is not None else None
     try:
         result = await launcher.run()
     finally:
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.remove_signal_handler(sig)
+        if companion is not None:
+            companion.cancel()
+            await asyncio.gather(companion, return_exceptions=True)
     for line in output_lines(run_dir):
         out(line)
     out(f"run {result.reason}; exit {result.exit_code}")

@@ -13,7 +13,10 @@ learned, as the offline experiment classifies its test fold with the final memor
 
 Episodes (folds): at ``begin`` the memory starts afresh; at ``end`` the robot regenerates a
 motion for each concept, performs it, and sees whether the third agent reacts with that effect;
-then it publishes an ``EpisodeReport``. After every change the memory is saved atomically.
+then it publishes an ``EpisodeReport``. Marks and demonstrations travel on different keys, so
+their order on arrival is not guaranteed: an ``end`` waits until the episode's ``demos``
+demonstrations have arrived (or ``episode_end_wait_s``), and what arrives after it for a later
+episode waits behind it. After every change the memory is saved atomically.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import asyncio
 import json
 import time
 import zlib
+from collections import defaultdict, deque
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -85,6 +89,8 @@ class MemoryAgentParams(BaseModel):
         if not isinstance(given, dict):
             return data  # the field's own validation names the problem
         return {**data, "memory": {**PRESETS[name]().model_dump(), **given}}
+    episode_end_wait_s: float = Field(default=60.0, gt=0, description="an episode's end waits this long for "
+                                      "demonstrations it announced that have not arrived, then ends anyway")
 
 
 @dataclass
@@ -135,6 +141,13 @@ class MemoryAgent(Agent):
         #: memory/learn requests waiting for their demonstration to be learned and saved, by id
         self.acks: dict[str, list[asyncio.Future[RecognitionScore]]] = {}
         self.saving: str | None = None  # processed, in the ledger, its snapshot not yet written
+        #: per episode, the demonstration ids that arrived: an episode's end waits for its count
+        self.arrived: dict[str, set[str]] = defaultdict(set)
+        #: work waiting behind an episode end whose demonstrations are still on their way, and
+        #: the episodes whose begin is among it (their demonstrations wait too)
+        self.held: deque[_Learn | _Test | _Episode | _Job] = deque()
+        self.held_episodes: set[str] = set()
+        self.overdue: set[str] = set()  # episodes whose end stopped waiting (episode_end_wait_s)
         self.episode = "default"
         self.demonstrations = 0
         self.last_event = "started"
@@ -160,7 +173,7 @@ class MemoryAgent(Agent):
         if hasattr(self, "ledger"):
             await self.offload(self.ledger.close, lane="learn")
 
-    # ---- arrivals (the loop): recognise now, learn in order
+    # ---- arrivals (the loop): queue in order; recognised and learned by the learner
     def _sequence(self, array: NDArray) -> np.ndarray:
         """The sequence of a message, decoded once (read-only, what the memory takes without
         copying), or ValueError saying which limit it breaks."""
@@ -178,7 +191,9 @@ class MemoryAgent(Agent):
             if waiter is not None and not waiter.done():
                 waiter.set_result(event)
             return
+        self.arrived[event.episode].add(event.demo_id)
         if event.demo_id in self.ledger:  # seen before: the same answer
+            self._release_held()
             recorded = RecognitionScore.model_validate(
                 await self.offload(self.ledger.score, event.demo_id, lane="recognize"))
             self.bus.publish(Keys.SCORES, recorded)
@@ -189,11 +204,47 @@ class MemoryAgent(Agent):
             return  # a second copy of one still waiting to be learned
         self.queued.add(event.demo_id)
         self.joints = self.joints or tuple(event.joints)
-        await self.work.put(_Learn(event, x) if event.learn else _Test(event, x))
+        item = _Learn(event, x) if event.learn else _Test(event, x)
+        if event.episode in self.held_episodes:
+            self.held.append(item)  # its episode has not begun yet: the one before is still ending
+        else:
+            self.work.put_nowait(item)
+        self._release_held()
 
     async def _on_episode(self, mark: EpisodeMark) -> None:
-        if f"{mark.episode}:{mark.phase}" not in self.ledger.marks:
-            await self.work.put(_Episode(mark))
+        if f"{mark.episode}:{mark.phase}" in self.ledger.marks:
+            return
+        if not self.held and self._ready(mark):
+            self.work.put_nowait(_Episode(mark))
+            return
+        self.held.append(_Episode(mark))
+        if mark.phase == "begin":
+            self.held_episodes.add(mark.episode)
+        elif not self._ready(mark):
+            asyncio.get_running_loop().call_later(self.params.episode_end_wait_s, self._end_overdue, mark)
+
+    def _ready(self, mark: EpisodeMark) -> bool:
+        return (mark.phase == "begin" or len(self.arrived[mark.episode]) >= mark.demos
+                or mark.episode in self.overdue)
+
+    def _release_held(self) -> None:
+        """Queue held work in order, up to the first episode end still waiting for demonstrations."""
+        while self.held:
+            head = self.held[0]
+            if isinstance(head, _Episode) and not self._ready(head.mark):
+                return
+            self.held.popleft()
+            if isinstance(head, _Episode) and head.mark.phase == "begin":
+                self.held_episodes.discard(head.mark.episode)
+            self.work.put_nowait(head)
+
+    def _end_overdue(self, mark: EpisodeMark) -> None:
+        missing = mark.demos - len(self.arrived[mark.episode])
+        if missing > 0:
+            self.log.warning("episode %s ends without %d of its %d demonstrations (episode_end_wait_s = %s)",
+                             mark.episode, missing, mark.demos, self.params.episode_end_wait_s)
+        self.overdue.add(mark.episode)
+        self._release_held()
 
     async def _score(self, event: DemonstrationEvent, x: np.ndarray, learned: bool) -> RecognitionScore:
         """Recognise ``event`` with the memory as it stands after everything queued before it."""
@@ -312,7 +363,11 @@ class MemoryAgent(Agent):
 
     async def _in_order(self, run: Callable[[], Awaitable[Any]], changes_memory: bool) -> Any:
         done = asyncio.get_running_loop().create_future()
-        await self.work.put(_Job(run, done, changes_memory))
+        job = _Job(run, done, changes_memory)
+        if self.held:
+            self.held.append(job)  # after what arrived before it
+        else:
+            self.work.put_nowait(job)
         return await done
 
     async def _import(self, document: dict, source: str | None) -> ImportReply:

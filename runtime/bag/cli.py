@@ -27,6 +27,24 @@ def register(sub: Any) -> None:
     _add_connection_args(p)
     p.set_defaults(run=_guard(run_record))
 
+    p = sub.add_parser("replay", help="replay a recording into a running system or one it launches",
+                       description="Republish a recording's messages with their original relative timing "
+                       "(--speed scales it) or as fast as the subscribers take them (--fast, nothing dropped), "
+                       "into a running system (--connect) or into the system of CONFIG, started first "
+                       "(--launch; the replay ends when that run ends, with its run folder and results).")
+    p.add_argument("file", type=Path, help="an MCAP file written by cil record or cil launch --record")
+    p.add_argument("--launch", metavar="CONFIG", help="start this config's system and replay into it")
+    p.add_argument("--out", type=Path, help="with --launch: the run folder (default: a new folder under runs/)")
+    p.add_argument("--keys", nargs="+", default=[], metavar="KEY",
+                   help="recorded keys to replay, relative to the namespace, wildcards allowed (default: all)")
+    timing = p.add_mutually_exclusive_group()
+    timing.add_argument("--speed", type=float, default=1.0, help="time scale of the original timing "
+                        "(2: twice as fast; default: %(default)s)")
+    timing.add_argument("--fast", action="store_true",
+                        help="back to back, congestion control BLOCK on every key: as fast as subscribers take them")
+    _add_connection_args(p, need_connect=False)
+    p.set_defaults(run=_guard(run_replay), namespace=None)
+
     bag = sub.add_parser("bag", help="inspect MCAP recordings", description="Inspect MCAP recordings.")
     bag_sub = bag.add_subparsers(dest="bag_command", required=True, metavar="COMMAND")
     p = bag_sub.add_parser("info", help="duration, start, end and per key: type, count, rate, bytes")
@@ -72,6 +90,40 @@ def run_record(args: argparse.Namespace) -> int:
         session.close()
     print(stats.line(), flush=True)
     return 0
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from runtime.bag.replay import ReplayPlan, feed_launched, replay_session
+    from runtime.cli import _zenoh_settings
+    from runtime.config import ConfigError
+
+    if bool(args.connect) == bool(args.launch):
+        raise ConfigError("replay needs one of --connect ENDPOINT (a running system) or --launch CONFIG")
+    if args.speed <= 0:
+        raise ConfigError(f"--speed must be > 0, got {args.speed}")
+    speed = None if args.fast else args.speed
+    plan = ReplayPlan.of(args.file, args.keys)  # a bad file or key is refused before anything starts
+    if args.connect:
+        stats = asyncio.run(replay_session(_zenoh_settings(args), plan, namespace=args.namespace, speed=speed))
+        print(stats.line(), flush=True)
+        return 0
+
+    from runtime.cli import _default_run_dir
+    from runtime.console import say
+    from runtime.config import load_config
+    from runtime.config_files import resolve_config
+    from runtime.launcher import launch
+
+    config_path = resolve_config(args.launch)
+    cfg = load_config(config_path)
+    if args.namespace:
+        cfg = cfg.model_copy(update={"namespace": args.namespace})
+    run_dir = (args.out or _default_run_dir(config_path)).resolve()
+    result = asyncio.run(launch(cfg, run_dir, out=say,
+                                beside=lambda launcher: feed_launched(launcher, plan, speed=speed, out=say)))
+    return result.exit_code
 
 
 def run_info(args: argparse.Namespace) -> int:

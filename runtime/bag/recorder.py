@@ -1,12 +1,13 @@
 """The recorder: every sample of a namespace's keys into one MCAP file, nothing lost on lossless keys.
 
-Zenoh calls the subscription callbacks on its own threads; they only stamp the sample (receive
-time, Zenoh timestamp) and queue its payload bytes. One writer thread turns the queue into MCAP
-records in batches, registering a channel (with the topic's JSON Schema) the first time a key is
-seen. When the writer falls behind, samples of droppable keys (camera streams) are dropped and
-counted once ``drop_backlog`` samples wait; lossless samples are never dropped: past
-``max_backlog`` the callback waits, which backs up into Zenoh's flow control (their publishers
-use congestion control BLOCK), exactly as a lossless subscriber of the bus does.
+Each subscription hands its samples to a Zenoh FIFO channel (Rust side, no Python on Zenoh's
+threads); one writer thread drains the channels and writes MCAP records in batches, registering
+a channel (with the topic's JSON Schema) the first time a key is seen. One Python thread doing
+all the work matters: measured with benchmarks/record.py, a Python callback on Zenoh's thread
+plus a writer thread fought over the GIL and recorded 3-8x fewer messages per second. When the
+writer falls behind, a full FIFO makes Zenoh wait, which backs up into the publishers
+(congestion control BLOCK): lossless keys are never dropped. Samples of droppable keys (camera
+streams) that are already ``drop_lag_s`` old when the writer reaches them are dropped and counted.
 
 Durable topics are recorded through an advanced subscriber with history, so a recorder that
 joins a running system also records what their publishers still hold.
@@ -15,7 +16,6 @@ joins a running system also records what their publishers still hold.
 from __future__ import annotations
 
 import json
-import queue
 import threading
 import time
 from collections import Counter
@@ -32,9 +32,9 @@ from runtime.bag.mcapio import COMPRESSION, BagWriter
 from runtime.config import RecordSettings
 from runtime.schemas import Keys
 
-_BATCH = 4096  # samples written per batch
-_BACKPRESSURE_SLEEP_S = 0.001
-_STOP = None
+_BATCH = 4096  # samples taken from one channel before the others get their turn
+_IDLE_SLEEP_S = 0.002  # every channel empty: look again this much later
+_STOP_GRACE_S = 2.0  # after stop, keep writing what still arrives for at most this long
 
 
 def package_version() -> str:
@@ -66,7 +66,7 @@ class RecordStats:
 
 
 class Recorder:
-    """Records ``keys`` (absolute key expressions) of ``namespace`` from ``session`` into ``path``."""
+    """Records ``settings.keys`` (relative; default every key) of ``namespace`` from ``session`` into ``path``."""
 
     def __init__(self, session: zenoh.Session, namespace: str, path: Path, settings: RecordSettings,
                  run_metadata: dict[str, str] | None = None) -> None:
@@ -77,13 +77,17 @@ class Recorder:
         self.patterns = [f"{namespace}/{k}" for k in settings.keys] or [f"{namespace}/**"]
         self.run_metadata = {"namespace": namespace, "version": package_version(), "keys": json.dumps(self.patterns),
                              "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **(run_metadata or {})}
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._keys: dict[str, KeyInfo] = {}
         self._dropped: Counter[str] = Counter()
-        self._declared: list = []
+        #: (subscriber, whether it leaves durable keys to the advanced subscribers)
+        self._subscribers: list[tuple[object, bool]] = []
+        self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
         self._file = None
+        self._stats: RecordStats | None = None
+        #: messages written so far (the writer thread's count; a progress figure)
+        self.written = 0
 
     # ---- lifecycle
     def start(self) -> None:
@@ -94,32 +98,27 @@ class Recorder:
                            compression=COMPRESSION[self.settings.compression])
         writer.start(profile="cil", library=f"cil {self.run_metadata['version']}")
         writer.add_metadata(METADATA_RUN, self.run_metadata)
+        depth = self.settings.queue_depth
+        for pattern in self.patterns:
+            self._subscribers.append((self.session.declare_subscriber(pattern, zenoh.handlers.FifoChannel(depth)),
+                                      True))
+        for key_expr in self._durable_key_exprs():
+            self._subscribers.append((zenoh.ext.declare_advanced_subscriber(
+                self.session, key_expr, zenoh.handlers.FifoChannel(depth), subscriber_detection=True,
+                history=zenoh.ext.HistoryConfig(detect_late_publishers=True),
+                recovery=zenoh.ext.RecoveryConfig(heartbeat=True)), False))
         self._thread = threading.Thread(target=self._write_loop, args=(writer,), name="cil-recorder", daemon=True)
         self._thread.start()
-        for pattern in self.patterns:
-            self._declared.append(self.session.declare_subscriber(pattern, self._callback(skip_durable=True)))
-        for key_expr in self._durable_key_exprs():
-            self._declared.append(zenoh.ext.declare_advanced_subscriber(
-                self.session, key_expr, self._callback(skip_durable=False), subscriber_detection=True,
-                history=zenoh.ext.HistoryConfig(detect_late_publishers=True),
-                recovery=zenoh.ext.RecoveryConfig(heartbeat=True)))
 
     def stop(self) -> RecordStats:
-        """Stop subscribing, write what is queued, the loss counts and the summary; close the file."""
-        for entity in reversed(self._declared):
-            try:
-                entity.undeclare()
-            except Exception:  # the session may be closing; the file must still be finished
-                pass
-        self._declared.clear()
-        self._queue.put(_STOP)
+        """Write what is queued, stop subscribing, write the loss counts and the summary; close the file."""
+        self._stop.set()
         if self._thread is not None:
             self._thread.join()
         if self._error is not None:  # said, not raised: the caller is shutting a run down
             return RecordStats(self.path, error=repr(self._error))
         return self._stats
 
-    # ---- Zenoh side (its threads): stamp and queue, nothing else
     def _durable_key_exprs(self) -> list[str]:
         out = []
         for topic in durable_topics():
@@ -132,82 +131,82 @@ class Recorder:
                     out.append(pattern)
         return sorted(set(out))
 
-    def _callback(self, skip_durable: bool) -> zenoh.handlers.Callback:
-        keys, put, size, dropped = self._keys, self._queue.put, self._queue.qsize, self._dropped
-        drop_backlog, max_backlog = self.settings.drop_backlog, self.settings.max_backlog
-        namespace = self.namespace
-        PUT = zenoh.SampleKind.PUT
+    # ---- writer thread: the only Python that touches samples
+    def _write_loop(self, writer: BagWriter) -> None:
+        channels: dict[str, int] = {}
+        schemas: dict[str, int] = {}
+        try:
+            deadline = None
+            while True:
+                if deadline is None and self._stop.is_set():
+                    deadline = time.monotonic() + _STOP_GRACE_S
+                taken = sum(self._drain(subscriber, skip_durable, writer, channels, schemas)
+                            for subscriber, skip_durable in self._subscribers)
+                if deadline is not None and (not taken or time.monotonic() > deadline):
+                    break  # asked to stop before this pass, and it found nothing more (or traffic goes on)
+                if not taken:
+                    time.sleep(_IDLE_SLEEP_S)
+            self._undeclare()
+            self._finish(writer, channels)
+        except BaseException as exc:  # reported by stop(); the thread must not die silently
+            self._error = exc
+            self._undeclare()
+        finally:
+            self._file.close()
 
-        def on_sample(sample: zenoh.Sample) -> None:
+    def _drain(self, subscriber, skip_durable: bool, writer: BagWriter, channels: dict[str, int],
+               schemas: dict[str, int]) -> int:
+        """Write up to one batch of what ``subscriber``'s channel holds; returns how many were taken."""
+        keys, namespace, dropped = self._keys, self.namespace, self._dropped
+        lag_ns = int(self.settings.drop_lag_s * 1e9)
+        PUT = zenoh.SampleKind.PUT
+        try_recv, time_ns = subscriber.try_recv, time.time_ns
+        batch = []
+        taken = 0
+        while taken < _BATCH:
+            sample = try_recv()
+            if sample is None:
+                break
+            taken += 1
             if sample.kind != PUT:
-                return
-            received = time.time_ns()
+                continue  # deletes are not recorded
+            received = time_ns()
             key = str(sample.key_expr)
             info = keys.get(key)
             if info is None:
                 info = keys[key] = describe_key(key, namespace)
             if skip_durable and info.durable:
-                return  # the advanced subscriber records it, with its history
-            backlog = size()
-            if backlog > drop_backlog and info.droppable:
-                dropped[key] += 1
-                return
-            while backlog > max_backlog:
-                time.sleep(_BACKPRESSURE_SLEEP_S)
-                backlog = size()
+                continue  # its advanced subscriber records it, with its history
             stamp = sample.timestamp
-            put((key, received, sample.payload.to_bytes(), stamp.get_time_as_ntp64() if stamp is not None else None))
+            published = stamp.get_time_as_ntp64().as_nanos() if stamp is not None else received
+            if info.droppable and received - published > lag_ns:
+                dropped[key] += 1
+                continue
+            channel = channels.get(key)
+            if channel is None:
+                channel = channels[key] = self._register(writer, info, schemas)
+            batch.append((channel, received, sample.payload.to_bytes(), published))
+        if batch:
+            writer.add_batch(batch)
+            self.written += len(batch)
+        return taken
 
-        # on Zenoh's thread itself: the callback is a few attribute reads and one queue put
-        return zenoh.handlers.Callback(on_sample, indirect=False)
+    def _undeclare(self) -> None:
+        for subscriber, _ in reversed(self._subscribers):
+            try:
+                subscriber.undeclare()
+            except Exception:  # the session may be closing; the file must still be finished
+                pass
+        self._subscribers.clear()
 
-    # ---- writer thread
-    def _write_loop(self, writer: BagWriter) -> None:
-        channels: dict[str, int] = {}
-        schemas: dict[str, int] = {}
-        get, get_nowait = self._queue.get, self._queue.get_nowait
-        stopping = False
-        try:
-            while not stopping:
-                batch = []
-                item = get()
-                while True:
-                    if item is _STOP:
-                        stopping = True
-                        break
-                    key, received, data, ntp = item
-                    channel = channels.get(key)
-                    if channel is None:
-                        channel = channels[key] = self._register(writer, key, schemas)
-                    batch.append((channel, received, data, received if ntp is None else ntp.as_nanos()))
-                    if len(batch) >= _BATCH:
-                        break
-                    try:
-                        item = get_nowait()
-                    except queue.Empty:
-                        break
-                writer.add_batch(batch)
-            self._finish(writer, channels)
-        except BaseException as exc:  # reported by stop(); the thread must not die silently
-            self._error = exc
-            self._drain_forever()
-        finally:
-            self._file.close()
-
-    def _drain_forever(self) -> None:
-        """After a write error: keep emptying the queue so lossless callbacks never wait on a dead writer."""
-        while self._queue.get() is not _STOP:
-            pass
-
-    def _register(self, writer: BagWriter, key: str, schemas: dict[str, int]) -> int:
-        info = self._keys.get(key) or describe_key(key, self.namespace)
+    def _register(self, writer: BagWriter, info: KeyInfo, schemas: dict[str, int]) -> int:
         schema_id = 0  # a key no topic of runtime.schemas matches: recorded without a schema
         if info.topic is not None:
             name, data = schema_of(info.topic)
             if name not in schemas:
                 schemas[name] = writer.register_schema(name, SCHEMA_ENCODING, data)
             schema_id = schemas[name]
-        return writer.register_channel(key, MESSAGE_ENCODING, schema_id, info.channel_metadata(self.namespace))
+        return writer.register_channel(info.key, MESSAGE_ENCODING, schema_id, info.channel_metadata(self.namespace))
 
     def _finish(self, writer: BagWriter, channels: dict[str, int]) -> None:
         dropped = dict(self._dropped)

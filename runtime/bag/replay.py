@@ -1,0 +1,204 @@
+"""The replayer: a recording's messages back onto the bus, with their original timing or as fast as taken.
+
+Messages are read in log-time order and sent with the payload bytes as recorded. With a speed
+the schedule is absolute (message i leaves ``(log_i - log_0) / speed`` after the first), so a
+late wake-up delays one message, not every one after it. ``fast`` sends back to back with
+congestion control BLOCK on every key: a subscriber that falls behind slows the replay down,
+nothing is dropped. Publishers follow the topic's policy otherwise (runtime.bus): durable topics
+through an advanced publisher with a cache, so a late subscriber still recovers them.
+
+Keys are replayed relative to the recording's namespace, into the same or another namespace.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import zenoh
+
+from runtime.bag.channels import METADATA_RUN, describe_key
+from runtime.bag.mcapio import BagError, BagSummary, iter_messages, read_summary
+from runtime.bus import declare_topic_publisher
+from runtime.config import ZenohSettings
+
+if TYPE_CHECKING:
+    from runtime.launcher import Launcher
+
+_MATCH_POLL_S = 0.02
+
+
+@dataclass
+class ReplayStats:
+    messages: int = 0
+    seconds: float = 0.0
+    per_key: Counter = field(default_factory=Counter)
+    stopped: bool = False
+
+    @property
+    def rate(self) -> float:
+        return self.messages / self.seconds if self.seconds > 0 else 0.0
+
+    def line(self) -> str:
+        how = "stopped after" if self.stopped else "replayed"
+        return f"replay: {how} {self.messages} messages on {len(self.per_key)} keys in {self.seconds:.2f} s " \
+               f"({self.rate:.0f} msg/s)"
+
+
+def recorded_namespace(bag: BagSummary) -> str:
+    namespace = bag.metadata.get(METADATA_RUN, {}).get("namespace")
+    if not namespace:
+        raise BagError(f"{bag.path}: no '{METADATA_RUN}' metadata with the namespace (not written by cil record?)")
+    return namespace
+
+
+def select_channels(bag: BagSummary, keys: list[str]) -> list[str]:
+    """Recorded keys (channel topics) that ``keys`` (relative, wildcards allowed) select; all when empty."""
+    namespace = recorded_namespace(bag)
+    topics = sorted({channel.topic for channel in bag.channels.values()})
+    if not keys:
+        return topics
+    wanted = [zenoh.KeyExpr(f"{namespace}/{k}") for k in keys]
+    chosen = [t for t in topics if any(w.includes(zenoh.KeyExpr(t)) for w in wanted)]
+    unmatched = [k for k, w in zip(keys, wanted) if not any(w.includes(zenoh.KeyExpr(t)) for t in topics)]
+    if unmatched:
+        raise BagError(f"{bag.path}: no recorded key matches {unmatched} (recorded: "
+                       f"{', '.join(describe_key(t, namespace).relative for t in topics)})")
+    return chosen
+
+
+def send_offset_ns(first_log_ns: int, log_ns: int, speed: float) -> int:
+    """When a message leaves, after the first one: its recorded distance scaled by ``speed``."""
+    return int((log_ns - first_log_ns) / speed)
+
+
+@dataclass(frozen=True)
+class ReplayPlan:
+    """What to replay from which file, checked before anything is started or sent."""
+
+    path: Path
+    source: str
+    channels: list[str]
+
+    @classmethod
+    def of(cls, path: Path, keys: list[str] | None = None) -> "ReplayPlan":
+        bag = read_summary(Path(path))
+        return cls(Path(path), recorded_namespace(bag), select_channels(bag, keys or []))
+
+
+class Replayer:
+    """Replays a plan into ``namespace`` over ``session`` (``speed`` None: as fast as taken)."""
+
+    def __init__(self, session: zenoh.Session, plan: ReplayPlan, *, namespace: str | None = None,
+                 speed: float | None = 1.0, match_timeout_s: float = 5.0) -> None:
+        if speed is not None and speed <= 0:
+            raise ValueError(f"speed must be > 0, got {speed}")
+        self.session = session
+        self.path = plan.path
+        self.source = plan.source
+        self.channels = plan.channels
+        self.namespace = namespace or plan.source
+        self.speed = speed
+        self.match_timeout_s = match_timeout_s
+        self.stop_event = threading.Event()
+
+    def target_key(self, recorded_key: str) -> str:
+        info = describe_key(recorded_key, self.source)
+        return f"{self.namespace}/{info.relative}" if info.relative != recorded_key else recorded_key
+
+    def _declare(self) -> dict[str, object]:
+        publishers = {}
+        for recorded in self.channels:
+            key = self.target_key(recorded)
+            topic = describe_key(recorded, self.source).topic
+            if topic is None:  # a key no schema describes: replayed as it came, lossless
+                publishers[recorded] = self.session.declare_publisher(
+                    key, encoding=zenoh.Encoding.APPLICATION_JSON, congestion_control=zenoh.CongestionControl.BLOCK)
+            else:
+                publishers[recorded] = declare_topic_publisher(self.session, topic, key, lossless=self.speed is None)
+        return publishers
+
+    def _await_subscribers(self) -> None:
+        """Give the network a moment to tell us who subscribes (up to ``match_timeout_s`` in all)."""
+        deadline = time.monotonic() + self.match_timeout_s
+        for recorded in self.channels:
+            probe = self.session.declare_publisher(self.target_key(recorded))
+            try:
+                while not probe.matching_status and time.monotonic() < deadline and not self.stop_event.is_set():
+                    time.sleep(_MATCH_POLL_S)
+            finally:
+                probe.undeclare()
+
+    def run(self) -> ReplayStats:
+        """Send every selected message; returns early (``stopped``) when ``stop_event`` is set."""
+        publishers = self._declare()
+        stats = ReplayStats()
+        try:
+            self._await_subscribers()
+            wanted = set(self.channels)
+            start = time.perf_counter_ns()
+            first_log: int | None = None
+            for channel, message in iter_messages(self.path, topics=sorted(wanted)):
+                if self.stop_event.is_set():
+                    stats.stopped = True
+                    break
+                if self.speed is not None:
+                    if first_log is None:
+                        first_log = message.log_time
+                    self._sleep_until(start + send_offset_ns(first_log, message.log_time, self.speed))
+                publishers[channel.topic].put(message.data)
+                stats.messages += 1
+                stats.per_key[channel.topic] += 1
+            stats.seconds = (time.perf_counter_ns() - start) / 1e9
+        finally:
+            for publisher in publishers.values():
+                publisher.undeclare()
+        return stats
+
+    def _sleep_until(self, due_ns: int) -> None:
+        while True:
+            left = due_ns - time.perf_counter_ns()
+            if left <= 0 or self.stop_event.is_set():
+                return
+            # sleep most of the way, then in short steps: time.sleep overshoots by up to ~1 ms
+            time.sleep(max(left - 1_000_000, 200_000) / 1e9 if left > 1_200_000 else left / 1e9)
+
+
+async def replay_session(settings: ZenohSettings, plan: ReplayPlan, *, namespace: str | None,
+                         speed: float | None) -> ReplayStats:
+    """Open a session, replay on a worker thread, close; a cancellation stops the replay first."""
+    from runtime.agent import open_session
+
+    session = await asyncio.to_thread(open_session, settings)
+    replayer = Replayer(session, plan, namespace=namespace, speed=speed)
+    work = asyncio.ensure_future(asyncio.to_thread(replayer.run))
+    try:
+        return await asyncio.shield(work)
+    except asyncio.CancelledError:
+        replayer.stop_event.set()
+        await work
+        raise
+    finally:
+        await asyncio.to_thread(session.close)
+
+
+async def feed_launched(launcher: "Launcher", plan: ReplayPlan, *, speed: float | None, out,
+                        up_timeout_s: float = 300.0) -> None:
+    """Replay into a system ``cil launch`` is starting, once every agent is up (``cil replay --launch``)."""
+    from runtime.launcher import agent_settings
+
+    try:
+        await asyncio.wait_for(launcher.all_up.wait(), up_timeout_s)
+    except TimeoutError:
+        launcher.request_stop(f"replay: the system was not up within {up_timeout_s} s")
+        return
+    out(f"replay: {plan.path} ({', '.join(describe_key(c, plan.source).relative for c in plan.channels)}) "
+        f"into {launcher.config.namespace} {'as fast as taken' if speed is None else f'at speed {speed}'}")
+    stats = await replay_session(agent_settings(launcher.config.zenoh, launcher.endpoints), plan,
+                                 namespace=launcher.config.namespace, speed=speed)
+    out(stats.line())
