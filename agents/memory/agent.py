@@ -14,7 +14,9 @@ learned, as the offline experiment classifies its test fold with the final memor
 Episodes (folds): at ``begin`` the memory starts afresh; at ``end`` the robot regenerates a
 motion for each concept, performs it, and sees whether the third agent reacts with that effect;
 then it publishes an ``EpisodeReport``. Marks and demonstrations travel on different keys, so
-their order on arrival is not guaranteed: an ``end`` waits until the episode's ``demos``
+their order on arrival is not guaranteed (a replayed recording sends them back to back): a
+demonstration of an episode whose ``begin`` has not come waits for it (``episode_begin_wait_s``,
+then it is learned as an unannounced episode's); an ``end`` waits until the episode's ``demos``
 demonstrations have arrived (or ``episode_end_wait_s``), and what arrives after it for a later
 episode waits behind it. After every change the memory is saved atomically.
 """
@@ -91,6 +93,9 @@ class MemoryAgentParams(BaseModel):
         return {**data, "memory": {**PRESETS[name]().model_dump(), **given}}
     episode_end_wait_s: float = Field(default=60.0, gt=0, description="an episode's end waits this long for "
                                       "demonstrations it announced that have not arrived, then ends anyway")
+    episode_begin_wait_s: float = Field(default=1.0, gt=0, description="the first demonstration of an episode "
+                                        "whose begin has not arrived waits this long for it (a teacher that does "
+                                        "not announce episodes pays it once)")
 
 
 @dataclass
@@ -148,6 +153,10 @@ class MemoryAgent(Agent):
         self.held: deque[_Learn | _Test | _Episode | _Job] = deque()
         self.held_episodes: set[str] = set()
         self.overdue: set[str] = set()  # episodes whose end stopped waiting (episode_end_wait_s)
+        #: episodes whose begin arrived (or that turned out not to announce one), and demonstrations
+        #: of other episodes that wait a moment for their begin
+        self.episodes_seen: set[str] = set()
+        self.unbegun: dict[str, list[_Learn | _Test]] = {}
         self.episode = "default"
         self.demonstrations = 0
         self.last_event = "started"
@@ -158,6 +167,7 @@ class MemoryAgent(Agent):
             await self.offload(self._restore, lane="learn")
         else:
             await self.offload(self.ledger.load, 0, lane="learn")
+        self.episodes_seen.add(self.episode)  # restored mid-episode: its begin is done
         self.work: asyncio.Queue[_Learn | _Test | _Episode | _Job] = asyncio.Queue()
         self._self_motions: dict[str, asyncio.Future[DemonstrationEvent]] = {}
         self.bus.subscribe(Keys.DEMONSTRATIONS, self._on_demonstration)
@@ -205,27 +215,51 @@ class MemoryAgent(Agent):
         self.queued.add(event.demo_id)
         self.joints = self.joints or tuple(event.joints)
         item = _Learn(event, x) if event.learn else _Test(event, x)
-        if event.episode in self.held_episodes:
+        if event.episode in self.episodes_seen:
+            self._queue_demonstration(item, event.episode)
+        else:  # its episode's begin may still be on its way (another key): wait for it a moment
+            waiting = self.unbegun.setdefault(event.episode, [])
+            if not waiting:
+                asyncio.get_running_loop().call_later(self.params.episode_begin_wait_s, self._begin_overdue,
+                                                      event.episode)
+            waiting.append(item)
+        self._release_held()
+
+    def _queue_demonstration(self, item: _Learn | _Test, episode: str) -> None:
+        if episode in self.held_episodes:
             self.held.append(item)  # its episode has not begun yet: the one before is still ending
         else:
             self.work.put_nowait(item)
-        self._release_held()
 
     async def _on_episode(self, mark: EpisodeMark) -> None:
-        if f"{mark.episode}:{mark.phase}" in self.ledger.marks:
-            return
-        if not self.held and self._ready(mark):
-            self.work.put_nowait(_Episode(mark))
-            return
-        self.held.append(_Episode(mark))
-        if mark.phase == "begin":
-            self.held_episodes.add(mark.episode)
-        elif not self._ready(mark):
-            asyncio.get_running_loop().call_later(self.params.episode_end_wait_s, self._end_overdue, mark)
+        self.episodes_seen.add(mark.episode)
+        if f"{mark.episode}:{mark.phase}" not in self.ledger.marks:
+            if not self.held and self._ready(mark):
+                self.work.put_nowait(_Episode(mark))
+            else:
+                self.held.append(_Episode(mark))
+                if mark.phase == "begin":
+                    self.held_episodes.add(mark.episode)
+                elif not self._ready(mark):
+                    asyncio.get_running_loop().call_later(self.params.episode_end_wait_s, self._end_overdue, mark)
+        self._flush_unbegun(mark.episode)
+
+    def _begin_overdue(self, episode: str) -> None:
+        """No begin came for ``episode``: a teacher that does not announce episodes; learn into the memory."""
+        self.episodes_seen.add(episode)
+        self._flush_unbegun(episode)
+
+    def _flush_unbegun(self, episode: str) -> None:
+        for item in self.unbegun.pop(episode, []):
+            self._queue_demonstration(item, episode)
+        self._release_held()
 
     def _ready(self, mark: EpisodeMark) -> bool:
-        return (mark.phase == "begin" or len(self.arrived[mark.episode]) >= mark.demos
-                or mark.episode in self.overdue)
+        if mark.phase == "begin":
+            return True
+        if self.unbegun.get(mark.episode):
+            return False  # some of its demonstrations still wait for its begin
+        return len(self.arrived[mark.episode]) >= mark.demos or mark.episode in self.overdue
 
     def _release_held(self) -> None:
         """Queue held work in order, up to the first episode end still waiting for demonstrations."""
