@@ -272,6 +272,12 @@ def cmd_status(args: argparse.Namespace) -> int:
             if not list(session.info.routers_zid()) and not list(session.info.peers_zid()):
                 return None
             live = await bus.live_agents(timeout=args.timeout)
+            while True:  # a peer still linking to the others answers for some: ask until nothing new
+                await asyncio.sleep(0.3)
+                more = set(await bus.live_agents(timeout=args.timeout)) - set(live)
+                if not more:
+                    break
+                live = sorted({*live, *more})
             infos = {i.name: i for i in await bus.request_all(
                 Keys.AGENT_INFO, Empty(), f"{args.namespace}/" + Keys.AGENT_INFO.suffix.format(agent="*"),
                 timeout=args.timeout)}

@@ -273,8 +273,8 @@ class Launcher:
                 recorder.start()
                 self.out(f"record: {', '.join(recorder.patterns)} to {recorder.path}")
             if cfg.rerun.sink == "serve":
-                server, url = await asyncio.to_thread(rerun_sink.start_server, cfg.rerun.serve_port,
-                                                      cfg.rerun.serve_bind)
+                # on this thread: the server is told to die with the thread that started it
+                server, url = rerun_sink.start_server(cfg.rerun.serve_port, cfg.rerun.serve_bind)
                 rerun_settings = cfg.rerun.model_copy(update={"sink": "connect", "url": url})
                 self.out(f"rerun: serving on {cfg.rerun.serve_bind}:{cfg.rerun.serve_port} until the run ends "
                          f"(open it with: rerun {url})")

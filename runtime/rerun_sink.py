@@ -15,7 +15,9 @@ message to one archetype. Time comes from the data, never the wall clock.
 
 from __future__ import annotations
 
+import ctypes
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -25,6 +27,7 @@ from pathlib import Path
 from runtime.config import RerunSettings
 
 APPLICATION_ID = "cil"
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 PARTS_DIR = "rerun"
 
 
@@ -82,10 +85,8 @@ def start_server(port: int, bind: str = "127.0.0.1", timeout: float = 10.0) -> t
     The SDK's own ``serve_grpc`` listens on every interface; the ``rerun`` executable takes a
     bind address, so the launcher runs that and stops it with the run (``stop_server``).
     """
-    cli = rerun_cli()
-    if cli is None:
-        raise RuntimeError("rerun sink 'serve' needs the rerun executable (it ships with rerun-sdk)")
-    proc = subprocess.Popen([cli, "--serve-grpc", "--bind", bind, "--port", str(port)],
+    binary = _rerun_binary()
+    proc = subprocess.Popen([binary, "--serve-grpc", "--bind", bind, "--port", str(port)], preexec_fn=_die_with_parent,
                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     host = "127.0.0.1" if bind in ("0.0.0.0", "::") else bind
     deadline = time.monotonic() + timeout
@@ -95,18 +96,42 @@ def start_server(port: int, bind: str = "127.0.0.1", timeout: float = 10.0) -> t
             break
         except OSError:
             if proc.poll() is not None or time.monotonic() > deadline:
-                proc.kill()
+                stop_server(proc)
                 raise RuntimeError(f"rerun server did not start on {bind}:{port} (is the port taken? "
                                    "set rerun.serve_port)") from None
             time.sleep(0.05)
     return proc, f"rerun+http://{host}:{port}/proxy"
 
 
+def _rerun_binary() -> str:
+    """The viewer binary itself: the ``rerun`` script would run it as a child that outlives a kill."""
+    try:
+        import rerun_cli
+    except ImportError:
+        rerun_cli_module = None
+    else:
+        rerun_cli_module = Path(rerun_cli.__file__).with_name("rerun")
+    if rerun_cli_module is not None and rerun_cli_module.exists():
+        return str(rerun_cli_module)
+    cli = rerun_cli()
+    if cli is None:
+        raise RuntimeError("rerun sink 'serve' needs the rerun executable (it ships with rerun-sdk)")
+    return cli
+
+
+def _die_with_parent() -> None:
+    """In the child before exec (Linux): SIGTERM when the launcher dies, even by SIGKILL."""
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
 def stop_server(proc: subprocess.Popen | None) -> None:
-    if proc is not None and proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
+    """Stop the server: SIGTERM, SIGKILL after 5 s."""
+    if proc is None or proc.poll() is not None:
+        return
+    proc.terminate()
+    try:
+        proc.wait(5)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(5)

@@ -3,15 +3,20 @@ shows runnable examples, the launcher names every output of a run, library banne
 
 from __future__ import annotations
 
+import socket
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
+from runtime import rerun_sink
 from runtime.agent import open_session
 from runtime.config import ZenohSettings, credentials_extra
 from runtime.launcher import output_lines
-from tests.support.processes import REPO, child_env, run_cil
+from tests.conftest import free_port
+from tests.support.processes import REPO, child_env, pid_alive, run_cil
 
 
 def test_status_against_a_closed_port_says_it_could_not_connect(endpoint):
@@ -77,3 +82,40 @@ def test_keys_prints_readable_types_and_angle_placeholders():
     assert "StringConstraints" not in result.stdout and "{agent}" not in result.stdout
     assert "`effect`: str matching ^[a-z][a-z0-9_-]{0,31}$ | None" in result.stdout
     assert "`<ns>/agents/<agent>`" in result.stdout
+
+
+def listening_addresses(port: int) -> set[str]:
+    """IPv4 addresses with a socket listening on ``port`` (from /proc/net/tcp)."""
+    out = set()
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+        local, state = line.split()[1], line.split()[3]
+        address, _, hex_port = local.partition(":")
+        if state == "0A" and int(hex_port, 16) == port:
+            out.add(socket.inet_ntoa(bytes.fromhex(address)[::-1]))
+    return out
+
+
+def test_rerun_server_listens_on_loopback_and_stops_with_the_run():
+    port = free_port()
+    server, url = rerun_sink.start_server(port)
+    try:
+        assert url == f"rerun+http://127.0.0.1:{port}/proxy"
+        assert listening_addresses(port) == {"127.0.0.1"}
+    finally:
+        rerun_sink.stop_server(server)
+    assert server.poll() is not None and not listening_addresses(port)
+
+
+def test_rerun_server_dies_with_a_killed_launcher(tmp_path):
+    port = free_port()
+    script = ("import sys, time; sys.path.insert(0, sys.argv[1]); from runtime import rerun_sink; "
+              "s, _ = rerun_sink.start_server(int(sys.argv[2])); print(s.pid, flush=True); time.sleep(60)")
+    parent = subprocess.Popen([sys.executable, "-c", script, str(REPO), str(port)], stdout=subprocess.PIPE, text=True)
+    server_pid = int(parent.stdout.readline())
+    assert listening_addresses(port) == {"127.0.0.1"}
+    parent.kill()
+    parent.wait(5)
+    deadline = time.monotonic() + 10
+    while pid_alive(server_pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not pid_alive(server_pid)
