@@ -78,6 +78,8 @@ class FleetAgent(Agent):
         self.scores: dict[str, dict[str, RecognitionScore]] = {ns: {} for ns in self.params.robots}
         self.trained = {ns: loop.create_future() for ns in self.params.robots}
         self.reports = {ns: loop.create_future() for ns in self.params.robots}
+        self.exchanged = False
+        self.pending: set[asyncio.Task] = set()  # resumes sent from a handler
         for ns in self.params.robots:  # each robot's keys, in its own namespace
             for topic, handler in ((Keys.TEACHING_PROGRESS, self._on_progress), (Keys.EVAL_LABELS, self._on_label),
                                    (Keys.SCORES, self._on_score), (Keys.EPISODE_REPORTS, self._on_report)):
@@ -86,6 +88,14 @@ class FleetAgent(Agent):
     async def _on_progress(self, ns: str, msg: TeachingProgress) -> None:
         if not self.trained[ns].done():
             self.trained[ns].set_result(msg)
+        elif self.exchanged:  # a restarted robot taught its training set again: the exchange is behind us
+            self.log.warning("%s holds again (restarted?): letting it test", ns)
+            task = asyncio.create_task(self._resume(ns, msg.episode))
+            self.pending.add(task)
+            task.add_done_callback(self.pending.discard)
+
+    async def _resume(self, ns: str, episode: str) -> None:
+        await self.bus.request(Keys.TEACHER_RESUME, ResumeRequest(episode=episode), namespace=ns)
 
     async def _on_label(self, ns: str, msg: EvalLabel) -> None:
         self.labels[ns][msg.demo_id] = msg
@@ -131,8 +141,9 @@ class FleetAgent(Agent):
                           "ms": 1000 * (time.monotonic() - began)})
             self._say(f"fleet: {step.target} <- {step.source}: added {list(reply.added)}, merged "
                       f"{list(reply.merged)}, {reply.duplicates} already known; now LTM {reply.ltm_size}")
+        self.exchanged = True
         for ns, msg in progress.items():
-            await self.bus.request(Keys.TEACHER_RESUME, ResumeRequest(episode=msg.episode), namespace=ns)
+            await self._resume(ns, msg.episode)
         self._say("fleet: exchange done; every robot is tested on the held-out fold")
         reports = await self._all(self.reports, p.report_timeout_s, "episode report")
         robots = []
