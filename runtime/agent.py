@@ -26,6 +26,7 @@ from typing import Any, ClassVar, TypeVar
 import zenoh
 from pydantic import BaseModel, ConfigDict, Field
 
+from runtime import loopcheck
 from runtime.bus import Bus
 from runtime.config import RerunSettings, ZenohSettings, build_zenoh_config
 from runtime.interface import Interface
@@ -171,6 +172,7 @@ def run_until_stopped(main: Callable[[], Awaitable[None]]) -> None:
     async def guarded() -> None:
         task = asyncio.current_task()
         loop = asyncio.get_running_loop()
+        loopcheck.enable_from_env(loop, context.name)  # the test suite's slow-callback check
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, task.cancel)
         with contextlib.suppress(asyncio.CancelledError):

@@ -24,6 +24,10 @@ from runtime.schemas import Delivery
 T = TypeVar("T")
 
 _WAIT_SLICE_S = 0.05  # a blocked producer re-checks for shutdown this often
+#: A pump hands the loop back after this long in one batch: a burst of large samples whose
+#: handlers never suspend would otherwise hold the loop (queries, other topics) for the whole
+#: burst (300 samples of 64 kB: over 100 ms).
+_PUMP_SLICE_S = 0.005
 
 
 class BridgeClosed(Exception):
@@ -91,9 +95,14 @@ class Bridge(Generic[T]):
         from that work goes to ``on_error`` when given. Awaiting the handler's own coroutine,
         with no wrapper coroutine per item, is measurably cheaper at 100k+ items/s.
         """
+        clock = self._loop.time
         try:
             while True:
+                slice_end = clock() + _PUMP_SLICE_S
                 for item in await self._next_batch():
+                    if clock() > slice_end:
+                        await asyncio.sleep(0)
+                        slice_end = clock() + _PUMP_SLICE_S
                     work = handle(item)
                     if work is None:
                         continue

@@ -4,6 +4,8 @@
 Zenoh declaration it makes and undeclares all of them in ``close``. Payloads are the JSON of
 pydantic messages (``runtime.schemas``). A payload that fails to decode, or a handler that
 raises, is logged and reported on ``<namespace>/errors/<agent>``; the bus keeps serving.
+Lossless publications are put by a writer thread (``runtime.writer``): a slow subscriber makes
+that thread wait, never the event loop.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from pydantic import ValidationError
 from runtime.bridge import Bridge
 from runtime.interface import Interface, Role
 from runtime.schemas import Delivery, ErrorReport, Keys, Message, Service, Topic
+from runtime.writer import Writer
 
 M = TypeVar("M", bound=Message)
 Req = TypeVar("Req", bound=Message)
@@ -28,6 +31,7 @@ Rep = TypeVar("Rep", bound=Message)
 _JSON = zenoh.Encoding.APPLICATION_JSON
 _EXCERPT = 120
 _HEARTBEAT_S = 0.5  # durable publishers announce their last sequence number this often
+_CLOSE_DRAIN_S = 2.0  # how long closing waits for lossless messages still queued
 
 
 class RequestError(RuntimeError):
@@ -54,6 +58,7 @@ class Bus:
         self._bridges: list[Bridge] = []
         self._pumps: list[asyncio.Task] = []
         self._publishers: dict[object, zenoh.Publisher | zenoh.ext.AdvancedPublisher] = {}
+        self._writer: Writer | None = None  # started with the first lossless publication
         self._closed = False
 
     def _check(self, role: Role, entry: Topic | Service) -> None:
@@ -62,7 +67,11 @@ class Bus:
 
     # ------------------------------------------------------------------ publish
     def publish(self, topic: Topic[M], message: M, **key_fields: str) -> None:
-        """Send ``message`` on ``topic``; only ``droppable`` topics drop samples under congestion."""
+        """Send ``message`` on ``topic``; only ``droppable`` topics drop samples under congestion.
+
+        Never blocks: a lossless message is queued for the writer thread, in order (see
+        :meth:`drained` to wait for a slow subscriber); a droppable one is put at once.
+        """
         if not isinstance(message, topic.message):
             raise TypeError(f"{topic.suffix} carries {topic.message.__name__}, got {type(message).__name__}")
         cache_key = (topic.suffix, *key_fields.values()) if key_fields else topic.suffix
@@ -72,7 +81,19 @@ class Bus:
             publisher = self._publishers[cache_key] = self._declare_publisher(topic, topic.key(self.namespace,
                                                                                                **key_fields))
         # pydantic-core's serializer directly: what model_dump_json does, 0.5 us less per message
-        publisher.put(message.__pydantic_serializer__.to_json(message))
+        payload = message.__pydantic_serializer__.to_json(message)
+        if topic.droppable:
+            publisher.put(payload)
+            return
+        if self._writer is None:
+            self._writer = Writer(self._loop, self.agent, self.log)
+        self._writer.put(publisher, payload)
+
+    async def drained(self, limit: int = 0) -> None:
+        """Wait until at most ``limit`` lossless messages are still queued (back-pressure for a
+        producer that must not run ahead of its slowest subscriber)."""
+        if self._writer is not None:
+            await self._writer.drained(limit)
 
     def _declare_publisher(self, topic: Topic, key: str):
         return declare_topic_publisher(self.session, topic, key)
@@ -248,6 +269,8 @@ class Bus:
         if self._closed:
             return
         self._closed = True
+        if self._writer is not None:  # what was published goes out before its publishers go
+            await self._writer.close(_CLOSE_DRAIN_S)
         for bridge in self._bridges:
             bridge.close()
         for entity in reversed(self._declared):

@@ -39,6 +39,12 @@ class ZenohSettings(BaseModel):
     )
     connect: list[str] = Field(default_factory=list, description="endpoints to connect to, e.g. tcp/10.0.0.2:7447")
     multicast_scouting: bool = Field(default=False, description="discover peers by UDP multicast on the LAN")
+    lossless_wait_s: float = Field(
+        default=30.0, gt=0,
+        description="how long a lossless (BLOCK) put waits for a subscriber that stopped reading before Zenoh "
+        "closes that subscriber's link, losing what was queued for it. Zenoh's own default is 5 s; the wait "
+        "happens on the bus's writer thread, never on an agent's event loop",
+    )
     extra: dict[str, Any] = Field(
         default_factory=dict,
         description="raw Zenoh config paths -> values (e.g. 'transport/auth/usrpwd/user'), applied last",
@@ -378,6 +384,8 @@ def build_zenoh_config(settings: ZenohSettings) -> zenoh.Config:
     conf.insert_json5("listen/endpoints", json.dumps(listen))
     conf.insert_json5("connect/endpoints", json.dumps(settings.connect))
     conf.insert_json5("scouting/multicast/enabled", json.dumps(settings.multicast_scouting))
+    conf.insert_json5("transport/link/tx/queue/congestion_control/block/wait_before_close",
+                      json.dumps(round(settings.lossless_wait_s * 1e6)))
     for key, value in settings.extra.items():
         conf.insert_json5(key, json.dumps(value))
     return conf

@@ -45,10 +45,14 @@ class BodyParams(BaseModel):
     camera_height: int = Field(default=120, gt=0, le=480)
     max_points: int = Field(default=20_000, gt=1, description="longest accepted command, in samples")
     batch: int = Field(default=10, ge=1, description="samples computed per worker call (lockstep speed)")
+    max_backlog: int = Field(default=500, ge=1, description="messages queued for a slow subscriber before the "
+                             "body waits for it (lockstep runs ahead of the wall clock otherwise)")
     rerun_every: int = Field(default=2, ge=1, description="log every n-th joint state to Rerun")
 
 
 Command = HandPathCommand | JointTrajectoryCommand | TouchRequest
+#: one joint-state sample as the worker thread computes it: angles, hand position, camera frame or None
+Sample = tuple[np.ndarray, np.ndarray, np.ndarray | None]
 
 
 class BodyAgent(Agent):
@@ -133,10 +137,18 @@ class BodyAgent(Agent):
             q = resample_path(q, command.rate_hz, 1.0 / self.params.rate_hz)
         return commanded_samples(self.sim, q, self.steps)
 
-    def _take(self, samples: Iterator[np.ndarray], n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    def _camera(self, seq: int) -> np.ndarray | None:
+        """On the worker thread: the head camera's frame when sample ``seq`` is due one (RGB)."""
+        p = self.params
+        if p.camera_rate_hz and seq % max(1, round(p.rate_hz / p.camera_rate_hz)) == 0:
+            return self.sim.camera_image(p.camera_width, p.camera_height)
+        return None
+
+    def _take(self, samples: Iterator[np.ndarray], n: int, seq: int) -> list[Sample]:
+        """On the worker thread: up to ``n`` samples from ``seq`` on, each with its camera frame."""
         out = []
         for angles in samples:
-            out.append((angles, self.sim.hand_position()))
+            out.append((angles, self.sim.hand_position(), self._camera(seq + len(out))))
             if len(out) == n:
                 break
         return out
@@ -155,31 +167,32 @@ class BodyAgent(Agent):
         frames = 0
         self.bus.publish(Keys.MOTION, MotionStatus(command_id=command.command_id, phase="begin", stamp=first,
                                                    kind=kind, by=by))
-        while batch := await self.offload(self._take, samples, self.params.batch):
-            for angles, hand in batch:
+        while batch := await self.offload(self._take, samples, self.params.batch, self.seq):
+            for angles, hand, image in batch:
                 last = self.stamp
-                self._publish_state(angles, hand)
+                self._publish_state(angles, hand, image)
                 frames += 1
                 await self._pace(wall0, last - first)
+            await self.bus.drained(self.params.max_backlog)
         self.bus.publish(Keys.MOTION, MotionStatus(command_id=command.command_id, phase="end", stamp=last,
                                                    kind=kind, by=by, frames=frames))
         self._rest()
-        self._save_clock()
+        await self.offload(self._save_clock, self.stamp)
 
-    def _save_clock(self) -> None:
+    def _save_clock(self, stamp: float) -> None:
+        """On the worker thread: the last stamp, for a restarted body to resume after."""
         tmp = self.clock_file.with_name(self.clock_file.name + ".tmp")
-        tmp.write_text(repr(self.stamp))
+        tmp.write_text(repr(stamp))
         os.replace(tmp, self.clock_file)
 
-    def _publish_state(self, angles: np.ndarray, hand: np.ndarray) -> None:
+    def _publish_state(self, angles: np.ndarray, hand: np.ndarray, image: np.ndarray | None) -> None:
         self.bus.publish(Keys.JOINT_STATES, JointState(
             stamp=self.stamp, seq=self.seq, names=PERCEIVED_JOINTS, positions=tuple(float(a) for a in angles),
             hand=(float(hand[0]), float(hand[1]), float(hand[2]))))
         p = self.params
         if self.view is not None and self.seq % p.rerun_every == 0:
             self.view.log_joint_state(self.stamp, angles, hand)
-        if p.camera_rate_hz and self.seq % max(1, round(p.rate_hz / p.camera_rate_hz)) == 0:
-            image = self.sim.camera_image(p.camera_width, p.camera_height)  # rare: inline is fine
+        if image is not None:
             bgr = image[:, :, ::-1]
             self.bus.publish(Keys.BODY_CAMERA, CameraFrame(stamp=self.stamp, source="body/head_camera",
                                                            image=Image.from_bgr(bgr)))
@@ -194,27 +207,27 @@ class BodyAgent(Agent):
                 await asyncio.sleep(delay)
 
     # ---- the head's tactile sensor
-    def _caress_samples(self, request: TouchRequest) -> list[tuple[np.ndarray, np.ndarray, bool]]:
+    def _caress_samples(self, request: TouchRequest, seq: int) -> list[tuple[Sample, bool]]:
         """Step the world through a caress; the arm holds still. Samples with contact state."""
         sim = self.sim
         strokes = max(1, round(request.duration_s / sim.config.caress_stroke_s))
         sim.touch_head(strokes)
         out = []
-        for _ in range(max(1, round(request.duration_s * self.params.rate_hz))):
+        for k in range(max(1, round(request.duration_s * self.params.rate_hz))):
             sim.step(self.steps)
-            out.append((sim.perceived_angles(), sim.hand_position(), sim.tactile_pressed))
+            out.append(((sim.perceived_angles(), sim.hand_position(), self._camera(seq + k)), sim.tactile_pressed))
         return out
 
     async def _caress(self, request: TouchRequest) -> None:
         pressed = False
-        samples = await self.offload(self._caress_samples, request)
+        samples = await self.offload(self._caress_samples, request, self.seq)
         self._wake()
-        for angles, hand, touching in samples:
+        for sample, touching in samples:
             if touching != pressed:
                 pressed = touching
                 self.bus.publish(Keys.TACTILE, TactileEvent(stamp=self.stamp, pressed=pressed))
-            self._publish_state(angles, hand)
+            self._publish_state(*sample)
         if pressed:
             self.bus.publish(Keys.TACTILE, TactileEvent(stamp=self.stamp, pressed=False))
         self._rest()
-        self._save_clock()
+        await self.offload(self._save_clock, self.stamp)

@@ -49,9 +49,9 @@ class SnapshotStore:
             shutil.rmtree(old, ignore_errors=True)
         return final
 
-    def read(self) -> tuple[ConceptMemory, dict]:
-        """The current generation; ValueError naming the file when it is damaged."""
-        generation = self.current()
+    def read(self, generation: Path | None = None) -> tuple[ConceptMemory, dict]:
+        """The current generation (or the one given); ValueError naming the file when it is damaged."""
+        generation = generation or self.current()
         try:
             state = json.loads((generation / "state.json").read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:

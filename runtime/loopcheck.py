@@ -1,0 +1,121 @@
+"""Slow-callback check for an event loop: asyncio's debug mode, each slow callback reported to a file.
+
+Nothing may block an agent's loop: one callback that runs long delays every query, liveliness
+answer and message of that agent. With ``CIL_SLOW_CALLBACK_MS`` in the environment,
+:func:`enable_from_env` turns on asyncio's debug mode with that ``slow_callback_duration`` (so
+asyncio's other debug checks run too) and writes every callback asyncio reports as slow, one
+line each, to ``$CIL_SLOW_CALLBACK_DIR/<pid>.txt``. The test suite sets both for integration
+tests and fails a test whose agents left a report (tests/conftest.py).
+
+A callback is reported only if it was slow by itself: on a loaded machine the loop's thread
+also waits for a CPU now and then, blocking or not, so the time it spent runnable but not
+running (Linux ``/proc/thread-self/schedstat``, second field) is not counted against it. Each
+report names the agent and shows where the loop's thread was when the callback passed the
+threshold (a watchdog thread samples its stack), which asyncio's own message cannot tell for a
+task's step. Reported callbacks are not logged as well: the report is where they go.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import asyncio.events
+import logging
+import os
+import sys
+import threading
+import time
+import traceback
+from pathlib import Path
+
+ENV_MS = "CIL_SLOW_CALLBACK_MS"
+ENV_DIR = "CIL_SLOW_CALLBACK_DIR"
+
+_checks: dict[int, "_SlowCallbacks"] = {}  # thread ident -> the check of the loop running there
+_original_run = asyncio.events.Handle._run
+
+
+def _timed_run(handle: asyncio.events.Handle) -> None:
+    check = _checks.get(threading.get_ident())
+    if check is None:
+        return _original_run(handle)
+    check.waited_before = check.runqueue_s()
+    check.stack = None
+    check.started = time.perf_counter()
+    try:
+        return _original_run(handle)
+    finally:
+        check.started = None
+
+
+class _SlowCallbacks(logging.Filter):
+    """Sees asyncio's "Executing ... took ... seconds" warnings of one loop's thread."""
+
+    def __init__(self, threshold_s: float, report: Path, label: str) -> None:
+        super().__init__()
+        self.threshold_s = threshold_s
+        self.report = report
+        self.label = label
+        self.thread = threading.get_ident()
+        self.started: float | None = None  # when the running callback started (None: idle)
+        self.stack: list[str] | None = None  # where the thread was once the callback ran too long
+        threading.Thread(target=self._watch, name="loopcheck", daemon=True).start()
+        try:
+            self._schedstat: int | None = os.open(f"/proc/self/task/{threading.get_native_id()}/schedstat",
+                                                  os.O_RDONLY)
+        except OSError:  # not Linux: every slow callback counts
+            self._schedstat = None
+        self.waited_before = self.runqueue_s()
+
+    def runqueue_s(self) -> float:
+        """Seconds this thread has spent runnable, waiting for a CPU, since it started."""
+        if self._schedstat is None:
+            return 0.0
+        return int(os.pread(self._schedstat, 64, 0).split()[1]) / 1e9
+
+    def _watch(self) -> None:
+        while True:
+            time.sleep(self.threshold_s / 2)
+            started = self.started
+            if started is not None and self.stack is None and time.perf_counter() - started > self.threshold_s:
+                frame = sys._current_frames().get(self.thread)
+                if frame is not None:
+                    self.stack = traceback.format_stack(frame)[-4:]
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if not record.msg.startswith("Executing %s took") or threading.get_ident() != self.thread:
+            return True
+        took = float(record.args[1])
+        waited = self.runqueue_s() - self.waited_before
+        if took - waited >= self.threshold_s:
+            where = "".join(self.stack or ["    (no stack sampled)\n"]).rstrip().replace("\n", "\n    ")
+            with self.report.open("a", encoding="utf-8") as fh:
+                fh.write(f"{self.label}: {record.getMessage()} (of which {waited:.3f} s waiting for a CPU), "
+                         f"at:\n    {where}\n")
+        return False
+
+
+def enable_from_env(loop: asyncio.AbstractEventLoop | None = None, label: str = "") -> bool:
+    """Turn the check on for ``loop`` (default: the running one) when the environment asks;
+    ``label`` (the agent's name) starts each report."""
+    threshold_ms, folder = os.environ.get(ENV_MS), os.environ.get(ENV_DIR)
+    if not threshold_ms or not folder:
+        return False
+    loop = loop or asyncio.get_running_loop()
+    check = _SlowCallbacks(float(threshold_ms) / 1000, Path(folder) / f"{os.getpid()}.txt",
+                           label or f"pid {os.getpid()}")
+    loop.set_debug(True)
+    loop.slow_callback_duration = check.threshold_s
+    asyncio.events.Handle._run = _timed_run
+    _checks[check.thread] = check
+    logging.getLogger("asyncio").addFilter(check)
+    return True
+
+
+def disable(loop: asyncio.AbstractEventLoop) -> None:
+    """Undo :func:`enable_from_env` for the loop running in this thread (tests)."""
+    check = _checks.pop(threading.get_ident(), None)
+    if check is not None:
+        logging.getLogger("asyncio").removeFilter(check)
+    if not _checks:
+        asyncio.events.Handle._run = _original_run
+    loop.set_debug(False)
