@@ -163,16 +163,17 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
 def run_agent_process(agent_cls: type[Agent], context: AgentContext, params: BaseModel,
                       ready: Callable[[Agent], None] | None = None) -> None:
     """Serve one agent in this process until it finishes or SIGTERM/SIGINT asks it to stop."""
-    run_until_stopped(lambda: serve_agent(agent_cls, context, params, ready))
+    run_until_stopped(lambda: serve_agent(agent_cls, context, params, ready), context.name)
 
 
-def run_until_stopped(main: Callable[[], Awaitable[None]]) -> None:
-    """Run ``main()`` on a new event loop until it returns or SIGTERM/SIGINT cancels it."""
+def run_until_stopped(main: Callable[[], Awaitable[None]], label: str = "") -> None:
+    """Run ``main()`` on a new event loop until it returns or SIGTERM/SIGINT cancels it
+    (``label``: who runs there, for the test suite's slow-callback reports)."""
 
     async def guarded() -> None:
         task = asyncio.current_task()
         loop = asyncio.get_running_loop()
-        loopcheck.enable_from_env(loop, context.name)  # the test suite's slow-callback check
+        loopcheck.enable_from_env(loop, label)  # the test suite's slow-callback check
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, task.cancel)
         with contextlib.suppress(asyncio.CancelledError):

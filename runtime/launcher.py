@@ -135,7 +135,7 @@ def group_process_main(specs_json: list[str], contexts_json: list[str], log_leve
     members = [(spec, import_class(spec.cls), AgentContext.model_validate_json(c),
                 validate_agent_params(spec, "<launcher>", 0)) for spec, c in zip(specs, contexts_json)]
 
-    run_until_stopped(lambda: serve_group(members))
+    run_until_stopped(lambda: serve_group(members), "+".join(spec.name for spec in specs))
 
 
 async def serve_group(members: list[tuple[AgentSpec, type, AgentContext, object]]) -> None:
