@@ -30,6 +30,10 @@ from tests.test_reliability_faults import offline_fold
 
 pytestmark = [pytest.mark.reliability, pytest.mark.integration, pytest.mark.slow]
 
+#: Agents take 40-65 s to come up when the 2-core machine runs several suites at once (load 20+,
+#: measured: body 41 s, memory 62 s, perception 63 s): 60 s was not always enough.
+STARTUP_S = 150
+
 AGENTS = ("body", "responder", "perception", "memory", "evaluator", "teacher")
 USERS = {"launcher": "l-secret", **{name: f"{name}-secret" for name in AGENTS}, "teacher2": "t2-secret",
          "observer": "o-secret", "intruder": "i-secret"}
@@ -79,7 +83,7 @@ async def test_intruder_changes_nothing_during_a_real_lesson(tmp_path, endpoint)
     answers: list[list] = []
     try:
         for name in ("memory", "body", "perception", "responder"):
-            system.wait_for(f"up: {name}", 60)
+            system.wait_for(f"up: {name}", STARTUP_S)
         observer = observer_bus(endpoint)
 
         async def on_state(msg: JointState) -> None:
@@ -140,8 +144,8 @@ async def test_attached_identity_has_its_class_permissions_and_no_more(tmp_path,
     system = CilProcess("launch", str(secure_config(tmp_path, endpoint, teacher=False)), "--out", str(tmp_path / "run"))
     observer = impostor = None
     try:
-        system.wait_for("up: memory", 60)
-        system.wait_for("up: body", 60)
+        system.wait_for("up: memory", STARTUP_S)
+        system.wait_for("up: body", STARTUP_S)
         observer = observer_bus(endpoint)
         labels: list[EvalLabel] = []
         scores: list[RecognitionScore] = []

@@ -28,6 +28,10 @@ from tests.support.processes import CilProcess
 
 pytestmark = [pytest.mark.reliability, pytest.mark.integration, pytest.mark.slow]
 
+#: Agents take 40-65 s to come up when the 2-core machine runs several suites at once (load 20+,
+#: measured: body 41 s, memory 62 s, perception 63 s): 60 s was not always enough.
+STARTUP_S = 150
+
 USERS = {"launcher": "l-secret", "memory": "m-secret", "observer": "o-secret", "ops": "ops-secret"}
 
 
@@ -82,7 +86,7 @@ async def test_tls_refuses_every_unauthorised_client_and_an_authorised_one_teach
     system = CilProcess("launch", str(tmp_path / "tls.toml"), "--out", str(tmp_path / "run"))
     bus = None
     try:
-        system.wait_for("up: memory", 60)
+        system.wait_for("up: memory", STARTUP_S)
         login = credentials_extra("observer", USERS["observer"])
         mtls = tls_extra(ca.ca, observer_cert.cert, observer_cert.key, mutual=True)
         attempts = {
