@@ -4,13 +4,14 @@
   BLOCK) at this process; received by a raw zenoh-python subscriber (a callback counting them),
   then by the recorder writing an MCAP file (runtime.bag.recorder): messages/s from the first
   received to the last one written, recorder over raw (medians of R alternating runs).
-- ``record_overhead``: wall time of ``cil launch default`` with ``--record`` over without.
+- ``record_overhead``: wall time of ``cil launch default`` with ``--record`` over without (medians of
+  P alternating pairs).
 - ``mb_per_min``: size of that run's ``bus.mcap`` per minute of recorded traffic.
 - ``replay_msgs_per_s``: ``cil replay --fast`` of that whole recording into a raw subscriber.
 - ``replay_equal``: ``cil replay A/bus.mcap --launch config/replay.toml --keys perception/demonstrations
   teacher/episodes eval/labels --fast`` gives the recorded run's accuracy, WM, LTM, prototypes and scores.
 
-    python benchmarks/record.py [--messages N] [--repeats R] [--skip-runs]
+    python benchmarks/record.py [--messages N] [--repeats R] [--run-repeats P] [--skip-runs]
 
 Last line: one JSON object with the figures.
 """
@@ -159,6 +160,7 @@ def main() -> None:
     ap.add_argument("--config", default="default", help="the run whose recording is measured")
     ap.add_argument("--out", type=Path, default=Path("runs/bench-record"), help="folder for the runs")
     ap.add_argument("--skip-runs", action="store_true", help="only the recorder-vs-raw bursts")
+    ap.add_argument("--run-repeats", type=int, default=2, help="pairs of runs without/with --record")
     args = ap.parse_args()
 
     figures: dict = {}
@@ -175,16 +177,22 @@ def main() -> None:
         out = args.out.resolve()
         shutil.rmtree(out, ignore_errors=True)
         out.mkdir(parents=True)
-        code, plain_s, log = cil("launch", args.config, "--out", str(out / "plain"),
-                                 log=out / "plain.log")
-        assert code == 0, log
-        code, recorded_s, log = cil("launch", args.config, "--record", "--out", str(out / "A"),
-                                    log=out / "A.log")
-        assert code == 0, log
+        plain, recorded = [], []
+        for k in range(args.run_repeats):  # alternating, so that a change in the machine's load hits both
+            code, seconds, log = cil("launch", args.config, "--out", str(out / f"plain{k}"), log=out / f"plain{k}.log")
+            assert code == 0, log
+            plain.append(seconds)
+            run = "A" if k == 0 else f"A{k}"
+            code, seconds, log = cil("launch", args.config, "--record", "--out", str(out / run), log=out / f"{run}.log")
+            assert code == 0, log
+            recorded.append(seconds)
+            if k == 0:
+                record_line = [ln for ln in log.splitlines() if ln.startswith("record: ") and "dropped:" in ln][-1]
+            print(f"run {k}: {plain[-1]:.1f} s plain, {recorded[-1]:.1f} s recorded; {record_line}", flush=True)
+        plain_s, recorded_s = statistics.median(plain), statistics.median(recorded)
         bag = out / "A" / "bus.mcap"
         summary = read_summary(bag).summary.statistics
         minutes = (summary.message_end_time - summary.message_start_time) / 60e9
-        record_line = next(ln for ln in log.splitlines() if ln.startswith("record: "))
         code, replay_s, replay_log = cil(
             "replay", str(bag), "--launch", "config/replay.toml", "--keys", "perception/demonstrations",
             "teacher/episodes", "eval/labels", "--fast", "--out", str(out / "B"), log=out / "B.log")
@@ -195,9 +203,10 @@ def main() -> None:
         figures.update(
             plain_run_s=round(plain_s, 1), recorded_run_s=round(recorded_s, 1),
             record_overhead=round(recorded_s / plain_s, 3),
+            record_overhead_per_pair=[round(r / p, 3) for r, p in zip(recorded, plain)],
             bag_mb=round(bag.stat().st_size / 1e6, 2), recorded_minutes=round(minutes, 2),
             mb_per_min=round(bag.stat().st_size / 1e6 / minutes, 2), messages=summary.message_count,
-            lossless_dropped=0 if "dropped: none" in record_line else record_line,
+            dropped=record_line.split("dropped: ", 1)[1],
             replay_launch_s=round(replay_s, 1), replay_equal=equal,
             replay_msgs_per_s=round(replay_rate(bag)))
     print()

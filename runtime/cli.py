@@ -29,6 +29,9 @@ examples:
   cil transfer --connect tcp/127.0.0.1:7447 --from nao1 --to nao3    nao3 learns what nao1 knows
   cil router --listen tcp/0.0.0.0:7447         a router for agents on several machines
   cil keys                                     every key expression and message schema
+  cil launch default --record --out A          the run and its bus traffic, A/bus.mcap
+  cil bag info A/bus.mcap                      what a recording holds, per key
+  cil replay A/bus.mcap --connect tcp/127.0.0.1:7447 --speed 1    play it back (docs/recording.md)
 """
 
 
