@@ -360,12 +360,13 @@ def load_config(path: str | Path) -> SystemConfig:
 
 
 def _resolve_paths(data: dict[str, Any], folder: Path) -> None:
-    """Credentials and TLS files given relative to the config file are found beside it."""
+    """Credentials and TLS files given relative to the config file are found beside it; ``~`` is home."""
     def resolve(table: Any, *names: str) -> None:
         if isinstance(table, dict):
             for name in names:
-                if isinstance(table.get(name), str) and not Path(table[name]).is_absolute():
-                    table[name] = str(folder / table[name])
+                if isinstance(table.get(name), str):
+                    path = Path(table[name]).expanduser()  # "~/.config/cil/...": a shipped config's files
+                    table[name] = str(path if path.is_absolute() else folder / path)
 
     security = data.get("security")
     if isinstance(security, dict):

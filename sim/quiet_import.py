@@ -16,8 +16,7 @@ import re
 import sys
 import tempfile
 from types import ModuleType
-
-_LIBC = ctypes.CDLL(None)
+from typing import IO
 
 
 def import_quietly(module_name: str, banner: str) -> ModuleType:
@@ -27,7 +26,7 @@ def import_quietly(module_name: str, banner: str) -> ModuleType:
     pattern = re.compile(banner)
     sys.stdout.flush()
     sys.stderr.flush()
-    captured: list[tuple[int, int, tempfile._TemporaryFileWrapper]] = []
+    captured: list[tuple[int, int, IO[bytes]]] = []
     for fd in (1, 2):
         tmp = tempfile.TemporaryFile()
         captured.append((fd, os.dup(fd), tmp))
@@ -35,12 +34,13 @@ def import_quietly(module_name: str, banner: str) -> ModuleType:
     try:
         return importlib.import_module(module_name)
     finally:
-        _LIBC.fflush(None)
+        ctypes.CDLL(None).fflush(None)  # C's stdout buffer, before fd 1 points back
         for fd, saved, tmp in captured:
             os.dup2(saved, fd)
             os.close(saved)
             tmp.seek(0)
-            kept = [line for line in tmp.read().splitlines(keepends=True) if not pattern.match(line.decode(errors="replace"))]
+            kept = [line for line in tmp.read().splitlines(keepends=True)
+                    if not pattern.match(line.decode(errors="replace"))]
             tmp.close()
             if kept:
                 os.write(fd, b"".join(kept))

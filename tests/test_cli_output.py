@@ -119,3 +119,15 @@ def test_rerun_server_dies_with_a_killed_launcher(tmp_path):
     while pid_alive(server_pid) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not pid_alive(server_pid)
+
+
+def test_import_quietly_drops_the_banner_and_keeps_other_output(tmp_path, monkeypatch, capfd):
+    (tmp_path / "noisy_ext.py").write_text(
+        "import os\nos.write(2, b'noisy build time: today\\n')\nos.write(1, b'real output\\n')\nVALUE = 7\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from sim.quiet_import import import_quietly
+
+    module = import_quietly("noisy_ext", r"noisy build time:")
+    out, err = capfd.readouterr()
+    assert module.VALUE == 7
+    assert out == "real output\n" and "noisy" not in err

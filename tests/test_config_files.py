@@ -45,3 +45,21 @@ def test_launch_list_names_the_shipped_configs_outside_the_checkout(tmp_path):
     names = [line.split()[0] for line in result.stdout.splitlines()]
     assert {"default", "paper"} <= set(names)
     assert "One fold of the paper's protocol, live" in result.stdout
+
+
+def test_shipped_secure_config_loads_with_the_documented_credentials_file(tmp_path, monkeypatch):
+    """docs/security.md's command makes ~/.config/cil/credentials.txt; secure.toml then validates."""
+    command = next(line for line in (REPO / "docs" / "security.md").read_text().splitlines()
+                   if line.startswith("mkdir -p ~/.config/cil"))
+    subprocess.run(["bash", "-c", command], env={**child_env(), "HOME": str(tmp_path)}, check=True, timeout=60)
+    credentials = tmp_path / ".config" / "cil" / "credentials.txt"
+    assert credentials.stat().st_mode & 0o077 == 0  # readable by its owner only
+    monkeypatch.setenv("HOME", str(tmp_path))
+    cfg = load_config(resolve_config("secure"))
+    assert cfg.security.enabled and cfg.security.credentials == credentials
+    assert cfg.security.launcher_user == "launcher"
+    assert {spec.user for spec in cfg.agents} == {spec.name for spec in cfg.agents}
+    with pytest.raises(ConfigError, match="launcher_user 'launcher' is not in"):
+        credentials.write_text("".join(line + "\n" for line in credentials.read_text().splitlines()
+                                       if not line.startswith("launcher:")))
+        load_config(resolve_config("secure"))

@@ -21,12 +21,11 @@ def child_env() -> dict[str, str]:
     return env
 
 
-class CilProcess:
-    """`python -m runtime.cli ARGS` with its merged output collected line by line."""
+class ChildProcess:
+    """A command run from the checkout, with its merged output collected line by line."""
 
-    def __init__(self, *args: str, cwd: Path = REPO, env: dict[str, str] | None = None) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-m", "runtime.cli", *args], cwd=cwd,
-                                     env={**child_env(), **(env or {})},
+    def __init__(self, argv: list[str], cwd: Path = REPO, env: dict[str, str] | None = None) -> None:
+        self.proc = subprocess.Popen(argv, cwd=cwd, env={**child_env(), **(env or {})},
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -65,6 +64,13 @@ class CilProcess:
         if self.proc.poll() is None:
             self.proc.kill()
             self.proc.wait(5)
+
+
+class CilProcess(ChildProcess):
+    """`python -m runtime.cli ARGS`."""
+
+    def __init__(self, *args: str, cwd: Path = REPO, env: dict[str, str] | None = None) -> None:
+        super().__init__([sys.executable, "-m", "runtime.cli", *args], cwd, env)
 
 
 def pid_alive(pid: int) -> bool:
