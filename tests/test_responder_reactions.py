@@ -61,3 +61,14 @@ def test_errors_are_deterministic_given_the_seed() -> None:
 def test_rates_out_of_range_are_refused() -> None:
     with pytest.raises(ValueError, match=r"error_rate must be in \[0, 1\]"):
         ReactionErrors(error_rate=1.5)
+
+
+def test_reaction_delay_is_a_validated_range() -> None:
+    from agents.responder.agent import ResponderAgent
+
+    assert ResponderAgent.Params().delay_s == (0.3, 1.2)  # a human's reaction time by default
+    assert ResponderAgent.Params(delay_s=(0, 0)).delay_s == (0, 0)  # at once, for speed
+    with pytest.raises(ValueError, match=r"delay_s must be \[low, high\] with 0 <= low <= high"):
+        ResponderAgent.Params(delay_s=(1.0, 0.5))
+    with pytest.raises(ValueError, match="delay_s"):
+        ResponderAgent.Params(delay_s=(-0.1, 0.5))
