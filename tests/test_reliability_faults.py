@@ -20,7 +20,7 @@ from behaviours.protocol import fold_plan
 from runtime.schemas import Empty, Keys, MemoryState, RecognitionScore
 from sim.recording import record_dataset
 from tests.conftest import eventually
-from tests.support.processes import CilProcess
+from tests.support.processes import STARTUP_S, CilProcess
 from tests.test_live_system import ACTIONS, FOLDS, PER_ACTION, small_config, subset_table
 from tests.test_memory_agent import Feeder
 from tests.test_runtime_launch import Client
@@ -51,7 +51,7 @@ async def test_agent_killed_mid_run_and_nothing_is_lost(tmp_path, endpoint, vict
 
     client.bus.subscribe(Keys.SCORES, on_score)
     try:
-        (up,) = proc.wait_for(rf"up: {victim} \(pid (\d+)\)", 60)
+        (up,) = proc.wait_for(rf"up: {victim} \(pid (\d+)\)", STARTUP_S)
         await eventually(lambda: len(scores) >= 7, timeout=120, what="7 scores before the fault")
         os.kill(int(up.group(1)), signal.SIGKILL)
         assert await asyncio.to_thread(proc.wait, 200) == 0, proc.output

@@ -24,15 +24,11 @@ from runtime.wire import NDArray
 from tests.conftest import eventually
 from tests.support.agents import Observer
 from tests.support.intruder import FORGED_EFFECT, Intruder
-from tests.support.processes import CilProcess
+from tests.support.processes import STARTUP_S, CilProcess
 from tests.test_live_system import ACTIONS, FOLDS, PER_ACTION, small_config
 from tests.test_reliability_faults import offline_fold
 
 pytestmark = [pytest.mark.reliability, pytest.mark.integration, pytest.mark.slow]
-
-#: Agents take 40-65 s to come up when the 2-core machine runs several suites at once (load 20+,
-#: measured: body 41 s, memory 62 s, perception 63 s): 60 s was not always enough.
-STARTUP_S = 150
 
 AGENTS = ("body", "responder", "perception", "memory", "evaluator", "teacher")
 USERS = {"launcher": "l-secret", **{name: f"{name}-secret" for name in AGENTS}, "teacher2": "t2-secret",

@@ -24,13 +24,9 @@ from sim.nao_model import PERCEIVED_JOINTS
 from tests.conftest import free_port
 from tests.support.agents import Observer
 from tests.support.certs import Authority
-from tests.support.processes import CilProcess
+from tests.support.processes import STARTUP_S, CilProcess
 
 pytestmark = [pytest.mark.reliability, pytest.mark.integration, pytest.mark.slow]
-
-#: Agents take 40-65 s to come up when the 2-core machine runs several suites at once (load 20+,
-#: measured: body 41 s, memory 62 s, perception 63 s): 60 s was not always enough.
-STARTUP_S = 150
 
 USERS = {"launcher": "l-secret", "memory": "m-secret", "observer": "o-secret", "ops": "ops-secret"}
 

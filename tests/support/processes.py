@@ -13,6 +13,11 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
 
+#: How long a launched system's agents may take to come up. When the 2-core machine runs several
+#: suites at once (load 20+) they took 41-65 s (measured: body 41 s, memory 62 s, perception 63 s),
+#: and waits of 60 s failed now and then; what the tests assert afterwards is unchanged.
+STARTUP_S = 150
+
 
 def child_env() -> dict[str, str]:
     env = dict(os.environ)
