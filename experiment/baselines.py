@@ -145,10 +145,10 @@ class DtwNearest:
         return len(self.sequences)
 
     def saved_bytes(self) -> int:
-        """The stored demonstrations and their effects as one compressed .npz, like the memory's file."""
+        """The stored demonstrations and their effects as one .npz, uncompressed like the memory's file."""
         buffer = io.BytesIO()
         arrays = {f"s{i}": s for i, s in enumerate(self.sequences)}
-        np.savez_compressed(buffer, effects=np.array(self.effects), **arrays)
+        np.savez(buffer, effects=np.array(self.effects), **arrays)
         return buffer.getbuffer().nbytes
 
 

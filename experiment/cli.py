@@ -20,7 +20,8 @@ def register(sub: Any) -> None:
     p.add_argument("--seeds", type=int, nargs="+", metavar="SEED",
                    help="several seeds, their folds pooled (the reported figures: --seeds 0 1 2 3 4)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--dataset", type=Path, help="a file written by cil record-demos (default: record one per seed)")
+    p.add_argument("--dataset", help="a file written by cil record-demos, or with several seeds a pattern such as "
+                   "out/dataset-seed{seed}.npz (default: record one per seed)")
     p.add_argument("--per-action", type=int, default=15, help="when recording: demonstrations per action")
     p.add_argument("--preset", default="default",
                    help="base memory parameters: 'paper' (every choice as the paper writes it) or 'default'")
@@ -90,9 +91,11 @@ def run(args: argparse.Namespace) -> int:
         return _run_conditions(args, seeds, started)
     params = _load_params(args.params, args.preset)
     if args.dataset:
-        dataset = DemoDataset.load(args.dataset)
-        print(f"dataset {args.dataset}: {len(dataset)} demonstrations")
-        datasets = {seed: dataset for seed in seeds}
+        datasets = {}
+        for seed in seeds:
+            path = Path(args.dataset.format(seed=seed))
+            datasets[seed] = DemoDataset.load(path)
+            print(f"dataset {path}: {len(datasets[seed])} demonstrations")
     else:
         datasets = {}
         for seed in seeds:

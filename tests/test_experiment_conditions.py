@@ -59,6 +59,7 @@ def test_variation_scale_widens_the_teachers_variation() -> None:
     assert all(np.array_equal(still.sequences[i], still.sequences[i + n]) for i in range(n))
 
 
+@pytest.mark.slow
 def test_conditions_run_writes_json_and_figure_with_every_line(tmp_path: Path) -> None:
     datasets = {0: {1.0: synthetic_dataset(per_action=3, seed=0)}}
     summary = run_conditions(datasets, 3, out_dir=tmp_path, grid=TINY_GRID, configurations=("default",),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -53,3 +54,24 @@ def test_configs_run_their_presets_and_a_bad_preset_names_the_file_and_field() -
     spec = spec.model_copy(update={"params": {"preset": "nope"}})
     with pytest.raises(ConfigError, match=r"(?s)bad\.toml.*memory.*unknown memory preset 'nope'"):
         validate_agent_params(spec, "bad.toml", index)
+
+
+@pytest.mark.slow
+def test_cil_experiment_runs_a_preset_over_several_seeds(tmp_path: Path, capsys) -> None:
+    from experiment.synthetic import synthetic_dataset
+    from runtime.cli import main
+
+    for seed in (0, 1):
+        synthetic_dataset(per_action=2, seed=seed).save(tmp_path / f"demos-{seed}.npz")
+    out = tmp_path / "out"
+    argv = ["experiment", "--preset", "paper", "--seeds", "0", "1", "--folds", "2", "--workers", "1",
+            "--dataset", str(tmp_path / "demos-{seed}.npz"), "--baselines", "no_consolidation", "--out", str(out)]
+    assert main(argv) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert results["params"] == MemoryParams.paper().model_dump(mode="json")
+    assert results["seeds"] == [0, 1]
+    assert [(f["seed"], f["fold"]) for f in results["folds"]] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert len(results["baselines"]["no_consolidation"]["folds"]) == 4
+    assert "no_consolidation: accuracy" in capsys.readouterr().out
+    assert main(["experiment", "--preset", "best", "--out", str(out)]) == 2
+    assert "--preset: unknown preset 'best'; use one of ['default', 'paper']" in capsys.readouterr().err
