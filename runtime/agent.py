@@ -145,11 +145,13 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
         bus.declare(session.liveliness().declare_token(f"{context.namespace}/" + Keys.LIVELINESS.format(
             agent=context.name)))
         log.info("up")
+        loopcheck.arm()  # from now on the agent serves: nothing may hold its loop
         if ready is not None:
             ready(agent)
         await agent.run()
         log.info("finished")
     finally:
+        loopcheck.arm(False)
         try:
             if agent is not None:
                 await asyncio.shield(_teardown(agent, log))

@@ -213,7 +213,10 @@ class Bus:
         def finished() -> None:
             self._loop.call_soon_threadsafe(lambda: done.done() or done.set_result(None))
 
-        start(zenoh.handlers.Callback(replies.append, finished))
+        # run on Zenoh's thread (indirect=False): appending and waking the loop never block, and an
+        # indirect callback starts a Python thread per query, a start the loop waited for (100 ms
+        # and more on a loaded machine, seen by the slow-callback check)
+        start(zenoh.handlers.Callback(replies.append, finished, indirect=False))
         await asyncio.wait_for(done, timeout + 1.0)
         return replies
 

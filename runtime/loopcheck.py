@@ -12,7 +12,9 @@ also waits for a CPU now and then, blocking or not, so the time it spent runnabl
 running (Linux ``/proc/thread-self/schedstat``, second field) is not counted against it. Each
 report names the agent and shows where the loop's thread was when the callback passed the
 threshold (a watchdog thread samples its stack), which asyncio's own message cannot tell for a
-task's step. Reported callbacks are not logged as well: the report is where they go.
+task's step. Reported callbacks are not logged as well: the report is where they go. The check
+covers an agent's life while it is up (``arm`` once set up, ``disarm`` when it stops): imports,
+model building and thread starts of its start-up come before it serves anything.
 """
 
 from __future__ import annotations
@@ -58,6 +60,7 @@ class _SlowCallbacks(logging.Filter):
         self.thread = threading.get_ident()
         self.started: float | None = None  # when the running callback started (None: idle)
         self.stack: list[str] | None = None  # where the thread was once the callback ran too long
+        self.armed = False
         threading.Thread(target=self._watch, name="loopcheck", daemon=True).start()
         try:
             self._schedstat: int | None = os.open(f"/proc/self/task/{threading.get_native_id()}/schedstat",
@@ -86,7 +89,7 @@ class _SlowCallbacks(logging.Filter):
             return True
         took = float(record.args[1])
         waited = self.runqueue_s() - self.waited_before
-        if took - waited >= self.threshold_s:
+        if self.armed and took - waited >= self.threshold_s:
             where = "".join(self.stack or ["    (no stack sampled)\n"]).rstrip().replace("\n", "\n    ")
             with self.report.open("a", encoding="utf-8") as fh:
                 fh.write(f"{self.label}: {record.getMessage()} (of which {waited:.3f} s waiting for a CPU), "
@@ -111,11 +114,9 @@ def enable_from_env(loop: asyncio.AbstractEventLoop | None = None, label: str = 
     return True
 
 
-def disable(loop: asyncio.AbstractEventLoop) -> None:
-    """Undo :func:`enable_from_env` for the loop running in this thread (tests)."""
-    check = _checks.pop(threading.get_ident(), None)
+def arm(armed: bool = True) -> None:
+    """Count slow callbacks of this thread's loop from now on (``False``: stop counting)."""
+    check = _checks.get(threading.get_ident())
     if check is not None:
-        logging.getLogger("asyncio").removeFilter(check)
-    if not _checks:
-        asyncio.events.Handle._run = _original_run
-    loop.set_debug(False)
+        check.armed = armed
+

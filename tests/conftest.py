@@ -7,16 +7,18 @@ import contextlib
 import os
 import socket
 import sys
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Callable, Iterator
 from pathlib import Path
 from typing import TypeVar
 
 import pytest
 
+from runtime import loopcheck
 from runtime.agent import Agent, AgentContext, open_session, serve_agent
 from runtime.config import ZenohSettings
 
 REPO = Path(__file__).resolve().parents[1]
+SLOW_CALLBACK_MS = 50
 A = TypeVar("A", bound=Agent)
 
 
@@ -24,6 +26,32 @@ def free_port() -> int:
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
         return sock.getsockname()[1]
+
+
+@pytest.fixture(autouse=True)
+def no_slow_callbacks(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory,
+                      monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    """Tests marked ``loopcheck`` fail when an agent process's loop ran a callback for 50 ms or more
+    while the agent was up.
+
+    Agent processes started by the test (cil launch, cil attach) inherit the environment and turn
+    on asyncio's debug mode with that slow_callback_duration (runtime.loopcheck); each slow
+    callback is written to a file here. Agents on the test's own loop are not checked: that loop
+    also runs the test's code.
+    """
+    if request.node.get_closest_marker("loopcheck") is None:
+        yield
+        return
+    folder = tmp_path_factory.mktemp("slow-callbacks")
+    monkeypatch.setenv(loopcheck.ENV_MS, str(SLOW_CALLBACK_MS))
+    monkeypatch.setenv(loopcheck.ENV_DIR, str(folder))
+    yield
+    reports = [line for report in sorted(folder.glob("*.txt")) for line in report.read_text().splitlines()
+               if not line.startswith(" ")]
+    if reports:
+        text = "\n".join(report.read_text() for report in sorted(folder.glob("*.txt")))
+        pytest.fail(f"{len(reports)} callback(s) held an agent's event loop for {SLOW_CALLBACK_MS} ms or more:\n"
+                    + text[:8000], pytrace=False)
 
 
 @pytest.fixture

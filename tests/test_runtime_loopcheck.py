@@ -17,6 +17,9 @@ from runtime import loopcheck
 async def main():
     assert loopcheck.enable_from_env()
     loop = asyncio.get_running_loop()
+    loop.call_soon(time.sleep, 0.2)          # before the agent is up: not counted
+    await asyncio.sleep(0.3)
+    loopcheck.arm()
     loop.call_soon(time.sleep, 0.2)          # blocks the loop: reported
     loop.call_soon(time.sleep, 0.005)        # short: not reported
     await asyncio.sleep(0.3)                 # waiting is not blocking: not reported
