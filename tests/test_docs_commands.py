@@ -24,7 +24,7 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 ACTIONS = ["strike_right", "hit_head", "heart_sign"]  # anger, unhappiness, love
 #: Per flag, the small value a test uses instead of the documented one.
-SMALL = {"--per-action": "2", "--folds": "2"}
+SMALL = {"--per-action": "2", "--folds": "2", "--demos": "40"}
 #: Docs whose ```sh blocks need more than one small system on free ports (fixed router ports, a
 #: fleet, certificates, a viewer): named here until this test can run them, so none is missed.
 NOT_YET_RUN = {
