@@ -31,6 +31,8 @@ NOT_YET_RUN = {
     "docs/fleet.md": "routers on fixed ports 127.0.0.2-3:7447 and a fleet of robots",
     "docs/recording.md": "a system on tcp/127.0.0.1:7447, and `rerun FILE` opens a viewer",
     "docs/security.md": "certificates made with openssl, a secured system on a fixed port",
+    "docs/results.md": "experiments over five seeds, presets and the conditions grid: tens of minutes",
+    "docs/reliability.md": "the 20000-demonstration soak benchmark (its short form is a test)",
 }
 ALL_BLOCKS = doc_blocks()
 BLOCKS = [(name, block) for name, block in ALL_BLOCKS if name.split(":")[0] not in NOT_YET_RUN]
