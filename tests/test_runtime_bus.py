@@ -89,7 +89,13 @@ async def test_liveliness_lists_agents(agents):
     await agents.start(EchoAgent, "echo-a")
     await agents.start(EchoAgent, "echo-b")
     sender = await agents.start(Sender, "sender")
-    await asyncio.sleep(0.3)
+    # Peers link by gossip after they start: ask until both tokens are seen (a fixed 0.3 s settle
+    # time lost that race under load), and then they must stay listed.
+    seen: set[str] = set()
+    deadline = asyncio.get_running_loop().time() + 20.0
+    while not {"echo-a", "echo-b"} <= seen and asyncio.get_running_loop().time() < deadline:
+        seen = set(await sender.bus.live_agents())
+    assert {"echo-a", "echo-b"} <= seen
     assert {"echo-a", "echo-b"} <= set(await sender.bus.live_agents())
 
 
