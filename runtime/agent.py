@@ -19,7 +19,7 @@ import signal
 import socket
 import time
 from collections.abc import Awaitable, Callable
-from concurrent.futures import Executor, ThreadPoolExecutor
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
@@ -34,6 +34,7 @@ from runtime.rerun_sink import close_recording, open_recording
 from runtime.schemas import AgentInfo, Empty, Keys, Service, Topic
 
 R = TypeVar("R")
+_VIEWER_LANE = "rerun"  # the thread that logs to Rerun (Agent.observe)
 
 
 class NoParams(BaseModel):
@@ -110,13 +111,37 @@ class Agent:
         loop = asyncio.get_running_loop()
         return await loop.run_in_executor(executor, functools.partial(fn, *args, **kwargs))
 
+    def observe(self, fn: Callable[..., Any], *args: Any) -> None:
+        """Log to Rerun without waiting: ``fn(*args)`` on the agent's one viewer thread, in the
+        order given; nothing when the run logs nothing.
+
+        A Rerun call builds its archetype in Python: on the loop thread, a joint state's dozen
+        calls held the body's loop for up to 0.3 s under load. The agent
+        never needs the result, so it does not wait for it; a failure is logged, never raised.
+        Pass arrays the caller will not change afterwards.
+        """
+        if self.rerun is None:
+            return
+        executor = self._lanes.get(_VIEWER_LANE)
+        if executor is None:
+            executor = self._lanes[_VIEWER_LANE] = ThreadPoolExecutor(
+                max_workers=1, thread_name_prefix=f"{self.name}-{_VIEWER_LANE}")
+        executor.submit(fn, *args).add_done_callback(self._observed)
+
+    def _observed(self, done: Future) -> None:
+        if not done.cancelled() and done.exception() is not None:
+            self.log.warning("Rerun logging failed", exc_info=done.exception())
+
     def info(self) -> AgentInfo:
         return AgentInfo(name=self.name, cls=self.context.cls_path, pid=os.getpid(), host=socket.gethostname(),
                          started_at=self.started_at, uptime_s=time.time() - self.started_at)
 
     def _release(self) -> None:
+        viewer = self._lanes.pop(_VIEWER_LANE, None)
         for executor in self._lanes.values():
             executor.shutdown(wait=False, cancel_futures=True)
+        if viewer is not None:  # what was logged reaches the recording before it closes
+            viewer.shutdown(wait=True)
         close_recording(self.rerun)
 
 
@@ -131,7 +156,13 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
     ``ready(agent)`` is called once ``setup`` has declared everything (the launcher's "up").
     """
     log = logging.getLogger(f"cil.agent.{context.name}")
-    session = await asyncio.to_thread(open_session, context.zenoh)
+    loopcheck.starting()  # the test suite's slow-callback check waits until the agent is up
+    is_up = False
+    try:
+        session = await asyncio.to_thread(open_session, context.zenoh)
+    except BaseException:
+        loopcheck.down(is_up)
+        raise
     bus = Bus(session, context.namespace, context.name, interface=Interface.of(agent_cls))
     agent: Agent | None = None
     try:
@@ -145,13 +176,14 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
         bus.declare(session.liveliness().declare_token(f"{context.namespace}/" + Keys.LIVELINESS.format(
             agent=context.name)))
         log.info("up")
-        loopcheck.arm()  # from now on the agent serves: nothing may hold its loop
+        loopcheck.up()  # from now on the agent serves: nothing may hold its loop
+        is_up = True
         if ready is not None:
             ready(agent)
         await agent.run()
         log.info("finished")
     finally:
-        loopcheck.arm(False)
+        loopcheck.down(is_up)
         try:
             if agent is not None:
                 await asyncio.shield(_teardown(agent, log))

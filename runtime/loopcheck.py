@@ -12,9 +12,14 @@ also waits for a CPU now and then, blocking or not, so the time it spent runnabl
 running (Linux ``/proc/thread-self/schedstat``, second field) is not counted against it. Each
 report names the agent and shows where the loop's thread was when the callback passed the
 threshold (a watchdog thread samples its stack), which asyncio's own message cannot tell for a
-task's step. Reported callbacks are not logged as well: the report is where they go. The check
-covers an agent's life while it is up (``arm`` once set up, ``disarm`` when it stops): imports,
-model building and thread starts of its start-up come before it serves anything.
+task's step. Reported callbacks are not logged as well: the report is where they go.
+
+The check covers a loop while its agents are up and none of them is starting (``starting`` when
+an agent begins, ``up`` once it is set up, ``down`` when it stops): imports, model building and
+the threads each Zenoh declaration starts belong to start-up, before an agent serves anything. A
+callback step that spans the moment of arming counts only from then. Where several agents share
+one loop (``launch.processes = "single"``), one agent's start-up or restart therefore goes
+unchecked, though it holds the others' loop too.
 """
 
 from __future__ import annotations
@@ -40,12 +45,12 @@ def _timed_run(handle: asyncio.events.Handle) -> None:
     check = _checks.get(threading.get_ident())
     if check is None:
         return _original_run(handle)
-    check.waited_before = check.runqueue_s()
-    check.stack = None
-    check.started = time.perf_counter()
+    check.restart_clock()
     try:
         return _original_run(handle)
     finally:
+        check.took = time.perf_counter() - check.started
+        check.waited = check.runqueue_s() - check.waited_before
         check.started = None
 
 
@@ -60,7 +65,8 @@ class _SlowCallbacks(logging.Filter):
         self.thread = threading.get_ident()
         self.started: float | None = None  # when the running callback started (None: idle)
         self.stack: list[str] | None = None  # where the thread was once the callback ran too long
-        self.armed = False
+        self.took = self.waited = 0.0  # the last callback's time, and its time waiting for a CPU
+        self.starting = self.up = 0  # agents of this loop starting, and up
         threading.Thread(target=self._watch, name="loopcheck", daemon=True).start()
         try:
             self._schedstat: int | None = os.open(f"/proc/self/task/{threading.get_native_id()}/schedstat",
@@ -68,6 +74,16 @@ class _SlowCallbacks(logging.Filter):
         except OSError:  # not Linux: every slow callback counts
             self._schedstat = None
         self.waited_before = self.runqueue_s()
+
+    @property
+    def armed(self) -> bool:
+        return self.up > 0 and self.starting == 0
+
+    def restart_clock(self) -> None:
+        """Time the running callback from now."""
+        self.waited_before = self.runqueue_s()
+        self.stack = None
+        self.started = time.perf_counter()
 
     def runqueue_s(self) -> float:
         """Seconds this thread has spent runnable, waiting for a CPU, since it started."""
@@ -81,19 +97,18 @@ class _SlowCallbacks(logging.Filter):
             started = self.started
             if started is not None and self.stack is None and time.perf_counter() - started > self.threshold_s:
                 frame = sys._current_frames().get(self.thread)
-                if frame is not None:
-                    self.stack = traceback.format_stack(frame)[-4:]
+                if frame is not None:  # where in our code, not in the import machinery
+                    self.stack = [line for line in traceback.format_stack(frame)
+                                  if '"<frozen importlib' not in line][-6:]
 
     def filter(self, record: logging.LogRecord) -> bool:
         if not record.msg.startswith("Executing %s took") or threading.get_ident() != self.thread:
             return True
-        took = float(record.args[1])
-        waited = self.runqueue_s() - self.waited_before
-        if self.armed and took - waited >= self.threshold_s:
+        if self.armed and self.took - self.waited >= self.threshold_s:
             where = "".join(self.stack or ["    (no stack sampled)\n"]).rstrip().replace("\n", "\n    ")
             with self.report.open("a", encoding="utf-8") as fh:
-                fh.write(f"{self.label}: {record.getMessage()} (of which {waited:.3f} s waiting for a CPU), "
-                         f"at:\n    {where}\n")
+                fh.write(f"{self.label}: {record.getMessage()} ({self.took:.3f} s while armed, of which "
+                         f"{self.waited:.3f} s waiting for a CPU), at:\n    {where}\n")
         return False
 
 
@@ -114,9 +129,29 @@ def enable_from_env(loop: asyncio.AbstractEventLoop | None = None, label: str = 
     return True
 
 
-def arm(armed: bool = True) -> None:
-    """Count slow callbacks of this thread's loop from now on (``False``: stop counting)."""
+def starting() -> None:
+    """An agent of this thread's loop begins its start-up: the loop is not checked meanwhile."""
     check = _checks.get(threading.get_ident())
     if check is not None:
-        check.armed = armed
+        check.starting += 1
+
+
+def up() -> None:
+    """The agent that was starting now serves: once none is starting, the check counts."""
+    check = _checks.get(threading.get_ident())
+    if check is not None:
+        check.starting -= 1
+        check.up += 1
+        if check.armed and check.started is not None:
+            check.restart_clock()  # the running step's start-up part is not counted
+
+
+def down(was_up: bool) -> None:
+    """An agent of this loop stopped (``was_up``: after ``up``, else during its start-up)."""
+    check = _checks.get(threading.get_ident())
+    if check is not None:
+        if was_up:
+            check.up -= 1
+        else:
+            check.starting -= 1
 

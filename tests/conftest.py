@@ -31,15 +31,15 @@ def free_port() -> int:
 @pytest.fixture(autouse=True)
 def no_slow_callbacks(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory,
                       monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
-    """Tests marked ``loopcheck`` fail when an agent process's loop ran a callback for 50 ms or more
-    while the agent was up.
+    """Integration tests fail when an agent process's loop ran a callback for 50 ms or more while
+    the agent was up.
 
     Agent processes started by the test (cil launch, cil attach) inherit the environment and turn
     on asyncio's debug mode with that slow_callback_duration (runtime.loopcheck); each slow
     callback is written to a file here. Agents on the test's own loop are not checked: that loop
     also runs the test's code.
     """
-    if request.node.get_closest_marker("loopcheck") is None:
+    if request.node.get_closest_marker("integration") is None:
         yield
         return
     folder = tmp_path_factory.mktemp("slow-callbacks")

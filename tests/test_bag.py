@@ -36,7 +36,8 @@ def tiny_config(endpoint: str, namespace: str = "tiny") -> dict:
     """Three actions, nine demonstrations each, one fold of three: 18 learned, 9 held out, 3 regenerated."""
     agents = [
         {"name": "body", "class": "agents.body.agent:BodyAgent"},
-        {"name": "responder", "class": "agents.responder.agent:ResponderAgent"},
+        {"name": "responder", "class": "agents.responder.agent:ResponderAgent",
+         "params": {"delay_s": [0, 0]}},  # reacts at once: a human's timing is tested in test_live_reactions
         {"name": "perception", "class": "agents.perception.agent:PerceptionAgent", "params": {"per_expression": 80}},
         {"name": "memory", "class": "agents.memory.agent:MemoryAgent"},
         {"name": "evaluator", "class": "agents.evaluator.agent:EvaluatorAgent", "ends_run": True},

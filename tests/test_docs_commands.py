@@ -50,7 +50,8 @@ def _toml_value(value) -> str:
 
 
 def small_config(name: str, out: Path, endpoint: str, *, teacher: bool = True) -> Path:
-    """The shipped config ``name`` with three actions, two folds of three demonstrations, a free port."""
+    """The shipped config ``name`` with three actions, two folds of three demonstrations, a third
+    agent that reacts at once, a free port."""
     data = tomllib.loads(shipped_configs()[name].read_text(encoding="utf-8"))
     data["zenoh"]["listen"] = [endpoint]
     data.setdefault("rerun", {})["serve_port"] = free_port()
@@ -63,6 +64,8 @@ def small_config(name: str, out: Path, endpoint: str, *, teacher: bool = True) -
             params.update(per_action=2, folds=2, actions=ACTIONS)
         elif agent["class"].endswith(":PerceptionAgent"):
             params["per_expression"] = 80
+        elif agent["class"].endswith(":ResponderAgent"):
+            params["delay_s"] = [0, 0]  # reacts at once: a human's timing is tested in test_live_reactions
         elif agent["class"].endswith(":EvaluatorAgent"):
             params["episodes"] = 1 if params.get("episodes", 1) == 1 else 2
             agent["ends_run"] = teacher

@@ -52,6 +52,7 @@ class = "agents.body.agent:BodyAgent"
 [[agents]]
 name = "responder"
 class = "agents.responder.agent:ResponderAgent"
+params = {{ delay_s = [0, 0] }}  # reacts at once: a human's timing is tested in test_live_reactions
 [[agents]]
 name = "perception"
 class = "agents.perception.agent:PerceptionAgent"

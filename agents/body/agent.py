@@ -191,13 +191,13 @@ class BodyAgent(Agent):
             hand=(float(hand[0]), float(hand[1]), float(hand[2]))))
         p = self.params
         if self.view is not None and self.seq % p.rerun_every == 0:
-            self.view.log_joint_state(self.stamp, angles, hand)
+            self.observe(self.view.log_joint_state, self.stamp, angles, hand)
         if image is not None:
             bgr = image[:, :, ::-1]
             self.bus.publish(Keys.BODY_CAMERA, CameraFrame(stamp=self.stamp, source="body/head_camera",
                                                            image=Image.from_bgr(bgr)))
             if self.view is not None:
-                self.view.log_camera(self.stamp, bgr)
+                self.observe(self.view.log_camera, self.stamp, bgr)
         self.seq += 1
 
     async def _pace(self, wall0: float, sim_elapsed: float) -> None:

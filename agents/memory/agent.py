@@ -290,7 +290,7 @@ class MemoryAgent(Agent):
         self.bus.publish(Keys.SCORES, message)
         self.step += 1
         if self.rerun is not None:
-            viz.log_score(self.rerun, self.step, message)
+            self.observe(viz.log_score, self.rerun, self.step, message)
         return message
 
     # ---- the learner (one task, strictly in order)
@@ -376,8 +376,8 @@ class MemoryAgent(Agent):
             self.last_event += f"; consolidated {event.effect}: {formed} cluster(s) formed"
             if self.rerun is not None:
                 distances = await self.offload(self.memory.prototype_distances, lane="learn")
-                viz.log_protosymbols(self.rerun, self.step, distances.effects, distances.distances,
-                                     list(self.memory.effects))
+                self.observe(viz.log_protosymbols, self.rerun, self.step, distances.effects, distances.distances,
+                             list(self.memory.effects))
         self._publish_state()
 
     def _consolidate(self, memory: ConceptMemory, effect: str) -> ConsolidationResult | None:
@@ -453,8 +453,8 @@ class MemoryAgent(Agent):
         for effect, count in self.memory.prototypes_per_effect().items():
             for k in range(count):
                 motion = await self.offload(self.memory.generate, effect, k, lane="learn")
-                viz.log_generated(self.rerun, f"memory/prototypes/{episode}/{effect}/p{k}", self.joints, motion,
-                                  self.params.rate_hz)
+                self.observe(viz.log_generated, self.rerun, f"memory/prototypes/{episode}/{effect}/p{k}", self.joints,
+                             motion, self.params.rate_hz)
 
     async def _regenerate(self, episode: str, effect: str, command_id: str) -> RegenerationResult:
         """Perform a motion generated for ``effect`` under the opaque ``command_id`` (drawn from
@@ -462,7 +462,8 @@ class MemoryAgent(Agent):
         reaction it gets is what it produced."""
         motion = await self.offload(self.memory.generate, effect, lane="learn")
         if self.rerun is not None:
-            viz.log_generated(self.rerun, f"memory/generated/{effect}", self.joints, motion, self.params.rate_hz)
+            self.observe(viz.log_generated, self.rerun, f"memory/generated/{effect}", self.joints, motion,
+                         self.params.rate_hz)
         seen = asyncio.get_running_loop().create_future()
         self._self_motions[command_id] = seen
         self.bus.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
@@ -493,7 +494,7 @@ class MemoryAgent(Agent):
         state = self.state()
         self.bus.publish(Keys.MEMORY_STATE, state)
         if self.rerun is not None:
-            viz.log_state(self.rerun, self.step, state, list(self.memory.effects))
+            self.observe(viz.log_state, self.rerun, self.step, state, list(self.memory.effects))
 
     async def _save(self) -> None:
         memory, state = self.memory, {"episode": self.episode, "demonstrations": self.demonstrations,

@@ -124,7 +124,7 @@ class PerceptionAgent(Agent):
             return  # nobody is waiting for a reaction
         expression, confidence = await self.offload(self.expressions.recognise_expression, bgr)
         if self.rerun is not None:
-            viz.log_view(self.rerun, frame.stamp, bgr, expression, confidence)
+            self.observe(viz.log_view, self.rerun, frame.stamp, bgr, expression, confidence)
         if expression in (None, "neutral") or confidence < self.params.min_confidence:
             return
         self._attribute(self.matcher.observe(frame.stamp, expression, confidence))
@@ -164,8 +164,8 @@ class PerceptionAgent(Agent):
         seg = demo.segment
         assert seg is not None
         if self.rerun is not None:
-            viz.log_demonstration(self.rerun, seg.end_stamp, demo.demo_id, demo.effect, demo.confidence,
-                                  len(seg.frames))
+            self.observe(viz.log_demonstration, self.rerun, seg.end_stamp, demo.demo_id, demo.effect, demo.confidence,
+                         len(seg.frames))
         self.bus.publish(Keys.DEMONSTRATIONS, DemonstrationEvent(
             demo_id=demo.demo_id, source=demo.source, episode=demo.episode, learn=demo.learn,
             sequence=NDArray.from_numpy(seg.frames), joints=self.joints, effect=demo.effect,
