@@ -156,7 +156,7 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
     ``ready(agent)`` is called once ``setup`` has declared everything (the launcher's "up").
     """
     log = logging.getLogger(f"cil.agent.{context.name}")
-    loopcheck.starting()  # the test suite's slow-callback check waits until the agent is up
+    loopcheck.starting(context.name)  # the test suite's slow-callback check waits until the agent is up
     is_up = False
     try:
         session = await asyncio.to_thread(open_session, context.zenoh)

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from runtime import logs
 from runtime.config import AgentSpec, ConfigError, ZenohSettings, load_config, parse_config
 from runtime.console import say
 
@@ -337,7 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     level = [logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)]
-    logging.basicConfig(level=level, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    logs.configure(level)
     handler = COMMANDS.get(args.command) or getattr(args, "run", None)
     try:
         return int(handler(args) or 0)

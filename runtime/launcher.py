@@ -22,14 +22,13 @@ import multiprocessing
 import os
 import signal
 import socket
-import sys
 import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
-from runtime import rerun_sink
+from runtime import logs, rerun_sink
 from runtime.agent import AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent
 from runtime.bag.recorder import Recorder
 from runtime.bus import Bus
@@ -83,8 +82,7 @@ class Runner(Protocol):
 
 def agent_process_main(spec_json: str, context_json: str, log_level: int) -> None:
     """Entry point of a spawned agent process."""
-    logging.basicConfig(level=log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s",
-                        stream=sys.stderr)
+    logs.configure(log_level)
     spec = AgentSpec.model_validate_json(spec_json)
     context = AgentContext.model_validate_json(context_json)
     run_agent_process(import_class(spec.cls), context, validate_agent_params(spec, "<launcher>", 0))
@@ -129,8 +127,7 @@ class ProcessRunner:
 
 def group_process_main(specs_json: list[str], contexts_json: list[str], log_level: int) -> None:
     """Entry point of a spawned process that serves several agents (``launch.processes = "namespace"``)."""
-    logging.basicConfig(level=log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s",
-                        stream=sys.stderr)
+    logs.configure(log_level)
     specs = [AgentSpec.model_validate_json(s) for s in specs_json]
     members = [(spec, import_class(spec.cls), AgentContext.model_validate_json(c),
                 validate_agent_params(spec, "<launcher>", 0)) for spec, c in zip(specs, contexts_json)]

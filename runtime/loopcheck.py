@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import asyncio
 import asyncio.events
+import contextvars
 import logging
 import os
 import sys
@@ -39,11 +40,17 @@ ENV_DIR = "CIL_SLOW_CALLBACK_DIR"
 
 _checks: dict[int, "_SlowCallbacks"] = {}  # thread ident -> the check of the loop running there
 _original_run = asyncio.events.Handle._run
+#: the agent whose code a callback runs (set by ``starting``; tasks and callbacks inherit it)
+_agent: contextvars.ContextVar[str | None] = contextvars.ContextVar("loopcheck_agent", default=None)
 
 
 def _timed_run(handle: asyncio.events.Handle) -> None:
     check = _checks.get(threading.get_ident())
     if check is None:
+        return _original_run(handle)
+    check.agent = handle._context.get(_agent)
+    if check.agents_only and check.agent is None:  # not an agent's: the test's own code
+        check.took = check.waited = 0.0
         return _original_run(handle)
     check.restart_clock()
     try:
@@ -57,11 +64,14 @@ def _timed_run(handle: asyncio.events.Handle) -> None:
 class _SlowCallbacks(logging.Filter):
     """Sees asyncio's "Executing ... took ... seconds" warnings of one loop's thread."""
 
-    def __init__(self, threshold_s: float, report: Path, label: str) -> None:
+    def __init__(self, threshold_s: float, report: Path, label: str, agents_only: bool) -> None:
         super().__init__()
         self.threshold_s = threshold_s
         self.report = report
         self.label = label
+        self.agents_only = agents_only
+        self.agent: str | None = None  # the agent whose callback runs or ran last
+        self.active = True
         self.thread = threading.get_ident()
         self.started: float | None = None  # when the running callback started (None: idle)
         self.stack: list[str] | None = None  # where the thread was once the callback ran too long
@@ -92,7 +102,7 @@ class _SlowCallbacks(logging.Filter):
         return int(os.pread(self._schedstat, 64, 0).split()[1]) / 1e9
 
     def _watch(self) -> None:
-        while True:
+        while self.active:
             time.sleep(self.threshold_s / 2)
             started = self.started
             if started is not None and self.stack is None and time.perf_counter() - started > self.threshold_s:
@@ -107,20 +117,23 @@ class _SlowCallbacks(logging.Filter):
         if self.armed and self.took - self.waited >= self.threshold_s:
             where = "".join(self.stack or ["    (no stack sampled)\n"]).rstrip().replace("\n", "\n    ")
             with self.report.open("a", encoding="utf-8") as fh:
-                fh.write(f"{self.label}: {record.getMessage()} ({self.took:.3f} s while armed, of which "
+                fh.write(f"{self.agent or self.label}: {record.getMessage()} ({self.took:.3f} s while armed, of which "
                          f"{self.waited:.3f} s waiting for a CPU), at:\n    {where}\n")
         return False
 
 
-def enable_from_env(loop: asyncio.AbstractEventLoop | None = None, label: str = "") -> bool:
-    """Turn the check on for ``loop`` (default: the running one) when the environment asks;
-    ``label`` (the agent's name) starts each report."""
+def enable_from_env(loop: asyncio.AbstractEventLoop | None = None, label: str = "", agents_only: bool = False) -> bool:
+    """Turn the check on for ``loop`` (default: the running one) when the environment asks.
+
+    Each report starts with the agent whose callback it was (else ``label``). ``agents_only``:
+    time only agents' callbacks, for a loop that runs other code too (a test's, beside the
+    agents it starts)."""
     threshold_ms, folder = os.environ.get(ENV_MS), os.environ.get(ENV_DIR)
     if not threshold_ms or not folder:
         return False
     loop = loop or asyncio.get_running_loop()
     check = _SlowCallbacks(float(threshold_ms) / 1000, Path(folder) / f"{os.getpid()}.txt",
-                           label or f"pid {os.getpid()}")
+                           label or f"pid {os.getpid()}", agents_only)
     loop.set_debug(True)
     loop.slow_callback_duration = check.threshold_s
     asyncio.events.Handle._run = _timed_run
@@ -129,8 +142,19 @@ def enable_from_env(loop: asyncio.AbstractEventLoop | None = None, label: str = 
     return True
 
 
-def starting() -> None:
-    """An agent of this thread's loop begins its start-up: the loop is not checked meanwhile."""
+def disable(loop: asyncio.AbstractEventLoop) -> None:
+    """Turn the check of ``loop`` (running on this thread) off again."""
+    check = _checks.pop(threading.get_ident(), None)
+    if check is not None:
+        check.active = False
+        logging.getLogger("asyncio").removeFilter(check)
+        loop.set_debug(False)
+
+
+def starting(agent: str) -> None:
+    """``agent`` begins its start-up on this thread's loop, in the current task: the loop is not
+    checked meanwhile, and what this task and the tasks it creates run is that agent's."""
+    _agent.set(agent)
     check = _checks.get(threading.get_ident())
     if check is not None:
         check.starting += 1

@@ -30,7 +30,10 @@ FOLDS = 3
 
 
 def small_config(tmp_path: Path, endpoint: str, *, sink: str = "save", teacher: bool = True,
-                 teacher_params: str = "") -> Path:
+                 teacher_params: str = "", human_timing: bool = False) -> Path:
+    """Three actions, nine demonstrations each, one fold of three. The third agent reacts at once
+    unless ``human_timing`` (its default delays; timing itself is tested in test_live_reactions)."""
+    responder_params = "" if human_timing else "params = { delay_s = [0, 0] }"
     teacher_block = f"""
 [[agents]]
 name = "teacher"
@@ -52,7 +55,7 @@ class = "agents.body.agent:BodyAgent"
 [[agents]]
 name = "responder"
 class = "agents.responder.agent:ResponderAgent"
-params = {{ delay_s = [0, 0] }}  # reacts at once: a human's timing is tested in test_live_reactions
+{responder_params}
 [[agents]]
 name = "perception"
 class = "agents.perception.agent:PerceptionAgent"

@@ -17,7 +17,7 @@ from runtime import loopcheck
 async def main():
     assert loopcheck.enable_from_env()
     loop = asyncio.get_running_loop()
-    loopcheck.starting()
+    loopcheck.starting("one")
     loop.call_soon(time.sleep, 0.2)          # before the agent is up: not counted
     await asyncio.sleep(0.3)
     time.sleep(0.2)                          # start-up in the step that ends with up(): not counted
@@ -25,7 +25,7 @@ async def main():
     loop.call_soon(time.sleep, 0.2)          # blocks the loop: reported
     loop.call_soon(time.sleep, 0.005)        # short: not reported
     await asyncio.sleep(0.3)                 # waiting is not blocking: not reported
-    loopcheck.starting()                     # a second agent starts on the same loop:
+    loopcheck.starting("two")                # a second agent starts on the same loop:
     loop.call_soon(time.sleep, 0.2)          # its start-up holds the loop, not counted
     await asyncio.sleep(0.3)
     loopcheck.up()
