@@ -20,6 +20,7 @@ import zenoh.ext
 from pydantic import ValidationError
 
 from runtime.bridge import Bridge
+from runtime.durable import DurableSubscriber
 from runtime.interface import Interface, Role
 from runtime.schemas import Delivery, ErrorReport, Keys, Message, Service, Topic
 from runtime.writer import Writer
@@ -134,11 +135,8 @@ class Bus:
                 self.report_error(str(sample.key_expr), f"handler failed: {exc!r}", payload)
 
         self._start(bridge, decode, failed)
-        if topic.durable:  # recover what was published before we (re)joined, and any gap
-            self._declared.append(zenoh.ext.declare_advanced_subscriber(
-                self.session, key_expr, _callback(bridge), subscriber_detection=True,
-                history=zenoh.ext.HistoryConfig(detect_late_publishers=True, max_samples=topic.depth),
-                recovery=zenoh.ext.RecoveryConfig(heartbeat=True)))
+        if topic.durable:  # recover what was published before we (re)joined, and any gap, in order
+            self._declared.append(DurableSubscriber(self.session, key_expr, bridge.push, depth=topic.depth))
         else:
             self._declared.append(self.session.declare_subscriber(key_expr, _callback(bridge)))
 

@@ -138,7 +138,7 @@ async def test_intruder_changes_nothing_during_a_real_lesson(tmp_path, endpoint)
 
 async def test_attached_identity_has_its_class_permissions_and_no_more(tmp_path, endpoint):
     system = CilProcess("launch", str(secure_config(tmp_path, endpoint, teacher=False)), "--out", str(tmp_path / "run"))
-    observer = impostor = None
+    observer = impostor = late = None
     try:
         system.wait_for("up: memory", STARTUP_S)
         system.wait_for("up: body", STARTUP_S)
@@ -173,6 +173,15 @@ async def test_attached_identity_has_its_class_permissions_and_no_more(tmp_path,
             impostor._publisher(Keys.DEMO_MARKS.key("small"), durable=False).put(
                 DemoMark(demo_id=f"t2-{k}", phase="begin", stamp=0.0).model_dump_json())
         await eventually(lambda: len(labels) == 5, timeout=10, what="teacher2's labels")
+        # a durable topic's history crosses the rules too: a subscriber that joins now gets it
+        late = observer_bus(endpoint)
+        late_labels: list[EvalLabel] = []
+
+        async def on_late_label(label: EvalLabel) -> None:
+            late_labels.append(label)
+
+        late.subscribe(Keys.EVAL_LABELS, on_late_label)
+        await eventually(lambda: len(late_labels) == 5, timeout=10, what="teacher2's labels as history")
         replies = await observer.query(Keys.RECOGNIZE.key("small"), probe(), timeout=5)
         assert len(replies) == 1 and RecognizeReply.model_validate_json(replies[0].ok.payload.to_bytes()).effect is None
         await asyncio.sleep(1.0)
@@ -191,6 +200,7 @@ async def test_attached_identity_has_its_class_permissions_and_no_more(tmp_path,
         assert learned.demonstrations == len(ACTIONS)
         assert len(scores) == len(ACTIONS) and all(s.score != 0 for s in scores)
     finally:
+        await close(late)
         await close(observer)
         if impostor is not None:
             impostor.close()

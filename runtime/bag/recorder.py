@@ -9,13 +9,16 @@ writer falls behind, a full FIFO makes Zenoh wait, which backs up into the publi
 (congestion control BLOCK): lossless keys are never dropped. Samples of droppable keys (camera
 streams) that are already ``drop_lag_s`` old when the writer reaches them are dropped and counted.
 
-Durable topics are recorded through an advanced subscriber with history, so a recorder that
-joins a running system also records what their publishers still hold.
+Durable topics are recorded through the bus's durable subscriber (``runtime.durable``: a catch-up
+of the publishers' caches, then live, per publisher in order), so a recorder that joins a running
+system also records what their publishers still hold. Those keys are few and slow (events, not
+streams): their samples do cross Python on a zenoh-python thread, into a bounded queue.
 """
 
 from __future__ import annotations
 
 import json
+import queue
 import threading
 import time
 from collections import Counter
@@ -24,17 +27,46 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import zenoh
-import zenoh.ext
 
 from runtime.bag.channels import (MESSAGE_ENCODING, METADATA_LOSS, METADATA_RUN, SCHEMA_ENCODING, KeyInfo,
                                   describe_key, durable_topics, schema_of)
 from runtime.bag.mcapio import COMPRESSION, BagWriter
 from runtime.config import RecordSettings
+from runtime.durable import DurableSubscriber
 from runtime.schemas import Keys
 
 _BATCH = 4096  # samples taken from one channel before the others get their turn
 _IDLE_SLEEP_S = 0.002  # every channel empty: look again this much later
 _STOP_GRACE_S = 2.0  # after stop, keep writing what still arrives for at most this long
+_FULL_RECHECK_S = 0.05  # a durable subscriber waiting for room looks for undeclare this often
+
+
+class _DurableChannel:
+    """A durable key's subscriber behind the ``try_recv`` the write loop drains. A full queue makes
+    the subscriber's thread wait (back-pressure, like a FIFO channel) until it is undeclared."""
+
+    def __init__(self, session: zenoh.Session, key_expr: str, depth: int) -> None:
+        self._samples: queue.Queue[zenoh.Sample] = queue.Queue(depth)
+        self._closed = False
+        self._subscriber = DurableSubscriber(session, key_expr, self._put, depth=None)
+
+    def _put(self, sample: zenoh.Sample) -> None:
+        while not self._closed:
+            try:
+                self._samples.put(sample, timeout=_FULL_RECHECK_S)
+                return
+            except queue.Full:
+                continue
+
+    def try_recv(self) -> zenoh.Sample | None:
+        try:
+            return self._samples.get_nowait()
+        except queue.Empty:
+            return None
+
+    def undeclare(self) -> None:
+        self._closed = True
+        self._subscriber.undeclare()
 
 
 def package_version() -> str:
@@ -103,10 +135,7 @@ class Recorder:
             self._subscribers.append((self.session.declare_subscriber(pattern, zenoh.handlers.FifoChannel(depth)),
                                       True))
         for key_expr in self._durable_key_exprs():
-            self._subscribers.append((zenoh.ext.declare_advanced_subscriber(
-                self.session, key_expr, zenoh.handlers.FifoChannel(depth), subscriber_detection=True,
-                history=zenoh.ext.HistoryConfig(detect_late_publishers=True),
-                recovery=zenoh.ext.RecoveryConfig(heartbeat=True)), False))
+            self._subscribers.append((_DurableChannel(self.session, key_expr, depth), False))
         self._thread = threading.Thread(target=self._write_loop, args=(writer,), name="cil-recorder", daemon=True)
         self._thread.start()
 
