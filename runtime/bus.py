@@ -59,7 +59,9 @@ class Bus:
         self._bridges: list[Bridge] = []
         self._pumps: list[asyncio.Task] = []
         self._publishers: dict[object, zenoh.Publisher | zenoh.ext.AdvancedPublisher] = {}
-        self._writer: Writer | None = None  # started with the first lossless publication
+        #: an agent's writer starts now, with the agent (starting a thread took 50 ms and more on a
+        #: loaded machine, on the loop); a tool's with its first lossless publication
+        self._writer: Writer | None = Writer(self._loop, agent, self.log) if interface is not None else None
         self._closed = False
 
     def _check(self, role: Role, entry: Topic | Service) -> None:
