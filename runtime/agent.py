@@ -68,6 +68,8 @@ class Agent:
     subscribes: ClassVar[tuple[Topic, ...]] = ()
     serves: ClassVar[tuple[Service, ...]] = ()
     calls: ClassVar[tuple[Service, ...]] = ()
+    #: The worker threads the agent offloads to (``offload(..., lane=...)``), started with the agent.
+    lanes: ClassVar[tuple[str, ...]] = ("work",)
 
     def __init__(self, context: AgentContext, params: BaseModel, bus: Bus) -> None:
         self.context = context
@@ -79,7 +81,10 @@ class Agent:
         #: this agent's Rerun stream, or None when the run logs nothing (see runtime.rerun_sink)
         self.rerun = open_recording(context.rerun, context.run_dir, context.name, context.run_id)
         self._stop = asyncio.Event()
-        self._lanes: dict[str, Executor] = {}
+        # Each lane's thread starts now, in start-up: a thread's start waits until it runs, which
+        # held a loop for 0.05-0.13 s on a busy machine when the first job started it.
+        names = self.lanes + ((_VIEWER_LANE,) if self.rerun is not None else ())
+        self._lanes: dict[str, Executor] = {name: _started_lane(f"{self.name}-{name}") for name in names}
 
     # ---- lifecycle hooks
     async def setup(self) -> None:
@@ -106,8 +111,9 @@ class Agent:
         pybullet release the GIL, so the loop keeps answering meanwhile.
         """
         executor = self._lanes.get(lane)
-        if executor is None:
-            executor = self._lanes[lane] = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"{self.name}-{lane}")
+        if executor is None or lane == _VIEWER_LANE:
+            raise ValueError(f"{type(self).__name__} offloads to lane {lane!r}, which is not among its lanes "
+                             f"{self.lanes}: add it to the class's `lanes`")
         loop = asyncio.get_running_loop()
         return await loop.run_in_executor(executor, functools.partial(fn, *args, **kwargs))
 
@@ -122,11 +128,7 @@ class Agent:
         """
         if self.rerun is None:
             return
-        executor = self._lanes.get(_VIEWER_LANE)
-        if executor is None:
-            executor = self._lanes[_VIEWER_LANE] = ThreadPoolExecutor(
-                max_workers=1, thread_name_prefix=f"{self.name}-{_VIEWER_LANE}")
-        executor.submit(fn, *args).add_done_callback(self._observed)
+        self._lanes[_VIEWER_LANE].submit(fn, *args).add_done_callback(self._observed)
 
     def _observed(self, done: Future) -> None:
         if not done.cancelled() and done.exception() is not None:
@@ -143,6 +145,13 @@ class Agent:
         if viewer is not None:  # what was logged reaches the recording before it closes
             viewer.shutdown(wait=True)
         close_recording(self.rerun)
+
+
+def _started_lane(name: str) -> ThreadPoolExecutor:
+    """A one-thread executor whose thread already runs."""
+    executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix=name)
+    executor.submit(int)
+    return executor
 
 
 def open_session(settings: ZenohSettings) -> zenoh.Session:

@@ -335,10 +335,12 @@ COMMANDS = {"launch": cmd_launch, "attach": cmd_attach, "status": cmd_status, "r
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run a ``cil`` command: as the program (``argv`` None: the command line), it also sets up the
+    process's logging; called in a Python process with ``argv``, it leaves the caller's as it is."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    level = [logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)]
-    logs.configure(level)
+    if argv is None:
+        logs.configure([logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)])
     handler = COMMANDS.get(args.command) or getattr(args, "run", None)
     try:
         return int(handler(args) or 0)

@@ -34,6 +34,7 @@ import threading
 import time
 import traceback
 from pathlib import Path
+from typing import Any
 
 ENV_MS = "CIL_SLOW_CALLBACK_MS"
 ENV_DIR = "CIL_SLOW_CALLBACK_DIR"
@@ -57,7 +58,8 @@ def _timed_run(handle: asyncio.events.Handle) -> None:
         return _original_run(handle)
     finally:
         check.took = time.perf_counter() - check.started
-        check.waited = check.runqueue_s() - check.waited_before
+        on_cpu, waited = check.schedstat()
+        check.on_cpu, check.waited = on_cpu - check.on_cpu_before, waited - check.waited_before
         check.started = None
 
 
@@ -75,7 +77,9 @@ class _SlowCallbacks(logging.Filter):
         self.thread = threading.get_ident()
         self.started: float | None = None  # when the running callback started (None: idle)
         self.stack: list[str] | None = None  # where the thread was once the callback ran too long
-        self.took = self.waited = 0.0  # the last callback's time, and its time waiting for a CPU
+        self.took = self.waited = self.on_cpu = 0.0  # the last callback's time, its time waiting for a CPU, on one
+        self.late = 0.0  # how late the watchdog woke at most while the callback ran (it needs the GIL)
+        self.others: list[str] = []  # what the process's other busy threads were doing then
         self.starting = self.up = 0  # agents of this loop starting, and up
         threading.Thread(target=self._watch, name="loopcheck", daemon=True).start()
         try:
@@ -83,7 +87,7 @@ class _SlowCallbacks(logging.Filter):
                                                   os.O_RDONLY)
         except OSError:  # not Linux: every slow callback counts
             self._schedstat = None
-        self.waited_before = self.runqueue_s()
+        self.on_cpu_before, self.waited_before = self.schedstat()
 
     @property
     def armed(self) -> bool:
@@ -91,35 +95,61 @@ class _SlowCallbacks(logging.Filter):
 
     def restart_clock(self) -> None:
         """Time the running callback from now."""
-        self.waited_before = self.runqueue_s()
+        self.on_cpu_before, self.waited_before = self.schedstat()
         self.stack = None
+        self.late = 0.0
+        self.others = []
         self.started = time.perf_counter()
 
-    def runqueue_s(self) -> float:
-        """Seconds this thread has spent runnable, waiting for a CPU, since it started."""
+    def schedstat(self) -> tuple[float, float]:
+        """Seconds this thread has spent on a CPU, and runnable waiting for one, since it started."""
         if self._schedstat is None:
-            return 0.0
-        return int(os.pread(self._schedstat, 64, 0).split()[1]) / 1e9
+            return 0.0, 0.0
+        on_cpu, waiting = os.pread(self._schedstat, 64, 0).split()[:2]
+        return int(on_cpu) / 1e9, int(waiting) / 1e9
 
     def _watch(self) -> None:
+        nap = self.threshold_s / 2
         while self.active:
-            time.sleep(self.threshold_s / 2)
+            before = time.perf_counter()
+            time.sleep(nap)
+            woke = time.perf_counter()
             started = self.started
-            if started is not None and self.stack is None and time.perf_counter() - started > self.threshold_s:
-                frame = sys._current_frames().get(self.thread)
+            if started is None:
+                continue
+            self.late = max(self.late, woke - before - nap)
+            if self.stack is None and woke - started > self.threshold_s:
+                frames = sys._current_frames()
+                frame = frames.get(self.thread)
                 if frame is not None:  # where in our code, not in the import machinery
                     self.stack = [line for line in traceback.format_stack(frame)
                                   if '"<frozen importlib' not in line][-6:]
+                self.others = _busy_threads(frames, {self.thread, threading.get_ident()})
 
     def filter(self, record: logging.LogRecord) -> bool:
         if not record.msg.startswith("Executing %s took") or threading.get_ident() != self.thread:
             return True
         if self.armed and self.took - self.waited >= self.threshold_s:
             where = "".join(self.stack or ["    (no stack sampled)\n"]).rstrip().replace("\n", "\n    ")
+            off_cpu = self.took - self.on_cpu - self.waited
+            others = "".join(f"\n    other thread {line}" for line in self.others)
             with self.report.open("a", encoding="utf-8") as fh:
-                fh.write(f"{self.agent or self.label}: {record.getMessage()} ({self.took:.3f} s while armed, of which "
-                         f"{self.waited:.3f} s waiting for a CPU), at:\n    {where}\n")
+                fh.write(f"{self.agent or self.label}: {record.getMessage()} ({self.took:.3f} s while armed: "
+                         f"{self.on_cpu:.3f} s on a CPU, {self.waited:.3f} s waiting for one, {off_cpu:.3f} s off one; "
+                         f"watchdog up to {self.late:.3f} s late), at:\n    {where}{others}\n")
         return False
+
+
+def _busy_threads(frames: dict[int, Any], skip: set[int]) -> list[str]:
+    """``name: file:line in function`` of each thread not idling in ``threading``/``queue`` waits."""
+    names = {thread.ident: thread.name for thread in threading.enumerate()}
+    busy = []
+    for ident, frame in frames.items():
+        code = frame.f_code
+        if ident in skip or code.co_filename.endswith(("threading.py", "queue.py", "selectors.py")):
+            continue
+        busy.append(f"{names.get(ident, ident)}: {code.co_filename}:{frame.f_lineno} in {code.co_name}")
+    return busy
 
 
 def enable_from_env(loop: asyncio.AbstractEventLoop | None = None, label: str = "", agents_only: bool = False) -> bool:

@@ -31,16 +31,15 @@ def free_port() -> int:
 @pytest.fixture(autouse=True)
 def no_slow_callbacks(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory,
                       monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
-    """Tests marked ``loopcheck`` fail when an agent process's loop ran a callback for 50 ms or more
-    while the agent was up. (On every integration test the check still trips under load, on thread
-    starts in offload lanes and in the single-process fleet: see docs/runtime.md.)
+    """Integration tests fail when an agent's event loop ran a callback for 50 ms or more while the
+    agent was up (runtime.loopcheck).
 
     Agent processes started by the test (cil launch, cil attach) inherit the environment and turn
-    on asyncio's debug mode with that slow_callback_duration (runtime.loopcheck); each slow
-    callback is written to a file here. Agents a test runs on its own loop (``agents``) are not
-    checked (``loopcheck.enable_from_env(..., agents_only=True)`` can: a fuzz run tripped it once).
+    on asyncio's debug mode with that slow_callback_duration; agents the test runs on its own loop
+    (``agents``) are timed there, the test's own code is not. Each slow callback is written to a
+    file here.
     """
-    if request.node.get_closest_marker("loopcheck") is None:
+    if request.node.get_closest_marker("integration") is None:
         yield
         return
     folder = tmp_path_factory.mktemp("slow-callbacks")
@@ -119,10 +118,13 @@ class AgentHarness:
 @pytest.fixture
 async def agents(endpoint: str, tmp_path: Path) -> AsyncIterator[AgentHarness]:
     harness = AgentHarness(endpoint, tmp_path)
+    loop = asyncio.get_running_loop()
+    loopcheck.enable_from_env(loop, label="harness", agents_only=True)
     try:
         yield harness
     finally:
         await harness.stop()
+        loopcheck.disable(loop)
 
 
 async def eventually(predicate: Callable[[], bool], timeout: float = 10.0, what: str = "condition") -> None:

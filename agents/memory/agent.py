@@ -131,6 +131,7 @@ class MemoryAgent(Agent):
     subscribes = (Keys.DEMONSTRATIONS, Keys.EPISODES)
     serves = (Keys.RECOGNIZE, Keys.GENERATE, Keys.SNAPSHOT, Keys.MEMORY_EXPORT, Keys.MEMORY_IMPORT, Keys.MEMORY_LEARN)
     calls = (Keys.MEMORY_EXPORT,)  # another robot's, to import from it
+    lanes = ("learn", "recognize")  # recognition answers while a consolidation runs
     params: MemoryAgentParams
 
     async def setup(self) -> None:
