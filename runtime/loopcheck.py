@@ -4,15 +4,16 @@ Nothing may block an agent's loop: one callback that runs long delays every quer
 answer and message of that agent. With ``CIL_SLOW_CALLBACK_MS`` in the environment,
 :func:`enable_from_env` turns on asyncio's debug mode with that ``slow_callback_duration`` (so
 asyncio's other debug checks run too) and writes every callback asyncio reports as slow, one
-line each, to ``$CIL_SLOW_CALLBACK_DIR/<pid>.txt``. The test suite sets both for integration
-tests and fails a test whose agents left a report (tests/conftest.py).
+line each, to ``$CIL_SLOW_CALLBACK_DIR/<pid>.txt``. The test suite sets both for every integration
+test and fails a test whose agents left a report (tests/conftest.py).
 
 A callback is reported only if it was slow by itself: on a loaded machine the loop's thread
 also waits for a CPU now and then, blocking or not, so the time it spent runnable but not
-running (Linux ``/proc/thread-self/schedstat``, second field) is not counted against it. Each
+running (Linux ``/proc/<pid>/task/<tid>/schedstat``, second field) is not counted against it. Each
 report names the agent and shows where the loop's thread was when the callback passed the
 threshold (a watchdog thread samples its stack), which asyncio's own message cannot tell for a
-task's step. Reported callbacks are not logged as well: the report is where they go.
+task's step, with the step's time on a CPU and off one, and what other busy threads were doing:
+a step can be off a CPU because it blocks, or because another thread holds the GIL. Reported callbacks are not logged as well: the report is where they go.
 
 The check covers a loop while its agents are up and none of them is starting (``starting`` when
 an agent begins, ``up`` once it is set up, ``down`` when it stops): imports, model building and

@@ -25,7 +25,7 @@ from runtime.schemas import ExportRequest, Keys, RecognizeRequest
 from runtime.wire import NDArray
 from tests.support.processes import CilProcess, child_env
 
-pytestmark = [pytest.mark.integration, pytest.mark.loopcheck]
+pytestmark = [pytest.mark.integration]
 
 JOINTS = ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")
 FIRST = {"angry", "unhappy"}

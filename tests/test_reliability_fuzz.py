@@ -23,7 +23,7 @@ from runtime.schemas import AgentInfo, Empty, ErrorReport, Keys
 from runtime.wire import Image, NDArray
 from tests.conftest import eventually
 
-pytestmark = [pytest.mark.reliability, pytest.mark.integration, pytest.mark.slow, pytest.mark.loopcheck]
+pytestmark = [pytest.mark.reliability, pytest.mark.integration, pytest.mark.slow]
 
 RNG = np.random.default_rng(1234)
 RANDOM_PER_KEY = 70

@@ -11,7 +11,7 @@ import pytest
 
 from tests.support.processes import REPO, child_env
 
-pytestmark = [pytest.mark.reliability, pytest.mark.integration, pytest.mark.slow, pytest.mark.loopcheck]
+pytestmark = [pytest.mark.reliability, pytest.mark.integration, pytest.mark.slow]
 
 
 def test_short_soak_loses_nothing_and_stays_bounded():

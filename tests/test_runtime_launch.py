@@ -16,7 +16,7 @@ from tests.conftest import eventually
 from tests.support.agents import ECHO, PING, PONG, Ping
 from tests.support.processes import CilProcess, pid_alive, run_cil
 
-pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.loopcheck]
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 
 def write_config(tmp_path: Path, endpoint: str, agents: str, launch: str = "") -> Path:
