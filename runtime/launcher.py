@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Protocol
 
 from runtime import logs, rerun_sink
+from runtime.orphan import stop_when_orphaned
 from runtime.agent import AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent
 from runtime.bag.recorder import Recorder
 from runtime.bus import Bus
@@ -80,9 +81,10 @@ class Runner(Protocol):
     async def stop(self, timeout: float) -> None: ...
 
 
-def agent_process_main(spec_json: str, context_json: str, log_level: int) -> None:
+def agent_process_main(spec_json: str, context_json: str, log_level: int, launcher_pid: int) -> None:
     """Entry point of a spawned agent process."""
     logs.configure(log_level)
+    stop_when_orphaned(launcher_pid)
     spec = AgentSpec.model_validate_json(spec_json)
     context = AgentContext.model_validate_json(context_json)
     run_agent_process(import_class(spec.cls), context, validate_agent_params(spec, "<launcher>", 0))
@@ -101,7 +103,7 @@ class ProcessRunner:
         self.process = ctx.Process(
             target=agent_process_main, name=f"cil-{self.spec.name}", daemon=False,
             args=(self.spec.model_dump_json(by_alias=True), self.context.model_dump_json(),
-                  logging.getLogger().getEffectiveLevel()))
+                  logging.getLogger().getEffectiveLevel(), os.getpid()))
         self.process.start()
 
     def exit_code(self) -> int | None:
@@ -125,9 +127,10 @@ class ProcessRunner:
             await asyncio.to_thread(proc.join, 1.0)
 
 
-def group_process_main(specs_json: list[str], contexts_json: list[str], log_level: int) -> None:
+def group_process_main(specs_json: list[str], contexts_json: list[str], log_level: int, launcher_pid: int) -> None:
     """Entry point of a spawned process that serves several agents (``launch.processes = "namespace"``)."""
     logs.configure(log_level)
+    stop_when_orphaned(launcher_pid)
     specs = [AgentSpec.model_validate_json(s) for s in specs_json]
     members = [(spec, import_class(spec.cls), AgentContext.model_validate_json(c),
                 validate_agent_params(spec, "<launcher>", 0)) for spec, c in zip(specs, contexts_json)]
@@ -166,7 +169,7 @@ class GroupRunner(ProcessRunner):
             target=group_process_main, name=f"cil-{self.context.namespace}", daemon=False,
             args=([spec.model_dump_json(by_alias=True) for spec, _ in self.members],
                   [context.model_dump_json() for _, context in self.members],
-                  logging.getLogger().getEffectiveLevel()))
+                  logging.getLogger().getEffectiveLevel(), os.getpid()))
         self.process.start()
 
 

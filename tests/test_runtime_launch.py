@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import os
 import signal
 import time
 from pathlib import Path
@@ -128,6 +130,28 @@ def test_sigterm_stops_every_process_within_5s(tmp_path, endpoint, processes):
         assert not [p for p in pids if pid_alive(p)]
     finally:
         proc.kill()
+
+
+@pytest.mark.parametrize("processes", ["separate", "namespace"])
+def test_agents_stop_when_their_launcher_is_killed(tmp_path, endpoint, processes):
+    """SIGKILL leaves the launcher no chance to stop its agents: they notice and stop themselves."""
+    agents = ECHO_AGENT.format(name="a", offset=1) + ECHO_AGENT.format(name="b", offset=2)
+    cfg = write_config(tmp_path, endpoint, agents, f'processes = "{processes}"')
+    proc = CilProcess("launch", str(cfg), "--out", str(tmp_path / "run"))
+    pids: set[int] = set()
+    try:
+        pids = {int(m.group(2)) for m in proc.wait_for(r"up: (\w+) \(pid (\d+)\)", 60, count=2)}
+        assert proc.proc.pid not in pids  # the agents' own processes, not the launcher
+        proc.signal(signal.SIGKILL)
+        deadline = time.monotonic() + 5.0
+        while [p for p in pids if pid_alive(p)] and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [p for p in pids if pid_alive(p)], f"agents {pids} outlived their launcher by 5 s"
+    finally:
+        proc.kill()
+        for pid in pids:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
 
 
 async def test_attach_shows_in_status_and_exchanges_messages(tmp_path, endpoint):
