@@ -28,6 +28,7 @@ from __future__ import annotations
 import asyncio
 import asyncio.events
 import contextvars
+import gc
 import logging
 import os
 import sys
@@ -46,6 +47,20 @@ _original_run = asyncio.events.Handle._run
 _agent: contextvars.ContextVar[str | None] = contextvars.ContextVar("loopcheck_agent", default=None)
 
 
+class _Collections:
+    """Seconds this process has spent in the garbage collector (any thread: it holds every one)."""
+
+    total_s = 0.0
+    _began = 0.0
+
+    @classmethod
+    def on_gc(cls, phase: str, info: dict) -> None:
+        if phase == "start":
+            cls._began = time.perf_counter()
+        else:
+            cls.total_s += time.perf_counter() - cls._began
+
+
 def _timed_run(handle: asyncio.events.Handle) -> None:
     check = _checks.get(threading.get_ident())
     if check is None:
@@ -59,6 +74,7 @@ def _timed_run(handle: asyncio.events.Handle) -> None:
         return _original_run(handle)
     finally:
         check.took = time.perf_counter() - check.started
+        check.collecting = _Collections.total_s - check.collecting_before
         on_cpu, waited = check.schedstat()
         check.on_cpu, check.waited = on_cpu - check.on_cpu_before, waited - check.waited_before
         check.started = None
@@ -80,6 +96,7 @@ class _SlowCallbacks(logging.Filter):
         self.stack: list[str] | None = None  # where the thread was once the callback ran too long
         self.took = self.waited = self.on_cpu = 0.0  # the last callback's time, its time waiting for a CPU, on one
         self.late = 0.0  # how late the watchdog woke at most while the callback ran (it needs the GIL)
+        self.collecting = self.collecting_before = 0.0  # the process's garbage collections meanwhile
         self.others: list[str] = []  # what the process's other busy threads were doing then
         self.starting = self.up = 0  # agents of this loop starting, and up
         threading.Thread(target=self._watch, name="loopcheck", daemon=True).start()
@@ -97,6 +114,7 @@ class _SlowCallbacks(logging.Filter):
     def restart_clock(self) -> None:
         """Time the running callback from now."""
         self.on_cpu_before, self.waited_before = self.schedstat()
+        self.collecting_before = _Collections.total_s
         self.stack = None
         self.late = 0.0
         self.others = []
@@ -137,7 +155,8 @@ class _SlowCallbacks(logging.Filter):
             with self.report.open("a", encoding="utf-8") as fh:
                 fh.write(f"{self.agent or self.label}: {record.getMessage()} ({self.took:.3f} s while armed: "
                          f"{self.on_cpu:.3f} s on a CPU, {self.waited:.3f} s waiting for one, {off_cpu:.3f} s off one; "
-                         f"watchdog up to {self.late:.3f} s late), at:\n    {where}{others}\n")
+                         f"{self.collecting:.3f} s of garbage collection; watchdog up to {self.late:.3f} s late), "
+                         f"at:\n    {where}{others}\n")
         return False
 
 
@@ -168,6 +187,8 @@ def enable_from_env(loop: asyncio.AbstractEventLoop | None = None, label: str = 
     loop.set_debug(True)
     loop.slow_callback_duration = check.threshold_s
     asyncio.events.Handle._run = _timed_run
+    if _Collections.on_gc not in gc.callbacks:
+        gc.callbacks.append(_Collections.on_gc)
     _checks[check.thread] = check
     logging.getLogger("asyncio").addFilter(check)
     return True
