@@ -37,6 +37,7 @@ from runtime.access import Grant, access_control
 from runtime.config import (AgentSpec, SystemConfig, ZenohSettings, credentials_extra, import_class, read_credentials,
                             tls_extra, validate_agent_params)
 from runtime.interface import Interface
+from runtime.run_folder import RunFolder
 
 log = logging.getLogger("cil.launcher")
 
@@ -227,6 +228,12 @@ class LaunchResult:
     reason: str
     finished: list[str] = field(default_factory=list)
     restarts: dict[str, int] = field(default_factory=dict)
+    completed: bool = False  #: the agents did all there is to do (a relaunch would find nothing left)
+
+    @property
+    def status(self) -> str:
+        """How the run ended, for its folder: completed, stopped (resumable) or failed."""
+        return "completed" if self.completed else "stopped" if self.exit_code == 0 else "failed"
 
 
 class Launcher:
@@ -402,9 +409,10 @@ class Launcher:
                     self.out(f"failed: {name} (exit {code}) after {slot.restarts} restarts")
                     return LaunchResult(1, f"agent {name} failed", restarts=self._restarts())
             if enders and all(self.slots[n].state == "finished" for n in enders):
-                return LaunchResult(0, "completed", finished=enders, restarts=self._restarts())
+                return LaunchResult(0, "completed", finished=enders, restarts=self._restarts(), completed=True)
             if self.slots and all(s.state == "finished" for s in self.slots.values()):
-                return LaunchResult(0, "every agent finished", finished=list(self.slots), restarts=self._restarts())
+                return LaunchResult(0, "every agent finished", finished=list(self.slots), restarts=self._restarts(),
+                                    completed=True)
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._stopping.wait(), _POLL_S)
         return LaunchResult(0, self._stop_reason or "stopped", restarts=self._restarts())
@@ -424,12 +432,15 @@ async def launch(config: SystemConfig, run_dir: Path, out=print,
     ``beside(launcher)`` runs as a task next to the system (``cil replay --launch`` feeds it a
     recording); it is cancelled if still running when the run ends.
     """
-    run_dir.mkdir(parents=True, exist_ok=True)
+    folder = RunFolder.claim(run_dir)
+    if folder.previous is not None:
+        out(f"resuming the run in {run_dir} (its last launch: {folder.previous.get('status', '?')})")
     launcher = Launcher(config, run_dir, out)
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGTERM, signal.SIGINT):
         loop.add_signal_handler(sig, launcher.request_stop, f"stopped by {signal.Signals(sig).name}")
     companion = loop.create_task(beside(launcher)) if beside is not None else None
+    result = LaunchResult(1, "the launcher failed")
     try:
         result = await launcher.run()
     finally:
@@ -438,6 +449,7 @@ async def launch(config: SystemConfig, run_dir: Path, out=print,
         if companion is not None:
             companion.cancel()
             await asyncio.gather(companion, return_exceptions=True)
+        folder.end(result.status, result.reason)
     for line in output_lines(run_dir):
         out(line)
     out(f"run {result.reason}; exit {result.exit_code}")

@@ -12,8 +12,10 @@ from agents.teacher.agent import TeacherAgent
 from agents.teacher.schedule import build_schedule, dataset_labels
 from behaviours.gestures import draw_variation
 from runtime.agent import Agent
-from runtime.schemas import DemoMark, Delivery, EvalLabel, JointState, Keys
+from runtime.schemas import DemoMark, Delivery, EvalLabel, JointState, JointTrajectoryCommand, Keys
+from runtime.wire import NDArray
 from sim.nao import NaoSim
+from sim.nao_model import PERCEIVED_JOINTS
 from sim.recording import demo_rng, record_demonstration
 from tests.conftest import eventually
 
@@ -73,3 +75,36 @@ async def test_teacher_guides_body_and_demonstrations_are_exact(agents):
             live = watcher.demonstration(lesson.demo_id)
             assert live.shape == expected.shape
             assert np.array_equal(live, expected), lesson.demo_id
+
+
+class Commander(Watcher):
+    """A watcher that also commands the body, as the memory does to regenerate a motion."""
+
+    publishes = (Keys.JOINT_TRAJECTORY,)
+
+    def perform(self, command_id: str, seconds: float) -> None:
+        t = np.linspace(0, seconds, round(seconds * 50))[:, None]
+        q = 0.3 * np.sin(t * np.array([1.0, 1.3, 0.7, 1.1])) + np.array([0.5, -0.2, 1.0, 0.6])
+        self.bus.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
+            command_id=command_id, rate_hz=50.0, names=PERCEIVED_JOINTS, positions=NDArray.from_numpy(q)))
+
+
+async def test_a_body_stopped_mid_motion_resumes_its_clock_after_every_stamp_it_published(agents):
+    """In lockstep the body's clock runs ahead of the wall clock: a body that died in a motion,
+    before it could save the stamp that motion reached, resumed behind stamps it had published,
+    and the third agent's reactions, stamped by the clock it had seen, fell outside perception's
+    window (a training demonstration lost its effect when the body was killed mid-run)."""
+    commander = await agents.start(Commander, "commander")
+    await agents.start(BodyAgent, "body")
+    first = agents.tasks[-1]
+    commander.perform("long", 60.0)  # 3000 samples: minutes of lockstep work, far from done below
+    await eventually(lambda: len(commander.states) >= 300, timeout=30, what="300 joint states of the long motion")
+    first.cancel()  # gone mid-motion: it never reaches the motion's end, where it saved its clock before
+    await asyncio.gather(first, return_exceptions=True)
+    before = len(commander.states)
+    published = max(s.stamp for s in commander.states)
+    await agents.start(BodyAgent, "body")
+    commander.perform("after", 1.0)
+    await eventually(lambda: len(commander.states) >= before + 50, timeout=30, what="the restarted body's motion")
+    resumed = [s.stamp for s in commander.states[before:]]
+    assert min(resumed) > published, (min(resumed), published)

@@ -14,7 +14,7 @@ import pytest
 from runtime.agent import open_session
 from runtime.bus import Bus
 from runtime.config import ZenohSettings
-from tests.conftest import eventually
+from tests.conftest import eventually, free_port
 from tests.support.agents import ECHO, PING, PONG, Ping
 from tests.support.processes import CilProcess, pid_alive, run_cil
 
@@ -152,6 +152,31 @@ def test_agents_stop_when_their_launcher_is_killed(tmp_path, endpoint, processes
         for pid in pids:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGKILL)
+
+
+def test_a_second_launch_into_a_run_folder_is_refused_while_in_use_and_once_completed(tmp_path, endpoint):
+    agents = ECHO_AGENT.format(name="a", offset=1) + """
+[[agents]]
+name = "timer"
+class = "tests.support.agents:FinishingAgent"
+params = { after_s = 3.0 }
+ends_run = true
+"""
+    run_dir = str(tmp_path / "run")
+    proc = CilProcess("launch", str(write_config(tmp_path, endpoint, agents)), "--out", run_dir)
+    try:
+        proc.wait_for(r"up: timer", 60)
+        (tmp_path / "second").mkdir()  # the same agents on another port: only the folder is shared
+        other = write_config(tmp_path / "second", f"tcp/127.0.0.1:{free_port()}", agents)
+        busy = run_cil("launch", str(other), "--out", run_dir, timeout=30)
+        assert busy.returncode == 2 and f"in use by the launch of pid {proc.proc.pid}" in busy.stderr, busy.stderr
+        assert proc.wait(60) == 0, proc.output
+    finally:
+        proc.kill()
+    started = time.monotonic()
+    again = run_cil("launch", str(other), "--out", run_dir, timeout=30)
+    assert again.returncode == 2 and "holds a run that completed" in again.stderr, again.stderr
+    assert time.monotonic() - started < 15  # refused at once, not after launch.max_run_s
 
 
 async def test_attach_shows_in_status_and_exchanges_messages(tmp_path, endpoint):

@@ -55,6 +55,15 @@ Command = HandPathCommand | JointTrajectoryCommand | TouchRequest
 Sample = tuple[np.ndarray, np.ndarray, np.ndarray | None]
 
 
+def resumed_clock(clock_file: Path, now: float) -> float:
+    """Where a restarted body's clock resumes: the saved stamp, plus the wall time since it was
+    saved (an idle body's clock runs with the wall clock); 0 without a file."""
+    if not clock_file.exists():
+        return 0.0
+    stamp, _, saved_at = clock_file.read_text().partition(" ")
+    return float(stamp) + max(0.0, now - float(saved_at)) if saved_at else float(stamp)
+
+
 class BodyAgent(Agent):
     Params = BodyParams
     publishes = (Keys.JOINT_STATES, Keys.MOTION, Keys.TACTILE, Keys.BODY_CAMERA)
@@ -69,11 +78,11 @@ class BodyAgent(Agent):
         self.seq = 0
         self.view = viz.BodyView(self.rerun, PERCEIVED_JOINTS) if self.rerun is not None else None
         #: The body's clock: samples counted from an origin that only moves forward. In lockstep
-        #: the clock runs ahead of the wall clock, so a restarted body resumes after the last stamp
-        #: its predecessor saved in the run folder (segmenters cut the joint stream by stamp).
+        #: the clock runs ahead of the wall clock, so a restarted body resumes after every stamp
+        #: its predecessor published (segmenters cut the joint stream by stamp, and the third agent
+        #: stamps its reactions with the clock as last seen plus the wall time since).
         self.clock_file = Path(self.context.run_dir) / f"{self.name}.clock"
-        saved = float(self.clock_file.read_text()) if self.clock_file.exists() else 0.0
-        self.clock_origin = max(time.time(), saved + 1.0)
+        self.clock_origin = max(time.time(), resumed_clock(self.clock_file, time.time()) + 1.0)
         self.idle_since: float | None = time.monotonic()  # None while a motion or caress runs
         self.commands: asyncio.Queue[Command] = asyncio.Queue()
         self.bus.subscribe(Keys.HAND_PATH, self._enqueue)
@@ -144,13 +153,16 @@ class BodyAgent(Agent):
             return self.sim.camera_image(p.camera_width, p.camera_height)
         return None
 
-    def _take(self, samples: Iterator[np.ndarray], n: int, seq: int) -> list[Sample]:
-        """On the worker thread: up to ``n`` samples from ``seq`` on, each with its camera frame."""
+    def _take(self, samples: Iterator[np.ndarray], n: int, seq: int, origin: float) -> list[Sample]:
+        """On the worker thread: up to ``n`` samples from ``seq`` on, each with its camera frame;
+        the clock they reach is saved before any is published (``origin``: the clock's, in motion)."""
         out = []
         for angles in samples:
             out.append((angles, self.sim.hand_position(), self._camera(seq + len(out))))
             if len(out) == n:
                 break
+        if out:
+            self._save_clock(origin + (seq + len(out)) / self.params.rate_hz)
         return out
 
     async def _perform(self, command: HandPathCommand | JointTrajectoryCommand) -> None:
@@ -167,7 +179,7 @@ class BodyAgent(Agent):
         frames = 0
         self.bus.publish(Keys.MOTION, MotionStatus(command_id=command.command_id, phase="begin", stamp=first,
                                                    kind=kind, by=by))
-        while batch := await self.offload(self._take, samples, self.params.batch, self.seq):
+        while batch := await self.offload(self._take, samples, self.params.batch, self.seq, self.clock_origin):
             for angles, hand, image in batch:
                 last = self.stamp
                 self._publish_state(angles, hand, image)
@@ -180,9 +192,10 @@ class BodyAgent(Agent):
         await self.offload(self._save_clock, self.stamp)
 
     def _save_clock(self, stamp: float) -> None:
-        """On the worker thread: the last stamp, for a restarted body to resume after."""
+        """On the worker thread: a stamp no published one exceeds, and the wall time now, for a
+        restarted body to resume after (``resumed_clock``)."""
         tmp = self.clock_file.with_name(self.clock_file.name + ".tmp")
-        tmp.write_text(repr(stamp))
+        tmp.write_text(f"{stamp!r} {time.time()!r}")
         os.replace(tmp, self.clock_file)
 
     def _publish_state(self, angles: np.ndarray, hand: np.ndarray, image: np.ndarray | None) -> None:
@@ -222,6 +235,7 @@ class BodyAgent(Agent):
         pressed = False
         samples = await self.offload(self._caress_samples, request, self.seq)
         self._wake()
+        await self.offload(self._save_clock, self.stamp + len(samples) / self.params.rate_hz)
         for sample, touching in samples:
             if touching != pressed:
                 pressed = touching
