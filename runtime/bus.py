@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import time
 from collections.abc import Awaitable, Callable
 from typing import Any, TypeVar
 
@@ -180,8 +181,13 @@ class Bus:
         raise ``RequestError`` on an error reply or silence."""
         self._check("calls", service)
         key_expr = service.key(namespace or self.namespace, **key_fields)
+        asked = time.monotonic()
         replies = await self.query(key_expr, request, timeout=timeout)
         if not replies:
+            waited = time.monotonic() - asked
+            if waited < timeout / 2:  # Zenoh knew of no replier: the query ended at once
+                raise RequestError(f"no reply on {key_expr}: nothing serves it on the network reached (the query "
+                                   f"ended after {waited:.1f} s; is its agent running, and its router linked?)")
             raise RequestError(f"no reply on {key_expr} within {timeout} s (is its agent running?)")
         return self._decode_reply(service, key_expr, replies[0])
 

@@ -118,10 +118,14 @@ async def test_cil_transfer_across_two_linked_routers(agents, taught):
     dataset, plan, (first, _) = taught
     site_a, site_b = f"tcp/127.0.0.2:{free_port('127.0.0.2')}", f"tcp/127.0.0.3:{free_port('127.0.0.3')}"
     router_a = CilProcess("router", "--listen", site_a)
-    router_b = CilProcess("router", "--listen", site_b, "--connect", site_a)
+    router_b = None
     session = None
     try:
         router_a.wait_for("router listening")
+        # b's first link attempt finds a listening: when they start together it can fail, and the
+        # retry comes 1-4 s later (2.7 s measured for an a started 8 s after b). One CI run got no
+        # reply from nao1 across the link, possibly asked before it was up.
+        router_b = CilProcess("router", "--listen", site_b, "--connect", site_a)
         router_b.wait_for("router listening")
         await start_memory(agents, "nao1", ZenohSettings(mode="client", connect=[site_a]), first)
         await start_memory(agents, "nao2", ZenohSettings(mode="client", connect=[site_b]), None)
@@ -143,6 +147,8 @@ async def test_cil_transfer_across_two_linked_routers(agents, taught):
         if session is not None:
             session.close()
         for router in (router_b, router_a):
+            if router is None:
+                continue
             router.signal()
             with contextlib.suppress(Exception):
                 router.wait(10)

@@ -39,10 +39,10 @@ def offline_fold() -> dict:
 @pytest.mark.parametrize("victim", ["memory", "perception", "body"])
 async def test_agent_killed_mid_run_and_nothing_is_lost(tmp_path, endpoint, victim):
     run_dir = tmp_path / "run"
-    # A human's reaction delays, as measured when this test was written: with reactions at once, a
-    # body killed as the third agent reacts lost that demonstration's effect in 1 of 3 runs
-    # (perceived as no reaction, so not learned); an open defect, see docs/reliability.md.
-    cfg = small_config(tmp_path, endpoint, sink="off", human_timing=True)
+    # Reactions at once: the run is busiest, and a body killed mid-motion used to resume its clock
+    # behind stamps it had published, so the next reaction fell outside perception's window
+    # (17 of 18 learned in 1 of 3 runs; docs/reliability.md).
+    cfg = small_config(tmp_path, endpoint, sink="off")
     cfg.write_text(cfg.read_text().replace("[launch]", "[launch]\nrestart = { max_restarts = 3, backoff_s = 0.2 }"))
     proc = CilProcess("launch", str(cfg), "--out", str(run_dir))
     client = Client(endpoint)
