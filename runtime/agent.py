@@ -26,7 +26,7 @@ from typing import Any, ClassVar, TypeVar
 import zenoh
 from pydantic import BaseModel, ConfigDict, Field
 
-from runtime import heap, loopcheck
+from runtime import interpreter, loopcheck
 from runtime.bus import Bus
 from runtime.config import RerunSettings, ZenohSettings, build_zenoh_config
 from runtime.interface import Interface
@@ -185,7 +185,7 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
         bus.declare(session.liveliness().declare_token(f"{context.namespace}/" + Keys.LIVELINESS.format(
             agent=context.name)))
         log.info("up")
-        heap.agent_up()
+        interpreter.agent_up()
         loopcheck.up()  # from now on the agent serves: nothing may hold its loop
         is_up = True
         if ready is not None:
@@ -195,7 +195,7 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
     finally:
         loopcheck.down(is_up)
         if is_up:
-            heap.agent_down()
+            interpreter.agent_down()
         try:
             if agent is not None:
                 await asyncio.shield(_teardown(agent, log))

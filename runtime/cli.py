@@ -215,6 +215,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
 
 
 def cmd_attach(args: argparse.Namespace) -> int:
+    from runtime import interpreter
     from runtime.agent import AgentContext, run_agent_process
     from runtime.config import RerunSettings, import_class, validate_agent_params
 
@@ -226,6 +227,7 @@ def cmd_attach(args: argparse.Namespace) -> int:
     context = AgentContext(name=name, cls_path=spec.cls, namespace=cfg.namespace, zenoh=_zenoh_settings(args),
                            rerun=RerunSettings(sink="off"), run_dir=args.run_dir.resolve())
 
+    interpreter.set_gil_switch(cfg.launch.gil_switch_ms)  # as a launched agent's process
     run_agent_process(import_class(spec.cls), context, params,
                       ready=lambda _: say(f"attached: {name} ({spec.cls})"))
     return 0

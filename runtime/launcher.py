@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
-from runtime import logs, rerun_sink
+from runtime import interpreter, logs, rerun_sink
 from runtime.orphan import stop_when_orphaned
 from runtime.agent import AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent
 from runtime.bag.recorder import Recorder
@@ -82,10 +82,12 @@ class Runner(Protocol):
     async def stop(self, timeout: float) -> None: ...
 
 
-def agent_process_main(spec_json: str, context_json: str, log_level: int, launcher_pid: int) -> None:
+def agent_process_main(spec_json: str, context_json: str, log_level: int, launcher_pid: int,
+                       gil_switch_ms: float) -> None:
     """Entry point of a spawned agent process."""
     logs.configure(log_level)
     stop_when_orphaned(launcher_pid)
+    interpreter.set_gil_switch(gil_switch_ms)
     spec = AgentSpec.model_validate_json(spec_json)
     context = AgentContext.model_validate_json(context_json)
     run_agent_process(import_class(spec.cls), context, validate_agent_params(spec, "<launcher>", 0))
@@ -97,6 +99,7 @@ class ProcessRunner:
 
     spec: AgentSpec
     context: AgentContext
+    gil_switch_ms: float  #: launch.gil_switch_ms, for the new interpreter
     process: multiprocessing.Process | None = None
 
     def start(self) -> None:
@@ -104,7 +107,7 @@ class ProcessRunner:
         self.process = ctx.Process(
             target=agent_process_main, name=f"cil-{self.spec.name}", daemon=False,
             args=(self.spec.model_dump_json(by_alias=True), self.context.model_dump_json(),
-                  logging.getLogger().getEffectiveLevel(), os.getpid()))
+                  logging.getLogger().getEffectiveLevel(), os.getpid(), self.gil_switch_ms))
         self.process.start()
 
     def exit_code(self) -> int | None:
@@ -128,10 +131,12 @@ class ProcessRunner:
             await asyncio.to_thread(proc.join, 1.0)
 
 
-def group_process_main(specs_json: list[str], contexts_json: list[str], log_level: int, launcher_pid: int) -> None:
+def group_process_main(specs_json: list[str], contexts_json: list[str], log_level: int, launcher_pid: int,
+                       gil_switch_ms: float) -> None:
     """Entry point of a spawned process that serves several agents (``launch.processes = "namespace"``)."""
     logs.configure(log_level)
     stop_when_orphaned(launcher_pid)
+    interpreter.set_gil_switch(gil_switch_ms)
     specs = [AgentSpec.model_validate_json(s) for s in specs_json]
     members = [(spec, import_class(spec.cls), AgentContext.model_validate_json(c),
                 validate_agent_params(spec, "<launcher>", 0)) for spec, c in zip(specs, contexts_json)]
@@ -170,7 +175,7 @@ class GroupRunner(ProcessRunner):
             target=group_process_main, name=f"cil-{self.context.namespace}", daemon=False,
             args=([spec.model_dump_json(by_alias=True) for spec, _ in self.members],
                   [context.model_dump_json() for _, context in self.members],
-                  logging.getLogger().getEffectiveLevel(), os.getpid()))
+                  logging.getLogger().getEffectiveLevel(), os.getpid(), self.gil_switch_ms))
         self.process.start()
 
 
@@ -260,6 +265,7 @@ class Launcher:
 
     async def run(self) -> LaunchResult:
         cfg = self.config
+        interpreter.set_gil_switch(cfg.launch.gil_switch_ms)  # its loop serves the run (and, single, every agent)
         router_settings = cfg.zenoh.model_copy(update={"mode": "router", "listen": self.endpoints})
         users = read_credentials(cfg.security.credentials) if cfg.security.enabled else {}
         if users:  # authenticate everyone who connects; each identity may do what its class declares
@@ -301,9 +307,11 @@ class Launcher:
             for label, members in groups.items():
                 spec, context = members[0]
                 if cfg.launch.processes == "namespace":
-                    runner: Runner = GroupRunner(spec, context, members=tuple(members))
+                    runner: Runner = GroupRunner(spec, context, cfg.launch.gil_switch_ms, members=tuple(members))
+                elif cfg.launch.processes == "separate":
+                    runner = ProcessRunner(spec, context, cfg.launch.gil_switch_ms)
                 else:
-                    runner = (ProcessRunner if cfg.launch.processes == "separate" else TaskRunner)(spec, context)
+                    runner = TaskRunner(spec, context)
                 slot = self.slots[label] = _Slot(runner, restart=all(s.restart for s, _ in members),
                                                  ends_run=any(s.ends_run for s, _ in members))
                 self.slot_of.update({cfg.label(s): slot for s, _ in members})

@@ -13,9 +13,9 @@ from typing import TypeVar
 
 import pytest
 
-from runtime import loopcheck
+from runtime import interpreter, loopcheck
 from runtime.agent import Agent, AgentContext, open_session, serve_agent
-from runtime.config import ZenohSettings
+from runtime.config import LaunchSettings, ZenohSettings
 
 REPO = Path(__file__).resolve().parents[1]
 SLOW_CALLBACK_MS = 50
@@ -120,11 +120,14 @@ async def agents(endpoint: str, tmp_path: Path) -> AsyncIterator[AgentHarness]:
     harness = AgentHarness(endpoint, tmp_path)
     loop = asyncio.get_running_loop()
     loopcheck.enable_from_env(loop, label="harness", agents_only=True)
+    switch_s = sys.getswitchinterval()
+    interpreter.set_gil_switch(LaunchSettings().gil_switch_ms)  # as in a launched agent's process
     try:
         yield harness
     finally:
         await harness.stop()
         loopcheck.disable(loop)
+        sys.setswitchinterval(switch_s)
 
 
 async def eventually(predicate: Callable[[], bool], timeout: float = 10.0, what: str = "condition") -> None:
