@@ -75,6 +75,7 @@ def _timed_run(handle: asyncio.events.Handle) -> None:
     finally:
         check.took = time.perf_counter() - check.started
         check.collecting = _Collections.total_s - check.collecting_before
+        check.faults = check.major_faults() - check.faults_before
         on_cpu, waited = check.schedstat()
         check.on_cpu, check.waited = on_cpu - check.on_cpu_before, waited - check.waited_before
         check.started = None
@@ -97,6 +98,7 @@ class _SlowCallbacks(logging.Filter):
         self.took = self.waited = self.on_cpu = 0.0  # the last callback's time, its time waiting for a CPU, on one
         self.late = 0.0  # how late the watchdog woke at most while the callback ran (it needs the GIL)
         self.collecting = self.collecting_before = 0.0  # the process's garbage collections meanwhile
+        self.faults = self.faults_before = 0  # the process's major page faults meanwhile (pages read from disk)
         self.others: list[str] = []  # what the process's other busy threads were doing then
         self.starting = self.up = 0  # agents of this loop starting, and up
         threading.Thread(target=self._watch, name="loopcheck", daemon=True).start()
@@ -105,6 +107,10 @@ class _SlowCallbacks(logging.Filter):
                                                   os.O_RDONLY)
         except OSError:  # not Linux: every slow callback counts
             self._schedstat = None
+        try:
+            self._stat: int | None = os.open("/proc/self/stat", os.O_RDONLY)
+        except OSError:
+            self._stat = None
         self.on_cpu_before, self.waited_before = self.schedstat()
 
     @property
@@ -115,6 +121,7 @@ class _SlowCallbacks(logging.Filter):
         """Time the running callback from now."""
         self.on_cpu_before, self.waited_before = self.schedstat()
         self.collecting_before = _Collections.total_s
+        self.faults_before = self.major_faults()
         self.stack = None
         self.late = 0.0
         self.others = []
@@ -126,6 +133,14 @@ class _SlowCallbacks(logging.Filter):
             return 0.0, 0.0
         on_cpu, waiting = os.pread(self._schedstat, 64, 0).split()[:2]
         return int(on_cpu) / 1e9, int(waiting) / 1e9
+
+    def major_faults(self) -> int:
+        """Major page faults of this process so far: each a page (code, a mapped file) read back
+        from disk, while the faulting thread, holding the GIL or not, waits."""
+        if self._stat is None:
+            return 0
+        line = os.pread(self._stat, 1024, 0)
+        return int(line[line.rindex(b")") + 2:].split()[9])
 
     def _watch(self) -> None:
         nap = self.threshold_s / 2
@@ -155,7 +170,8 @@ class _SlowCallbacks(logging.Filter):
             with self.report.open("a", encoding="utf-8") as fh:
                 fh.write(f"{self.agent or self.label}: {record.getMessage()} ({self.took:.3f} s while armed: "
                          f"{self.on_cpu:.3f} s on a CPU, {self.waited:.3f} s waiting for one, {off_cpu:.3f} s off one; "
-                         f"{self.collecting:.3f} s of garbage collection; watchdog up to {self.late:.3f} s late), "
+                         f"{self.collecting:.3f} s of garbage collection; {self.faults} major page faults; "
+                         f"watchdog up to {self.late:.3f} s late), "
                          f"at:\n    {where}{others}\n")
         return False
 
