@@ -7,13 +7,25 @@ asyncio's other debug checks run too) and writes every callback asyncio reports 
 line each, to ``$CIL_SLOW_CALLBACK_DIR/<pid>.txt``. The test suite sets both for every integration
 test and fails a test whose agents left a report (tests/conftest.py).
 
-A callback is reported only if it was slow by itself: on a loaded machine the loop's thread
-also waits for a CPU now and then, blocking or not, so the time it spent runnable but not
-running (Linux ``/proc/<pid>/task/<tid>/schedstat``, second field) is not counted against it. Each
-report names the agent and shows where the loop's thread was when the callback passed the
-threshold (a watchdog thread samples its stack), which asyncio's own message cannot tell for a
-task's step, with the step's time on a CPU and off one, and what other busy threads were doing:
-a step can be off a CPU because it blocks, or because another thread holds the GIL. Reported callbacks are not logged as well: the report is where they go.
+A callback is reported only if it was slow by itself, not by what the machine did meanwhile
+(Linux figures; elsewhere every slow callback counts):
+
+- on a loaded machine the loop's thread waits for a CPU now and then, blocking or not: the time
+  it spent runnable but not running (``/proc/<pid>/task/<tid>/schedstat``, second field) is not
+  counted;
+- in a virtual machine the hypervisor runs other guests on our CPUs, which the thread sees as
+  time on a CPU: up to the most any CPU had stolen meanwhile (``/proc/stat``, steal) is not
+  counted;
+- this machine's DAMON pages cold file pages out: while the process reads pages back from disk
+  (major page faults during the step) and its watchdog thread cannot run either, the time the
+  loop's thread spent off a CPU, up to the watchdog's lateness, is not counted.
+
+A step so excused goes to ``<pid>.excused`` instead, with the same figures. Each report names the
+agent and shows where the loop's thread was when the callback passed the threshold (a watchdog
+thread samples its stack), which asyncio's own message cannot tell for a task's step, with the
+step's time on a CPU and off one, its garbage collection and page faults, and what other busy
+threads were doing: a step can be off a CPU because it blocks, or because another thread holds
+the GIL. Reported callbacks are not logged as well: the report is where they go.
 
 The check covers a loop while its agents are up and none of them is starting (``starting`` when
 an agent begins, ``up`` once it is set up, ``down`` when it stops): imports, model building and
@@ -27,6 +39,7 @@ from __future__ import annotations
 
 import asyncio
 import asyncio.events
+import collections
 import contextvars
 import gc
 import logging
@@ -99,6 +112,8 @@ class _SlowCallbacks(logging.Filter):
         self.late = 0.0  # how late the watchdog woke at most while the callback ran (it needs the GIL)
         self.collecting = self.collecting_before = 0.0  # the process's garbage collections meanwhile
         self.faults = self.faults_before = 0  # the process's major page faults meanwhile (pages read from disk)
+        self.began = 0.0  # when the last callback started
+        self.steal: collections.deque[tuple[float, tuple[float, ...]]] = collections.deque(maxlen=200)
         self.others: list[str] = []  # what the process's other busy threads were doing then
         self.starting = self.up = 0  # agents of this loop starting, and up
         threading.Thread(target=self._watch, name="loopcheck", daemon=True).start()
@@ -125,7 +140,7 @@ class _SlowCallbacks(logging.Filter):
         self.stack = None
         self.late = 0.0
         self.others = []
-        self.started = time.perf_counter()
+        self.started = self.began = time.perf_counter()
 
     def schedstat(self) -> tuple[float, float]:
         """Seconds this thread has spent on a CPU, and runnable waiting for one, since it started."""
@@ -148,6 +163,7 @@ class _SlowCallbacks(logging.Filter):
             before = time.perf_counter()
             time.sleep(nap)
             woke = time.perf_counter()
+            self.steal.append((woke, _stolen_s()))
             started = self.started
             if started is None:
                 continue
@@ -164,16 +180,45 @@ class _SlowCallbacks(logging.Filter):
         if not record.msg.startswith("Executing %s took") or threading.get_ident() != self.thread:
             return True
         if self.armed and self.took - self.waited >= self.threshold_s:
-            where = "".join(self.stack or ["    (no stack sampled)\n"]).rstrip().replace("\n", "\n    ")
             off_cpu = self.took - self.on_cpu - self.waited
+            stolen = self.stolen_since(self.began)
+            # the machine's doing, not the callback's: time the hypervisor ran another guest on
+            # this CPU (it reads as time on a CPU), and time off a CPU while the process read
+            # pages back from disk and its watchdog could not run either
+            excused = min(self.on_cpu, stolen) + (min(off_cpu, self.late) if self.faults else 0.0)
+            counted = self.took - self.waited - excused
+            where = "".join(self.stack or ["    (no stack sampled)\n"]).rstrip().replace("\n", "\n    ")
             others = "".join(f"\n    other thread {line}" for line in self.others)
-            with self.report.open("a", encoding="utf-8") as fh:
-                fh.write(f"{self.agent or self.label}: {record.getMessage()} ({self.took:.3f} s while armed: "
-                         f"{self.on_cpu:.3f} s on a CPU, {self.waited:.3f} s waiting for one, {off_cpu:.3f} s off one; "
+            report = self.report if counted >= self.threshold_s else self.report.with_suffix(".excused")
+            with report.open("a", encoding="utf-8") as fh:
+                fh.write(f"{self.agent or self.label}: {record.getMessage()} ({self.took:.3f} s while armed, "
+                         f"{counted:.3f} s counted: {self.on_cpu:.3f} s on a CPU, of which up to {stolen:.3f} s stolen "
+                         f"by the hypervisor; {self.waited:.3f} s waiting for a CPU; {off_cpu:.3f} s off one; "
                          f"{self.collecting:.3f} s of garbage collection; {self.faults} major page faults; "
-                         f"watchdog up to {self.late:.3f} s late), "
-                         f"at:\n    {where}{others}\n")
+                         f"watchdog up to {self.late:.3f} s late), at:\n    {where}{others}\n")
         return False
+
+    def stolen_since(self, began: float) -> float:
+        """Most seconds the hypervisor took from any one CPU since ``began`` (from the watchdog's
+        last sample before it, to now): an upper bound of what it took from this thread's."""
+        before = [stolen for at, stolen in self.steal if at <= began]
+        now = _stolen_s()
+        if not before or not now:
+            return 0.0
+        return max(0.0, *(b - a for a, b in zip(before[-1], now)))
+
+
+_TICK_S = 1 / os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 0.01
+
+
+def _stolen_s() -> tuple[float, ...]:
+    """Seconds the hypervisor has run something else on each CPU (Linux ``/proc/stat``: steal)."""
+    try:
+        with open("/proc/stat", "rb") as fh:
+            return tuple(int(line.split()[8]) * _TICK_S for line in fh
+                         if line.startswith(b"cpu") and line[3:4].isdigit())
+    except (OSError, IndexError, ValueError):
+        return ()
 
 
 def _busy_threads(frames: dict[int, Any], skip: set[int]) -> list[str]:
