@@ -82,12 +82,18 @@ class Runner(Protocol):
     async def stop(self, timeout: float) -> None: ...
 
 
-def agent_process_main(spec_json: str, context_json: str, log_level: int, launcher_pid: int,
-                       gil_switch_ms: float) -> None:
-    """Entry point of a spawned agent process."""
+def _prepare_agent_process(log_level: int, launcher_pid: int, gil_switch_ms: float) -> None:
+    """What a spawned agent process sets up before its agents: logging, an end with its launcher,
+    the GIL switch interval."""
     logs.configure(log_level)
     stop_when_orphaned(launcher_pid)
     interpreter.set_gil_switch(gil_switch_ms)
+
+
+def agent_process_main(spec_json: str, context_json: str, log_level: int, launcher_pid: int,
+                       gil_switch_ms: float) -> None:
+    """Entry point of a spawned agent process."""
+    _prepare_agent_process(log_level, launcher_pid, gil_switch_ms)
     spec = AgentSpec.model_validate_json(spec_json)
     context = AgentContext.model_validate_json(context_json)
     run_agent_process(import_class(spec.cls), context, validate_agent_params(spec, "<launcher>", 0))
@@ -134,9 +140,7 @@ class ProcessRunner:
 def group_process_main(specs_json: list[str], contexts_json: list[str], log_level: int, launcher_pid: int,
                        gil_switch_ms: float) -> None:
     """Entry point of a spawned process that serves several agents (``launch.processes = "namespace"``)."""
-    logs.configure(log_level)
-    stop_when_orphaned(launcher_pid)
-    interpreter.set_gil_switch(gil_switch_ms)
+    _prepare_agent_process(log_level, launcher_pid, gil_switch_ms)
     specs = [AgentSpec.model_validate_json(s) for s in specs_json]
     members = [(spec, import_class(spec.cls), AgentContext.model_validate_json(c),
                 validate_agent_params(spec, "<launcher>", 0)) for spec, c in zip(specs, contexts_json)]

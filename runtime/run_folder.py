@@ -31,6 +31,7 @@ class RunFolder:
         self.path = path
         self._lock_fd = lock_fd
         self.previous = previous  #: the last launch's record, None for a new folder
+        self._record: dict = {}  #: this launch's, as written to ``launch.json``
 
     @classmethod
     def claim(cls, path: Path) -> "RunFolder":
@@ -56,11 +57,11 @@ class RunFolder:
 
     def end(self, status: str, reason: str) -> None:
         """Record how the run ended (``completed``: nothing is left to resume) and release the folder."""
-        record = _read(self.path / STATE) or {}
-        self._write({**record, "status": status, "reason": reason, "ended": _now()})
+        self._write({**self._record, "status": status, "reason": reason, "ended": _now()})
         os.close(self._lock_fd)
 
     def _write(self, record: dict) -> None:
+        self._record = record
         tmp = self.path / (STATE + ".tmp")
         tmp.write_text(json.dumps(record, indent=1) + "\n")
         os.replace(tmp, self.path / STATE)
