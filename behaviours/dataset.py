@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from behaviours.concepts import ConceptTable
+from cil.behaviours.concepts import ConceptTable
 
 FORMAT_VERSION = 1
 REQUIRED_KEYS = ("frames", "lengths", "action", "concept", "effect", "rate_hz", "seed")

@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from sim.nao_model import ARM_REACH, RIGHT_SHOULDER, Vec3
+from cil.sim.nao_model import ARM_REACH, RIGHT_SHOULDER, Vec3
 
 #: Action ids, in the order of the concept table (behaviours/concepts.toml).
 ACTIONS: tuple[str, ...] = (

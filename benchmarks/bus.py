@@ -20,19 +20,16 @@ import json
 import multiprocessing as mp
 import socket
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from runtime.agent import open_session  # noqa: E402
-from runtime.bus import Bus  # noqa: E402
-from runtime.config import ZenohSettings  # noqa: E402
-from runtime.schemas import CameraFrame, Delivery, JointState, Keys  # noqa: E402
-from runtime.wire import Image  # noqa: E402
+from cil.runtime.agent import open_session  # noqa: E402
+from cil.runtime.bus import Bus  # noqa: E402
+from cil.runtime.config import ZenohSettings  # noqa: E402
+from cil.runtime.schemas import CameraFrame, Delivery, JointState, Keys  # noqa: E402
+from cil.runtime.wire import Image  # noqa: E402
 
 NAMESPACE = "bench"
 JOINTS = ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")

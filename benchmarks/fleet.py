@@ -33,18 +33,17 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from agents.memory import ConceptMemory  # noqa: E402
-from agents.memory.agent import MemoryAgent  # noqa: E402
-from agents.memory.snapshots import SnapshotStore  # noqa: E402
-from behaviours.protocol import fold_plan  # noqa: E402
-from runtime.agent import AgentContext, open_session, serve_agent  # noqa: E402
-from runtime.bus import Bus  # noqa: E402
-from runtime.config import ZenohSettings, parse_config  # noqa: E402
-from runtime.launcher import Launcher, free_tcp_port  # noqa: E402
-from runtime.schemas import DemonstrationEvent, ImportRequest, Keys, MemoryState, RecognizeRequest  # noqa: E402
-from runtime.wire import NDArray  # noqa: E402
+from cil.agents.memory import ConceptMemory  # noqa: E402
+from cil.agents.memory.agent import MemoryAgent  # noqa: E402
+from cil.agents.memory.snapshots import SnapshotStore  # noqa: E402
+from cil.behaviours.protocol import fold_plan  # noqa: E402
+from cil.runtime.agent import AgentContext, open_session, serve_agent  # noqa: E402
+from cil.runtime.bus import Bus  # noqa: E402
+from cil.runtime.config import ZenohSettings, parse_config  # noqa: E402
+from cil.runtime.launcher import Launcher, free_tcp_port  # noqa: E402
+from cil.runtime.schemas import DemonstrationEvent, ImportRequest, Keys, MemoryState, RecognizeRequest  # noqa: E402
+from cil.runtime.wire import NDArray  # noqa: E402
 
 JOINTS = ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")
 
@@ -69,7 +68,7 @@ async def transfer_times(memory: ConceptMemory, repeats: int, tmp: Path) -> dict
             SnapshotStore(folder).write(restore, {"episode": "b", "demonstrations": 1, "joints": list(JOINTS),
                                                   "processed": {}, "marks_done": []})
         ready = asyncio.get_running_loop().create_future()
-        context = AgentContext(name="memory", cls_path="agents.memory.agent:MemoryAgent", namespace=namespace,
+        context = AgentContext(name="memory", cls_path="cil.agents.memory.agent:MemoryAgent", namespace=namespace,
                                zenoh=peer, run_dir=tmp)
         tasks.append(asyncio.create_task(serve_agent(MemoryAgent, context, MemoryAgent.Params(
             snapshot=folder, regenerate=False), ready=ready.set_result)))
@@ -115,13 +114,13 @@ async def transfer_times(memory: ConceptMemory, repeats: int, tmp: Path) -> dict
 
 def fleet_accuracy(path: Path | None, tmp: Path) -> tuple[float, list[dict], str]:
     if path is None:  # the small fleet of the test, launched now
-        sys.path.insert(0, str(REPO / "tests"))
+        sys.path.insert(0, str(REPO))  # tests/ is not installed: the small fleet is its helper
         from tests.test_live_fleet import small_fleet
 
         endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
         run_dir = tmp / "fleet-run"
         print("launching the small fleet (3 robots) ...", flush=True)
-        subprocess.run([sys.executable, "-m", "runtime.cli", "launch", str(small_fleet(tmp, endpoint)), "--out",
+        subprocess.run([sys.executable, "-m", "cil.runtime.cli", "launch", str(small_fleet(tmp, endpoint)), "--out",
                         str(run_dir)], cwd=REPO, check=True, stdout=subprocess.DEVNULL)
         path, source = run_dir / "fleet.json", "small fleet (tests/test_live_fleet.py)"
     else:
@@ -144,7 +143,7 @@ shutdown_timeout_s = 10
 ROBOT = """[[agents]]
 name = "memory"
 namespace = "{ns}"
-class = "agents.memory.agent:MemoryAgent"
+class = "cil.agents.memory.agent:MemoryAgent"
 params = {{ regenerate = false }}
 """
 
@@ -218,7 +217,7 @@ async def scaling(n_robots: int, n_demos: int, dataset, tmp: Path) -> dict:
 
 
 async def main_async(args: argparse.Namespace) -> dict:
-    from sim.recording import record_dataset
+    from cil.sim.recording import record_dataset
 
     print("recording the demonstrations (simulated NAO, 135) ...", flush=True)
     dataset = record_dataset(per_action=15, seed=0)

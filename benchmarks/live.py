@@ -33,22 +33,21 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from runtime.agent import open_session  # noqa: E402
-from runtime.bus import Bus  # noqa: E402
-from runtime.config import ZenohSettings  # noqa: E402
-from runtime.launcher import free_tcp_port  # noqa: E402
-from runtime.schemas import (DemonstrationEvent, EpisodeMark, Keys, MemoryState, RecognitionScore,  # noqa: E402
+from cil.runtime.agent import open_session  # noqa: E402
+from cil.runtime.bus import Bus  # noqa: E402
+from cil.runtime.config import ZenohSettings  # noqa: E402
+from cil.runtime.launcher import free_tcp_port  # noqa: E402
+from cil.runtime.schemas import (DemonstrationEvent, EpisodeMark, Keys, MemoryState, RecognitionScore,  # noqa: E402
                              RecognizeRequest)
-from runtime.wire import NDArray  # noqa: E402
+from cil.runtime.wire import NDArray  # noqa: E402
 
 
 def launch(config_text: str, run_dir: Path) -> tuple[float, dict]:
     path = run_dir.with_suffix(".toml")
     path.write_text(config_text)
     started = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "runtime.cli", "launch", str(path), "--out", str(run_dir),
+    proc = subprocess.run([sys.executable, "-m", "cil.runtime.cli", "launch", str(path), "--out", str(run_dir),
                            "--rerun", "off"], cwd=REPO, capture_output=True, text=True)
     seconds = time.perf_counter() - started
     if proc.returncode != 0:
@@ -67,15 +66,15 @@ def with_params(config_text: str, agent: str, extra: str) -> str:
 
 async def latency_run(rate_hz: float) -> dict:
     """Feed a lone memory agent recorded demonstrations; time event -> score."""
-    from sim.recording import record_dataset
+    from cil.sim.recording import record_dataset
 
     dataset = record_dataset(per_action=15, seed=0)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "memory.toml"
         cfg.write_text(f'namespace = "lat"\n[zenoh]\nlisten = ["{endpoint}"]\n[rerun]\nsink = "off"\n'
-                       '[[agents]]\nname = "memory"\nclass = "agents.memory.agent:MemoryAgent"\n')
-        proc = subprocess.Popen([sys.executable, "-m", "runtime.cli", "launch", str(cfg), "--out", tmp], cwd=REPO,
+                       '[[agents]]\nname = "memory"\nclass = "cil.agents.memory.agent:MemoryAgent"\n')
+        proc = subprocess.Popen([sys.executable, "-m", "cil.runtime.cli", "launch", str(cfg), "--out", tmp], cwd=REPO,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         session = open_session(ZenohSettings(connect=[endpoint]))
         bus = Bus(session, "lat", "bench")

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -26,14 +25,13 @@ from pathlib import Path
 import numpy as np
 from hmmlearn.hmm import GaussianHMM
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.memory import ConceptMemory, MemoryParams  # noqa: E402
-from agents.memory._blas import single_blas_thread  # noqa: E402
-from agents.memory._forward import ModelBank  # noqa: E402
-from agents.memory._train import fit_hmm  # noqa: E402
-from experiment.run import run_experiment  # noqa: E402
-from experiment.synthetic import KEYFRAMES, gesture, synthetic_dataset  # noqa: E402
+from cil.agents.memory import ConceptMemory, MemoryParams  # noqa: E402
+from cil.agents.memory._blas import single_blas_thread  # noqa: E402
+from cil.agents.memory._forward import ModelBank  # noqa: E402
+from cil.agents.memory._train import fit_hmm  # noqa: E402
+from cil.experiment.run import run_experiment  # noqa: E402
+from cil.experiment.synthetic import KEYFRAMES, gesture, synthetic_dataset  # noqa: E402
 
 
 def median_seconds(func: Callable[[], object], repeats: int) -> float:
@@ -88,7 +86,7 @@ def bench_consolidation(sizes: list[int], repeats: int) -> list[dict]:
 
 def experiment_dataset():
     try:
-        from sim.recording import record_dataset
+        from cil.sim.recording import record_dataset
     except ImportError as exc:
         return synthetic_dataset(per_action=15, seed=0), f"synthetic (sim.recording not importable: {exc})", 0.0
     started = time.perf_counter()

@@ -17,22 +17,20 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from experiment.perception import (action_accuracy, expression_accuracy, frames_per_s,  # noqa: E402
+from cil.experiment.perception import (action_accuracy, expression_accuracy, frames_per_s,  # noqa: E402
                                         held_out_demos, held_out_views, recognition_ms)
-from agents.perception.expression import ExpressionRecogniser  # noqa: E402
-from agents.responder.action_recognizer import ActionRecogniser  # noqa: E402
-from behaviours.concepts import default_concept_table  # noqa: E402
-from runtime.agent import Agent  # noqa: E402
-from runtime.config import parse_config  # noqa: E402
-from runtime.launcher import launch  # noqa: E402
-from runtime.schemas import DemonstrationEvent, EvalLabel, Keys  # noqa: E402
+from cil.agents.perception.expression import ExpressionRecogniser  # noqa: E402
+from cil.agents.responder.action_recognizer import ActionRecogniser  # noqa: E402
+from cil.behaviours.concepts import default_concept_table  # noqa: E402
+from cil.runtime.agent import Agent  # noqa: E402
+from cil.runtime.config import parse_config  # noqa: E402
+from cil.runtime.launcher import launch  # noqa: E402
+from cil.runtime.schemas import DemonstrationEvent, EvalLabel, Keys  # noqa: E402
 
 SEEN: dict[str, list] = {"events": [], "labels": []}
 
@@ -59,10 +57,10 @@ def bus_run(per_action: int) -> tuple[int, int, float]:
         "launch": {"processes": "single"},
         "agents": [
             {"name": "collector", "class": "__main__:BusCollector"},
-            {"name": "body", "class": "agents.body.agent:BodyAgent"},
-            {"name": "responder", "class": "agents.responder.agent:ResponderAgent"},
-            {"name": "perception", "class": "agents.perception.agent:PerceptionAgent"},
-            {"name": "teacher", "class": "agents.teacher.agent:TeacherAgent", "ends_run": True,
+            {"name": "body", "class": "cil.agents.body.agent:BodyAgent"},
+            {"name": "responder", "class": "cil.agents.responder.agent:ResponderAgent"},
+            {"name": "perception", "class": "cil.agents.perception.agent:PerceptionAgent"},
+            {"name": "teacher", "class": "cil.agents.teacher.agent:TeacherAgent", "ends_run": True,
              "params": {"per_action": per_action, "seed": 7, "protocol": "train_all", "wait_for": "demonstration",
                         "announce_episodes": False,
                         "wait_for_agents": ["body", "responder", "perception", "collector"]}},

@@ -31,13 +31,12 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from runtime.agent import open_session  # noqa: E402
-from runtime.bag.mcapio import iter_messages, read_summary  # noqa: E402
-from runtime.bag.recorder import Recorder  # noqa: E402
-from runtime.config import RecordSettings, ZenohSettings  # noqa: E402
-from runtime.schemas import JointState, Keys  # noqa: E402
+from cil.runtime.agent import open_session  # noqa: E402
+from cil.runtime.bag.mcapio import iter_messages, read_summary  # noqa: E402
+from cil.runtime.bag.recorder import Recorder  # noqa: E402
+from cil.runtime.config import RecordSettings, ZenohSettings  # noqa: E402
+from cil.runtime.schemas import JointState, Keys  # noqa: E402
 
 NAMESPACE = "bench"
 COMPARED = ("accuracy", "wm_size", "ltm_size", "prototypes_per_concept", "scores")
@@ -125,7 +124,7 @@ def burst(mode: str, n: int, folder: Path) -> float:
 def cil(*args: str, log: Path) -> tuple[int, float, str]:
     started = time.monotonic()
     with log.open("w") as fh:
-        code = subprocess.run([sys.executable, "-m", "runtime.cli", *args], cwd=REPO, stdout=fh,
+        code = subprocess.run([sys.executable, "-m", "cil.runtime.cli", *args], cwd=REPO, stdout=fh,
                               stderr=subprocess.STDOUT).returncode
     return code, time.monotonic() - started, log.read_text()
 

@@ -15,15 +15,13 @@ import json
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from behaviours.gestures import ACTIONS, draw_variation  # noqa: E402
-from sim.nao import NaoSim, SimConfig  # noqa: E402
-from sim.recording import demo_rng, record_dataset, record_demonstration  # noqa: E402
+from cil.behaviours.gestures import ACTIONS, draw_variation  # noqa: E402
+from cil.sim.nao import NaoSim, SimConfig  # noqa: E402
+from cil.sim.recording import demo_rng, record_dataset, record_demonstration  # noqa: E402
 
 REFERENCE = SimConfig(time_step_s=1.0 / 1000.0, solver_iterations=50, ik_iterations=4)
 FIDELITY_DEMOS_PER_ACTION = 2

@@ -40,16 +40,14 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from agents.memory.memory import ConceptMemory  # noqa: E402
-from agents.memory.snapshots import SnapshotStore  # noqa: E402
-from runtime.agent import open_session  # noqa: E402
-from runtime.bus import Bus  # noqa: E402
-from runtime.config import ZenohSettings  # noqa: E402
-from runtime.launcher import free_tcp_port  # noqa: E402
-from runtime.schemas import DemonstrationEvent, JointState, Keys, MemoryState, RecognitionScore  # noqa: E402
-from runtime.wire import NDArray  # noqa: E402
+from cil.agents.memory.snapshots import SnapshotStore  # noqa: E402
+from cil.runtime.agent import open_session  # noqa: E402
+from cil.runtime.bus import Bus  # noqa: E402
+from cil.runtime.config import ZenohSettings  # noqa: E402
+from cil.runtime.launcher import free_tcp_port  # noqa: E402
+from cil.runtime.schemas import DemonstrationEvent, JointState, Keys, MemoryState, RecognitionScore  # noqa: E402
+from cil.runtime.wire import NDArray  # noqa: E402
 
 CONFIG = """namespace = "soak"
 [zenoh]
@@ -58,11 +56,11 @@ listen = ["{endpoint}"]
 sink = "off"
 [[agents]]
 name = "memory"
-class = "agents.memory.agent:MemoryAgent"
+class = "cil.agents.memory.agent:MemoryAgent"
 params = {{ regenerate = false }}
 [[agents]]
 name = "perception"
-class = "agents.perception.agent:PerceptionAgent"
+class = "cil.agents.perception.agent:PerceptionAgent"
 params = {{ per_expression = 30 }}
 """
 
@@ -106,7 +104,7 @@ def median_interval_ms(learned_at: list[float], first: int, last: int) -> float:
 
 
 async def soak(n_demos: int, window: int, joint_hz: float, mark: int) -> dict:
-    from sim.recording import record_dataset
+    from cil.sim.recording import record_dataset
 
     dataset = record_dataset(per_action=15, seed=0)
     rng = np.random.default_rng(0)
@@ -115,7 +113,7 @@ async def soak(n_demos: int, window: int, joint_hz: float, mark: int) -> dict:
         cfg = Path(tmp) / "soak.toml"
         cfg.write_text(CONFIG.format(endpoint=endpoint))
         run_dir = Path(tmp) / "run"
-        proc = subprocess.Popen([sys.executable, "-m", "runtime.cli", "launch", str(cfg), "--out", str(run_dir)],
+        proc = subprocess.Popen([sys.executable, "-m", "cil.runtime.cli", "launch", str(cfg), "--out", str(run_dir)],
                                 cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         pids: dict[str, int] = {}
         while len(pids) < 2:

@@ -27,14 +27,14 @@ from typing import Protocol
 
 import numpy as np
 
-from agents.memory import _storage
-from agents.memory._forward import ModelBank
-from agents.memory._state import Element, MemoryState
-from agents.memory._train import fit_hmm
-from agents.memory.memory import ConceptMemory
-from agents.memory.params import MemoryParams
-from experiment.summary import convergence_index
-from signals.dtw import dtw_distances
+from cil.agents.memory import _storage
+from cil.agents.memory._forward import ModelBank
+from cil.agents.memory._state import Element, MemoryState
+from cil.agents.memory._train import fit_hmm
+from cil.agents.memory.memory import ConceptMemory
+from cil.agents.memory.params import MemoryParams
+from cil.experiment.summary import convergence_index
+from cil.signals.dtw import dtw_distances
 
 #: Num_th that no concept reaches: the memory never consolidates.
 NEVER = 10**9

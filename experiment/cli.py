@@ -41,8 +41,8 @@ def _load_params(path: Path | None, preset: str):
 
     from pydantic import ValidationError
 
-    from agents.memory.params import preset_params
-    from runtime.config import ConfigError
+    from cil.agents.memory.params import preset_params
+    from cil.runtime.config import ConfigError
 
     if path is None:
         return preset_params(preset)
@@ -55,7 +55,7 @@ def _load_params(path: Path | None, preset: str):
 
 
 def _record(per_action: int, seed: int, scale: float = 1.0):
-    from sim.recording import record_dataset
+    from cil.sim.recording import record_dataset
 
     started = time.perf_counter()
     print(f"recording {per_action} demonstrations per action (seed {seed}, variation x{scale:g}) ...", flush=True)
@@ -66,9 +66,9 @@ def _record(per_action: int, seed: int, scale: float = 1.0):
 
 def _check_names(args: argparse.Namespace) -> None:
     """--preset and --baselines name known things (checked here: importing them at start-up is slow)."""
-    from agents.memory.params import PRESETS
-    from experiment.baselines import BASELINES
-    from runtime.config import ConfigError
+    from cil.agents.memory.params import PRESETS
+    from cil.experiment.baselines import BASELINES
+    from cil.runtime.config import ConfigError
 
     if args.preset not in PRESETS:
         raise ConfigError(f"--preset: unknown preset {args.preset!r}; use one of {sorted(PRESETS)}")
@@ -82,7 +82,7 @@ def _check_names(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from behaviours.dataset import DemoDataset
+    from cil.behaviours.dataset import DemoDataset
 
     started = time.perf_counter()
     _check_names(args)
@@ -101,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         for seed in seeds:
             datasets[seed] = _record(args.per_action, seed)
             datasets[seed].save(args.out / ("dataset.npz" if len(seeds) == 1 else f"dataset-seed{seed}.npz"))
-    from experiment.run import run_seeds
+    from cil.experiment.run import run_seeds
 
     results = run_seeds(datasets, args.folds, out_dir=args.out, params=params, workers=args.workers,
                         progress=lambda line: print(line, flush=True), baselines=args.baselines)
@@ -116,8 +116,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_conditions(args: argparse.Namespace, seeds: list[int], started: float) -> int:
-    from experiment.conditions import GRID, run_conditions
-    from runtime.config import ConfigError
+    from cil.experiment.conditions import GRID, run_conditions
+    from cil.runtime.config import ConfigError
 
     if args.dataset or args.params:
         raise ConfigError("--conditions records its own datasets (one per seed and variation scale) and runs both "

@@ -28,10 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.memory.params import PRESETS
-from behaviours.dataset import DemoDataset
-from behaviours.protocol import fold_plan
-from experiment.baselines import BASELINES, MemoryLearner, evaluate, run_baselines
+from cil.agents.memory.params import PRESETS
+from cil.behaviours.dataset import DemoDataset
+from cil.behaviours.protocol import fold_plan
+from cil.experiment.baselines import BASELINES, MemoryLearner, evaluate, run_baselines
 
 #: The grid as the issue asks for it: condition -> values.
 GRID: dict[str, tuple[float, ...]] = {

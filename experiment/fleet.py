@@ -16,7 +16,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
 
-from experiment.report import protosymbol_panel  # noqa: E402
+from cil.experiment.report import protosymbol_panel  # noqa: E402
 
 
 def robot_summary(namespace: str, taught: int, taught_concepts: list[str], imported_from: dict[str, list[str]],

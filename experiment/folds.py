@@ -8,9 +8,9 @@ concept, and the per-concept regeneration outcome.
 
 from __future__ import annotations
 
-from experiment.summary import convergence_index
-from behaviours.concepts import ConceptTable
-from runtime.schemas import EpisodeReport, EvalLabel, RecognitionScore
+from cil.experiment.summary import convergence_index
+from cil.behaviours.concepts import ConceptTable
+from cil.runtime.schemas import EpisodeReport, EvalLabel, RecognitionScore
 
 
 def fold_result(index: int, labels: dict[str, EvalLabel], scores: list[RecognitionScore], report: EpisodeReport,

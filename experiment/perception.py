@@ -13,13 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.perception.detector import Box, detect_face
-from agents.perception.expression import ExpressionRecogniser
-from agents.responder.action_recognizer import ActionRecogniser
-from sim.faces import DEFAULT_SIZE, Size, render_view
-from behaviours.concepts import EXPRESSIONS
-from behaviours.dataset import DemoDataset
-from sim.recording import record_dataset
+from cil.agents.perception.detector import Box, detect_face
+from cil.agents.perception.expression import ExpressionRecogniser
+from cil.agents.responder.action_recognizer import ActionRecogniser
+from cil.sim.faces import DEFAULT_SIZE, Size, render_view
+from cil.behaviours.concepts import EXPRESSIONS
+from cil.behaviours.dataset import DemoDataset
+from cil.sim.recording import record_dataset
 
 HELD_OUT_FACE_SEED = 7
 HELD_OUT_DEMO_SEED = 5

@@ -20,12 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.memory.params import MemoryParams
-from behaviours.concepts import ConceptTable, default_concept_table
-from behaviours.dataset import DemoDataset
-from behaviours.protocol import fold_plan
-from experiment.baselines import MemoryLearner, evaluate, run_baselines
-from experiment.summary import summarise
+from cil.agents.memory.params import MemoryParams
+from cil.behaviours.concepts import ConceptTable, default_concept_table
+from cil.behaviours.dataset import DemoDataset
+from cil.behaviours.protocol import fold_plan
+from cil.experiment.baselines import MemoryLearner, evaluate, run_baselines
+from cil.experiment.summary import summarise
 
 
 def run_fold(

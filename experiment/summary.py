@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiment.report import write_figures, write_report
+from cil.experiment.report import write_figures, write_report
 
 
 def convergence_index(scores: list[int]) -> int:

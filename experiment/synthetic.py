@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from behaviours.concepts import ConceptTable, default_concept_table
-from behaviours.dataset import DemoDataset
+from cil.behaviours.concepts import ConceptTable, default_concept_table
+from cil.behaviours.dataset import DemoDataset
 
 RATE_HZ = 50.0
 REST = (1.4, -0.15, 1.2, 0.4)

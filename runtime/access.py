@@ -25,8 +25,8 @@ import string
 from dataclasses import dataclass, field
 from typing import Any
 
-from runtime.interface import Interface
-from runtime.schemas import Keys, Service, Topic
+from cil.runtime.interface import Interface
+from cil.runtime.schemas import Keys, Service, Topic
 
 INGRESS, EGRESS = "ingress", "egress"
 

@@ -26,12 +26,12 @@ from typing import Any, ClassVar, TypeVar
 import zenoh
 from pydantic import BaseModel, ConfigDict, Field
 
-from runtime import interpreter, loopcheck
-from runtime.bus import Bus
-from runtime.config import RerunSettings, ZenohSettings, build_zenoh_config
-from runtime.interface import Interface
-from runtime.rerun_sink import close_recording, open_recording
-from runtime.schemas import AgentInfo, Empty, Keys, Service, Topic
+from cil.runtime import interpreter, loopcheck
+from cil.runtime.bus import Bus
+from cil.runtime.config import RerunSettings, ZenohSettings, build_zenoh_config
+from cil.runtime.interface import Interface
+from cil.runtime.rerun_sink import close_recording, open_recording
+from cil.runtime.schemas import AgentInfo, Empty, Keys, Service, Topic
 
 R = TypeVar("R")
 _VIEWER_LANE = "rerun"  # the thread that logs to Rerun (Agent.observe)

@@ -19,7 +19,7 @@ from collections import deque
 from collections.abc import Awaitable, Callable
 from typing import Generic, TypeVar
 
-from runtime.schemas import Delivery
+from cil.runtime.schemas import Delivery
 
 T = TypeVar("T")
 

@@ -20,11 +20,11 @@ import zenoh
 import zenoh.ext
 from pydantic import ValidationError
 
-from runtime.bridge import Bridge
-from runtime.durable import DurableSubscriber
-from runtime.interface import Interface, Role
-from runtime.schemas import Delivery, ErrorReport, Keys, Message, Service, Topic
-from runtime.writer import Writer
+from cil.runtime.bridge import Bridge
+from cil.runtime.durable import DurableSubscriber
+from cil.runtime.interface import Interface, Role
+from cil.runtime.schemas import Delivery, ErrorReport, Keys, Message, Service, Topic
+from cil.runtime.writer import Writer
 
 M = TypeVar("M", bound=Message)
 Req = TypeVar("Req", bound=Message)

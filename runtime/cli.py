@@ -15,9 +15,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from runtime import logs
-from runtime.config import AgentSpec, ConfigError, ZenohSettings, load_config, parse_config
-from runtime.console import say
+from cil.runtime import logs
+from cil.runtime.config import AgentSpec, ConfigError, ZenohSettings, load_config, parse_config
+from cil.runtime.console import say
 
 EPILOG = """\
 examples:
@@ -102,7 +102,7 @@ def _register_optional(sub: Any) -> None:
     """Subcommands that live with their feature (experiment, recording), when present."""
     import importlib
 
-    for module_name in ("experiment.cli", "sim.cli", "runtime.transfer", "runtime.bag.cli"):
+    for module_name in ("cil.experiment.cli", "cil.sim.cli", "cil.runtime.transfer", "cil.runtime.bag.cli"):
         try:
             module = importlib.import_module(module_name)
         except ModuleNotFoundError as exc:
@@ -144,7 +144,7 @@ def _zenoh_settings(args: argparse.Namespace) -> ZenohSettings:
     if args.user:
         import os
 
-        from runtime.config import credentials_extra
+        from cil.runtime.config import credentials_extra
 
         password = os.environ.get(args.password_env)
         if not password:
@@ -156,7 +156,7 @@ def _zenoh_settings(args: argparse.Namespace) -> ZenohSettings:
 
 
 def _tls_args(args: argparse.Namespace) -> dict[str, Any]:
-    from runtime.config import tls_extra
+    from cil.runtime.config import tls_extra
 
     if args.tls_ca is None:
         raise ConfigError("--tls-cert/--tls-key need --tls-ca: the CA that signed the router's certificate")
@@ -190,8 +190,8 @@ def _config_summary(path: Path) -> str:
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
-    from runtime.config_files import resolve_config, shipped_configs
-    from runtime.launcher import launch
+    from cil.runtime.config_files import resolve_config, shipped_configs
+    from cil.runtime.launcher import launch
 
     if args.list:
         for name, path in shipped_configs().items():
@@ -215,9 +215,9 @@ def cmd_launch(args: argparse.Namespace) -> int:
 
 
 def cmd_attach(args: argparse.Namespace) -> int:
-    from runtime import interpreter
-    from runtime.agent import AgentContext, run_agent_process
-    from runtime.config import RerunSettings, import_class, validate_agent_params
+    from cil.runtime import interpreter
+    from cil.runtime.agent import AgentContext, run_agent_process
+    from cil.runtime.config import RerunSettings, import_class, validate_agent_params
 
     name = args.name or args.user or args.cls.rpartition(":")[2].lower()  # under security: the identity
     raw = {"namespace": args.namespace, "agents": [{"name": name, "class": args.cls, "params": parse_params(args.param)}]}
@@ -264,9 +264,9 @@ def no_link_reason(endpoints: list[str], authenticating: bool) -> str:
 def cmd_status(args: argparse.Namespace) -> int:
     import zenoh
 
-    from runtime.agent import open_session
-    from runtime.bus import Bus
-    from runtime.schemas import AgentInfo, Empty, Keys
+    from cil.runtime.agent import open_session
+    from cil.runtime.bus import Bus
+    from cil.runtime.schemas import AgentInfo, Empty, Keys
 
     settings = _zenoh_settings(args)
 
@@ -313,7 +313,7 @@ def cmd_router(args: argparse.Namespace) -> int:
     import signal
     import threading
 
-    from runtime.agent import open_session
+    from cil.runtime.agent import open_session
 
     session = open_session(ZenohSettings(mode="router", listen=args.listen, connect=args.connect))
     print(f"router listening on {', '.join(args.listen)} (Ctrl-C to stop)", flush=True)
@@ -326,7 +326,7 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 
 def cmd_keys(_: argparse.Namespace) -> int:
-    from runtime.wire_doc import render
+    from cil.runtime.wire_doc import render
 
     print(render())
     return 0

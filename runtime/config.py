@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import logging
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
@@ -18,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 import zenoh
 
-from runtime.schemas import NAMESPACE_PATTERN
+from cil.runtime.schemas import NAMESPACE_PATTERN
 
 
 class ConfigError(ValueError):
@@ -151,6 +152,11 @@ class SecuritySettings(BaseModel):
     tls: TlsFiles | None = Field(default=None, description="TLS on the router's links: its cert/key and the CA "
                                  "every agent trusts; zenoh.listen endpoints must then be tls/HOST:PORT")
 
+    @field_validator("attach")
+    @classmethod
+    def _moved_classes(cls, attach: dict[str, str]) -> dict[str, str]:
+        return {user: current_class_path(path) for user, path in attach.items()}
+
     @model_validator(mode="before")
     @classmethod
     def _publishers_are_gone(cls, data: Any) -> Any:
@@ -197,6 +203,11 @@ class AgentSpec(BaseModel):
 
     name: str = Field(pattern=r"^[A-Za-z0-9_\-]+$", description="unique; letters, digits, _ and -")
     cls: str = Field(alias="class", pattern=r"^[\w.]+:\w+$", description="import path package.module:Class")
+
+    @field_validator("cls")
+    @classmethod
+    def _moved_class(cls, path: str) -> str:
+        return current_class_path(path)
     params: dict[str, Any] = Field(default_factory=dict)
     ends_run: bool = Field(default=False, description="the run ends once every such agent has finished")
     restart: bool = Field(default=True, description="restart this agent when it crashes")
@@ -258,6 +269,24 @@ class SystemConfig(BaseModel):
         return spec.name if namespace == self.namespace else f"{namespace}/{spec.name}"
 
 
+#: The top-level packages cil installed before everything moved under ``cil.`` (issue 20): a config
+#: or run folder that still names ``agents.body.agent:BodyAgent`` gets ``cil.agents.body.agent:BodyAgent``.
+MOVED_PACKAGES = frozenset({"runtime", "agents", "behaviours", "sim", "signals", "experiment", "config"})
+_warned_moved: set[str] = set()
+
+
+def current_class_path(path: str) -> str:
+    """``path`` with a pre-``cil.`` package name replaced by its new one, warning once per path."""
+    if path.partition(".")[0].partition(":")[0] not in MOVED_PACKAGES:
+        return path
+    new = f"cil.{path}"
+    if path not in _warned_moved:
+        _warned_moved.add(path)
+        logging.getLogger("cil.config").warning("%r is now %r: the old name works for now, use the new one",
+                                                path, new)
+    return new
+
+
 def import_class(path: str) -> type:
     """Import ``package.module:Class``; errors say which part was not found."""
     module_name, _, attr = path.partition(":")
@@ -299,7 +328,7 @@ def validate_agent_params(spec: AgentSpec, source: str, index: int) -> BaseModel
 
 def _check_identities(cfg: SystemConfig, users: dict[str, str], source: str) -> None:
     """Attach and reader identities must exist; attach classes must be agent classes; TLS needs tls/ endpoints."""
-    from runtime.agent import Agent
+    from cil.runtime.agent import Agent
 
     security = cfg.security
     for user, cls_path in security.attach.items():

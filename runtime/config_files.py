@@ -10,9 +10,9 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from runtime.config import ConfigError
+from cil.runtime.config import ConfigError
 
-SHIPPED_PACKAGE = "config"
+SHIPPED_PACKAGE = "cil.config"
 
 
 def shipped_configs() -> dict[str, Path]:

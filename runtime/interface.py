@@ -16,7 +16,7 @@ import pkgutil
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from runtime.schemas import Keys, Service, Topic
+from cil.runtime.schemas import Keys, Service, Topic
 
 Role = Literal["publishes", "subscribes", "serves", "calls"]
 ROLES: tuple[Role, ...] = ("publishes", "subscribes", "serves", "calls")
@@ -71,9 +71,9 @@ class Interface:
                 f"not declare: add {key_name(entry)} to {cls_name}.{role}")
 
 
-def agent_classes(package: str = "agents") -> list[type]:
+def agent_classes(package: str = "cil.agents") -> list[type]:
     """The agent classes of the product: each ``agents.<name>.agent`` module's Agent subclasses."""
-    from runtime.agent import Agent
+    from cil.runtime.agent import Agent
 
     found: list[type] = []
     root = importlib.import_module(package)

@@ -28,16 +28,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
-from runtime import interpreter, logs, rerun_sink
-from runtime.orphan import stop_when_orphaned
-from runtime.agent import AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent
-from runtime.bag.recorder import Recorder
-from runtime.bus import Bus
-from runtime.access import Grant, access_control
-from runtime.config import (AgentSpec, SystemConfig, ZenohSettings, credentials_extra, import_class, read_credentials,
+from cil.runtime import interpreter, logs, rerun_sink
+from cil.runtime.orphan import stop_when_orphaned
+from cil.runtime.agent import AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent
+from cil.runtime.bag.recorder import Recorder
+from cil.runtime.bus import Bus
+from cil.runtime.access import Grant, access_control
+from cil.runtime.config import (AgentSpec, SystemConfig, ZenohSettings, credentials_extra, import_class, read_credentials,
                             tls_extra, validate_agent_params)
-from runtime.interface import Interface
-from runtime.run_folder import RunFolder
+from cil.runtime.interface import Interface
+from cil.runtime.run_folder import RunFolder
 
 log = logging.getLogger("cil.launcher")
 

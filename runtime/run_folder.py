@@ -18,7 +18,7 @@ import os
 import time
 from pathlib import Path
 
-from runtime.config import ConfigError
+from cil.runtime.config import ConfigError
 
 LOCK = "launch.lock"
 STATE = "launch.json"

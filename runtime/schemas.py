@@ -17,7 +17,7 @@ from typing import Annotated, Any, ClassVar, Generic, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
 
-from runtime.wire import Image, NDArray
+from cil.runtime.wire import Image, NDArray
 
 SCHEMA_VERSION = 1
 

@@ -13,13 +13,13 @@ import asyncio
 from collections.abc import Callable
 from typing import Any
 
-from runtime.bus import Bus, RequestError
-from runtime.config import ConfigError, ZenohSettings
-from runtime.schemas import ExportRequest, ImportReply, ImportRequest, Keys
+from cil.runtime.bus import Bus, RequestError
+from cil.runtime.config import ConfigError, ZenohSettings
+from cil.runtime.schemas import ExportRequest, ImportReply, ImportRequest, Keys
 
 
 def register(sub: Any) -> None:
-    from runtime.cli import _add_connection_args
+    from cil.runtime.cli import _add_connection_args
 
     p = sub.add_parser("transfer", help="move one robot's concepts into another robot's memory",
                        description="Robot TO's memory imports the concepts of robot FROM's memory (both running "
@@ -53,8 +53,8 @@ async def transfer(bus: Bus, source: str, target: str, effects: list[str] | None
 
 
 def run(args: argparse.Namespace) -> int:
-    from runtime.agent import open_session
-    from runtime.cli import _zenoh_settings
+    from cil.runtime.agent import open_session
+    from cil.runtime.cli import _zenoh_settings
 
     if args.source == args.target:
         raise ConfigError(f"--from and --to are both {args.source!r}: name two robots")

@@ -11,8 +11,8 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 from pydantic import BaseModel
 
-from runtime.interface import RUNTIME_PUBLISHES, RUNTIME_SERVES, agent_classes, roles_by_key
-from runtime.schemas import Keys, Message, Topic
+from cil.runtime.interface import RUNTIME_PUBLISHES, RUNTIME_SERVES, agent_classes, roles_by_key
+from cil.runtime.schemas import Keys, Message, Topic
 
 
 def type_text(ann: Any) -> str:

@@ -22,8 +22,8 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from behaviours.concepts import default_concept_table, load_concept_table
-    from sim.recording import record_dataset
+    from cil.behaviours.concepts import default_concept_table, load_concept_table
+    from cil.sim.recording import record_dataset
 
     table = load_concept_table(args.concepts) if args.concepts else default_concept_table()
     total = args.per_action * len(table.actions)

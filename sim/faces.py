@@ -20,7 +20,7 @@ from dataclasses import dataclass, fields, replace
 import cv2
 import numpy as np
 
-from behaviours.concepts import EXPRESSIONS
+from cil.behaviours.concepts import EXPRESSIONS
 
 #: (width, height) of a frame, pixels.
 Size = tuple[int, int]

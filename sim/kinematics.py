@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.nao_model import (
+from cil.sim.nao_model import (
     ELBOW_OFFSET_Y,
     HAND_OFFSET_X,
     HAND_OFFSET_Z,

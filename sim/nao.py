@@ -18,7 +18,7 @@ from types import TracebackType
 
 import numpy as np
 
-from sim.nao_model import (
+from cil.sim.nao_model import (
     CAMERA_HFOV_DEG,
     CAMERA_LINK,
     HAND_TIP_LINK,
@@ -27,8 +27,8 @@ from sim.nao_model import (
     TACTILE_LINK,
     TACTILE_PAD_RADIUS,
 )
-from sim.quiet_import import import_quietly
-from sim.urdf import URDF_PATH
+from cil.sim.quiet_import import import_quietly
+from cil.sim.urdf import URDF_PATH
 
 p = import_quietly("pybullet", r"pybullet build time:")
 

@@ -15,10 +15,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 import numpy as np  # noqa: E402
 
-from behaviours.gestures import ACTIONS, draw_variation, hand_path  # noqa: E402
-from sim.nao import NaoSim  # noqa: E402
-from sim.nao_model import PERCEIVED_JOINTS  # noqa: E402
-from sim.recording import DEFAULT_RATE_HZ, demo_rng, record_demonstration  # noqa: E402
+from cil.behaviours.gestures import ACTIONS, draw_variation, hand_path  # noqa: E402
+from cil.sim.nao import NaoSim  # noqa: E402
+from cil.sim.nao_model import PERCEIVED_JOINTS  # noqa: E402
+from cil.sim.recording import DEFAULT_RATE_HZ, demo_rng, record_demonstration  # noqa: E402
 
 JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 VARIANT_STYLES = ("-", "--", ":", "-.")

@@ -13,11 +13,11 @@ from collections.abc import Callable, Iterator, Mapping
 
 import numpy as np
 
-from behaviours.concepts import ConceptTable, default_concept_table
-from behaviours.dataset import DemoDataset
-from behaviours.gestures import VARIATION_RANGES, Variation, VariationRanges, draw_variation, hand_path_at, sample_count
-from sim.nao import REST_POSE, NaoSim, SimConfig
-from sim.nao_model import PERCEIVED_JOINTS
+from cil.behaviours.concepts import ConceptTable, default_concept_table
+from cil.behaviours.dataset import DemoDataset
+from cil.behaviours.gestures import VARIATION_RANGES, Variation, VariationRanges, draw_variation, hand_path_at, sample_count
+from cil.sim.nao import REST_POSE, NaoSim, SimConfig
+from cil.sim.nao_model import PERCEIVED_JOINTS
 
 DEFAULT_RATE_HZ = 50.0
 

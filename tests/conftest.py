@@ -13,9 +13,9 @@ from typing import TypeVar
 
 import pytest
 
-from runtime import interpreter, loopcheck
-from runtime.agent import Agent, AgentContext, open_session, serve_agent
-from runtime.config import LaunchSettings, ZenohSettings
+from cil.runtime import interpreter, loopcheck
+from cil.runtime.agent import Agent, AgentContext, open_session, serve_agent
+from cil.runtime.config import LaunchSettings, ZenohSettings
 
 REPO = Path(__file__).resolve().parents[1]
 SLOW_CALLBACK_MS = 50
@@ -71,7 +71,7 @@ def subprocess_env() -> dict[str, str]:
 @pytest.fixture
 def cil() -> list[str]:
     """How to call the `cil` command from a test, with this interpreter."""
-    return [sys.executable, "-m", "runtime.cli"]
+    return [sys.executable, "-m", "cil.runtime.cli"]
 
 
 class AgentHarness:

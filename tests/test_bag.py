@@ -17,13 +17,13 @@ import pytest
 import zenoh
 import zenoh.ext
 
-from runtime.agent import open_session
-from runtime.bag.channels import METADATA_LOSS, METADATA_RUN, describe_key
-from runtime.bag.mcapio import iter_messages, read_summary
-from runtime.bus import Bus
-from runtime.config import ZenohSettings, parse_config
-from runtime.launcher import launch
-from runtime.schemas import EvalLabel, Keys
+from cil.runtime.agent import open_session
+from cil.runtime.bag.channels import METADATA_LOSS, METADATA_RUN, describe_key
+from cil.runtime.bag.mcapio import iter_messages, read_summary
+from cil.runtime.bus import Bus
+from cil.runtime.config import ZenohSettings, parse_config
+from cil.runtime.launcher import launch
+from cil.runtime.schemas import EvalLabel, Keys
 from tests.support.processes import REPO, CilProcess, child_env
 
 pytestmark = [pytest.mark.integration]
@@ -35,13 +35,13 @@ PER_ACTION = 9
 def tiny_config(endpoint: str, namespace: str = "tiny") -> dict:
     """Three actions, nine demonstrations each, one fold of three: 18 learned, 9 held out, 3 regenerated."""
     agents = [
-        {"name": "body", "class": "agents.body.agent:BodyAgent"},
-        {"name": "responder", "class": "agents.responder.agent:ResponderAgent",
+        {"name": "body", "class": "cil.agents.body.agent:BodyAgent"},
+        {"name": "responder", "class": "cil.agents.responder.agent:ResponderAgent",
          "params": {"delay_s": [0, 0]}},  # reacts at once: a human's timing is tested in test_live_reactions
-        {"name": "perception", "class": "agents.perception.agent:PerceptionAgent", "params": {"per_expression": 80}},
-        {"name": "memory", "class": "agents.memory.agent:MemoryAgent"},
-        {"name": "evaluator", "class": "agents.evaluator.agent:EvaluatorAgent", "ends_run": True},
-        {"name": "teacher", "class": "agents.teacher.agent:TeacherAgent",
+        {"name": "perception", "class": "cil.agents.perception.agent:PerceptionAgent", "params": {"per_expression": 80}},
+        {"name": "memory", "class": "cil.agents.memory.agent:MemoryAgent"},
+        {"name": "evaluator", "class": "cil.agents.evaluator.agent:EvaluatorAgent", "ends_run": True},
+        {"name": "teacher", "class": "cil.agents.teacher.agent:TeacherAgent",
          "params": {"per_action": PER_ACTION, "seed": 0, "protocol": "folds", "folds": 3, "fold": 0, "actions": ACTIONS}},
     ]
     return {"namespace": namespace, "zenoh": {"listen": [endpoint]}, "rerun": {"sink": "off"},
@@ -112,7 +112,7 @@ def test_channels_carry_jsonschema_and_every_message_decodes_as_its_model(record
 
 def test_bag_info_lists_every_key_with_type_count_rate_and_bytes(recorded_run):
     run_dir, _ = recorded_run
-    proc = subprocess.run([sys.executable, "-m", "runtime.cli", "bag", "info", str(run_dir / "bus.mcap")],
+    proc = subprocess.run([sys.executable, "-m", "cil.runtime.cli", "bag", "info", str(run_dir / "bus.mcap")],
                           capture_output=True, text=True, cwd=REPO, env=child_env(), timeout=60)
     assert proc.returncode == 0, proc.stderr
     counts = Counter(channel.topic for channel, _ in iter_messages(run_dir / "bus.mcap"))
@@ -141,7 +141,7 @@ def test_damaged_file_is_refused_with_a_clear_message(recorded_run, tmp_path, da
         bad.write_bytes(data[:middle] + bytes(b ^ 0xFF for b in data[middle:middle + 64]) + data[middle + 64:])
     else:
         bad.write_bytes(b"")
-    proc = subprocess.run([sys.executable, "-m", "runtime.cli", "bag", "info", str(bad)],
+    proc = subprocess.run([sys.executable, "-m", "cil.runtime.cli", "bag", "info", str(bad)],
                           capture_output=True, text=True, cwd=REPO, env=child_env(), timeout=60)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr + proc.stdout
@@ -243,7 +243,7 @@ def test_replay_of_a_damaged_file_or_unknown_key_is_refused(recorded_run, tmp_pa
     for args, expected in (([str(bad), "--connect", endpoint], "truncated"),
                            ([str(recorded_run[0] / "bus.mcap"), "--connect", endpoint, "--keys", "nothing/here"],
                             "no recorded key matches ['nothing/here']")):
-        proc = subprocess.run([sys.executable, "-m", "runtime.cli", "replay", *args], capture_output=True, text=True,
+        proc = subprocess.run([sys.executable, "-m", "cil.runtime.cli", "replay", *args], capture_output=True, text=True,
                               cwd=REPO, env=child_env(), timeout=60)
         assert proc.returncode == 2 and expected in proc.stderr, proc.stderr
         assert "Traceback" not in proc.stderr + proc.stdout

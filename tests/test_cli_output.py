@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from runtime import rerun_sink
-from runtime.agent import open_session
-from runtime.config import ZenohSettings, credentials_extra
-from runtime.launcher import output_lines
+from cil.runtime import rerun_sink
+from cil.runtime.agent import open_session
+from cil.runtime.config import ZenohSettings, credentials_extra
+from cil.runtime.launcher import output_lines
 from tests.conftest import free_port
 from tests.support.processes import REPO, child_env, pid_alive, run_cil
 
@@ -37,12 +37,12 @@ def test_status_against_a_secured_system_says_authentication_was_refused(endpoin
         anonymous = run_cil("status", "--connect", endpoint, "--timeout", "0.5")
         assert anonymous.returncode == 1
         assert "refused the session" in anonymous.stderr and "--user" in anonymous.stderr, anonymous.stderr
-        wrong = subprocess.run([sys.executable, "-m", "runtime.cli", "status", "--connect", endpoint, "--user",
+        wrong = subprocess.run([sys.executable, "-m", "cil.runtime.cli", "status", "--connect", endpoint, "--user",
                                 "observer", "--timeout", "0.5"], cwd=REPO, capture_output=True, text=True,
                                env={**child_env(), "CIL_PASSWORD": "wrong"}, timeout=60)
         assert wrong.returncode == 1
         assert "authentication refused" in wrong.stderr, wrong.stderr
-        right = subprocess.run([sys.executable, "-m", "runtime.cli", "status", "--connect", endpoint, "--user",
+        right = subprocess.run([sys.executable, "-m", "cil.runtime.cli", "status", "--connect", endpoint, "--user",
                                 "observer", "--timeout", "0.5"], cwd=REPO, capture_output=True, text=True,
                                env={**child_env(), "CIL_PASSWORD": "o-secret"}, timeout=60)
         assert "no live agents" in right.stdout, right.stdout + right.stderr
@@ -108,9 +108,9 @@ def test_rerun_server_listens_on_loopback_and_stops_with_the_run():
 
 def test_rerun_server_dies_with_a_killed_launcher(tmp_path):
     port = free_port()
-    script = ("import sys, time; sys.path.insert(0, sys.argv[1]); from runtime import rerun_sink; "
-              "s, _ = rerun_sink.start_server(int(sys.argv[2])); print(s.pid, flush=True); time.sleep(60)")
-    parent = subprocess.Popen([sys.executable, "-c", script, str(REPO), str(port)], stdout=subprocess.PIPE, text=True)
+    script = ("import sys, time; from cil.runtime import rerun_sink; "
+              "s, _ = rerun_sink.start_server(int(sys.argv[1])); print(s.pid, flush=True); time.sleep(60)")
+    parent = subprocess.Popen([sys.executable, "-c", script, str(port)], stdout=subprocess.PIPE, text=True)
     server_pid = int(parent.stdout.readline())
     assert listening_addresses(port) == {"127.0.0.1"}
     parent.kill()
@@ -125,7 +125,7 @@ def test_import_quietly_drops_the_banner_and_keeps_other_output(tmp_path, monkey
     (tmp_path / "noisy_ext.py").write_text(
         "import os\nos.write(2, b'noisy build time: today\\n')\nos.write(1, b'real output\\n')\nVALUE = 7\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    from sim.quiet_import import import_quietly
+    from cil.sim.quiet_import import import_quietly
 
     module = import_quietly("noisy_ext", r"noisy build time:")
     out, err = capfd.readouterr()

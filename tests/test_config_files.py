@@ -8,8 +8,8 @@ import tomllib
 
 import pytest
 
-from runtime.config import ConfigError, load_config
-from runtime.config_files import resolve_config, shipped_configs
+from cil.runtime.config import ConfigError, load_config
+from cil.runtime.config_files import resolve_config, shipped_configs
 from tests.support.processes import REPO, child_env
 
 
@@ -34,12 +34,12 @@ def test_names_resolve_from_any_directory_and_paths_still_work(tmp_path, monkeyp
 
 def test_pyproject_ships_the_config_package():
     project = tomllib.loads((REPO / "pyproject.toml").read_text())
-    assert "config" in project["tool"]["setuptools"]["packages"]["find"]["include"]
+    assert "cil.config" in project["tool"]["setuptools"]["packages"]
     assert "*.toml" in project["tool"]["setuptools"]["package-data"]["*"]
 
 
 def test_launch_list_names_the_shipped_configs_outside_the_checkout(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "runtime.cli", "launch", "--list"], cwd=tmp_path,
+    result = subprocess.run([sys.executable, "-m", "cil.runtime.cli", "launch", "--list"], cwd=tmp_path,
                             env=child_env(), capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     names = [line.split()[0] for line in result.stdout.splitlines()]

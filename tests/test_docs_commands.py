@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from runtime.config_files import shipped_configs
+from cil.runtime.config_files import shipped_configs
 from tests.conftest import free_port
 from tests.support.doc_commands import DocCommand, doc_blocks
 from tests.support.processes import ChildProcess, CilProcess
@@ -131,7 +131,7 @@ def small_step(step: tuple[str, ...], tmp: Path, endpoint: str | None) -> list[s
             out += ["--per-action", SMALL["--per-action"]]
         if out[0] == "attach":
             out += ["--param", f"actions={json.dumps(ACTIONS)}"]
-        return [sys.executable, "-m", "runtime.cli", *out]
+        return [sys.executable, "-m", "cil.runtime.cli", *out]
     if program in ("python", "python3"):
         return [sys.executable, *out]
     raise AssertionError(f"no small form for {step}")

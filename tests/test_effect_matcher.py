@@ -2,7 +2,7 @@
 
 import pytest
 
-from agents.perception.effects import Attribution, EffectMatcher
+from cil.agents.perception.effects import Attribution, EffectMatcher
 
 
 def test_reaction_after_the_end_answers_that_demonstration():

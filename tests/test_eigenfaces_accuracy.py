@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from experiment.perception import expression_accuracy, frames_per_s, held_out_views
-from agents.perception.expression import DEFAULT_EXPRESSION_PARAMS, ExpressionRecogniser
+from cil.experiment.perception import expression_accuracy, frames_per_s, held_out_views
+from cil.agents.perception.expression import DEFAULT_EXPRESSION_PARAMS, ExpressionRecogniser
 
 pytestmark = pytest.mark.slow
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from signals.confidence import margin_confidence
-from agents.perception.eigenfaces import RULES, EigenfaceClassifier
-from agents.perception.expression import build_gallery
+from cil.signals.confidence import margin_confidence
+from cil.agents.perception.eigenfaces import RULES, EigenfaceClassifier
+from cil.agents.perception.expression import build_gallery
 
 
 def two_blobs(rng: np.random.Generator, n: int = 20) -> tuple[list[np.ndarray], list[str]]:

@@ -7,12 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from agents.memory.params import MemoryParams
-from behaviours.protocol import fold_plan
-from experiment.baselines import BASELINES, evaluate, run_baselines
-from experiment.run import run_experiment
-from experiment.summary import COLUMNS
-from experiment.synthetic import synthetic_dataset
+from cil.agents.memory.params import MemoryParams
+from cil.behaviours.protocol import fold_plan
+from cil.experiment.baselines import BASELINES, evaluate, run_baselines
+from cil.experiment.run import run_experiment
+from cil.experiment.summary import COLUMNS
+from cil.experiment.synthetic import synthetic_dataset
 
 
 @pytest.fixture(scope="module")

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from behaviours.gestures import VARIATION_RANGES
-from experiment.conditions import GRID, Cell, cell_folds, first_per_action, react, run_conditions
-from experiment.synthetic import synthetic_dataset
-from sim.recording import record_dataset
+from cil.behaviours.gestures import VARIATION_RANGES
+from cil.experiment.conditions import GRID, Cell, cell_folds, first_per_action, react, run_conditions
+from cil.experiment.synthetic import synthetic_dataset
+from cil.sim.recording import record_dataset
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 TINY_GRID = {"demos_per_action": (1, 2), "wrong_reactions": (0.0, 0.5)}

@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from experiment.report import SMOOTHING_WINDOW, concept_colour, folds_text, smoothed_mean_scores
-from experiment.summary import convergence_index, summarise
+from cil.experiment.report import SMOOTHING_WINDOW, concept_colour, folds_text, smoothed_mean_scores
+from cil.experiment.summary import convergence_index, summarise
 
 CONCEPTS = {"angry": "anger", "unhappy": "unhappiness", "happy": "happiness", "love": "love", "disgusted": "disgust"}
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from experiment.seeds import REPORTED_SEEDS, TUNING_SEEDS
+from cil.experiment.seeds import REPORTED_SEEDS, TUNING_SEEDS
 
 REPO = Path(__file__).resolve().parents[1]
 PUBLISHED = ("README.md", "docs/results.md")

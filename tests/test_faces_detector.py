@@ -7,9 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from agents.perception.detector import FaceLocation, crop_face, detect_face, locate_face
-from experiment.perception import MIN_IOU, box_iou, detection_recall, held_out_views
-from sim.faces import DEFAULT_VARIATION, render_scene
+from cil.agents.perception.detector import FaceLocation, crop_face, detect_face, locate_face
+from cil.experiment.perception import MIN_IOU, box_iou, detection_recall, held_out_views
+from cil.sim.faces import DEFAULT_VARIATION, render_scene
 from tests.test_faces_renderer import SIZES, extreme_scenes
 
 

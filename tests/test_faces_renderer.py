@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from sim.faces import (
+from cil.sim.faces import (
     DEFAULT_VARIATION,
     EXPRESSION_SHAPES,
     FaceScene,
@@ -15,7 +15,7 @@ from sim.faces import (
     render_scene,
     render_view,
 )
-from behaviours.concepts import EXPRESSIONS
+from cil.behaviours.concepts import EXPRESSIONS
 
 SIZES = [(160, 120), (320, 240)]
 

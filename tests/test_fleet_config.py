@@ -7,10 +7,10 @@ from pathlib import Path
 import pytest
 from pydantic import ValidationError
 
-from agents.fleet.agent import FleetParams
-from agents.teacher.schedule import build_schedule, dataset_labels, only_training_of
-from behaviours.concepts import default_concept_table
-from runtime.config import load_config
+from cil.agents.fleet.agent import FleetParams
+from cil.agents.teacher.schedule import build_schedule, dataset_labels, only_training_of
+from cil.behaviours.concepts import default_concept_table
+from cil.runtime.config import load_config
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from signals.dtw import dtw_distance, dtw_distances, leave_one_out_nearest
-from behaviours.gestures import ACTIONS, draw_variation
-from sim.nao import NaoSim
-from sim.recording import demo_rng, record_demonstration
+from cil.signals.dtw import dtw_distance, dtw_distances, leave_one_out_nearest
+from cil.behaviours.gestures import ACTIONS, draw_variation
+from cil.sim.nao import NaoSim
+from cil.sim.recording import demo_rng, record_demonstration
 
 VARIANTS = 5
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from behaviours.concepts import default_concept_table
-from behaviours.gestures import (
+from cil.behaviours.concepts import default_concept_table
+from cil.behaviours.gestures import (
     ACTIONS,
     MAX_REACH,
     MIN_REACH,
@@ -18,7 +18,7 @@ from behaviours.gestures import (
     nominal_variation,
     sample_count,
 )
-from sim.nao_model import RIGHT_SHOULDER
+from cil.sim.nao_model import RIGHT_SHOULDER
 
 
 def test_actions_are_the_concept_tables() -> None:

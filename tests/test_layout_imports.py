@@ -21,7 +21,7 @@ PROJECT = SHARED | {"agents", "benchmarks", "tests"}
 
 def imported_modules(path: Path) -> list[tuple[int, str]]:
     """Every absolute module name a file imports, with its line (relative imports resolved)."""
-    package = ".".join(path.relative_to(ROOT).with_suffix("").parts[:-1])
+    package = ".".join(("cil", *path.relative_to(ROOT).with_suffix("").parts[:-1]))
     found: list[tuple[int, str]] = []
     for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
         if isinstance(node, ast.Import):
@@ -41,6 +41,9 @@ def violations(agent_dir: Path) -> list[str]:
     bad = []
     for path in sorted(agent_dir.rglob("*.py")):
         for line, module in imported_modules(path):
+            if not module.startswith("cil."):
+                continue
+            module = module.removeprefix("cil.")
             top = module.split(".")[0]
             if top == "agents" and module != own and not module.startswith(own + "."):
                 bad.append(f"{path.relative_to(ROOT)}:{line} imports {module}")
@@ -68,8 +71,8 @@ def test_the_check_catches_a_cross_import(tmp_path: Path) -> None:
     try:
         (fake / "__init__.py").write_text("")
         (fake / "core.py").write_text(
-            "import agents._layout_probe_.x\nfrom ..memory import ConceptMemory\n"
-            "def f():\n    from agents.body import agent\n")
+            "import cil.agents._layout_probe_.x\nfrom ..memory import ConceptMemory\n"
+            "def f():\n    from cil.agents.body import agent\n")
         found = violations(fake)
     finally:
         for p in fake.iterdir():

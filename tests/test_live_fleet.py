@@ -24,10 +24,10 @@ def small_fleet(tmp_path: Path, endpoint: str) -> Path:
     text = text.replace('listen = ["tcp/127.0.0.1:0"]', f'listen = ["{endpoint}"]')
     text = text.replace("per_action = 15, seed = 0, folds = 5,",
                         f"per_action = {PER_ACTION}, seed = 0, folds = {FOLDS}, actions = {json.dumps(ACTIONS)},")
-    text = text.replace('class = "agents.perception.agent:PerceptionAgent"',
-                        'class = "agents.perception.agent:PerceptionAgent"\nparams = { per_expression = 80 }')
-    text = text.replace('class = "agents.responder.agent:ResponderAgent"',  # reacts at once (timing: test_live_reactions)
-                        'class = "agents.responder.agent:ResponderAgent"\nparams = { delay_s = [0, 0] }')
+    text = text.replace('class = "cil.agents.perception.agent:PerceptionAgent"',
+                        'class = "cil.agents.perception.agent:PerceptionAgent"\nparams = { per_expression = 80 }')
+    text = text.replace('class = "cil.agents.responder.agent:ResponderAgent"',  # reacts at once (timing: test_live_reactions)
+                        'class = "cil.agents.responder.agent:ResponderAgent"\nparams = { delay_s = [0, 0] }')
     text = text.replace("max_run_s = 2400", "max_run_s = 400")
     assert text.count(f"per_action = {PER_ACTION}") == 3 and text.count("per_expression") == 3
     assert text.count("delay_s") == 3

@@ -7,13 +7,13 @@ import asyncio
 
 import pytest
 
-from agents.body.agent import BodyAgent
-from agents.perception.agent import PerceptionAgent
-from agents.responder.agent import ResponderAgent
-from agents.teacher.agent import TeacherAgent
-from behaviours.concepts import default_concept_table
-from runtime.agent import Agent
-from runtime.schemas import DemonstrationEvent, EvalLabel, Keys, Reaction
+from cil.agents.body.agent import BodyAgent
+from cil.agents.perception.agent import PerceptionAgent
+from cil.agents.responder.agent import ResponderAgent
+from cil.agents.teacher.agent import TeacherAgent
+from cil.behaviours.concepts import default_concept_table
+from cil.runtime.agent import Agent
+from cil.runtime.schemas import DemonstrationEvent, EvalLabel, Keys, Reaction
 from tests.conftest import eventually
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]

@@ -9,14 +9,14 @@ import asyncio
 import numpy as np
 import pytest
 
-from agents.body.agent import BodyAgent
-from agents.perception.agent import PerceptionAgent
-from agents.responder.agent import ResponderAgent
-from agents.responder.reactions import ReactionErrors, Reactor
-from agents.teacher.agent import TeacherAgent
-from behaviours.concepts import default_concept_table
-from runtime.agent import Agent
-from runtime.schemas import CameraFrame, DemoMark, DemonstrationEvent, EvalLabel, Keys, TactileEvent
+from cil.agents.body.agent import BodyAgent
+from cil.agents.perception.agent import PerceptionAgent
+from cil.agents.responder.agent import ResponderAgent
+from cil.agents.responder.reactions import ReactionErrors, Reactor
+from cil.agents.teacher.agent import TeacherAgent
+from cil.behaviours.concepts import default_concept_table
+from cil.runtime.agent import Agent
+from cil.runtime.schemas import CameraFrame, DemoMark, DemonstrationEvent, EvalLabel, Keys, TactileEvent
 from tests.conftest import eventually
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]

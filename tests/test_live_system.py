@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiment.run import run_fold
-from agents.memory.params import MemoryParams
-from behaviours.concepts import ConceptTable, default_concept_table
-from behaviours.protocol import fold_plan
-from runtime.schemas import Keys, MemoryState, SnapshotReply, Empty
-from sim.recording import record_dataset
+from cil.experiment.run import run_fold
+from cil.agents.memory.params import MemoryParams
+from cil.behaviours.concepts import ConceptTable, default_concept_table
+from cil.behaviours.protocol import fold_plan
+from cil.runtime.schemas import Keys, MemoryState, SnapshotReply, Empty
+from cil.sim.recording import record_dataset
 from tests.support.ids import assert_opaque
 from tests.support.processes import CilProcess
 from tests.test_runtime_launch import Client
@@ -37,7 +37,7 @@ def small_config(tmp_path: Path, endpoint: str, *, sink: str = "save", teacher: 
     teacher_block = f"""
 [[agents]]
 name = "teacher"
-class = "agents.teacher.agent:TeacherAgent"
+class = "cil.agents.teacher.agent:TeacherAgent"
 params = {{ per_action = {PER_ACTION}, seed = 0, protocol = "folds", folds = {FOLDS}, fold = 0, actions = {json.dumps(ACTIONS)} {teacher_params} }}
 """ if teacher else ""
     path = tmp_path / "small.toml"
@@ -51,21 +51,21 @@ sink = "{sink}"
 max_run_s = 240
 [[agents]]
 name = "body"
-class = "agents.body.agent:BodyAgent"
+class = "cil.agents.body.agent:BodyAgent"
 [[agents]]
 name = "responder"
-class = "agents.responder.agent:ResponderAgent"
+class = "cil.agents.responder.agent:ResponderAgent"
 {responder_params}
 [[agents]]
 name = "perception"
-class = "agents.perception.agent:PerceptionAgent"
+class = "cil.agents.perception.agent:PerceptionAgent"
 params = {{ per_expression = 80 }}
 [[agents]]
 name = "memory"
-class = "agents.memory.agent:MemoryAgent"
+class = "cil.agents.memory.agent:MemoryAgent"
 [[agents]]
 name = "evaluator"
-class = "agents.evaluator.agent:EvaluatorAgent"
+class = "cil.agents.evaluator.agent:EvaluatorAgent"
 ends_run = {str(teacher).lower()}
 {teacher_block}
 """)
@@ -117,7 +117,7 @@ def assert_model_follows_measured_angles(rrd: Path) -> None:
     """Each joint transform the body logged is the URDF joint at the angle it measured."""
     import rerun.urdf as rru
 
-    from sim.urdf import URDF_PATH
+    from cil.sim.urdf import URDF_PATH
 
     tree = rru.UrdfTree.from_file_path(URDF_PATH)
     for name in ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll"):
@@ -191,7 +191,7 @@ async def test_attached_teacher_is_learned_too(tmp_path, endpoint):
     try:
         system.wait_for("up: memory", 60)
         system.wait_for("up: perception", 60)
-        teacher = CilProcess("attach", "agents.teacher.agent:TeacherAgent", "--connect", endpoint, "--namespace",
+        teacher = CilProcess("attach", "cil.agents.teacher.agent:TeacherAgent", "--connect", endpoint, "--namespace",
                              "small", "--name", "teacher2", "--param", "per_action=2", "--param", "id_prefix=t2-",
                              "--param", "protocol=train_all", "--param", "announce_episodes=false",
                              "--param", f"actions={json.dumps(ACTIONS)}")

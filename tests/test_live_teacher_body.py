@@ -7,16 +7,16 @@ import asyncio
 import numpy as np
 import pytest
 
-from agents.body.agent import BodyAgent
-from agents.teacher.agent import TeacherAgent
-from agents.teacher.schedule import build_schedule, dataset_labels
-from behaviours.gestures import draw_variation
-from runtime.agent import Agent
-from runtime.schemas import DemoMark, Delivery, EvalLabel, JointState, JointTrajectoryCommand, Keys
-from runtime.wire import NDArray
-from sim.nao import NaoSim
-from sim.nao_model import PERCEIVED_JOINTS
-from sim.recording import demo_rng, record_demonstration
+from cil.agents.body.agent import BodyAgent
+from cil.agents.teacher.agent import TeacherAgent
+from cil.agents.teacher.schedule import build_schedule, dataset_labels
+from cil.behaviours.gestures import draw_variation
+from cil.runtime.agent import Agent
+from cil.runtime.schemas import DemoMark, Delivery, EvalLabel, JointState, JointTrajectoryCommand, Keys
+from cil.runtime.wire import NDArray
+from cil.sim.nao import NaoSim
+from cil.sim.nao_model import PERCEIVED_JOINTS
+from cil.sim.recording import demo_rng, record_demonstration
 from tests.conftest import eventually
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]

@@ -11,18 +11,17 @@ import socket
 import sys
 
 import pytest
-import zenoh
 
-from agents.memory import ConceptMemory
-from agents.memory.agent import MemoryAgent
-from agents.memory.snapshots import SnapshotStore
-from behaviours.protocol import fold_plan
-from experiment.synthetic import synthetic_dataset
-from runtime.agent import open_session
-from runtime.bus import Bus
-from runtime.config import ZenohSettings
-from runtime.schemas import ExportRequest, Keys, RecognizeRequest
-from runtime.wire import NDArray
+from cil.agents.memory import ConceptMemory
+from cil.agents.memory.agent import MemoryAgent
+from cil.agents.memory.snapshots import SnapshotStore
+from cil.behaviours.protocol import fold_plan
+from cil.experiment.synthetic import synthetic_dataset
+from cil.runtime.agent import open_session
+from cil.runtime.bus import Bus
+from cil.runtime.config import ZenohSettings
+from cil.runtime.schemas import ExportRequest, Keys, RecognizeRequest
+from cil.runtime.wire import NDArray
 from tests.support.processes import CilProcess, child_env
 
 pytestmark = [pytest.mark.integration]
@@ -60,7 +59,7 @@ async def start_memory(agents, namespace: str, settings: ZenohSettings, memory: 
 
 async def cil_transfer(*args: str) -> tuple[int, str]:
     """`cil transfer` as a child process, awaited without blocking the agents on this loop."""
-    proc = await asyncio.create_subprocess_exec(sys.executable, "-m", "runtime.cli", "transfer", *args,
+    proc = await asyncio.create_subprocess_exec(sys.executable, "-m", "cil.runtime.cli", "transfer", *args,
                                                 env=child_env(), stdout=asyncio.subprocess.PIPE,
                                                 stderr=asyncio.subprocess.STDOUT)
     out, _ = await asyncio.wait_for(proc.communicate(), 90)

@@ -11,15 +11,15 @@ import time
 
 import pytest
 
-from agents.memory.agent import MemoryAgent
-from experiment.run import run_fold
-from agents.memory.params import MemoryParams
-from behaviours.protocol import fold_plan
-from runtime.agent import Agent
-from runtime.schemas import (DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, Keys, MemoryState,
+from cil.agents.memory.agent import MemoryAgent
+from cil.experiment.run import run_fold
+from cil.agents.memory.params import MemoryParams
+from cil.behaviours.protocol import fold_plan
+from cil.runtime.agent import Agent
+from cil.runtime.schemas import (DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, Keys, MemoryState,
                              RecognitionScore, RecognizeRequest)
-from runtime.wire import NDArray
-from sim.recording import record_dataset
+from cil.runtime.wire import NDArray
+from cil.sim.recording import record_dataset
 from tests.conftest import eventually
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiment.run import run_experiment
-from experiment.summary import convergence_index
-from behaviours.protocol import stratified_folds
-from experiment.synthetic import synthetic_dataset
+from cil.experiment.run import run_experiment
+from cil.experiment.summary import convergence_index
+from cil.behaviours.protocol import stratified_folds
+from cil.experiment.synthetic import synthetic_dataset
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

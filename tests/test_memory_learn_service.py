@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 import zenoh
 
-from agents.memory.agent import MemoryAgent
-from experiment.synthetic import gesture
-from runtime.schemas import Empty, ErrorReport, Keys, RecognitionScore
+from cil.agents.memory.agent import MemoryAgent
+from cil.experiment.synthetic import gesture
+from cil.runtime.schemas import Empty, ErrorReport, Keys, RecognitionScore
 from tests.support.agents import Observer
 from tests.support.processes import REPO, child_env
 

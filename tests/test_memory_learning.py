@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.memory import ConceptMemory, MemoryParams
-from experiment.synthetic import gesture, synthetic_dataset
-from behaviours.concepts import ConceptTable
+from cil.agents.memory import ConceptMemory, MemoryParams
+from cil.experiment.synthetic import gesture, synthetic_dataset
+from cil.behaviours.concepts import ConceptTable
 
 #: One cluster for everything: the cut-off mu + 10 sigma is above every distance.
 ONE_CLUSTER = MemoryParams(k_cutoff=-10.0)
@@ -228,7 +228,7 @@ def test_order_invariance_on_table_one() -> None:
 
 
 def test_redundant_prototypes_merge_but_distinct_motions_stay_apart() -> None:
-    from agents.memory.memory import _merge_redundant
+    from cil.agents.memory.memory import _merge_redundant
 
     memory = ConceptMemory(seed=0)
     build = memory._new_element

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from agents.memory.ledger import Ledger
-from agents.memory.memory import ConceptMemory
-from agents.memory.snapshots import SnapshotStore
+from cil.agents.memory.ledger import Ledger
+from cil.agents.memory.memory import ConceptMemory
+from cil.agents.memory.snapshots import SnapshotStore
 
 
 def score(demo_id: str, value: int) -> bytes:

@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import pytest
 
-from agents.memory.agent import MemoryAgent
-from agents.memory.params import MemoryParams
-from behaviours.protocol import fold_plan
-from experiment.run import run_fold
-from runtime.schemas import DemonstrationEvent, EpisodeMark, Keys
-from runtime.wire import NDArray
-from sim.recording import record_dataset
+from cil.agents.memory.agent import MemoryAgent
+from cil.agents.memory.params import MemoryParams
+from cil.behaviours.protocol import fold_plan
+from cil.experiment.run import run_fold
+from cil.runtime.schemas import DemonstrationEvent, EpisodeMark, Keys
+from cil.runtime.wire import NDArray
+from cil.sim.recording import record_dataset
 from tests.conftest import eventually
 from tests.test_memory_agent import Feeder
 

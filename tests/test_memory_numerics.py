@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from hmmlearn.hmm import GaussianHMM
 
-from agents.memory._cluster import complete_link_clusters, cutoff, qualifies
-from agents.memory._distance import pseudo_distances, symmetric
-from agents.memory._forward import ModelBank
-from agents.memory._model import GaussianHmm
-from agents.memory._train import fit_hmm
-from agents.memory.mds import classical_mds
-from agents.memory.params import MemoryParams
-from experiment.synthetic import KEYFRAMES, gesture
+from cil.agents.memory._cluster import complete_link_clusters, cutoff, qualifies
+from cil.agents.memory._distance import pseudo_distances, symmetric
+from cil.agents.memory._forward import ModelBank
+from cil.agents.memory._model import GaussianHmm
+from cil.agents.memory._train import fit_hmm
+from cil.agents.memory.mds import classical_mds
+from cil.agents.memory.params import MemoryParams
+from cil.experiment.synthetic import KEYFRAMES, gesture
 
 
 def _hmmlearn_score(model: GaussianHmm, x: np.ndarray) -> float:
@@ -135,7 +135,7 @@ def test_classical_mds_keeps_only_positive_eigenvalues() -> None:
 _TWO_LANES = """
 import threading
 from threadpoolctl import ThreadpoolController
-from agents.memory._blas import single_blas_thread
+from cil.agents.memory._blas import single_blas_thread
 
 def blas_threads():
     return {lib.num_threads for lib in ThreadpoolController().select(user_api="blas").lib_controllers}

@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 from pydantic import ValidationError
 
-from agents.memory.agent import MemoryAgentParams
-from agents.memory.params import PAPER_MAX_MEMBERS, PRESETS, MemoryParams, preset_params
-from runtime.config import ConfigError, load_config, validate_agent_params
+from cil.agents.memory.agent import MemoryAgentParams
+from cil.agents.memory.params import PAPER_MAX_MEMBERS, PRESETS, MemoryParams, preset_params
+from cil.runtime.config import ConfigError, load_config, validate_agent_params
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -58,8 +58,8 @@ def test_configs_run_their_presets_and_a_bad_preset_names_the_file_and_field() -
 
 @pytest.mark.slow
 def test_cil_experiment_runs_a_preset_over_several_seeds(tmp_path: Path, capsys) -> None:
-    from experiment.synthetic import synthetic_dataset
-    from runtime.cli import main
+    from cil.experiment.synthetic import synthetic_dataset
+    from cil.runtime.cli import main
 
     for seed in (0, 1):
         synthetic_dataset(per_action=2, seed=seed).save(tmp_path / f"demos-{seed}.npz")

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.memory import ConceptMemory, MemoryParams
-from experiment.synthetic import gesture
+from cil.agents.memory import ConceptMemory, MemoryParams
+from cil.experiment.synthetic import gesture
 
 
 @pytest.fixture(scope="module")

@@ -11,12 +11,12 @@ import json
 import numpy as np
 import pytest
 
-from agents.memory import ConceptMemory
-from agents.memory.transfer import MAX_DOCUMENT_BYTES, VERSION
-from behaviours.concepts import ConceptTable
-from behaviours.protocol import fold_plan
-from experiment.synthetic import synthetic_dataset
-from runtime.wire import NDArray
+from cil.agents.memory import ConceptMemory
+from cil.agents.memory.transfer import MAX_DOCUMENT_BYTES, VERSION
+from cil.behaviours.concepts import ConceptTable
+from cil.behaviours.protocol import fold_plan
+from cil.experiment.synthetic import synthetic_dataset
+from cil.runtime.wire import NDArray
 
 FIRST = {"angry", "unhappy"}
 JOINTS = ["RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll"]

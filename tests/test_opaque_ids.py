@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.teacher.schedule import build_schedule, dataset_labels
-from behaviours.concepts import default_concept_table
-from runtime.ids import ALPHABET, opaque_ids
+from cil.agents.teacher.schedule import build_schedule, dataset_labels
+from cil.behaviours.concepts import default_concept_table
+from cil.runtime.ids import ALPHABET, opaque_ids
 from tests.support.ids import assert_opaque
 
 

@@ -13,12 +13,12 @@ import signal
 
 import pytest
 
-from agents.memory.agent import MemoryAgent
-from experiment.run import run_fold
-from agents.memory.params import MemoryParams
-from behaviours.protocol import fold_plan
-from runtime.schemas import Empty, Keys, MemoryState, RecognitionScore
-from sim.recording import record_dataset
+from cil.agents.memory.agent import MemoryAgent
+from cil.experiment.run import run_fold
+from cil.agents.memory.params import MemoryParams
+from cil.behaviours.protocol import fold_plan
+from cil.runtime.schemas import Empty, Keys, MemoryState, RecognitionScore
+from cil.sim.recording import record_dataset
 from tests.conftest import eventually
 from tests.support.processes import STARTUP_S, CilProcess
 from tests.test_live_system import ACTIONS, FOLDS, PER_ACTION, small_config, subset_table

@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 import zenoh
 
-from agents.body.agent import BodyAgent
-from agents.evaluator.agent import EvaluatorAgent
-from agents.memory.agent import MemoryAgent
-from agents.perception.agent import PerceptionAgent
-from agents.responder.agent import ResponderAgent
-from agents.teacher.agent import TeacherAgent
-from runtime.agent import Agent
-from runtime.schemas import AgentInfo, Empty, ErrorReport, Keys
-from runtime.wire import Image, NDArray
+from cil.agents.body.agent import BodyAgent
+from cil.agents.evaluator.agent import EvaluatorAgent
+from cil.agents.memory.agent import MemoryAgent
+from cil.agents.perception.agent import PerceptionAgent
+from cil.agents.responder.agent import ResponderAgent
+from cil.agents.teacher.agent import TeacherAgent
+from cil.runtime.agent import Agent
+from cil.runtime.schemas import AgentInfo, Empty, ErrorReport, Keys
+from cil.runtime.wire import Image, NDArray
 from tests.conftest import eventually
 
 pytestmark = [pytest.mark.reliability, pytest.mark.integration, pytest.mark.slow]

@@ -13,14 +13,14 @@ import time
 import numpy as np
 import pytest
 
-from behaviours.concepts import default_concept_table
-from runtime.agent import open_session
-from runtime.bus import Bus
-from runtime.config import ZenohSettings, credentials_extra
-from runtime.interface import Interface
-from runtime.schemas import (DemoMark, Empty, EvalLabel, JointState, Keys, RecognitionScore, RecognizeReply,
+from cil.behaviours.concepts import default_concept_table
+from cil.runtime.agent import open_session
+from cil.runtime.bus import Bus
+from cil.runtime.config import ZenohSettings, credentials_extra
+from cil.runtime.interface import Interface
+from cil.runtime.schemas import (DemoMark, Empty, EvalLabel, JointState, Keys, RecognitionScore, RecognizeReply,
                              RecognizeRequest)
-from runtime.wire import NDArray
+from cil.runtime.wire import NDArray
 from tests.conftest import eventually
 from tests.support.agents import Observer
 from tests.support.intruder import FORGED_EFFECT, Intruder
@@ -38,7 +38,7 @@ SECURITY = """
 [security]
 enabled = true
 credentials = "credentials.txt"
-attach = { teacher2 = "agents.teacher.agent:TeacherAgent", observer = "tests.support.agents:Observer" }
+attach = { teacher2 = "cil.agents.teacher.agent:TeacherAgent", observer = "tests.support.agents:Observer" }
 """
 
 
@@ -156,7 +156,7 @@ async def test_attached_identity_has_its_class_permissions_and_no_more(tmp_path,
         observer.subscribe(Keys.SCORES, on_score)
 
         # no credentials: the router does not even let it connect
-        anonymous = CilProcess("attach", "agents.teacher.agent:TeacherAgent", "--connect", endpoint, "--mode", "client",
+        anonymous = CilProcess("attach", "cil.agents.teacher.agent:TeacherAgent", "--connect", endpoint, "--mode", "client",
                                "--namespace", "small", "--param", "wait_for_agents=[]")
         assert await asyncio.to_thread(anonymous.wait, 60) != 0
         assert "Unable to connect" in anonymous.output
@@ -190,7 +190,7 @@ async def test_attached_identity_has_its_class_permissions_and_no_more(tmp_path,
         impostor = None
 
         # and as the agent it attaches as, it teaches: through the same router, learned
-        teacher = CilProcess("attach", "agents.teacher.agent:TeacherAgent", "--connect", endpoint, "--mode", "client",
+        teacher = CilProcess("attach", "cil.agents.teacher.agent:TeacherAgent", "--connect", endpoint, "--mode", "client",
                              "--namespace", "small", "--name", "teacher2", "--user", "teacher2",
                              "--param", "per_action=1", "--param", "protocol=train_all",
                              "--param", "announce_episodes=false", "--param", f"actions={json.dumps(ACTIONS)}",

@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 import zenoh
 
-from experiment.synthetic import gesture
-from runtime.agent import open_session
-from runtime.bus import Bus
-from runtime.config import ZenohSettings, credentials_extra, tls_extra
-from runtime.interface import Interface
-from runtime.schemas import DemonstrationEvent, Empty, Keys
-from runtime.wire import NDArray
-from sim.nao_model import PERCEIVED_JOINTS
+from cil.experiment.synthetic import gesture
+from cil.runtime.agent import open_session
+from cil.runtime.bus import Bus
+from cil.runtime.config import ZenohSettings, credentials_extra, tls_extra
+from cil.runtime.interface import Interface
+from cil.runtime.schemas import DemonstrationEvent, Empty, Keys
+from cil.runtime.wire import NDArray
+from cil.sim.nao_model import PERCEIVED_JOINTS
 from tests.conftest import free_port
 from tests.support.agents import Observer
 from tests.support.certs import Authority
@@ -48,7 +48,7 @@ tls = {{ ca = "pki/cil-test-ca.pem", cert = "pki/router.pem", key = "pki/router.
 
 [[agents]]
 name = "memory"
-class = "agents.memory.agent:MemoryAgent"
+class = "cil.agents.memory.agent:MemoryAgent"
 params = {{ regenerate = false }}
 user = "memory"
 tls = {{ ca = "pki/cil-test-ca.pem", cert = "pki/memory.pem", key = "pki/memory.key" }}
@@ -125,7 +125,7 @@ async def test_tls_refuses_every_unauthorised_client_and_an_authorised_one_teach
         status = CilProcess("status", "--connect", endpoint, "--namespace", "tls", "--mode", "client",
                             "--user", "ops", *tls_flags, env={"CIL_PASSWORD": USERS["ops"]})
         assert await asyncio.to_thread(status.wait, 60) == 0, status.output
-        assert "memory" in status.output and "agents.memory.agent:MemoryAgent" in status.output
+        assert "memory" in status.output and "cil.agents.memory.agent:MemoryAgent" in status.output
     finally:
         if bus is not None:
             await bus.close()

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from experiment.perception import action_accuracy, held_out_demos, recognition_ms
-from agents.responder.action_recognizer import DEFAULT_ACTION_PARAMS, ActionRecogniser
-from sim.kinematics import hand_positions
-from behaviours.gestures import ACTIONS, nominal_variation
-from sim.nao import NaoSim
-from sim.nao_model import PERCEIVED_JOINTS
-from sim.recording import record_demonstration
+from cil.experiment.perception import action_accuracy, held_out_demos, recognition_ms
+from cil.agents.responder.action_recognizer import DEFAULT_ACTION_PARAMS, ActionRecogniser
+from cil.sim.kinematics import hand_positions
+from cil.behaviours.gestures import ACTIONS, nominal_variation
+from cil.sim.nao import NaoSim
+from cil.sim.nao_model import PERCEIVED_JOINTS
+from cil.sim.recording import record_demonstration
 
 HELD_OUT_SEED = 5
 assert HELD_OUT_SEED != DEFAULT_ACTION_PARAMS.seed

@@ -6,8 +6,8 @@ from collections import Counter
 
 import pytest
 
-from agents.responder.reactions import ReactionErrors, Reactor, all_reactions, reaction_for
-from behaviours.concepts import default_concept_table
+from cil.agents.responder.reactions import ReactionErrors, Reactor, all_reactions, reaction_for
+from cil.behaviours.concepts import default_concept_table
 
 TABLE_I = {
     "strike_right": ("face", "angry"),
@@ -64,7 +64,7 @@ def test_rates_out_of_range_are_refused() -> None:
 
 
 def test_reaction_delay_is_a_validated_range() -> None:
-    from agents.responder.agent import ResponderAgent
+    from cil.agents.responder.agent import ResponderAgent
 
     assert ResponderAgent.Params().delay_s == (0.3, 1.2)  # a human's reaction time by default
     assert ResponderAgent.Params(delay_s=(0, 0)).delay_s == (0, 0)  # at once, for speed

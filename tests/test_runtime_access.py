@@ -8,12 +8,12 @@ from pathlib import Path
 
 import pytest
 
-from agents.memory.agent import MemoryAgent
-from agents.teacher.agent import TeacherAgent
-from runtime.access import Grant, access_control
-from runtime.config import ConfigError, load_config
-from runtime.interface import Interface, agent_classes
-from runtime.schemas import Keys
+from cil.agents.memory.agent import MemoryAgent
+from cil.agents.teacher.agent import TeacherAgent
+from cil.runtime.access import Grant, access_control
+from cil.runtime.config import ConfigError, load_config
+from cil.runtime.interface import Interface, agent_classes
+from cil.runtime.schemas import Keys
 
 
 def allowed(acl: dict, user: str, flow: str, message: str) -> set[str]:
@@ -73,9 +73,9 @@ user = "echo"
 
 @pytest.mark.parametrize("extra, match", [
     ('publishers = { "x" = ["echo"] }', "security.publishers is gone.*security.attach"),
-    ('attach = { ghost = "agents.teacher.agent:TeacherAgent" }', "security.attach.ghost: no such user"),
-    ('attach = { echo = "runtime.config:ZenohSettings" }', "is not an agent class"),
-    ('attach = { echo = "agents.teacher.agent:Nope" }', "security.attach.echo: .*no class 'Nope'"),
+    ('attach = { ghost = "cil.agents.teacher.agent:TeacherAgent" }', "security.attach.ghost: no such user"),
+    ('attach = { echo = "cil.runtime.config:ZenohSettings" }', "is not an agent class"),
+    ('attach = { echo = "cil.agents.teacher.agent:Nope" }', "security.attach.echo: .*no class 'Nope'"),
     ('readers = ["ghost"]', "security.readers: 'ghost' is not in"),
     ('tls = { ca = "ca.pem" }', "security.tls needs cert and key"),
     ('tls = { ca = "ca.pem", cert = "c.pem" }', "tls needs both cert and key"),

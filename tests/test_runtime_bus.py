@@ -8,12 +8,12 @@ import threading
 import numpy as np
 import pytest
 
-from runtime.agent import Agent
-from runtime.bridge import Bridge
-from runtime.bus import RequestError
-from runtime.interface import UndeclaredKeyError
-from runtime.schemas import Delivery, Empty, ErrorReport, Keys
-from runtime.wire import Image, NDArray
+from cil.runtime.agent import Agent
+from cil.runtime.bridge import Bridge
+from cil.runtime.bus import RequestError
+from cil.runtime.interface import UndeclaredKeyError
+from cil.runtime.schemas import Delivery, Empty, ErrorReport, Keys
+from cil.runtime.wire import Image, NDArray
 from tests.conftest import eventually
 from tests.support.agents import ECHO, PING, PONG, EchoAgent, Ping, Sender
 

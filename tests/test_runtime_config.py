@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from runtime.cli import parse_params
-from runtime.config import ConfigError, load_config
+from cil.runtime.cli import parse_params
+from cil.runtime.config import ConfigError, load_config
 from tests.support.processes import run_cil
 
 GOOD = """

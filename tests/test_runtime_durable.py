@@ -18,11 +18,11 @@ import pytest
 import zenoh
 import zenoh.ext
 
-from runtime.agent import open_session
-from runtime.bus import declare_topic_publisher
-from runtime.config import ZenohSettings
-from runtime.durable import DurableSubscriber, Sequencer, Step, source_of, source_selector
-from runtime.schemas import Keys
+from cil.runtime.agent import open_session
+from cil.runtime.bus import declare_topic_publisher
+from cil.runtime.config import ZenohSettings
+from cil.runtime.durable import DurableSubscriber, Sequencer, Step, source_of, source_selector
+from cil.runtime.schemas import Keys
 
 pytestmark = pytest.mark.integration
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import gc
 import sys
 
-from runtime import interpreter
+from cil.runtime import interpreter
 
 
 def test_the_heap_is_frozen_while_any_agent_serves_and_collected_after():

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from runtime.agent import open_session
-from runtime.bus import Bus
-from runtime.config import ZenohSettings
+from cil.runtime.agent import open_session
+from cil.runtime.bus import Bus
+from cil.runtime.config import ZenohSettings
 from tests.conftest import eventually, free_port
 from tests.support.agents import ECHO, PING, PONG, Ping
 from tests.support.processes import CilProcess, pid_alive, run_cil

@@ -7,12 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from runtime import loopcheck
+from cil.runtime import loopcheck
 from tests.support.processes import REPO, child_env
 
 LOOP = """
 import asyncio, time
-from runtime import loopcheck
+from cil.runtime import loopcheck
 
 async def main():
     assert loopcheck.enable_from_env()

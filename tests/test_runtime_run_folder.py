@@ -7,8 +7,8 @@ import os
 
 import pytest
 
-from runtime.config import ConfigError
-from runtime.run_folder import STATE, RunFolder
+from cil.runtime.config import ConfigError
+from cil.runtime.run_folder import STATE, RunFolder
 
 
 def test_a_folder_in_use_is_refused_with_who_uses_it(tmp_path):

@@ -14,7 +14,7 @@ import time
 import pytest
 import zenoh
 
-from runtime.schemas import Keys
+from cil.runtime.schemas import Keys
 from tests.support.agents import PING, PONG, EchoAgent, Ping
 from tests.support.processes import REPO, child_env
 

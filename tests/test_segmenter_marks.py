@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from signals.segmenter import DemoSegmenter, SegmenterParams
-from behaviours.gestures import draw_variation
-from sim.nao import NaoSim
-from sim.recording import demo_rng, record_demonstration
+from cil.signals.segmenter import DemoSegmenter, SegmenterParams
+from cil.behaviours.gestures import draw_variation
+from cil.sim.nao import NaoSim
+from cil.sim.recording import demo_rng, record_demonstration
 
 RATE_HZ = 50.0
 

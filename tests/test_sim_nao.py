@@ -6,8 +6,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from sim.nao import NaoSim
-from sim.nao_model import PERCEIVED_JOINTS
+from cil.sim.nao import NaoSim
+from cil.sim.nao_model import PERCEIVED_JOINTS
 
 
 @pytest.fixture

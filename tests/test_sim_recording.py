@@ -6,11 +6,11 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from behaviours.concepts import default_concept_table
-from behaviours.gestures import ACTIONS, draw_variation, nominal_variation, sample_count
-from sim.nao import NaoSim
-from sim.nao_model import PERCEIVED_JOINTS
-from sim.recording import (
+from cil.behaviours.concepts import default_concept_table
+from cil.behaviours.gestures import ACTIONS, draw_variation, nominal_variation, sample_count
+from cil.sim.nao import NaoSim
+from cil.sim.nao_model import PERCEIVED_JOINTS
+from cil.sim.recording import (
     demo_rng,
     guidance_path,
     record_dataset,

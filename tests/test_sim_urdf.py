@@ -7,9 +7,9 @@ import xml.etree.ElementTree as ET
 import pybullet as p
 import pytest
 
-from sim.nao import NaoSim
-from sim.nao_model import HEAD_JOINTS, LEFT_ARM_JOINTS, RIGHT_ARM_JOINTS
-from sim.urdf import URDF_PATH, build_urdf
+from cil.sim.nao import NaoSim
+from cil.sim.nao_model import HEAD_JOINTS, LEFT_ARM_JOINTS, RIGHT_ARM_JOINTS
+from cil.sim.urdf import URDF_PATH, build_urdf
 
 #: Limits of the right arm from the NAO documentation (team notes), rad.
 DOCUMENTED_LIMITS = {

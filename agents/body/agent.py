@@ -24,14 +24,14 @@ from collections.abc import Iterator
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from agents.body import viz
-from runtime.agent import Agent
-from runtime.schemas import (CameraFrame, CameraRequest, HandPathCommand, JointState, JointTrajectoryCommand, Keys,
+from cil.agents.body import viz
+from cil.runtime.agent import Agent
+from cil.runtime.schemas import (CameraFrame, CameraRequest, HandPathCommand, JointState, JointTrajectoryCommand, Keys,
                              MotionStatus, TactileEvent, TouchRequest)
-from runtime.wire import Image
-from sim.nao import NaoSim, SimConfig
-from sim.nao_model import PERCEIVED_JOINTS
-from sim.recording import commanded_samples, guided_samples, resample_path, steps_per_sample
+from cil.runtime.wire import Image
+from cil.sim.nao import NaoSim, SimConfig
+from cil.sim.nao_model import PERCEIVED_JOINTS
+from cil.sim.recording import commanded_samples, guided_samples, resample_path, steps_per_sample
 
 
 class BodyParams(BaseModel):

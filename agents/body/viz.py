@@ -12,7 +12,7 @@ import numpy as np
 import rerun as rr
 import rerun.urdf as rru
 
-from sim.urdf import URDF_PATH
+from cil.sim.urdf import URDF_PATH
 
 TIMELINE = "sim_time"
 MODEL_PREFIX = "body"  # the URDF's robot name follows: body/nao/...

@@ -16,12 +16,12 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from experiment.folds import fold_result
-from experiment.summary import summarise
-from behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
-from runtime.agent import Agent
-from runtime.console import say
-from runtime.schemas import EpisodeReport, EvalLabel, Keys, RecognitionScore
+from cil.experiment.folds import fold_result
+from cil.experiment.summary import summarise
+from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
+from cil.runtime.agent import Agent
+from cil.runtime.console import say
+from cil.runtime.schemas import EpisodeReport, EvalLabel, Keys, RecognitionScore
 
 
 class EvaluatorParams(BaseModel):

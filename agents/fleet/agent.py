@@ -20,11 +20,11 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
-from experiment.fleet import robot_summary, write_fleet
-from experiment.folds import fold_result
-from runtime.agent import Agent
-from runtime.schemas import (NAMESPACE_PATTERN, EpisodeReport, EvalLabel, ImportRequest, Keys, RecognitionScore,
+from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
+from cil.experiment.fleet import robot_summary, write_fleet
+from cil.experiment.folds import fold_result
+from cil.runtime.agent import Agent
+from cil.runtime.schemas import (NAMESPACE_PATTERN, EpisodeReport, EvalLabel, ImportRequest, Keys, RecognitionScore,
                              ResumeRequest, TeachingProgress)
 
 

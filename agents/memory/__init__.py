@@ -4,9 +4,9 @@ Pure and synchronous: no Zenoh, no Rerun. The runtime agent wraps :class:`Concep
 ``experiment.run`` runs the paper's offline 5-fold evaluation on it.
 """
 
-from agents.memory.memory import ConceptMemory
-from agents.memory.params import MemoryParams
-from agents.memory.results import (
+from cil.agents.memory.memory import ConceptMemory
+from cil.agents.memory.params import MemoryParams
+from cil.agents.memory.results import (
     ClusterOutcome,
     ConsolidationResult,
     ImportResult,

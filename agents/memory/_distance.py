@@ -11,8 +11,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from agents.memory._forward import ModelBank
-from agents.memory._model import GaussianHmm
+from cil.agents.memory._forward import ModelBank
+from cil.agents.memory._model import GaussianHmm
 
 
 def pseudo_distances(

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.memory._model import GaussianHmm
+from cil.agents.memory._model import GaussianHmm
 
 @dataclass(frozen=True, eq=False)
 class ModelBank:

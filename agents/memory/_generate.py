@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from agents.memory._model import GaussianHmm
+from cil.agents.memory._model import GaussianHmm
 
 
 def _state_walk(model: GaussianHmm) -> list[int]:

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.memory._model import GaussianHmm
-from agents.memory.params import MemoryParams
+from cil.agents.memory._model import GaussianHmm
+from cil.agents.memory.params import MemoryParams
 
 
 @dataclass(frozen=True, eq=False)

@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 from pydantic import ValidationError
 
-from agents.memory._input import as_sequence
-from agents.memory._model import GaussianHmm
-from agents.memory._state import Element, MemoryState
-from agents.memory.params import MemoryParams
+from cil.agents.memory._input import as_sequence
+from cil.agents.memory._model import GaussianHmm
+from cil.agents.memory._state import Element, MemoryState
+from cil.agents.memory.params import MemoryParams
 
 FORMAT = "concept-memory"
 VERSION = 1

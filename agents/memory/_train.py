@@ -15,8 +15,8 @@ from collections.abc import Sequence
 import numpy as np
 from hmmlearn.hmm import GaussianHMM
 
-from agents.memory._model import GaussianHmm
-from agents.memory.params import MemoryParams
+from cil.agents.memory._model import GaussianHmm
+from cil.agents.memory.params import MemoryParams
 
 #: hmmlearn's scaled forward-backward is about 3x faster than its log-space one but raises
 #: ValueError when a frame underflows in every state; the log-space pass then takes over.

@@ -36,21 +36,21 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from agents.memory import viz
-from agents.memory._input import as_sequence
-from agents.memory.ledger import Ledger
-from agents.memory.memory import ConceptMemory
-from agents.memory.params import PRESETS, MemoryParams
-from agents.memory.results import ConsolidationResult
-from agents.memory.snapshots import SnapshotStore
-from runtime.agent import Agent
-from runtime.bus import RequestError
-from runtime.ids import opaque_ids
-from runtime.schemas import (ConceptState, DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, ExportReply,
+from cil.agents.memory import viz
+from cil.agents.memory._input import as_sequence
+from cil.agents.memory.ledger import Ledger
+from cil.agents.memory.memory import ConceptMemory
+from cil.agents.memory.params import PRESETS, MemoryParams
+from cil.agents.memory.results import ConsolidationResult
+from cil.agents.memory.snapshots import SnapshotStore
+from cil.runtime.agent import Agent
+from cil.runtime.bus import RequestError
+from cil.runtime.ids import opaque_ids
+from cil.runtime.schemas import (ConceptState, DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, ExportReply,
                              ExportRequest, GenerateReply, GenerateRequest, ImportReply, ImportRequest,
                              JointTrajectoryCommand, Keys, MemoryState, RecognitionScore, RecognizeReply,
                              RecognizeRequest, RegenerationResult, SnapshotReply)
-from runtime.wire import NDArray
+from cil.runtime.wire import NDArray
 
 _COMMAND_ID_STREAM = 15  # seeds the regeneration command ids apart from the memory's own draws
 

@@ -20,17 +20,17 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.memory import _storage, transfer
-from agents.memory._blas import single_blas_thread
-from agents.memory._cluster import complete_link_clusters, cutoff, qualifies
-from agents.memory._distance import pseudo_distances, symmetric
-from agents.memory._forward import ModelBank
-from agents.memory._generate import generate_motion
-from agents.memory._input import as_effect, as_sequence
-from agents.memory._state import Element, MemoryState
-from agents.memory._train import fit_hmm
-from agents.memory.params import MemoryParams
-from agents.memory.results import (
+from cil.agents.memory import _storage, transfer
+from cil.agents.memory._blas import single_blas_thread
+from cil.agents.memory._cluster import complete_link_clusters, cutoff, qualifies
+from cil.agents.memory._distance import pseudo_distances, symmetric
+from cil.agents.memory._forward import ModelBank
+from cil.agents.memory._generate import generate_motion
+from cil.agents.memory._input import as_effect, as_sequence
+from cil.agents.memory._state import Element, MemoryState
+from cil.agents.memory._train import fit_hmm
+from cil.agents.memory.params import MemoryParams
+from cil.agents.memory.results import (
     ClusterOutcome,
     ConsolidationResult,
     ImportResult,

@@ -15,7 +15,7 @@ import os
 import shutil
 from pathlib import Path
 
-from agents.memory.memory import ConceptMemory
+from cil.agents.memory.memory import ConceptMemory
 
 CURRENT = "CURRENT"
 

@@ -54,10 +54,10 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import ValidationError
 
-from agents.memory._input import as_effect, as_sequence
-from agents.memory._model import GaussianHmm
-from agents.memory._state import Element, MemoryState
-from runtime.wire import NDArray
+from cil.agents.memory._input import as_effect, as_sequence
+from cil.agents.memory._model import GaussianHmm
+from cil.agents.memory._state import Element, MemoryState
+from cil.runtime.wire import NDArray
 
 FORMAT = "cil-concepts"
 VERSION = 1

@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from agents.memory.mds import classical_mds
-from sim.kinematics import hand_positions
-from runtime.schemas import MemoryState, RecognitionScore
+from cil.agents.memory.mds import classical_mds
+from cil.sim.kinematics import hand_positions
+from cil.runtime.schemas import MemoryState, RecognitionScore
 
 TIMELINE = "demonstration"
 _PALETTE = np.array([[230, 75, 60], [70, 130, 230], [240, 190, 40], [220, 90, 200], [80, 190, 110],

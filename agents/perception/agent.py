@@ -15,14 +15,14 @@ from dataclasses import dataclass, field
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from agents.perception import viz
-from agents.perception.effects import Attribution, EffectMatcher
-from agents.perception.expression import ExpressionParams, ExpressionRecogniser
-from signals.segmenter import DemoSegmenter, Segment, SegmenterParams
-from runtime.agent import Agent
-from runtime.schemas import (CameraFrame, DemoMark, DemonstrationEvent, Delivery, JointState, Keys, MotionStatus,
+from cil.agents.perception import viz
+from cil.agents.perception.effects import Attribution, EffectMatcher
+from cil.agents.perception.expression import ExpressionParams, ExpressionRecogniser
+from cil.signals.segmenter import DemoSegmenter, Segment, SegmenterParams
+from cil.runtime.agent import Agent
+from cil.runtime.schemas import (CameraFrame, DemoMark, DemonstrationEvent, Delivery, JointState, Keys, MotionStatus,
                              TactileEvent)
-from runtime.wire import NDArray
+from cil.runtime.wire import NDArray
 
 LOVE = "love"  # the effect a caress on the head means (Table I)
 

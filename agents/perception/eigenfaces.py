@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from signals.confidence import margin_confidence
+from cil.signals.confidence import margin_confidence
 
 RULES = frozenset({"nearest_neighbour", "class_mean"})
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.perception.detector import (
+from cil.agents.perception.detector import (
     DEFAULT_CROP,
     DEFAULT_DETECTOR,
     CropParams,
@@ -20,9 +20,9 @@ from agents.perception.detector import (
     crop_face,
     locate_face,
 )
-from agents.perception.eigenfaces import EigenfaceClassifier
-from sim.faces import DEFAULT_SIZE, Size, render_view
-from behaviours.concepts import EXPRESSIONS
+from cil.agents.perception.eigenfaces import EigenfaceClassifier
+from cil.sim.faces import DEFAULT_SIZE, Size, render_view
+from cil.behaviours.concepts import EXPRESSIONS
 
 
 @dataclass(frozen=True)

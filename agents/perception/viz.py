@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from agents.perception.detector import crop_face, locate_face
+from cil.agents.perception.detector import crop_face, locate_face
 
 TIMELINE = "sim_time"
 

@@ -14,12 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from signals.confidence import margin_confidence
-from sim.kinematics import hand_positions
-from signals.dtw import dtw_distances
-from behaviours.gestures import ACTIONS, draw_variation, nominal_variation
-from sim.nao import NaoSim, SimConfig
-from sim.recording import DEFAULT_RATE_HZ, demo_rng, record_demonstration
+from cil.signals.confidence import margin_confidence
+from cil.sim.kinematics import hand_positions
+from cil.signals.dtw import dtw_distances
+from cil.behaviours.gestures import ACTIONS, draw_variation, nominal_variation
+from cil.sim.nao import NaoSim, SimConfig
+from cil.sim.recording import DEFAULT_RATE_HZ, demo_rng, record_demonstration
 
 
 @dataclass(frozen=True)

@@ -22,14 +22,14 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from signals.segmenter import DemoSegmenter, Segment, SegmenterParams
-from agents.responder.action_recognizer import ActionRecogniser, ActionRecognitionParams
-from sim.faces import render_view
-from agents.responder.reactions import ReactionErrors, Reactor
-from behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
-from runtime.agent import Agent
-from runtime.schemas import CameraFrame, Delivery, JointState, Keys, MotionStatus, Reaction, TouchRequest
-from runtime.wire import Image
+from cil.signals.segmenter import DemoSegmenter, Segment, SegmenterParams
+from cil.agents.responder.action_recognizer import ActionRecogniser, ActionRecognitionParams
+from cil.sim.faces import render_view
+from cil.agents.responder.reactions import ReactionErrors, Reactor
+from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
+from cil.runtime.agent import Agent
+from cil.runtime.schemas import CameraFrame, Delivery, JointState, Keys, MotionStatus, Reaction, TouchRequest
+from cil.runtime.wire import Image
 
 
 class ResponderParams(BaseModel):

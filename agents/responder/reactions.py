@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from behaviours.concepts import ConceptTable
+from cil.behaviours.concepts import ConceptTable
 
 #: ("face", expression) or ("caress", None).
 Reaction = tuple[str, str | None]

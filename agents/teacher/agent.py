@@ -16,16 +16,16 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from agents.teacher.schedule import Episode, Lesson, build_schedule, dataset_labels, only_training_of
-from behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
-from behaviours.dataset import DemoDataset
-from behaviours.gestures import draw_variation
-from runtime.agent import Agent
-from runtime.schemas import (DemoMark, DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, EvalLabel,
+from cil.agents.teacher.schedule import Episode, Lesson, build_schedule, dataset_labels, only_training_of
+from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
+from cil.behaviours.dataset import DemoDataset
+from cil.behaviours.gestures import draw_variation
+from cil.runtime.agent import Agent
+from cil.runtime.schemas import (DemoMark, DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, EvalLabel,
                              HandPathCommand, JointTrajectoryCommand, Keys, MotionStatus, RecognitionScore,
                              ResumeRequest, TeachingProgress)
-from runtime.wire import NDArray
-from sim.recording import demo_rng, guidance_path, start_posture
+from cil.runtime.wire import NDArray
+from cil.sim.recording import demo_rng, guidance_path, start_posture
 
 
 class TeacherParams(BaseModel):

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from behaviours.protocol import fold_plan
-from runtime.ids import opaque_ids
+from cil.behaviours.protocol import fold_plan
+from cil.runtime.ids import opaque_ids
 
 _ID_STREAM = 14  # seeds the ids apart from the split and the order drawn from the same seed
 

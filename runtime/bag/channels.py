@@ -11,7 +11,7 @@ import re
 from dataclasses import dataclass
 from functools import lru_cache
 
-from runtime.schemas import Keys, Topic
+from cil.runtime.schemas import Keys, Topic
 
 #: MCAP encodings of every channel and schema we write
 MESSAGE_ENCODING = "json"

@@ -9,11 +9,11 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from runtime.bag.mcapio import BagError
+from cil.runtime.bag.mcapio import BagError
 
 
 def register(sub: Any) -> None:
-    from runtime.cli import _add_connection_args
+    from cil.runtime.cli import _add_connection_args
 
     p = sub.add_parser("record", help="record a running system's bus traffic to an MCAP file",
                        description="Join a running system and record every key of its namespace (or --keys) "
@@ -66,10 +66,10 @@ def _guard(command):
 
 
 def run_record(args: argparse.Namespace) -> int:
-    from runtime.agent import open_session
-    from runtime.bag.recorder import Recorder, watch_run_end
-    from runtime.cli import _zenoh_settings
-    from runtime.config import RecordSettings
+    from cil.runtime.agent import open_session
+    from cil.runtime.bag.recorder import Recorder, watch_run_end
+    from cil.runtime.cli import _zenoh_settings
+    from cil.runtime.config import RecordSettings
 
     settings = RecordSettings(enabled=True, keys=args.keys, compression=args.compression)
     session = open_session(_zenoh_settings(args))
@@ -95,9 +95,9 @@ def run_record(args: argparse.Namespace) -> int:
 def run_replay(args: argparse.Namespace) -> int:
     import asyncio
 
-    from runtime.bag.replay import ReplayPlan, feed_launched, replay_session
-    from runtime.cli import _zenoh_settings
-    from runtime.config import ConfigError
+    from cil.runtime.bag.replay import ReplayPlan, feed_launched, replay_session
+    from cil.runtime.cli import _zenoh_settings
+    from cil.runtime.config import ConfigError
 
     if bool(args.connect) == bool(args.launch):
         raise ConfigError("replay needs one of --connect ENDPOINT (a running system) or --launch CONFIG")
@@ -110,11 +110,11 @@ def run_replay(args: argparse.Namespace) -> int:
         print(stats.line(), flush=True)
         return 0
 
-    from runtime.cli import _default_run_dir
-    from runtime.console import say
-    from runtime.config import load_config
-    from runtime.config_files import resolve_config
-    from runtime.launcher import launch
+    from cil.runtime.cli import _default_run_dir
+    from cil.runtime.console import say
+    from cil.runtime.config import load_config
+    from cil.runtime.config_files import resolve_config
+    from cil.runtime.launcher import launch
 
     config_path = resolve_config(args.launch)
     cfg = load_config(config_path)
@@ -127,7 +127,7 @@ def run_replay(args: argparse.Namespace) -> int:
 
 
 def run_info(args: argparse.Namespace) -> int:
-    from runtime.bag.info import bag_info, render
+    from cil.runtime.bag.info import bag_info, render
 
     print(render(bag_info(args.file)))
     return 0

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from runtime.bag.channels import METADATA_LOSS, METADATA_RUN
-from runtime.bag.mcapio import BagSummary, iter_messages, read_summary
+from cil.runtime.bag.channels import METADATA_LOSS, METADATA_RUN
+from cil.runtime.bag.mcapio import BagSummary, iter_messages, read_summary
 
 
 @dataclass

@@ -28,12 +28,12 @@ from pathlib import Path
 
 import zenoh
 
-from runtime.bag.channels import (MESSAGE_ENCODING, METADATA_LOSS, METADATA_RUN, SCHEMA_ENCODING, KeyInfo,
+from cil.runtime.bag.channels import (MESSAGE_ENCODING, METADATA_LOSS, METADATA_RUN, SCHEMA_ENCODING, KeyInfo,
                                   describe_key, durable_topics, schema_of)
-from runtime.bag.mcapio import COMPRESSION, BagWriter
-from runtime.config import RecordSettings
-from runtime.durable import DurableSubscriber
-from runtime.schemas import Keys
+from cil.runtime.bag.mcapio import COMPRESSION, BagWriter
+from cil.runtime.config import RecordSettings
+from cil.runtime.durable import DurableSubscriber
+from cil.runtime.schemas import Keys
 
 _BATCH = 4096  # samples taken from one channel before the others get their turn
 _IDLE_SLEEP_S = 0.002  # every channel empty: look again this much later

@@ -22,13 +22,13 @@ from typing import TYPE_CHECKING
 
 import zenoh
 
-from runtime.bag.channels import METADATA_RUN, describe_key
-from runtime.bag.mcapio import BagError, BagSummary, iter_messages, read_summary
-from runtime.bus import declare_topic_publisher
-from runtime.config import ZenohSettings
+from cil.runtime.bag.channels import METADATA_RUN, describe_key
+from cil.runtime.bag.mcapio import BagError, BagSummary, iter_messages, read_summary
+from cil.runtime.bus import declare_topic_publisher
+from cil.runtime.config import ZenohSettings
 
 if TYPE_CHECKING:
-    from runtime.launcher import Launcher
+    from cil.runtime.launcher import Launcher
 
 _MATCH_POLL_S = 0.02
 
@@ -172,7 +172,7 @@ class Replayer:
 async def replay_session(settings: ZenohSettings, plan: ReplayPlan, *, namespace: str | None,
                          speed: float | None) -> ReplayStats:
     """Open a session, replay on a worker thread, close; a cancellation stops the replay first."""
-    from runtime.agent import open_session
+    from cil.runtime.agent import open_session
 
     session = await asyncio.to_thread(open_session, settings)
     replayer = Replayer(session, plan, namespace=namespace, speed=speed)
@@ -190,7 +190,7 @@ async def replay_session(settings: ZenohSettings, plan: ReplayPlan, *, namespace
 async def feed_launched(launcher: "Launcher", plan: ReplayPlan, *, speed: float | None, out,
                         up_timeout_s: float = 300.0) -> None:
     """Replay into a system ``cil launch`` is starting, once every agent is up (``cil replay --launch``)."""
-    from runtime.launcher import agent_settings
+    from cil.runtime.launcher import agent_settings
 
     try:
         await asyncio.wait_for(launcher.all_up.wait(), up_timeout_s)

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from runtime.agent import Agent
-from runtime.schemas import Delivery, Keys, Message, Service, Topic
+from cil.runtime.agent import Agent
+from cil.runtime.schemas import Delivery, Keys, Message, Service, Topic
 
 
 class Ping(Message):

@@ -16,15 +16,15 @@ import numpy as np
 import zenoh
 import zenoh.ext
 
-from runtime.config import ZenohSettings, build_zenoh_config, credentials_extra
-from runtime.schemas import (AgentInfo, CameraFrame, ConceptState, DemoMark, DemonstrationEvent, EpisodeMark,
+from cil.runtime.config import ZenohSettings, build_zenoh_config, credentials_extra
+from cil.runtime.schemas import (AgentInfo, CameraFrame, ConceptState, DemoMark, DemonstrationEvent, EpisodeMark,
                              EpisodeReport, ErrorReport, EvalLabel, GenerateReply, HandPathCommand, JointState,
                              JointTrajectoryCommand, Keys, MemoryState, Message, MotionStatus, Reaction,
                              RecognitionScore, RecognizeReply, RegenerationResult, SnapshotReply, TactileEvent,
                              TouchRequest)
-from runtime.wire import Image, NDArray
-from sim.faces import render_view
-from sim.nao_model import PERCEIVED_JOINTS
+from cil.runtime.wire import Image, NDArray
+from cil.sim.faces import render_view
+from cil.sim.nao_model import PERCEIVED_JOINTS
 
 #: what the intruder answers in place of the memory: no real agent ever says it
 FORGED_EFFECT = "forged"

@@ -75,7 +75,7 @@ class CilProcess(ChildProcess):
     """`python -m runtime.cli ARGS`."""
 
     def __init__(self, *args: str, cwd: Path = REPO, env: dict[str, str] | None = None) -> None:
-        super().__init__([sys.executable, "-m", "runtime.cli", *args], cwd, env)
+        super().__init__([sys.executable, "-m", "cil.runtime.cli", *args], cwd, env)
 
 
 def pid_alive(pid: int) -> bool:
@@ -92,5 +92,5 @@ def pid_alive(pid: int) -> bool:
 
 
 def run_cil(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "runtime.cli", *args], cwd=REPO, env=child_env(),
+    return subprocess.run([sys.executable, "-m", "cil.runtime.cli", *args], cwd=REPO, env=child_env(),
                           capture_output=True, text=True, timeout=timeout)
