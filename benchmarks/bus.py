@@ -28,7 +28,8 @@ import numpy as np
 from cil.runtime.agent import open_session  # noqa: E402
 from cil.runtime.bus import Bus  # noqa: E402
 from cil.runtime.config import ZenohSettings  # noqa: E402
-from cil.runtime.schemas import CameraFrame, Delivery, JointState, Keys  # noqa: E402
+from cil.messages import CameraFrame, JointState, Keys
+from cil.runtime.schemas import Delivery
 from cil.runtime.wire import Image  # noqa: E402
 
 NAMESPACE = "bench"

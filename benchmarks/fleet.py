@@ -42,7 +42,7 @@ from cil.runtime.agent import AgentContext, open_session, serve_agent  # noqa: E
 from cil.runtime.bus import Bus  # noqa: E402
 from cil.runtime.config import ZenohSettings, parse_config  # noqa: E402
 from cil.runtime.launcher import Launcher, free_tcp_port  # noqa: E402
-from cil.runtime.schemas import DemonstrationEvent, ImportRequest, Keys, MemoryState, RecognizeRequest  # noqa: E402
+from cil.messages import DemonstrationEvent, ImportRequest, Keys, MemoryState, RecognizeRequest
 from cil.runtime.wire import NDArray  # noqa: E402
 
 JOINTS = ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")

@@ -38,8 +38,7 @@ from cil.runtime.agent import open_session  # noqa: E402
 from cil.runtime.bus import Bus  # noqa: E402
 from cil.runtime.config import ZenohSettings  # noqa: E402
 from cil.runtime.launcher import free_tcp_port  # noqa: E402
-from cil.runtime.schemas import (DemonstrationEvent, EpisodeMark, Keys, MemoryState, RecognitionScore,  # noqa: E402
-                             RecognizeRequest)
+from cil.messages import DemonstrationEvent, EpisodeMark, Keys, MemoryState, RecognitionScore, RecognizeRequest
 from cil.runtime.wire import NDArray  # noqa: E402
 
 

@@ -30,7 +30,7 @@ from cil.behaviours.concepts import default_concept_table  # noqa: E402
 from cil.runtime.agent import Agent  # noqa: E402
 from cil.runtime.config import parse_config  # noqa: E402
 from cil.runtime.launcher import launch  # noqa: E402
-from cil.runtime.schemas import DemonstrationEvent, EvalLabel, Keys  # noqa: E402
+from cil.messages import DemonstrationEvent, EvalLabel, Keys
 
 SEEN: dict[str, list] = {"events": [], "labels": []}
 

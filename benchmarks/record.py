@@ -36,7 +36,7 @@ from cil.runtime.agent import open_session  # noqa: E402
 from cil.runtime.bag.mcapio import iter_messages, read_summary  # noqa: E402
 from cil.runtime.bag.recorder import Recorder  # noqa: E402
 from cil.runtime.config import RecordSettings, ZenohSettings  # noqa: E402
-from cil.runtime.schemas import JointState, Keys  # noqa: E402
+from cil.messages import JointState, Keys
 
 NAMESPACE = "bench"
 COMPARED = ("accuracy", "wm_size", "ltm_size", "prototypes_per_concept", "scores")

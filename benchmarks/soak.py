@@ -46,7 +46,7 @@ from cil.runtime.agent import open_session  # noqa: E402
 from cil.runtime.bus import Bus  # noqa: E402
 from cil.runtime.config import ZenohSettings  # noqa: E402
 from cil.runtime.launcher import free_tcp_port  # noqa: E402
-from cil.runtime.schemas import DemonstrationEvent, JointState, Keys, MemoryState, RecognitionScore  # noqa: E402
+from cil.messages import DemonstrationEvent, JointState, Keys, MemoryState, RecognitionScore
 from cil.runtime.wire import NDArray  # noqa: E402
 
 CONFIG = """namespace = "soak"

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from cil.experiment.summary import convergence_index
 from cil.behaviours.concepts import ConceptTable
-from cil.runtime.schemas import EpisodeReport, EvalLabel, RecognitionScore
+from cil.messages import EpisodeReport, EvalLabel, RecognitionScore
 
 
 def fold_result(index: int, labels: dict[str, EvalLabel], scores: list[RecognitionScore], report: EpisodeReport,

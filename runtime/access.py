@@ -26,7 +26,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from cil.runtime.interface import Interface
-from cil.runtime.schemas import Keys, Service, Topic
+from cil.messages import Keys
+from cil.runtime.schemas import RuntimeKeys, Service, Topic
 
 INGRESS, EGRESS = "ingress", "egress"
 
@@ -89,9 +90,9 @@ def _call(rules: _Rules, key: str) -> None:
 
 
 def _liveliness(rules: _Rules, namespace: str, agent: str | None) -> None:
-    everyone = f"{namespace}/" + Keys.LIVELINESS.format(agent="*")
+    everyone = f"{namespace}/" + RuntimeKeys.LIVELINESS.format(agent="*")
     if agent is not None:
-        rules.allow(INGRESS, ("liveliness_token",), f"{namespace}/" + Keys.LIVELINESS.format(agent=agent))
+        rules.allow(INGRESS, ("liveliness_token",), f"{namespace}/" + RuntimeKeys.LIVELINESS.format(agent=agent))
     rules.allow(INGRESS, ("declare_liveliness_subscriber", "liveliness_query"), everyone)
     rules.allow(EGRESS, ("liveliness_token", "reply"), everyone)
 
@@ -135,7 +136,7 @@ def reader_rules(namespace: str) -> _Rules:
         _subscribe(rules, topic, topic.pattern(namespace))
     rules.allow(INGRESS, ("declare_subscriber",), f"{namespace}/**")  # a recorder takes the whole namespace
     rules.allow(EGRESS, ("put",), f"{namespace}/**")
-    _call(rules, _pattern(Keys.AGENT_INFO, namespace))
+    _call(rules, _pattern(RuntimeKeys.AGENT_INFO, namespace))
     _liveliness(rules, namespace, None)
     return rules
 

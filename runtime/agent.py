@@ -31,7 +31,7 @@ from cil.runtime.bus import Bus
 from cil.runtime.config import RerunSettings, ZenohSettings, build_zenoh_config
 from cil.runtime.interface import Interface
 from cil.runtime.rerun_sink import close_recording, open_recording
-from cil.runtime.schemas import AgentInfo, Empty, Keys, Service, Topic
+from cil.runtime.schemas import AgentInfo, Empty, RuntimeKeys, Service, Topic
 
 R = TypeVar("R")
 _VIEWER_LANE = "rerun"  # the thread that logs to Rerun (Agent.observe)
@@ -180,9 +180,9 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
         async def answer_info(_: Empty) -> AgentInfo:
             return agent.info()
 
-        bus.serve(Keys.AGENT_INFO, answer_info, agent=context.name)
+        bus.serve(RuntimeKeys.AGENT_INFO, answer_info, agent=context.name)
         await agent.setup()
-        bus.declare(session.liveliness().declare_token(f"{context.namespace}/" + Keys.LIVELINESS.format(
+        bus.declare(session.liveliness().declare_token(f"{context.namespace}/" + RuntimeKeys.LIVELINESS.format(
             agent=context.name)))
         log.info("up")
         interpreter.agent_up()

@@ -23,7 +23,7 @@ from pydantic import ValidationError
 from cil.runtime.bridge import Bridge
 from cil.runtime.durable import DurableSubscriber
 from cil.runtime.interface import Interface, Role
-from cil.runtime.schemas import Delivery, ErrorReport, Keys, Message, Service, Topic
+from cil.runtime.schemas import Delivery, ErrorReport, Message, RuntimeKeys, Service, Topic
 from cil.runtime.writer import Writer
 
 M = TypeVar("M", bound=Message)
@@ -238,7 +238,7 @@ class Bus:
     # ------------------------------------------------------------------ presence
     def watch_agents(self, handler: Callable[[str, bool], Awaitable[None]]) -> None:
         """Call ``handler(name, alive)`` when an agent's liveliness token appears or goes."""
-        prefix = f"{self.namespace}/" + Keys.LIVELINESS.format(agent="")
+        prefix = f"{self.namespace}/" + RuntimeKeys.LIVELINESS.format(agent="")
         bridge: Bridge[zenoh.Sample] = Bridge(self._loop, Delivery.LOSSLESS, 1024)
 
         async def deliver(sample: zenoh.Sample) -> None:
@@ -249,7 +249,7 @@ class Bus:
 
     async def live_agents(self, timeout: float = 2.0) -> list[str]:
         """Names of the agents whose liveliness tokens are present now."""
-        prefix = f"{self.namespace}/" + Keys.LIVELINESS.format(agent="")
+        prefix = f"{self.namespace}/" + RuntimeKeys.LIVELINESS.format(agent="")
         replies = await self._gather_replies(
             lambda callback: self.session.liveliness().get(prefix + "*", callback, timeout=timeout), timeout)
         return sorted(str(r.ok.key_expr).removeprefix(prefix) for r in replies if r.ok is not None)
@@ -260,7 +260,7 @@ class Bus:
         self.log.warning("refused payload on %s: %s", key, error)
         report = ErrorReport(agent=self.agent, key=key, error=error, excerpt=_excerpt(payload))
         if not self._closed:
-            self.publish(Keys.ERRORS, report, agent=self.agent)
+            self.publish(RuntimeKeys.ERRORS, report, agent=self.agent)
         return report
 
     def declare(self, entity: Any) -> Any:

@@ -266,7 +266,7 @@ def cmd_status(args: argparse.Namespace) -> int:
 
     from cil.runtime.agent import open_session
     from cil.runtime.bus import Bus
-    from cil.runtime.schemas import AgentInfo, Empty, Keys
+    from cil.runtime.schemas import AgentInfo, Empty, RuntimeKeys
 
     settings = _zenoh_settings(args)
 
@@ -285,7 +285,7 @@ def cmd_status(args: argparse.Namespace) -> int:
                     break
                 live = sorted({*live, *more})
             infos = {i.name: i for i in await bus.request_all(
-                Keys.AGENT_INFO, Empty(), f"{args.namespace}/" + Keys.AGENT_INFO.suffix.format(agent="*"),
+                RuntimeKeys.AGENT_INFO, Empty(), f"{args.namespace}/" + RuntimeKeys.AGENT_INFO.suffix.format(agent="*"),
                 timeout=args.timeout)}
             return [infos.get(n) or AgentInfo(name=n, cls="?", pid=0, host="?", started_at=0, uptime_s=0)
                     for n in live]

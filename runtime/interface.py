@@ -16,15 +16,16 @@ import pkgutil
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from cil.runtime.schemas import Keys, Service, Topic
+from cil.messages import Keys
+from cil.runtime.schemas import RuntimeKeys, Service, Topic
 
 Role = Literal["publishes", "subscribes", "serves", "calls"]
 ROLES: tuple[Role, ...] = ("publishes", "subscribes", "serves", "calls")
 
 #: What the runtime does for every agent whatever its class: reports refused payloads on its own
 #: error key and answers `cil status` on its own info key.
-RUNTIME_PUBLISHES = (Keys.ERRORS,)
-RUNTIME_SERVES = (Keys.AGENT_INFO,)
+RUNTIME_PUBLISHES = (RuntimeKeys.ERRORS,)
+RUNTIME_SERVES = (RuntimeKeys.AGENT_INFO,)
 
 
 class UndeclaredKeyError(PermissionError):

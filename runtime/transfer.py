@@ -15,7 +15,7 @@ from typing import Any
 
 from cil.runtime.bus import Bus, RequestError
 from cil.runtime.config import ConfigError, ZenohSettings
-from cil.runtime.schemas import ExportRequest, ImportReply, ImportRequest, Keys
+from cil.messages import ExportRequest, ImportReply, ImportRequest, Keys
 
 
 def register(sub: Any) -> None:

@@ -12,7 +12,8 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin
 from pydantic import BaseModel
 
 from cil.runtime.interface import RUNTIME_PUBLISHES, RUNTIME_SERVES, agent_classes, roles_by_key
-from cil.runtime.schemas import Keys, Message, Topic
+from cil.messages import Keys
+from cil.runtime.schemas import Message, RuntimeKeys, Topic
 
 
 def type_text(ann: Any) -> str:
@@ -69,7 +70,7 @@ def render(namespace: str = "<ns>") -> str:
         lines.append(f"| `{service.key(namespace, agent='<agent>')}` | {service.request.__name__} | "
                      f"{service.reply.__name__} | {who(service, 'serves')} | {who(service, 'calls')} | "
                      f"{service.doc} |")
-    lines += ["", f"Liveliness token per agent: `{namespace}/{Keys.LIVELINESS.format(agent='<agent>')}`", "",
+    lines += ["", f"Liveliness token per agent: `{namespace}/{RuntimeKeys.LIVELINESS.format(agent='<agent>')}`", "",
               "Messages:", ""]
     seen: set[type] = set()
     for _, topic in Keys.topics():

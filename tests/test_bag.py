@@ -23,7 +23,8 @@ from cil.runtime.bag.mcapio import iter_messages, read_summary
 from cil.runtime.bus import Bus
 from cil.runtime.config import ZenohSettings, parse_config
 from cil.runtime.launcher import launch
-from cil.runtime.schemas import EvalLabel, Keys
+from cil.messages import EvalLabel, Keys
+from cil.runtime.schemas import RuntimeKeys
 from tests.support.processes import REPO, CilProcess, child_env
 
 pytestmark = [pytest.mark.integration]
@@ -158,7 +159,7 @@ def test_cil_record_joins_late_and_records_durable_history(tmp_path, endpoint):
     under load, they would make the advanced subscriber skip the older history.)"""
     router = open_session(ZenohSettings(mode="router", listen=[endpoint]))
     publisher_session = open_session(ZenohSettings(connect=[endpoint]))
-    token = publisher_session.liveliness().declare_token("late/" + Keys.LIVELINESS.format(agent="teacher"))
+    token = publisher_session.liveliness().declare_token("late/" + RuntimeKeys.LIVELINESS.format(agent="teacher"))
     labels = zenoh.ext.declare_advanced_publisher(
         publisher_session, Keys.EVAL_LABELS.key("late"), cache=zenoh.ext.CacheConfig(max_samples=100),
         publisher_detection=True, congestion_control=zenoh.CongestionControl.BLOCK,

@@ -13,7 +13,7 @@ from cil.agents.responder.agent import ResponderAgent
 from cil.agents.teacher.agent import TeacherAgent
 from cil.behaviours.concepts import default_concept_table
 from cil.runtime.agent import Agent
-from cil.runtime.schemas import DemonstrationEvent, EvalLabel, Keys, Reaction
+from cil.messages import DemonstrationEvent, EvalLabel, Keys, Reaction
 from tests.conftest import eventually
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]

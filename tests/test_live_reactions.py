@@ -16,7 +16,7 @@ from cil.agents.responder.reactions import ReactionErrors, Reactor
 from cil.agents.teacher.agent import TeacherAgent
 from cil.behaviours.concepts import default_concept_table
 from cil.runtime.agent import Agent
-from cil.runtime.schemas import CameraFrame, DemoMark, DemonstrationEvent, EvalLabel, Keys, TactileEvent
+from cil.messages import CameraFrame, DemoMark, DemonstrationEvent, EvalLabel, Keys, TactileEvent
 from tests.conftest import eventually
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]

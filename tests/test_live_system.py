@@ -16,7 +16,8 @@ from cil.experiment.run import run_fold
 from cil.agents.memory.params import MemoryParams
 from cil.behaviours.concepts import ConceptTable, default_concept_table
 from cil.behaviours.protocol import fold_plan
-from cil.runtime.schemas import Keys, MemoryState, SnapshotReply, Empty
+from cil.messages import Keys, MemoryState, SnapshotReply
+from cil.runtime.schemas import Empty
 from cil.sim.recording import record_dataset
 from tests.support.ids import assert_opaque
 from tests.support.processes import CilProcess

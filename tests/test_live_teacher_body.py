@@ -12,7 +12,8 @@ from cil.agents.teacher.agent import TeacherAgent
 from cil.agents.teacher.schedule import build_schedule, dataset_labels
 from cil.behaviours.gestures import draw_variation
 from cil.runtime.agent import Agent
-from cil.runtime.schemas import DemoMark, Delivery, EvalLabel, JointState, JointTrajectoryCommand, Keys
+from cil.messages import DemoMark, EvalLabel, JointState, JointTrajectoryCommand, Keys
+from cil.runtime.schemas import Delivery
 from cil.runtime.wire import NDArray
 from cil.sim.nao import NaoSim
 from cil.sim.nao_model import PERCEIVED_JOINTS

@@ -20,7 +20,7 @@ from cil.experiment.synthetic import synthetic_dataset
 from cil.runtime.agent import open_session
 from cil.runtime.bus import Bus
 from cil.runtime.config import ZenohSettings
-from cil.runtime.schemas import ExportRequest, Keys, RecognizeRequest
+from cil.messages import ExportRequest, Keys, RecognizeRequest
 from cil.runtime.wire import NDArray
 from tests.support.processes import CilProcess, child_env
 

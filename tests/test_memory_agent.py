@@ -16,8 +16,9 @@ from cil.experiment.run import run_fold
 from cil.agents.memory.params import MemoryParams
 from cil.behaviours.protocol import fold_plan
 from cil.runtime.agent import Agent
-from cil.runtime.schemas import (DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, Keys, MemoryState,
-                             RecognitionScore, RecognizeRequest)
+from cil.messages import (DemonstrationEvent, EpisodeMark, EpisodeReport, Keys, MemoryState, RecognitionScore,
+                          RecognizeRequest)
+from cil.runtime.schemas import Empty
 from cil.runtime.wire import NDArray
 from cil.sim.recording import record_dataset
 from tests.conftest import eventually

@@ -20,7 +20,8 @@ import zenoh
 
 from cil.agents.memory.agent import MemoryAgent
 from cil.experiment.synthetic import gesture
-from cil.runtime.schemas import Empty, ErrorReport, Keys, RecognitionScore
+from cil.messages import Keys, RecognitionScore
+from cil.runtime.schemas import Empty, ErrorReport
 from tests.support.agents import Observer
 from tests.support.processes import REPO, child_env
 

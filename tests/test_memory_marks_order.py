@@ -11,7 +11,7 @@ from cil.agents.memory.agent import MemoryAgent
 from cil.agents.memory.params import MemoryParams
 from cil.behaviours.protocol import fold_plan
 from cil.experiment.run import run_fold
-from cil.runtime.schemas import DemonstrationEvent, EpisodeMark, Keys
+from cil.messages import DemonstrationEvent, EpisodeMark, Keys
 from cil.runtime.wire import NDArray
 from cil.sim.recording import record_dataset
 from tests.conftest import eventually

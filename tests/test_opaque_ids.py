@@ -7,7 +7,7 @@ import pytest
 
 from cil.agents.teacher.schedule import build_schedule, dataset_labels
 from cil.behaviours.concepts import default_concept_table
-from cil.runtime.ids import ALPHABET, opaque_ids
+from cil.behaviours.ids import ALPHABET, opaque_ids
 from tests.support.ids import assert_opaque
 
 

@@ -17,7 +17,8 @@ from cil.agents.memory.agent import MemoryAgent
 from cil.experiment.run import run_fold
 from cil.agents.memory.params import MemoryParams
 from cil.behaviours.protocol import fold_plan
-from cil.runtime.schemas import Empty, Keys, MemoryState, RecognitionScore
+from cil.messages import Keys, MemoryState, RecognitionScore
+from cil.runtime.schemas import Empty
 from cil.sim.recording import record_dataset
 from tests.conftest import eventually
 from tests.support.processes import STARTUP_S, CilProcess

@@ -19,7 +19,8 @@ from cil.agents.perception.agent import PerceptionAgent
 from cil.agents.responder.agent import ResponderAgent
 from cil.agents.teacher.agent import TeacherAgent
 from cil.runtime.agent import Agent
-from cil.runtime.schemas import AgentInfo, Empty, ErrorReport, Keys
+from cil.messages import Keys
+from cil.runtime.schemas import AgentInfo, Empty, ErrorReport, RuntimeKeys
 from cil.runtime.wire import Image, NDArray
 from tests.conftest import eventually
 
@@ -105,12 +106,12 @@ def _valid(name: str, payload: bytes) -> bool:
 
 
 class Listener(Agent):
-    subscribes = (Keys.ERRORS,)
-    calls = (Keys.SNAPSHOT, Keys.AGENT_INFO)
+    subscribes = (RuntimeKeys.ERRORS,)
+    calls = (Keys.SNAPSHOT, RuntimeKeys.AGENT_INFO)
 
     async def setup(self) -> None:
         self.reports: list[ErrorReport] = []
-        self.bus.subscribe(Keys.ERRORS, self._report)
+        self.bus.subscribe(RuntimeKeys.ERRORS, self._report)
 
     async def _report(self, report: ErrorReport) -> None:
         self.reports.append(report)
@@ -148,7 +149,7 @@ async def test_fuzzed_payloads_are_refused_and_nothing_changes(agents, tmp_path)
                 (Keys.SNAPSHOT.key("test"), service_payloads),
                 (Keys.MEMORY_LEARN.key("test"), service_payloads + [json.dumps(p).encode() for p in SEMANTIC["DEMONSTRATIONS"]]),
                 (Keys.CAMERA_SNAPSHOT.key("test"), service_payloads + [b'{"version": 1, "width": 100000}']),
-                (Keys.AGENT_INFO.key("test", agent="memory"), service_payloads)]
+                (RuntimeKeys.AGENT_INFO.key("test", agent="memory"), service_payloads)]
     for key, payloads in services:
         for payload in payloads:
             replies = await listener.bus.query(key, payload, timeout=10)
@@ -177,7 +178,7 @@ async def test_fuzzed_payloads_are_refused_and_nothing_changes(agents, tmp_path)
     assert all(r.error for r in listener.reports)
 
     for name in ("body", "responder", "perception", "memory", "evaluator", "teacher"):
-        info = await listener.bus.request(Keys.AGENT_INFO, Empty(), agent=name, timeout=5)
+        info = await listener.bus.request(RuntimeKeys.AGENT_INFO, Empty(), agent=name, timeout=5)
         assert isinstance(info, AgentInfo) and info.name == name
     after = await listener.bus.request(Keys.SNAPSHOT, Empty(), timeout=10)
     assert after.state.model_copy(update={"last_event": ""}) == before.state.model_copy(update={"last_event": ""})

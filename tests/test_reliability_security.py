@@ -18,8 +18,8 @@ from cil.runtime.agent import open_session
 from cil.runtime.bus import Bus
 from cil.runtime.config import ZenohSettings, credentials_extra
 from cil.runtime.interface import Interface
-from cil.runtime.schemas import (DemoMark, Empty, EvalLabel, JointState, Keys, RecognitionScore, RecognizeReply,
-                             RecognizeRequest)
+from cil.messages import DemoMark, EvalLabel, JointState, Keys, RecognitionScore, RecognizeReply, RecognizeRequest
+from cil.runtime.schemas import Empty
 from cil.runtime.wire import NDArray
 from tests.conftest import eventually
 from tests.support.agents import Observer

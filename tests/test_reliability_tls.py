@@ -18,7 +18,8 @@ from cil.runtime.agent import open_session
 from cil.runtime.bus import Bus
 from cil.runtime.config import ZenohSettings, credentials_extra, tls_extra
 from cil.runtime.interface import Interface
-from cil.runtime.schemas import DemonstrationEvent, Empty, Keys
+from cil.messages import DemonstrationEvent, Keys
+from cil.runtime.schemas import Empty
 from cil.runtime.wire import NDArray
 from cil.sim.nao_model import PERCEIVED_JOINTS
 from tests.conftest import free_port

@@ -13,7 +13,7 @@ from cil.agents.teacher.agent import TeacherAgent
 from cil.runtime.access import Grant, access_control
 from cil.runtime.config import ConfigError, load_config
 from cil.runtime.interface import Interface, agent_classes
-from cil.runtime.schemas import Keys
+from cil.runtime.schemas import RuntimeKeys
 
 
 def allowed(acl: dict, user: str, flow: str, message: str) -> set[str]:
@@ -56,7 +56,7 @@ def test_every_product_agent_class_declares_its_keys():
                        "EvaluatorAgent"}
     for cls in agent_classes():
         face = Interface.of(cls)
-        assert face.subscribes and Keys.ERRORS in face.publishes and Keys.AGENT_INFO in face.serves, cls
+        assert face.subscribes and RuntimeKeys.ERRORS in face.publishes and RuntimeKeys.AGENT_INFO in face.serves, cls
 
 
 SECURE = """

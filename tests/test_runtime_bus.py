@@ -12,7 +12,8 @@ from cil.runtime.agent import Agent
 from cil.runtime.bridge import Bridge
 from cil.runtime.bus import RequestError
 from cil.runtime.interface import UndeclaredKeyError
-from cil.runtime.schemas import Delivery, Empty, ErrorReport, Keys
+from cil.messages import Keys
+from cil.runtime.schemas import Delivery, Empty, ErrorReport, RuntimeKeys
 from cil.runtime.wire import Image, NDArray
 from tests.conftest import eventually
 from tests.support.agents import ECHO, PING, PONG, EchoAgent, Ping, Sender
@@ -23,13 +24,13 @@ pytestmark = pytest.mark.integration
 class Collector(Agent):
     """Records pongs and error reports it sees."""
 
-    subscribes = (PONG, Keys.ERRORS)
+    subscribes = (PONG, RuntimeKeys.ERRORS)
 
     async def setup(self) -> None:
         self.pongs: list[Ping] = []
         self.errors: list[ErrorReport] = []
         self.bus.subscribe(PONG, self._pong)
-        self.bus.subscribe(Keys.ERRORS, self._error)
+        self.bus.subscribe(RuntimeKeys.ERRORS, self._error)
 
     async def _pong(self, msg: Ping) -> None:
         self.pongs.append(msg)
@@ -120,7 +121,7 @@ async def test_bus_refuses_what_the_class_does_not_declare(agents):
     with pytest.raises(UndeclaredKeyError, match="add Keys.SNAPSHOT to Sender.calls"):
         await sender.bus.request(Keys.SNAPSHOT, Empty())
     sender.bus.publish(PING, Ping(n=1))  # declared: fine
-    sender.bus.publish(Keys.ERRORS, ErrorReport(agent="sender", key="k", error="e"), agent="sender")  # the runtime's
+    sender.bus.publish(RuntimeKeys.ERRORS, ErrorReport(agent="sender", key="k", error="e"), agent="sender")  # the runtime's
 
 
 async def sender_echo(request: Ping) -> Ping:

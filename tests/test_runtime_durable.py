@@ -22,7 +22,7 @@ from cil.runtime.agent import open_session
 from cil.runtime.bus import declare_topic_publisher
 from cil.runtime.config import ZenohSettings
 from cil.runtime.durable import DurableSubscriber, Sequencer, Step, source_of, source_selector
-from cil.runtime.schemas import Keys
+from cil.messages import Keys
 
 pytestmark = pytest.mark.integration
 

@@ -7,7 +7,7 @@ import re
 import pytest
 
 from cil.runtime.config import ConfigError, parse_config
-from cil.runtime.schemas import Keys
+from cil.messages import Keys
 from tests.support.agents import ECHO, Ping
 from tests.support.processes import CilProcess
 from tests.test_runtime_launch import write_config

@@ -14,7 +14,7 @@ import time
 import pytest
 import zenoh
 
-from cil.runtime.schemas import Keys
+from cil.runtime.schemas import RuntimeKeys
 from tests.support.agents import PING, PONG, EchoAgent, Ping
 from tests.support.processes import REPO, child_env
 
@@ -74,7 +74,7 @@ async def test_stalled_subscriber_does_not_delay_the_publishers_answers(agents, 
         await asyncio.sleep(1.0)  # the subscriber's declaration reaches the agent
         publisher = session.declare_publisher(PING.key(agents.namespace),
                                               congestion_control=zenoh.CongestionControl.BLOCK)
-        info_key = Keys.AGENT_INFO.key(agents.namespace, agent="echo")
+        info_key = RuntimeKeys.AGENT_INFO.key(agents.namespace, agent="echo")
         latencies: list[float] = []
         stop = threading.Event()
 

@@ -26,8 +26,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from cil.agents.body import viz
 from cil.runtime.agent import Agent
-from cil.runtime.schemas import (CameraFrame, CameraRequest, HandPathCommand, JointState, JointTrajectoryCommand, Keys,
-                             MotionStatus, TactileEvent, TouchRequest)
+from cil.messages import (CameraFrame, CameraRequest, HandPathCommand, JointState, JointTrajectoryCommand, Keys,
+                          MotionStatus, TactileEvent, TouchRequest)
 from cil.runtime.wire import Image
 from cil.sim.nao import NaoSim, SimConfig
 from cil.sim.nao_model import PERCEIVED_JOINTS

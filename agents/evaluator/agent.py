@@ -21,7 +21,7 @@ from cil.experiment.summary import summarise
 from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
 from cil.runtime.agent import Agent
 from cil.runtime.console import say
-from cil.runtime.schemas import EpisodeReport, EvalLabel, Keys, RecognitionScore
+from cil.messages import EpisodeReport, EvalLabel, Keys, RecognitionScore
 
 
 class EvaluatorParams(BaseModel):

@@ -24,8 +24,9 @@ from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
 from cil.experiment.fleet import robot_summary, write_fleet
 from cil.experiment.folds import fold_result
 from cil.runtime.agent import Agent
-from cil.runtime.schemas import (NAMESPACE_PATTERN, EpisodeReport, EvalLabel, ImportRequest, Keys, RecognitionScore,
-                             ResumeRequest, TeachingProgress)
+from cil.messages import (EpisodeReport, EvalLabel, ImportRequest, Keys, RecognitionScore, ResumeRequest,
+                          TeachingProgress)
+from cil.runtime.schemas import NAMESPACE_PATTERN
 
 
 class Exchange(BaseModel):

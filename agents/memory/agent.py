@@ -45,11 +45,12 @@ from cil.agents.memory.results import ConsolidationResult
 from cil.agents.memory.snapshots import SnapshotStore
 from cil.runtime.agent import Agent
 from cil.runtime.bus import RequestError
-from cil.runtime.ids import opaque_ids
-from cil.runtime.schemas import (ConceptState, DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, ExportReply,
-                             ExportRequest, GenerateReply, GenerateRequest, ImportReply, ImportRequest,
-                             JointTrajectoryCommand, Keys, MemoryState, RecognitionScore, RecognizeReply,
-                             RecognizeRequest, RegenerationResult, SnapshotReply)
+from cil.behaviours.ids import opaque_ids
+from cil.messages import (ConceptState, DemonstrationEvent, EpisodeMark, EpisodeReport, ExportReply, ExportRequest,
+                          GenerateReply, GenerateRequest, ImportReply, ImportRequest, JointTrajectoryCommand, Keys,
+                          MemoryState, RecognitionScore, RecognizeReply, RecognizeRequest, RegenerationResult,
+                          SnapshotReply)
+from cil.runtime.schemas import Empty
 from cil.runtime.wire import NDArray
 
 _COMMAND_ID_STREAM = 15  # seeds the regeneration command ids apart from the memory's own draws

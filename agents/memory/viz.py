@@ -15,7 +15,7 @@ import rerun as rr
 
 from cil.agents.memory.mds import classical_mds
 from cil.sim.kinematics import hand_positions
-from cil.runtime.schemas import MemoryState, RecognitionScore
+from cil.messages import MemoryState, RecognitionScore
 
 TIMELINE = "demonstration"
 _PALETTE = np.array([[230, 75, 60], [70, 130, 230], [240, 190, 40], [220, 90, 200], [80, 190, 110],

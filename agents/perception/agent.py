@@ -20,8 +20,8 @@ from cil.agents.perception.effects import Attribution, EffectMatcher
 from cil.agents.perception.expression import ExpressionParams, ExpressionRecogniser
 from cil.signals.segmenter import DemoSegmenter, Segment, SegmenterParams
 from cil.runtime.agent import Agent
-from cil.runtime.schemas import (CameraFrame, DemoMark, DemonstrationEvent, Delivery, JointState, Keys, MotionStatus,
-                             TactileEvent)
+from cil.messages import CameraFrame, DemoMark, DemonstrationEvent, JointState, Keys, MotionStatus, TactileEvent
+from cil.runtime.schemas import Delivery
 from cil.runtime.wire import NDArray
 
 LOVE = "love"  # the effect a caress on the head means (Table I)

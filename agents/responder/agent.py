@@ -28,7 +28,8 @@ from cil.sim.faces import render_view
 from cil.agents.responder.reactions import ReactionErrors, Reactor
 from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
 from cil.runtime.agent import Agent
-from cil.runtime.schemas import CameraFrame, Delivery, JointState, Keys, MotionStatus, Reaction, TouchRequest
+from cil.messages import CameraFrame, JointState, Keys, MotionStatus, Reaction, TouchRequest
+from cil.runtime.schemas import Delivery
 from cil.runtime.wire import Image
 
 

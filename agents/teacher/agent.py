@@ -21,9 +21,9 @@ from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
 from cil.behaviours.dataset import DemoDataset
 from cil.behaviours.gestures import draw_variation
 from cil.runtime.agent import Agent
-from cil.runtime.schemas import (DemoMark, DemonstrationEvent, Empty, EpisodeMark, EpisodeReport, EvalLabel,
-                             HandPathCommand, JointTrajectoryCommand, Keys, MotionStatus, RecognitionScore,
-                             ResumeRequest, TeachingProgress)
+from cil.messages import (DemoMark, DemonstrationEvent, EpisodeMark, EpisodeReport, EvalLabel, HandPathCommand,
+                          JointTrajectoryCommand, Keys, MotionStatus, RecognitionScore, ResumeRequest, TeachingProgress)
+from cil.runtime.schemas import Empty
 from cil.runtime.wire import NDArray
 from cil.sim.recording import demo_rng, guidance_path, start_posture
 

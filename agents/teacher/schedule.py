@@ -5,7 +5,7 @@ paper's k-fold cross-validation: a fold's training demonstrations in a seeded sh
 then its held-out ones, recognised but not learned. Demonstration ``i`` of the (virtual)
 dataset is repetition ``i // n_actions`` of action ``i % n_actions``, exactly as
 ``cil record-demos`` records it, so the live teacher and the offline experiment see the same
-demonstrations in the same order. Each lesson's id is opaque (``runtime.ids``): drawn from the
+demonstrations in the same order. Each lesson's id is opaque (``cil.behaviours.ids``): drawn from the
 schedule's seed, it says nothing of the action, the effect or the position in the dataset.
 """
 
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cil.behaviours.protocol import fold_plan
-from cil.runtime.ids import opaque_ids
+from cil.behaviours.ids import opaque_ids
 
 _ID_STREAM = 14  # seeds the ids apart from the split and the order drawn from the same seed
 

@@ -11,7 +11,8 @@ import re
 from dataclasses import dataclass
 from functools import lru_cache
 
-from cil.runtime.schemas import Keys, Topic
+from cil.messages import Keys
+from cil.runtime.schemas import Topic
 
 #: MCAP encodings of every channel and schema we write
 MESSAGE_ENCODING = "json"

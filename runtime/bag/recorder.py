@@ -33,7 +33,7 @@ from cil.runtime.bag.channels import (MESSAGE_ENCODING, METADATA_LOSS, METADATA_
 from cil.runtime.bag.mcapio import COMPRESSION, BagWriter
 from cil.runtime.config import RecordSettings
 from cil.runtime.durable import DurableSubscriber
-from cil.runtime.schemas import Keys
+from cil.runtime.schemas import RuntimeKeys
 
 _BATCH = 4096  # samples taken from one channel before the others get their turn
 _IDLE_SLEEP_S = 0.002  # every channel empty: look again this much later
@@ -267,5 +267,5 @@ def watch_run_end(session: zenoh.Session, namespace: str, ended: Callable[[], No
             if seen.is_set() and not alive:
                 ended()
 
-    pattern = f"{namespace}/" + Keys.LIVELINESS.format(agent="*")
+    pattern = f"{namespace}/" + RuntimeKeys.LIVELINESS.format(agent="*")
     return session.liveliness().declare_subscriber(pattern, on_token, history=True)

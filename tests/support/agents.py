@@ -8,7 +8,8 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field
 
 from cil.runtime.agent import Agent
-from cil.runtime.schemas import Delivery, Keys, Message, Service, Topic
+from cil.messages import Keys
+from cil.runtime.schemas import Delivery, Message, Service, Topic
 
 
 class Ping(Message):

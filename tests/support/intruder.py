@@ -17,11 +17,11 @@ import zenoh
 import zenoh.ext
 
 from cil.runtime.config import ZenohSettings, build_zenoh_config, credentials_extra
-from cil.runtime.schemas import (AgentInfo, CameraFrame, ConceptState, DemoMark, DemonstrationEvent, EpisodeMark,
-                             EpisodeReport, ErrorReport, EvalLabel, GenerateReply, HandPathCommand, JointState,
-                             JointTrajectoryCommand, Keys, MemoryState, Message, MotionStatus, Reaction,
-                             RecognitionScore, RecognizeReply, RegenerationResult, SnapshotReply, TactileEvent,
-                             TouchRequest)
+from cil.messages import (CameraFrame, ConceptState, DemoMark, DemonstrationEvent, EpisodeMark, EpisodeReport,
+                          EvalLabel, GenerateReply, HandPathCommand, JointState, JointTrajectoryCommand, Keys,
+                          MemoryState, MotionStatus, Reaction, RecognitionScore, RecognizeReply, RegenerationResult,
+                          SnapshotReply, TactileEvent, TouchRequest)
+from cil.runtime.schemas import AgentInfo, ErrorReport, Message
 from cil.runtime.wire import Image, NDArray
 from cil.sim.faces import render_view
 from cil.sim.nao_model import PERCEIVED_JOINTS

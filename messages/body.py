@@ -1,0 +1,87 @@
+"""What the robot's body publishes and takes: joint states, touches, camera frames, motor commands."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from cil.runtime.schemas import Message
+from cil.runtime.wire import Image, NDArray
+
+
+class JointState(Message):
+    """Measured joint angles of the right arm, published at the perception rate."""
+
+    stamp: float = Field(description="simulation time, s")
+    seq: int = Field(ge=0, description="sample counter since the body started")
+    names: tuple[str, ...] = Field(max_length=32)
+    positions: tuple[float, ...] = Field(max_length=32)
+    hand: tuple[float, float, float] | None = Field(default=None, description="hand in torso frame, m")
+
+    def check(self) -> None:
+        """Raise ValueError unless there is one position per name.
+
+        A method, not a model validator: an after-validator costs 1.2 us per message (40 % of
+        decoding this one), and joint states are the busiest stream; consumers call it.
+        """
+        if len(self.names) != len(self.positions):
+            raise ValueError(f"{len(self.positions)} positions for {len(self.names)} names")
+
+
+class TactileEvent(Message):
+    """The head tactile sensor changed state (touched by the third agent)."""
+
+    stamp: float
+    pressed: bool
+    sensor: Literal["front", "middle", "rear"] = "middle"
+
+
+class CameraFrame(Message):
+    """A frame the robot sees: from its head camera or the scene as rendered for it."""
+
+    stamp: float
+    source: str = Field(description="who produced it: body camera or scene renderer")
+    image: Image
+
+
+class HandPathCommand(Message):
+    """Kinesthetic guidance: the teacher moves the robot's hand through these points."""
+
+    command_id: str
+    rate_hz: float = Field(gt=0, le=1000, description="rate of the points; the body resamples to its physics rate")
+    points: NDArray = Field(description="(N, 3) float, hand positions in the torso frame, m")
+    start_pose: dict[str, float] = Field(default_factory=dict, description="joint angles to hold at the start, rad")
+
+
+class JointTrajectoryCommand(Message):
+    """Joint targets the body follows (regeneration or replay of a recorded demonstration)."""
+
+    command_id: str
+    rate_hz: float = Field(gt=0, le=1000)
+    names: tuple[str, ...]
+    positions: NDArray = Field(description="(T, len(names)) float, rad")
+    by: Literal["robot", "teacher"] = Field(
+        default="robot", description="robot: its own motion (regeneration); teacher: replay of a recording")
+
+
+class MotionStatus(Message):
+    """The body started or finished executing a command: spans the robot's own motions."""
+
+    command_id: str
+    phase: Literal["begin", "end"]
+    stamp: float
+    kind: Literal["guided", "commanded"]
+    by: Literal["robot", "teacher"] = Field(description="whose motion: the robot's own, or the teacher's")
+    frames: int = Field(default=0, description="joint states published during the motion (on end)")
+
+
+class TouchRequest(Message):
+    """A caress on the robot's head tactile sensor, asked of the body by the third agent."""
+
+    duration_s: float = Field(default=0.5, gt=0, le=10)
+
+
+class CameraRequest(Message):
+    width: int = Field(default=160, gt=0, le=1280)
+    height: int = Field(default=120, gt=0, le=960)
