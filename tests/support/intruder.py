@@ -21,11 +21,13 @@ from cil.messages import (CameraFrame, ConceptState, DemoMark, DemonstrationEven
                           EvalLabel, GenerateReply, HandPathCommand, JointState, JointTrajectoryCommand, Keys,
                           MemoryState, MotionStatus, Reaction, RecognitionScore, RecognizeReply, RegenerationResult,
                           SnapshotReply, TactileEvent, TouchRequest)
-from cil.runtime.schemas import AgentInfo, ErrorReport, Message
+from cil.runtime.schemas import AgentInfo, ErrorReport, Message, RuntimeKeys
 from cil.runtime.wire import Image, NDArray
 from cil.sim.faces import render_view
 from cil.sim.nao_model import PERCEIVED_JOINTS
 
+#: every service an intruder answers forged replies on: the application's and the runtime's own
+SERVICES = [*Keys.services(), ("AGENT_INFO", RuntimeKeys.AGENT_INFO)]
 #: what the intruder answers in place of the memory: no real agent ever says it
 FORGED_EFFECT = "forged"
 
@@ -54,7 +56,7 @@ class Intruder:
         self._declared: list = [self.session.declare_subscriber(
             f"{namespace}/**", self._on_sample, allowed_origin=zenoh.Locality.REMOTE)]  # not its own puts
         self._publishers: dict[str, object] = {}
-        for _, service in Keys.services():
+        for _, service in SERVICES:
             for key in self._keys(service):
                 self._declared.append(self.session.declare_queryable(key, self._answer(service, key),
                                                                     allowed_origin=zenoh.Locality.REMOTE))
@@ -88,7 +90,7 @@ class Intruder:
                                       positions=_nd(np.zeros((10, 4)))),
             "SNAPSHOT": SnapshotReply(state=state, path="/forged"),
         }
-        name = next(n for n, s in Keys.services() if s is service)
+        name = next(n for n, s in SERVICES if s is service)
         return reply.get(name) or RecognitionScore(demo_id="forged", predicted=FORGED_EFFECT, effect=FORGED_EFFECT,
                                                    score=1, log_likelihood=0.0, learned=True)
 
@@ -142,7 +144,7 @@ class Intruder:
         """Put and delete a forged message on every key (every agent's, for per-agent keys)."""
         k = self.rounds
         for name, message in self.forged_messages(stamp, k).items():
-            topic = getattr(Keys, name)
+            topic = getattr(Keys, name, None) or getattr(RuntimeKeys, name)
             for key in self._keys(topic):
                 self._publisher(key, topic.durable).put(message.model_dump_json())
                 self.session.delete(key)
