@@ -80,12 +80,3 @@ class Keys:
                                       "the memory's concepts as a concept document (knowledge transfer)")
     MEMORY_IMPORT: ClassVar = Service("memory/import", ImportRequest, ImportReply,
                                       "merge a concept document, or another robot's concepts, into the memory")
-
-    # TEMPORARY (issue 20, until runtime.catalog replaces the registry): what runtime modules iterate.
-    @classmethod
-    def topics(cls) -> list[tuple[str, Topic]]:
-        return [(n, v) for n, v in vars(cls).items() if isinstance(v, Topic)]
-
-    @classmethod
-    def services(cls) -> list[tuple[str, Service]]:
-        return [(n, v) for n, v in vars(cls).items() if isinstance(v, Service)]

@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from cil.runtime.interface import Interface
-from cil.messages import Keys
 from cil.runtime.schemas import RuntimeKeys, Service, Topic
 
 INGRESS, EGRESS = "ingress", "egress"
@@ -129,10 +128,11 @@ def grant_rules(grant: Grant, namespace: str) -> _Rules:
     return rules
 
 
-def reader_rules(namespace: str) -> _Rules:
-    """A reader (a recorder, `cil status`): every topic and who is up; it writes nothing."""
+def reader_rules(namespace: str, durable: list[Topic]) -> _Rules:
+    """A reader (a recorder, `cil status`): every topic, the ``durable`` topics' history, who is up and
+    what they declare; it writes nothing."""
     rules = _Rules()
-    for _, topic in Keys.topics():  # durable topics' history channels, one by one
+    for topic in durable:  # their history channels, one by one
         _subscribe(rules, topic, topic.pattern(namespace))
     rules.allow(INGRESS, ("declare_subscriber",), f"{namespace}/**")  # a recorder takes the whole namespace
     rules.allow(EGRESS, ("put",), f"{namespace}/**")
@@ -142,12 +142,17 @@ def reader_rules(namespace: str) -> _Rules:
 
 
 def access_control(grants: list[Grant], readers: list[str], namespace: str) -> dict[str, Any]:
-    """Zenoh's ``access_control`` config: deny by default, one allow rule per (identity, flow, kind)."""
+    """Zenoh's ``access_control`` config: deny by default, one allow rule per (identity, flow, kind).
+
+    ``grants`` are the system's configured and ``[security] attach`` identities; the durable topics
+    a reader may recover are those their classes declare."""
     per_user: dict[str, list[_Rules]] = {}
     for grant in grants:
         per_user.setdefault(grant.user, []).append(grant_rules(grant, namespace))
+    durable = sorted({t for g in grants for t in (*g.interface.publishes, *g.interface.subscribes) if t.durable},
+                     key=lambda t: t.suffix)
     for user in readers:
-        per_user.setdefault(user, []).append(reader_rules(namespace))
+        per_user.setdefault(user, []).append(reader_rules(namespace, durable))
     rules, subjects, policies = [], [], []
     for user, parts in sorted(per_user.items()):
         merged = _Rules()

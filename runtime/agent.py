@@ -135,8 +135,11 @@ class Agent:
             self.log.warning("Rerun logging failed", exc_info=done.exception())
 
     def info(self) -> AgentInfo:
+        """Who the agent is and what its class declares (with the JSON Schemas): the live catalog's part."""
+        interface = self.bus.interface or Interface.of(type(self))
         return AgentInfo(name=self.name, cls=self.context.cls_path, pid=os.getpid(), host=socket.gethostname(),
-                         started_at=self.started_at, uptime_s=time.time() - self.started_at)
+                         started_at=self.started_at, uptime_s=time.time() - self.started_at,
+                         declares=interface.declarations)
 
     def _release(self) -> None:
         viewer = self._lanes.pop(_VIEWER_LANE, None)

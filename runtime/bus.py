@@ -14,7 +14,7 @@ import asyncio
 import logging
 import time
 from collections.abc import Awaitable, Callable
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 import zenoh
 import zenoh.ext
@@ -34,6 +34,7 @@ _JSON = zenoh.Encoding.APPLICATION_JSON
 _EXCERPT = 120
 _HEARTBEAT_S = 0.5  # durable publishers announce their last sequence number this often
 _CLOSE_DRAIN_S = 2.0  # how long closing waits for lossless messages still queued
+_MATCH_POLL_S = 0.02  # how often a tool waiting for a subscriber looks again
 
 
 class RequestError(RuntimeError):
@@ -299,7 +300,18 @@ class Bus:
         self._publishers.clear()
 
 
-def declare_topic_publisher(session: zenoh.Session, topic: Topic, key: str, *, lossless: bool = False):
+class PublishPolicy(Protocol):
+    """What a publisher needs to know of its key: a ``Topic``, a catalog entry, a recorded channel."""
+
+    @property
+    def droppable(self) -> bool: ...
+    @property
+    def durable(self) -> bool: ...
+    @property
+    def depth(self) -> int: ...
+
+
+def declare_topic_publisher(session: zenoh.Session, topic: PublishPolicy, key: str, *, lossless: bool = False):
     """The publisher a topic's policy asks for: congestion control DROP only for droppable topics
     (BLOCK for every topic when ``lossless``), an advanced publisher with a cache for durable ones."""
     droppable = topic.droppable and not lossless
@@ -310,6 +322,21 @@ def declare_topic_publisher(session: zenoh.Session, topic: Topic, key: str, *, l
         session, key, encoding=_JSON, congestion_control=congestion,
         cache=zenoh.ext.CacheConfig(max_samples=topic.depth),
         sample_miss_detection=zenoh.ext.MissDetectionConfig(heartbeat=_HEARTBEAT_S), publisher_detection=True)
+
+
+def await_subscribers(session: zenoh.Session, key: str, deadline: float,
+                      stop: Callable[[], bool] = lambda: False) -> bool:
+    """Block until the network has told this session of a subscriber to ``key``, or until ``deadline``
+    (``time.monotonic()``) or ``stop()``: a put before that reaches nobody. For tools, not for a loop."""
+    probe = session.declare_publisher(key)
+    try:
+        while not probe.matching_status.matching:
+            if time.monotonic() >= deadline or stop():
+                return False
+            time.sleep(_MATCH_POLL_S)
+        return True
+    finally:
+        probe.undeclare()
 
 
 def _callback(bridge: Bridge) -> zenoh.handlers.Callback:

@@ -29,7 +29,10 @@ examples:
   cil status --connect tcp/127.0.0.1:7447      which agents are up, their class and uptime
   cil transfer --connect tcp/127.0.0.1:7447 --from nao1 --to nao3    nao3 learns what nao1 knows
   cil router --listen tcp/0.0.0.0:7447         a router for agents on several machines
-  cil keys                                     every key expression and message schema
+  cil keys                                     the default config's keys and message schemas
+  cil keys --connect tcp/127.0.0.1:7447        the live system's, from its agents (a user's too)
+  cil echo cil/memory/scores --connect tcp/127.0.0.1:7447 --count 3    print what is published
+  cil call cil/memory/snapshot --connect tcp/127.0.0.1:7447            call a service
   cil launch default --record --out A          the run and its bus traffic, A/bus.mcap
   cil bag info A/bus.mcap                      what a recording holds, per key
   cil replay A/bus.mcap --connect tcp/127.0.0.1:7447 --speed 1    play it back (docs/recording.md)
@@ -93,7 +96,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--listen", action="append", required=True, metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447")
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="other routers")
 
-    sub.add_parser("keys", help="print every key expression and message schema (the wire format)")
     _register_optional(sub)
     return parser
 
@@ -102,7 +104,8 @@ def _register_optional(sub: Any) -> None:
     """Subcommands that live with their feature (experiment, recording), when present."""
     import importlib
 
-    for module_name in ("cil.experiment.cli", "cil.sim.cli", "cil.runtime.transfer", "cil.runtime.bag.cli"):
+    for module_name in ("cil.experiment.cli", "cil.sim.cli", "cil.runtime.transfer", "cil.runtime.bag.cli",
+                        "cil.runtime.graph_cli"):
         try:
             module = importlib.import_module(module_name)
         except ModuleNotFoundError as exc:
@@ -325,15 +328,7 @@ def cmd_router(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_keys(_: argparse.Namespace) -> int:
-    from cil.runtime.wire_doc import render
-
-    print(render())
-    return 0
-
-
-COMMANDS = {"launch": cmd_launch, "attach": cmd_attach, "status": cmd_status, "router": cmd_router,
-            "keys": cmd_keys}
+COMMANDS = {"launch": cmd_launch, "attach": cmd_attach, "status": cmd_status, "router": cmd_router}
 
 
 def main(argv: list[str] | None = None) -> int:

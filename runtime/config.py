@@ -379,7 +379,25 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> SystemConfig
 
 
 def load_config(path: str | Path) -> SystemConfig:
-    path = Path(path)
+    """A config file, checked whole: its structure, its credentials and every agent's params."""
+    return parse_config(_read_toml(Path(path)), str(path))
+
+
+def read_structure(path: str | Path) -> SystemConfig:
+    """A config file's structure only (no credentials read, no params checked): what a tool that
+    needs only its agents and classes reads, e.g. `cil keys secure` without the secure system's secrets."""
+    try:
+        return SystemConfig.model_validate(_read_toml(Path(path)))
+    except ValidationError as exc:
+        raise ConfigError(_describe(exc, str(path))) from exc
+
+
+def system_classes(cfg: SystemConfig) -> list[type]:
+    """Every agent class a system may run: its agents' and its ``security.attach`` identities', each once."""
+    return [import_class(path) for path in dict.fromkeys([s.cls for s in cfg.agents] + [*cfg.security.attach.values()])]
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
@@ -389,7 +407,7 @@ def load_config(path: str | Path) -> SystemConfig:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
     _resolve_paths(data, path.resolve().parent)
-    return parse_config(data, str(path))
+    return data
 
 
 def _resolve_paths(data: dict[str, Any], folder: Path) -> None:

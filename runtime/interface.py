@@ -2,22 +2,21 @@
 serves and calls.
 
 Each agent class declares these next to its ``Params`` (``publishes``, ``subscribes``, ``serves``,
-``calls``: keys from ``runtime.schemas``). The bus refuses, when the code declares it, a
-publication, subscription, queryable or request its class did not declare, so the declaration
-cannot drift from the code; with ``[security]`` on, the router's access control is generated from
-the same declarations (``runtime.access``), and `cil keys` shows who publishes and reads each key.
+``calls``: ``Topic`` and ``Service`` objects, defined wherever the application or its user keeps
+them). The bus refuses, when the code declares it, a publication, subscription, queryable or
+request its class did not declare, so the declaration cannot drift from the code. Everything else
+is built from the same declarations: the system's catalog (``runtime.catalog``: `cil keys`, the
+recorder's schemas, docs/wire.md), the agent's info (so a live system announces them) and, with
+``[security]`` on, the router's access control (``runtime.access``).
 """
 
 from __future__ import annotations
 
-import importlib
-import inspect
-import pkgutil
 from dataclasses import dataclass
-from typing import Any, Literal
+from functools import cached_property
+from typing import Literal
 
-from cil.messages import Keys
-from cil.runtime.schemas import RuntimeKeys, Service, Topic
+from cil.runtime.schemas import Declarations, RuntimeKeys, Service, Topic
 
 Role = Literal["publishes", "subscribes", "serves", "calls"]
 ROLES: tuple[Role, ...] = ("publishes", "subscribes", "serves", "calls")
@@ -30,14 +29,6 @@ RUNTIME_SERVES = (RuntimeKeys.AGENT_INFO,)
 
 class UndeclaredKeyError(PermissionError):
     """An agent's code used a key its class does not declare (a bug in that class)."""
-
-
-def key_name(entry: Topic | Service) -> str:
-    """``Keys.NAME`` for a registry entry, or its suffix for one defined elsewhere (tests)."""
-    for name, value in Keys.topics() + Keys.services():
-        if value is entry:
-            return f"Keys.{name}"
-    return entry.suffix
 
 
 @dataclass(frozen=True)
@@ -56,48 +47,24 @@ class Interface:
             entries = tuple(getattr(agent_cls, role, ())) + extra
             for entry in entries:
                 if not isinstance(entry, Topic if role in ("publishes", "subscribes") else Service):
-                    raise TypeError(f"{agent_cls.__qualname__}.{role} holds {entry!r}: use keys from runtime.schemas")
+                    raise TypeError(f"{agent_cls.__qualname__}.{role} holds {entry!r}: use Topic and Service "
+                                    "(cil.runtime.schemas)")
             return frozenset(entries)
 
         return cls(owner=f"{agent_cls.__module__}:{agent_cls.__qualname__}",
                    publishes=declared("publishes", RUNTIME_PUBLISHES), subscribes=declared("subscribes"),
                    serves=declared("serves", RUNTIME_SERVES), calls=declared("calls"))
 
+    @cached_property
+    def declarations(self) -> Declarations:
+        """The same, without Python: what the agent's info announces and the catalog is built from."""
+        return Declarations.of(tuple(self.publishes), tuple(self.subscribes), tuple(self.serves), tuple(self.calls))
+
     def check(self, role: Role, entry: Topic | Service, agent: str) -> None:
         """Raise ``UndeclaredKeyError`` unless ``entry`` is declared under ``role``."""
         if entry not in getattr(self, role):
             cls_name = self.owner.rpartition(":")[2]
+            kind = "topic" if isinstance(entry, Topic) else "service"
             raise UndeclaredKeyError(
                 f"agent {agent!r} ({self.owner}) {role.removesuffix('s')}s {entry.suffix!r}, which its class does "
-                f"not declare: add {key_name(entry)} to {cls_name}.{role}")
-
-
-def agent_classes(package: str = "cil.agents") -> list[type]:
-    """The agent classes of the product: each ``agents.<name>.agent`` module's Agent subclasses."""
-    from cil.runtime.agent import Agent
-
-    found: list[type] = []
-    root = importlib.import_module(package)
-    for info in sorted(pkgutil.iter_modules(root.__path__), key=lambda i: i.name):
-        if not info.ispkg:
-            continue
-        try:
-            module = importlib.import_module(f"{package}.{info.name}.agent")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{package}.{info.name}.agent":
-                raise
-            continue
-        found += [obj for _, obj in inspect.getmembers(module, inspect.isclass)
-                  if issubclass(obj, Agent) and obj is not Agent and obj.__module__ == module.__name__]
-    return found
-
-
-def roles_by_key(classes: list[type]) -> dict[Any, dict[Role, list[str]]]:
-    """Registry entry -> role -> names of the classes that declare it (for `cil keys`)."""
-    out: dict[Any, dict[Role, list[str]]] = {}
-    for agent_cls in classes:
-        interface = Interface.of(agent_cls)
-        for role in ROLES:
-            for entry in getattr(interface, role):
-                out.setdefault(entry, {}).setdefault(role, []).append(agent_cls.__name__)
-    return out
+                f"not declare: add that {kind} to {cls_name}.{role}")

@@ -32,10 +32,11 @@ from cil.runtime import interpreter, logs, rerun_sink
 from cil.runtime.orphan import stop_when_orphaned
 from cil.runtime.agent import AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent
 from cil.runtime.bag.recorder import Recorder
+from cil.runtime.catalog import Catalog
 from cil.runtime.bus import Bus
 from cil.runtime.access import Grant, access_control
 from cil.runtime.config import (AgentSpec, SystemConfig, ZenohSettings, credentials_extra, import_class, read_credentials,
-                            tls_extra, validate_agent_params)
+                            system_classes, tls_extra, validate_agent_params)
 from cil.runtime.interface import Interface
 from cil.runtime.run_folder import RunFolder
 
@@ -286,7 +287,8 @@ class Launcher:
             self.out(f"bus: {', '.join(self.endpoints)}  namespace: {cfg.namespace}  run folder: {self.run_dir}")
             if cfg.record.enabled:  # on the router's own session, before any agent exists: nothing is missed
                 recorder = Recorder(session, cfg.namespace, self.run_dir / cfg.record.path, cfg.record,
-                                    {"config": cfg.model_dump_json(by_alias=True), "run_dir": str(self.run_dir)})
+                                    {"config": cfg.model_dump_json(by_alias=True), "run_dir": str(self.run_dir)},
+                                    catalog=Catalog.of_classes(system_classes(cfg)))
                 recorder.start()
                 self.out(f"record: {', '.join(recorder.patterns)} to {recorder.path}")
             if cfg.rerun.sink == "serve":

@@ -17,7 +17,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from enum import Enum
-from typing import Annotated, ClassVar, Generic, Literal, TypeVar
+from functools import lru_cache
+from typing import Annotated, Any, ClassVar, Generic, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
@@ -98,6 +99,87 @@ class Service(Generic[Req, Rep]):
         return f"{namespace}/{self.suffix.format(**fields)}"
 
 
+# --------------------------------------------------------------------------- declarations on the wire
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class MessageSchema(_Spec):
+    """A message model as a client in any language knows it: its name, version and JSON Schema."""
+
+    name: str = Field(description="module.Class of the model, e.g. cil.messages.body.JointState")
+    version: int = Field(description="the version its messages carry (Message.schema_version)")
+    json_schema: dict[str, Any] = Field(description="the model's JSON Schema (pydantic's, validation mode)")
+
+    @staticmethod
+    @lru_cache(maxsize=None)
+    def of(model: type[Message]) -> "MessageSchema":
+        return MessageSchema(name=f"{model.__module__}.{model.__qualname__}", version=model.schema_version(),
+                             json_schema=model.model_json_schema())
+
+
+class TopicSpec(_Spec):
+    """What a ``Topic`` declares, without Python: its suffix, message and policy."""
+
+    suffix: str
+    message: str = Field(description="MessageSchema.name of its message")
+    delivery: Delivery
+    depth: int
+    durable: bool = False
+    droppable: bool = False
+    doc: str = ""
+
+    @staticmethod
+    def of(topic: "Topic") -> "TopicSpec":
+        return TopicSpec(suffix=topic.suffix, message=MessageSchema.of(topic.message).name, delivery=topic.delivery,
+                         depth=topic.depth, durable=topic.durable, droppable=topic.droppable, doc=topic.doc)
+
+
+class ServiceSpec(_Spec):
+    """What a ``Service`` declares, without Python: its suffix, request and reply."""
+
+    suffix: str
+    request: str = Field(description="MessageSchema.name of its request")
+    reply: str = Field(description="MessageSchema.name of its reply")
+    doc: str = ""
+
+    @staticmethod
+    def of(service: "Service") -> "ServiceSpec":
+        return ServiceSpec(suffix=service.suffix, request=MessageSchema.of(service.request).name,
+                           reply=MessageSchema.of(service.reply).name, doc=service.doc)
+
+
+class Declarations(_Spec):
+    """An agent class's declared keys (the runtime's own included) and each of their messages' schema
+    once: what its ``AgentInfo`` announces, so that the live graph is the system's catalog."""
+
+    publishes: tuple[TopicSpec, ...] = ()
+    subscribes: tuple[TopicSpec, ...] = ()
+    serves: tuple[ServiceSpec, ...] = ()
+    calls: tuple[ServiceSpec, ...] = ()
+    schemas: tuple[MessageSchema, ...] = ()
+
+    @staticmethod
+    def of(publishes: tuple["Topic", ...] = (), subscribes: tuple["Topic", ...] = (),
+           serves: tuple["Service", ...] = (), calls: tuple["Service", ...] = ()) -> "Declarations":
+        models: dict[str, type[Message]] = {}
+        for topic in (*publishes, *subscribes):
+            models[MessageSchema.of(topic.message).name] = topic.message
+        for service in (*serves, *calls):
+            for model in (service.request, service.reply):
+                models[MessageSchema.of(model).name] = model
+
+        def by_suffix(entries):
+            return sorted(entries, key=lambda e: e.suffix)
+
+        return Declarations(publishes=tuple(TopicSpec.of(t) for t in by_suffix(publishes)),
+                            subscribes=tuple(TopicSpec.of(t) for t in by_suffix(subscribes)),
+                            serves=tuple(ServiceSpec.of(s) for s in by_suffix(serves)),
+                            calls=tuple(ServiceSpec.of(s) for s in by_suffix(calls)),
+                            schemas=tuple(MessageSchema.of(models[n]) for n in sorted(models)))
+
+
 # --------------------------------------------------------------------------- the runtime's own
 
 class ErrorReport(Message):
@@ -110,14 +192,18 @@ class ErrorReport(Message):
 
 
 class AgentInfo(Message):
-    """What `cil status` shows for one live agent."""
+    """What `cil status` shows for one live agent, and what its class declares (`cil keys --connect`,
+    the recorder's schemas). Version 2: version 1 had no ``declares``."""
 
+    version: Literal[2] = 2
     name: str
     cls: str = Field(description="import path package.module:Class")
     pid: int
     host: str
     started_at: float = Field(description="UNIX time the agent started")
     uptime_s: float
+    declares: Declarations = Field(default_factory=Declarations,
+                                   description="the keys its class declares, with their messages' JSON Schemas")
 
 
 class Empty(Message):

@@ -1,83 +1,105 @@
-"""Render the wire format (keys, queue policies, message fields) from ``runtime.schemas``.
+"""Render a catalog as the wire format: keys, queue policies, who plays which role, message fields.
 
-`cil keys` prints it; docs/wire.md's key table was produced by it, so a client in another
-language reads the same facts the Python code enforces.
+`cil keys` prints it, for a config's classes or a live system's agents; docs/wire.md's tables are
+this rendering of the shipped configs' catalog (a test keeps them equal). Field types are read
+from the messages' JSON Schemas, not from Python, so a live system's messages, a user's too, read
+the same way, and a client in another language reads the facts the receivers enforce.
 """
 
 from __future__ import annotations
 
-import types
-from typing import Annotated, Any, Literal, Union, get_args, get_origin
+import json
+from typing import Any
 
-from pydantic import BaseModel
+from cil.runtime.catalog import Catalog, Entry
+from cil.runtime.interface import RUNTIME_PUBLISHES, RUNTIME_SERVES
+from cil.runtime.schemas import MessageSchema, RuntimeKeys
 
-from cil.runtime.interface import RUNTIME_PUBLISHES, RUNTIME_SERVES, agent_classes, roles_by_key
-from cil.messages import Keys
-from cil.runtime.schemas import Message, RuntimeKeys, Topic
-
-
-def type_text(ann: Any) -> str:
-    """A field's type as a reader of any language reads it: ``str matching ^[a-z]...$``, ``float | None``."""
-    origin, args = get_origin(ann), get_args(ann)
-    if origin is Annotated:
-        base, *metadata = args
-        pattern = next((m.pattern for m in metadata if getattr(m, "pattern", None)), None)
-        return type_text(base) + (f" matching {pattern}" if pattern else "")
-    if origin in (Union, types.UnionType):
-        return " | ".join(type_text(a) for a in args)
-    if origin is Literal:
-        return "Literal[" + ", ".join(repr(a) for a in args) + "]"
-    if origin is not None:
-        return f"{getattr(origin, '__name__', str(origin))}[{', '.join(type_text(a) for a in args)}]"
-    if ann is Ellipsis:
-        return "..."
-    if ann is type(None):
-        return "None"
-    return ann.__name__ if isinstance(ann, type) else str(ann).replace("typing.", "")
+_SCALARS = {"string": "str", "integer": "int", "number": "float", "boolean": "bool", "null": "None"}
+_RUNTIME_OWN = {("publishes", t.suffix) for t in RUNTIME_PUBLISHES} | {("serves", s.suffix) for s in RUNTIME_SERVES}
 
 
-def _fields(model: type[BaseModel]) -> str:
-    return ", ".join(f"`{name}`: {type_text(field.annotation)}" for name, field in model.model_fields.items())
+def type_text(schema: dict[str, Any]) -> str:
+    """A JSON Schema as a reader of any language reads it: ``str matching ^[a-z]...$``, ``float | None``."""
+    if "$ref" in schema:
+        return schema["$ref"].rpartition("/")[2]
+    if "anyOf" in schema:
+        return " | ".join(type_text(s) for s in schema["anyOf"])
+    if "const" in schema:
+        return f"Literal[{schema['const']!r}]"
+    if "enum" in schema:
+        return "Literal[" + ", ".join(repr(v) for v in schema["enum"]) + "]"
+    kind = schema.get("type")
+    if kind == "array":
+        if "prefixItems" in schema:
+            return "tuple[" + ", ".join(type_text(s) for s in schema["prefixItems"]) + "]"
+        return f"tuple[{type_text(schema.get('items', {}))}, ...]"
+    if kind == "object":
+        values = schema.get("additionalProperties", True)
+        return f"dict[str, {type_text(values) if isinstance(values, dict) else 'Any'}]"
+    if kind in _SCALARS:
+        pattern = schema.get("pattern")
+        return _SCALARS[kind] + (f" matching {pattern}" if pattern else "")
+    return "Any"
 
 
-def publisher_qos(topic: Topic) -> str:
+def fields_text(schema: MessageSchema) -> str:
+    """`name`: type, for each field of a message, in declaration order."""
+    properties = schema.json_schema.get("properties", {})
+    return ", ".join(f"`{name}`: {type_text(field)}" for name, field in properties.items())
+
+
+def publisher_qos(entry: Entry) -> str:
     """What a foreign publisher must set on this key (docs/wire.md says why)."""
-    if topic.droppable:
+    if entry.droppable:
         return "DROP allowed"
-    return "BLOCK, advanced publisher with cache" if topic.durable else "BLOCK"
+    return "BLOCK, advanced publisher with cache" if entry.durable else "BLOCK"
 
 
-def render(namespace: str = "<ns>") -> str:
-    """The key tables, with which agent classes publish and read each key (their declarations)."""
-    roles = roles_by_key(agent_classes())
-    runtime_own = {("publishes", t) for t in RUNTIME_PUBLISHES} | {("serves", s) for s in RUNTIME_SERVES}
+def _who(entry: Entry, role: str) -> str:
+    if (role, entry.suffix) in _RUNTIME_OWN:
+        return "every agent, on its own `<agent>`"
+    names = entry.players.get(role, ())  # type: ignore[call-overload]
+    return ", ".join(sorted(names)) if names else "-"
 
-    def who(entry: object, role: str) -> str:
-        if (role, entry) in runtime_own:
-            return "every agent, on its own `<agent>`"
-        names = roles.get(entry, {}).get(role, [])
-        return ", ".join(sorted(names)) if names else "-"
+
+def _names(catalog: Catalog) -> dict[str, str]:
+    """Schema name -> how the tables call it: the class name, or the whole name where two share one."""
+    names = {s.name for e in catalog.entries() for s in e.schemas}
+    short = {n: n.rpartition(".")[2] for n in names}
+    taken = [s for s in short.values()]
+    return {n: s if taken.count(s) == 1 else n for n, s in short.items()}
+
+
+def render(catalog: Catalog, namespace: str = "<ns>") -> str:
+    """The key tables, with who publishes and reads each key, and every message's fields."""
+    name = _names(catalog)
+
+    def key(entry: Entry) -> str:
+        return f"`{namespace}/{entry.suffix.format(agent='<agent>')}`"
 
     lines = ["| key | message | delivery | publish with | published by | subscribed by | what |",
              "|---|---|---|---|---|---|---|"]
-    for _, topic in Keys.topics():
-        lines.append(f"| `{topic.key(namespace, agent='<agent>')}` | {topic.message.__name__} | "
-                     f"{topic.delivery.value} ({topic.depth}){', may drop' if topic.droppable else ''}"
-                     f"{', durable' if topic.durable else ''} | {publisher_qos(topic)} | {who(topic, 'publishes')} | "
-                     f"{who(topic, 'subscribes')} | {topic.doc} |")
+    for topic in catalog.topics():
+        lines.append(f"| {key(topic)} | {name[topic.message.name]} | {topic.delivery.value} ({topic.depth})"
+                     f"{', may drop' if topic.droppable else ''}{', durable' if topic.durable else ''} | "
+                     f"{publisher_qos(topic)} | {_who(topic, 'publishes')} | {_who(topic, 'subscribes')} | "
+                     f"{topic.doc} |")
     lines += ["", "| queryable | request | reply | served by | called by | what |", "|---|---|---|---|---|---|"]
-    for _, service in Keys.services():
-        lines.append(f"| `{service.key(namespace, agent='<agent>')}` | {service.request.__name__} | "
-                     f"{service.reply.__name__} | {who(service, 'serves')} | {who(service, 'calls')} | "
-                     f"{service.doc} |")
+    for service in catalog.services():
+        lines.append(f"| {key(service)} | {name[service.request.name]} | {name[service.reply.name]} | "
+                     f"{_who(service, 'serves')} | {_who(service, 'calls')} | {service.doc} |")
     lines += ["", f"Liveliness token per agent: `{namespace}/{RuntimeKeys.LIVELINESS.format(agent='<agent>')}`", "",
               "Messages:", ""]
-    seen: set[type] = set()
-    for _, topic in Keys.topics():
-        seen.add(topic.message)
-    for _, service in Keys.services():
-        seen.update((service.request, service.reply))
-    for model in sorted(seen, key=lambda m: m.__name__):
-        if issubclass(model, Message):
-            lines.append(f"- **{model.__name__}**: {_fields(model)}")
+    schemas = {s.name: s for e in catalog.entries() for s in e.schemas}
+    for schema_name in sorted(schemas, key=lambda n: (name[n], n)):
+        lines.append(f"- **{name[schema_name]}**: {fields_text(schemas[schema_name])}")
+    if catalog.problems:
+        lines += ["", "Left out (their declarations disagree with another agent's):", "",
+                  *(f"- {p}" for p in catalog.problems)]
     return "\n".join(lines)
+
+
+def render_json(catalog: Catalog) -> str:
+    """The catalog with its JSON Schemas whole, for programs (`cil keys --json`)."""
+    return json.dumps(catalog.to_json(), indent=1)

@@ -1,18 +1,16 @@
-"""What a recorded key is: its topic in ``runtime.schemas``, its schema, its channel metadata.
+"""What a recorded key is: its catalog entry's facts, written into and read back from channel metadata.
 
-Pure (no Zenoh): the recorder asks it once per new key, the replayer and ``cil bag info`` read
-the same facts back from a file's channel metadata.
+Pure (no Zenoh): the recorder describes each new key once from the catalog it holds; the replayer
+and ``cil bag info`` read the same facts back from a file's channel metadata and schemas, so a
+recording says everything about its keys itself, a user's keys too, whatever is installed.
 """
 
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import dataclass
-from functools import lru_cache
 
-from cil.messages import Keys
-from cil.runtime.schemas import Topic
+from cil.runtime.catalog import Entry, relative_key
 
 #: MCAP encodings of every channel and schema we write
 MESSAGE_ENCODING = "json"
@@ -24,62 +22,44 @@ METADATA_LOSS = "cil.loss"
 
 
 @dataclass(frozen=True)
-class KeyInfo:
-    """A concrete key expression and what ``runtime.schemas`` says about it (topic None: unknown key)."""
+class ChannelFacts:
+    """A concrete key and what its catalog entry says about it (``suffix`` empty: nobody declares it)."""
 
     key: str
     relative: str
-    topic: Topic | None
+    suffix: str = ""
+    schema_version: int = 0
+    delivery: str = ""
+    depth: int = 0
+    droppable: bool = False
+    durable: bool = False
+
+    @classmethod
+    def of(cls, key: str, namespace: str, entry: Entry | None) -> "ChannelFacts":
+        relative = relative_key(key, namespace)
+        if entry is None:
+            return cls(key, relative)
+        return cls(key, relative, entry.suffix, entry.message.version, entry.delivery.value, entry.depth,
+                   entry.droppable, entry.durable)
+
+    @classmethod
+    def read(cls, key: str, metadata: dict[str, str]) -> "ChannelFacts":
+        """The facts a recording's channel metadata holds (files from before ``depth`` was written: 0)."""
+        return cls(key, metadata.get("key", key), metadata.get("topic", ""), int(metadata.get("schema_version") or 0),
+                   metadata.get("delivery", ""), int(metadata.get("depth") or 0), metadata.get("droppable") == "true",
+                   metadata.get("durable") == "true")
 
     @property
-    def droppable(self) -> bool:
-        """Only keys the schema marks droppable (camera streams) may lose samples in a recording."""
-        return self.topic is not None and self.topic.droppable
+    def declared(self) -> bool:
+        return bool(self.suffix)
 
-    @property
-    def durable(self) -> bool:
-        return self.topic is not None and self.topic.durable
-
-    def channel_metadata(self, namespace: str) -> dict[str, str]:
-        topic = self.topic
-        return {"namespace": namespace, "key": self.relative,
-                "topic": "" if topic is None else topic.suffix,
-                "delivery": "" if topic is None else topic.delivery.value,
-                "droppable": str(self.droppable).lower(), "durable": str(self.durable).lower()}
+    def metadata(self, namespace: str) -> dict[str, str]:
+        return {"namespace": namespace, "key": self.relative, "topic": self.suffix,
+                "schema_version": str(self.schema_version), "delivery": self.delivery,
+                "depth": str(self.depth), "droppable": str(self.droppable).lower(),
+                "durable": str(self.durable).lower()}
 
 
-@lru_cache(maxsize=None)
-def _patterns() -> tuple[tuple[re.Pattern[str], Topic], ...]:
-    out = []
-    for _, topic in Keys.topics():
-        parts = re.split(r"({[^}]+})", topic.suffix)
-        regex = "".join("[^/]+" if p.startswith("{") else re.escape(p) for p in parts)
-        out.append((re.compile(f"^{regex}$"), topic))
-    return tuple(out)
-
-
-def relative_key(key: str, namespace: str) -> str:
-    """``<ns>/body/joint_states`` -> ``body/joint_states``; keys outside the namespace stay whole."""
-    prefix = f"{namespace}/"
-    return key[len(prefix):] if key.startswith(prefix) else key
-
-
-def describe_key(key: str, namespace: str) -> KeyInfo:
-    """The topic of ``key`` in ``namespace`` (None when no topic of the schema module matches)."""
-    relative = relative_key(key, namespace)
-    if relative != key:
-        for regex, topic in _patterns():
-            if regex.match(relative):
-                return KeyInfo(key, relative, topic)
-    return KeyInfo(key, relative, None)
-
-
-def durable_topics() -> list[Topic]:
-    return [topic for _, topic in Keys.topics() if topic.durable]
-
-
-@lru_cache(maxsize=None)
-def schema_of(topic: Topic) -> tuple[str, bytes]:
-    """(schema name, JSON Schema bytes) of a topic's message model: what Foxglove types fields by."""
-    model = topic.message
-    return f"cil.{model.__name__}", json.dumps(model.model_json_schema(), sort_keys=True).encode()
+def schema_record(entry: Entry) -> tuple[str, bytes]:
+    """(schema name, JSON Schema bytes) of a topic's message: what Foxglove types fields by."""
+    return entry.message.name, json.dumps(entry.message.json_schema, sort_keys=True).encode()

@@ -1,4 +1,8 @@
-"""`cil bag info`: what a recording holds, as `ros2 bag info` and `mcap info` show it."""
+"""`cil bag info`: what a recording holds, as `ros2 bag info` and `mcap info` show it.
+
+Everything said about a key comes from the file: its schema's name from the schema record, its
+policy from the channel metadata (``runtime.bag.channels``), so a user's keys read the same.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from cil.runtime.bag.channels import METADATA_LOSS, METADATA_RUN
+from cil.runtime.bag.channels import METADATA_LOSS, METADATA_RUN, ChannelFacts
 from cil.runtime.bag.mcapio import BagSummary, iter_messages, read_summary
 
 
@@ -15,6 +19,7 @@ from cil.runtime.bag.mcapio import BagSummary, iter_messages, read_summary
 class ChannelInfo:
     key: str
     message_type: str
+    policy: str
     count: int = 0
     bytes: int = 0
     first_ns: int = 0
@@ -46,7 +51,8 @@ def bag_info(path: Path) -> BagInfo:
     """Read a recording's summary, then its messages once for per-channel bytes and rates."""
     summary: BagSummary = read_summary(path)
     schemas = summary.schemas
-    per_channel = {cid: ChannelInfo(ch.topic, schemas[ch.schema_id].name if ch.schema_id in schemas else "(none)")
+    per_channel = {cid: ChannelInfo(ch.topic, schemas[ch.schema_id].name if ch.schema_id in schemas else "(none)",
+                                    policy(ChannelFacts.read(ch.topic, dict(ch.metadata))))
                    for cid, ch in summary.channels.items()}
     for channel, message in iter_messages(path, in_order=False):
         info = per_channel[channel.id]
@@ -60,6 +66,14 @@ def bag_info(path: Path) -> BagInfo:
     return BagInfo(Path(path), Path(path).stat().st_size, stats.message_start_time, stats.message_end_time,
                    stats.message_count, "/".join(compression),
                    sorted(per_channel.values(), key=lambda c: c.key), summary.metadata)
+
+
+def policy(facts: ChannelFacts) -> str:
+    """``lossless(4096),durable``; ``-`` for a key nobody declared."""
+    if not facts.declared:
+        return "-"
+    return (f"{facts.delivery}({facts.depth})" + (",may-drop" if facts.droppable else "")
+            + (",durable" if facts.durable else ""))
 
 
 def _time(ns: int) -> str:
@@ -81,8 +95,8 @@ def render(info: BagInfo) -> str:
     ]
     width = max([len(c.key) for c in info.channels] + [3])
     type_width = max([len(c.message_type) for c in info.channels] + [4])
-    lines.append(f"{'KEY':<{width}}  {'TYPE':<{type_width}}  {'COUNT':>8}  {'HZ':>8}  {'BYTES':>12}")
+    lines.append(f"{'KEY':<{width}}  {'TYPE':<{type_width}}  {'COUNT':>8}  {'HZ':>8}  {'BYTES':>12}  POLICY")
     for c in info.channels:
         lines.append(f"{c.key:<{width}}  {c.message_type:<{type_width}}  {c.count:>8}  {c.frequency_hz:>8.2f}  "
-                     f"{c.bytes:>12}")
+                     f"{c.bytes:>12}  {c.policy}")
     return "\n".join(lines)

@@ -4,8 +4,10 @@ Messages are read in log-time order and sent with the payload bytes as recorded.
 the schedule is absolute (message i leaves ``(log_i - log_0) / speed`` after the first), so a
 late wake-up delays one message, not every one after it. ``fast`` sends back to back with
 congestion control BLOCK on every key: a subscriber that falls behind slows the replay down,
-nothing is dropped. Publishers follow the topic's policy otherwise (runtime.bus): durable topics
-through an advanced publisher with a cache, so a late subscriber still recovers them.
+nothing is dropped. Publishers follow the key's policy otherwise (runtime.bus), as the file's
+channel metadata recorded it (no registry is asked, so a user's keys replay as they were
+published): durable topics through an advanced publisher with a cache, so a late subscriber
+still recovers them.
 
 Keys are replayed relative to the recording's namespace, into the same or another namespace.
 """
@@ -16,21 +18,19 @@ import asyncio
 import threading
 import time
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import zenoh
 
-from cil.runtime.bag.channels import METADATA_RUN, describe_key
+from cil.runtime.bag.channels import METADATA_RUN, ChannelFacts
 from cil.runtime.bag.mcapio import BagError, BagSummary, iter_messages, read_summary
-from cil.runtime.bus import declare_topic_publisher
+from cil.runtime.bus import await_subscribers, declare_topic_publisher
 from cil.runtime.config import ZenohSettings
 
 if TYPE_CHECKING:
     from cil.runtime.launcher import Launcher
-
-_MATCH_POLL_S = 0.02
 
 
 @dataclass
@@ -57,18 +57,31 @@ def recorded_namespace(bag: BagSummary) -> str:
     return namespace
 
 
-def select_channels(bag: BagSummary, keys: list[str]) -> list[str]:
-    """Recorded keys (channel topics) that ``keys`` (relative, wildcards allowed) select; all when empty."""
+def recorded_channels(bag: BagSummary) -> list[ChannelFacts]:
+    """Each recorded key, by key, with the facts its channel metadata holds. A file written before
+    the metadata had ``depth`` gets a durable key's cache deep enough for all its recorded messages."""
+    counts = bag.summary.statistics.channel_message_counts
+    out: dict[str, ChannelFacts] = {}
+    for cid, channel in bag.channels.items():
+        facts = ChannelFacts.read(channel.topic, dict(channel.metadata))
+        if facts.durable and not facts.depth:
+            facts = replace(facts, depth=max(counts.get(cid, 0), 1))
+        out.setdefault(channel.topic, facts)
+    return [out[key] for key in sorted(out)]
+
+
+def select_channels(bag: BagSummary, keys: list[str]) -> list[ChannelFacts]:
+    """Recorded keys that ``keys`` (relative, wildcards allowed) select; all when empty."""
     namespace = recorded_namespace(bag)
-    topics = sorted({channel.topic for channel in bag.channels.values()})
+    channels = recorded_channels(bag)
     if not keys:
-        return topics
+        return channels
     wanted = [zenoh.KeyExpr(f"{namespace}/{k}") for k in keys]
-    chosen = [t for t in topics if any(w.includes(zenoh.KeyExpr(t)) for w in wanted)]
-    unmatched = [k for k, w in zip(keys, wanted) if not any(w.includes(zenoh.KeyExpr(t)) for t in topics)]
+    chosen = [c for c in channels if any(w.includes(zenoh.KeyExpr(c.key)) for w in wanted)]
+    unmatched = [k for k, w in zip(keys, wanted) if not any(w.includes(zenoh.KeyExpr(c.key)) for c in channels)]
     if unmatched:
         raise BagError(f"{bag.path}: no recorded key matches {unmatched} (recorded: "
-                       f"{', '.join(describe_key(t, namespace).relative for t in topics)})")
+                       f"{', '.join(c.relative for c in channels)})")
     return chosen
 
 
@@ -83,7 +96,7 @@ class ReplayPlan:
 
     path: Path
     source: str
-    channels: list[str]
+    channels: list[ChannelFacts]
 
     @classmethod
     def of(cls, path: Path, keys: list[str] | None = None) -> "ReplayPlan":
@@ -107,32 +120,26 @@ class Replayer:
         self.match_timeout_s = match_timeout_s
         self.stop_event = threading.Event()
 
-    def target_key(self, recorded_key: str) -> str:
-        info = describe_key(recorded_key, self.source)
-        return f"{self.namespace}/{info.relative}" if info.relative != recorded_key else recorded_key
+    def target_key(self, recorded: ChannelFacts) -> str:
+        return f"{self.namespace}/{recorded.relative}" if recorded.relative != recorded.key else recorded.key
 
     def _declare(self) -> dict[str, object]:
         publishers = {}
         for recorded in self.channels:
             key = self.target_key(recorded)
-            topic = describe_key(recorded, self.source).topic
-            if topic is None:  # a key no schema describes: replayed as it came, lossless
-                publishers[recorded] = self.session.declare_publisher(
+            if not recorded.declared:  # a key nobody declared: replayed as it came, lossless
+                publishers[recorded.key] = self.session.declare_publisher(
                     key, encoding=zenoh.Encoding.APPLICATION_JSON, congestion_control=zenoh.CongestionControl.BLOCK)
             else:
-                publishers[recorded] = declare_topic_publisher(self.session, topic, key, lossless=self.speed is None)
+                publishers[recorded.key] = declare_topic_publisher(self.session, recorded, key,
+                                                                   lossless=self.speed is None)
         return publishers
 
     def _await_subscribers(self) -> None:
         """Give the network a moment to tell us who subscribes (up to ``match_timeout_s`` in all)."""
         deadline = time.monotonic() + self.match_timeout_s
         for recorded in self.channels:
-            probe = self.session.declare_publisher(self.target_key(recorded))
-            try:
-                while not probe.matching_status and time.monotonic() < deadline and not self.stop_event.is_set():
-                    time.sleep(_MATCH_POLL_S)
-            finally:
-                probe.undeclare()
+            await_subscribers(self.session, self.target_key(recorded), deadline, self.stop_event.is_set)
 
     def run(self) -> ReplayStats:
         """Send every selected message; returns early (``stopped``) when ``stop_event`` is set."""
@@ -140,7 +147,7 @@ class Replayer:
         stats = ReplayStats()
         try:
             self._await_subscribers()
-            wanted = set(self.channels)
+            wanted = {c.key for c in self.channels}
             start = time.perf_counter_ns()
             first_log: int | None = None
             for channel, message in iter_messages(self.path, topics=sorted(wanted)):
@@ -197,7 +204,7 @@ async def feed_launched(launcher: "Launcher", plan: ReplayPlan, *, speed: float 
     except TimeoutError:
         launcher.request_stop(f"replay: the system was not up within {up_timeout_s} s")
         return
-    out(f"replay: {plan.path} ({', '.join(describe_key(c, plan.source).relative for c in plan.channels)}) "
+    out(f"replay: {plan.path} ({', '.join(c.relative for c in plan.channels)}) "
         f"into {launcher.config.namespace} {'as fast as taken' if speed is None else f'at speed {speed}'}")
     stats = await replay_session(agent_settings(launcher.config.zenoh, launcher.endpoints), plan,
                                  namespace=launcher.config.namespace, speed=speed)
