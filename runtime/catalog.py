@@ -38,7 +38,7 @@ def placeholders(suffix: str) -> list[str]:
 
 
 def relative_key(key: str, namespace: str) -> str:
-    """``<ns>/body/joint_states`` -> ``body/joint_states``; a key outside the namespace stays whole."""
+    """``<ns>/a/b`` -> ``a/b``; a key outside the namespace stays whole."""
     prefix = f"{namespace}/"
     return key[len(prefix):] if key.startswith(prefix) else key
 

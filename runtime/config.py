@@ -282,7 +282,7 @@ def current_class_path(path: str) -> str:
     new = f"cil.{path}"
     if path not in _warned_moved:
         _warned_moved.add(path)
-        logging.getLogger("cil.config").warning("%r is now %r: the old name works for now, use the new one",
+        logging.getLogger(__name__).warning("%r is now %r: the old name works for now, use the new one",
                                                 path, new)
     return new
 

@@ -40,7 +40,8 @@ def register(sub: Any) -> None:
                        description="Subscribe to KEY (a key expression, namespace included, wildcards allowed) and "
                        "print each message as one line of JSON. A message that does not match its key's schema is "
                        "printed and reported on stderr. A durable KEY starts with what its publishers still hold.")
-    p.add_argument("key", metavar="KEY", help="e.g. cil/memory/scores or 'cil/body/**'")
+    p.add_argument("key", metavar="KEY",
+                   help="a key expression, namespace included (`cil keys --connect` lists them); e.g. 'cil/**'")
     p.add_argument("--count", type=int, metavar="N", help="stop after N messages")
     p.add_argument("--timeout", type=float, metavar="S", help="stop after S seconds (exit 1 if --count was not met)")
     p.add_argument("--with-key", action="store_true", help='print {"key": KEY, "message": MESSAGE} per line')
@@ -51,8 +52,9 @@ def register(sub: Any) -> None:
                        description="Publish JSON on KEY, checked against the key's schema in the live catalog, "
                        "with the key's policy (BLOCK unless droppable; durable keys through an advanced publisher, "
                        "whose cache lives as long as this command).")
-    p.add_argument("key", metavar="KEY", help="a concrete key, namespace included, e.g. cil/body/cmd/touch")
-    p.add_argument("message", metavar="JSON", help='the message, e.g. \'{"duration_s": 0.5}\'')
+    p.add_argument("key", metavar="KEY", help="a concrete key, namespace included (`cil keys --connect` lists them)")
+    p.add_argument("message", metavar="JSON", help="the message, e.g. '{\"n\": 1}' (fields with defaults may be "
+                   "left out)")
     p.add_argument("--count", type=int, default=1, metavar="N", help="publish it N times (default: %(default)s)")
     p.add_argument("--rate", type=float, default=10.0, metavar="HZ", help="with --count: how often (default: "
                    "%(default)s)")
@@ -64,7 +66,7 @@ def register(sub: Any) -> None:
     p = sub.add_parser("call", help="call a service of a live system and print its replies",
                        description="Query SERVICE with the JSON request, checked against its schema in the live "
                        "catalog, and print each reply as one line of JSON; an error reply goes to stderr.")
-    p.add_argument("key", metavar="SERVICE", help="a service key, namespace included, e.g. cil/memory/snapshot")
+    p.add_argument("key", metavar="SERVICE", help="a service key, namespace included (`cil keys --connect` lists them)")
     p.add_argument("message", metavar="JSON", nargs="?", default="{}", help="the request (default: {})")
     p.add_argument("--timeout", type=float, default=10.0, metavar="S", help="seconds to wait for replies "
                    "(default: %(default)s)")

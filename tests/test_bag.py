@@ -17,14 +17,16 @@ import pytest
 import zenoh
 import zenoh.ext
 
-from cil.runtime.agent import open_session
-from cil.runtime.bag.channels import METADATA_LOSS, METADATA_RUN, describe_key
+from cil.runtime.agent import Agent, open_session
+from cil.runtime.bag.channels import METADATA_LOSS, METADATA_RUN, ChannelFacts
 from cil.runtime.bag.mcapio import iter_messages, read_summary
 from cil.runtime.bus import Bus
-from cil.runtime.config import ZenohSettings, parse_config
+from cil.runtime.catalog import Catalog, Entry, relative_key
+from cil.runtime.config import ZenohSettings, parse_config, system_classes
+from cil.runtime.interface import Interface
 from cil.runtime.launcher import launch
-from cil.messages import EvalLabel, Keys
-from cil.runtime.schemas import RuntimeKeys
+from cil.messages import EvalLabel, Keys, TactileEvent
+from cil.runtime.schemas import AgentInfo, MessageSchema, RuntimeKeys
 from tests.support.processes import REPO, CilProcess, child_env
 
 pytestmark = [pytest.mark.integration]
@@ -47,6 +49,24 @@ def tiny_config(endpoint: str, namespace: str = "tiny") -> dict:
     ]
     return {"namespace": namespace, "zenoh": {"listen": [endpoint]}, "rerun": {"sink": "off"},
             "launch": {"max_run_s": 240, "processes": "single"}, "record": {"enabled": True}, "agents": agents}
+
+
+#: what the tiny run's classes declare: what its recording must say of each key
+CATALOG = Catalog.of_classes(system_classes(parse_config(tiny_config("tcp/127.0.0.1:7447"), "tiny")))
+
+
+def entry_of(key: str) -> Entry:
+    entry = CATALOG.find(relative_key(key, "tiny"))
+    assert entry is not None, f"{key}: recorded, but no class of the run declares it"
+    return entry
+
+
+def model_of(schema_name: str) -> type:
+    """The message class a recorded schema names (module.Class)."""
+    import importlib
+
+    module, _, name = schema_name.rpartition(".")
+    return getattr(importlib.import_module(module), name)
 
 
 def free_endpoint() -> str:
@@ -81,7 +101,7 @@ def recorded_run(tmp_path_factory) -> tuple[Path, Counter]:
 def test_every_lossless_key_holds_exactly_what_was_published(recorded_run):
     run_dir, published = recorded_run
     recorded = Counter(channel.topic for channel, _ in iter_messages(run_dir / "bus.mcap"))
-    lossless = {key: n for key, n in published.items() if not describe_key(key, "tiny").droppable}
+    lossless = {key: n for key, n in published.items() if not entry_of(key).droppable}
     assert lossless[Keys.DEMONSTRATIONS.key("tiny")] == len(ACTIONS) * PER_ACTION + 3  # taught + regenerated
     assert {key: recorded[key] for key in lossless} == lossless
     assert set(recorded) <= set(published)  # nothing recorded that nobody sent
@@ -96,13 +116,17 @@ def test_channels_carry_jsonschema_and_every_message_decodes_as_its_model(record
     assert bag.summary.chunk_indexes and all(c.compression == "zstd" for c in bag.summary.chunk_indexes)
     for channel in bag.channels.values():
         schema = bag.schemas[channel.schema_id]
-        topic = describe_key(channel.topic, "tiny").topic
+        entry = entry_of(channel.topic)
         assert (channel.message_encoding, schema.encoding) == ("json", "jsonschema")
-        assert schema.name == f"cil.{topic.message.__name__}"
-        assert json.loads(schema.data) == topic.message.model_json_schema()
+        model = model_of(schema.name)
+        assert schema.name == entry.message.name == f"{model.__module__}.{model.__name__}"
+        assert json.loads(schema.data) == entry.message.json_schema == model.model_json_schema()
+        facts = ChannelFacts.read(channel.topic, dict(channel.metadata))  # what replay and bag info read back
+        assert (facts.suffix, facts.delivery, facts.depth, facts.durable, facts.droppable, facts.schema_version) == (
+            entry.suffix, entry.delivery.value, entry.depth, entry.durable, entry.droppable, entry.message.version)
     decoded = 0
     for channel, message in iter_messages(run_dir / "bus.mcap"):
-        describe_key(channel.topic, "tiny").topic.message.model_validate_json(message.data)
+        model_of(bag.schemas[channel.schema_id].name).model_validate_json(message.data)
         assert message.publish_time > 0 and abs(message.log_time - message.publish_time) < 5e9
         decoded += 1
     assert decoded == bag.summary.statistics.message_count > 0
@@ -124,8 +148,11 @@ def test_bag_info_lists_every_key_with_type_count_rate_and_bytes(recorded_run):
     rows = {line.split()[0]: line.split() for line in out.splitlines() if line.startswith("tiny/")}
     assert set(rows) == set(counts)
     for key, row in rows.items():
-        assert row[1] == f"cil.{describe_key(key, 'tiny').topic.message.__name__}"
+        entry = entry_of(key)
+        assert row[1] == entry.message.name
         assert int(row[2]) == counts[key] and float(row[3]) >= 0 and int(row[4]) > 0
+        assert row[5] == f"{entry.delivery.value}({entry.depth})" + (",may-drop" if entry.droppable else "") + (
+            ",durable" if entry.durable else "")
     assert f"messages:    {sum(counts.values())} on {len(counts)} channels" in out
 
 
@@ -152,13 +179,24 @@ def test_damaged_file_is_refused_with_a_clear_message(recorded_run, tmp_path, da
     assert expected in proc.stderr, proc.stderr
 
 
+class LabelSource(Agent):
+    """What the late test's raw publisher says it declares, in the info it serves."""
+
+    publishes = (Keys.EVAL_LABELS, Keys.TACTILE)
+
+
 def test_cil_record_joins_late_and_records_durable_history(tmp_path, endpoint):
-    """A durable topic's history reaches a recorder that joins after it was published; a plain key
-    is recorded from the moment the recorder is up; --until-finished ends with the run. (Live
+    """A durable topic's history reaches a recorder that joins after it was published (it learns that
+    the key is durable from its publisher's info); a plain key is recorded from the moment the
+    recorder is up; --until-finished ends with the run. (Live
     samples of the durable key are left out: published while the history query is still on its way,
     under load, they would make the advanced subscriber skip the older history.)"""
     router = open_session(ZenohSettings(mode="router", listen=[endpoint]))
     publisher_session = open_session(ZenohSettings(connect=[endpoint]))
+    info = AgentInfo(name="teacher", cls="tests:LabelSource", pid=0, host="h", started_at=0, uptime_s=0,
+                     declares=Interface.of(LabelSource).declarations)  # what it declares: the recorder asks
+    answer = publisher_session.declare_queryable(RuntimeKeys.AGENT_INFO.key("late", agent="teacher"),
+                                                 lambda q: q.reply(q.key_expr, info.model_dump_json()))
     token = publisher_session.liveliness().declare_token("late/" + RuntimeKeys.LIVELINESS.format(agent="teacher"))
     labels = zenoh.ext.declare_advanced_publisher(
         publisher_session, Keys.EVAL_LABELS.key("late"), cache=zenoh.ext.CacheConfig(max_samples=100),
@@ -182,9 +220,13 @@ def test_cil_record_joins_late_and_records_durable_history(tmp_path, endpoint):
         if recorder is not None:
             recorder.kill()
         labels.undeclare()
+        answer.undeclare()
         publisher_session.close()
         router.close()
     assert "record: 6 messages on 2 keys" in recorder.output, recorder.output
+    bag = read_summary(out)
+    assert {c.topic: bag.schemas[c.schema_id].name for c in bag.channels.values()} == {
+        "late/eval/labels": MessageSchema.of(EvalLabel).name, "late/body/tactile": MessageSchema.of(TactileEvent).name}
     ids = [json.loads(m.data)["demo_id"] for c, m in iter_messages(out) if c.topic == "late/eval/labels"]
     assert ids == [f"d{i}" for i in range(5)]
 

@@ -9,6 +9,7 @@ import asyncio
 import json
 import signal
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +17,8 @@ import pytest
 from cil.behaviours.concepts import default_concept_table
 from cil.runtime.agent import open_session
 from cil.runtime.bus import Bus
-from cil.runtime.config import ZenohSettings, credentials_extra
+from cil.runtime.catalog import Catalog
+from cil.runtime.config import ZenohSettings, credentials_extra, load_config, system_classes
 from cil.runtime.interface import Interface
 from cil.messages import DemoMark, EvalLabel, JointState, Keys, RecognitionScore, RecognizeReply, RecognizeRequest
 from cil.runtime.schemas import Empty
@@ -52,6 +54,11 @@ def secure_config(tmp_path, endpoint, *, teacher: bool, security: str = SECURITY
     return path
 
 
+def catalog_of(config: Path) -> Catalog:
+    """The keys of a config's configured and attach classes: what an intruder attacks."""
+    return Catalog.of_classes(system_classes(load_config(config)))
+
+
 def observer_bus(endpoint: str, extra: dict | None = None) -> Bus:
     """The observer identity, attached as tests.support.agents:Observer (its bus checks the same)."""
     session = open_session(ZenohSettings(mode="client", connect=[endpoint], extra={
@@ -71,7 +78,9 @@ def probe() -> RecognizeRequest:
 
 async def test_intruder_changes_nothing_during_a_real_lesson(tmp_path, endpoint):
     run_dir = tmp_path / "run"
-    system = CilProcess("launch", str(secure_config(tmp_path, endpoint, teacher=True)), "--out", str(run_dir))
+    config = secure_config(tmp_path, endpoint, teacher=True)
+    catalog = catalog_of(config)
+    system = CilProcess("launch", str(config), "--out", str(run_dir))
     observer = intruder = None
     clock: list[float] = [time.time()]
     labels: dict[str, str] = {}
@@ -92,7 +101,7 @@ async def test_intruder_changes_nothing_during_a_real_lesson(tmp_path, endpoint)
         async def on_score(score: RecognitionScore) -> None:
             scores.append(score)
 
-        intruder = Intruder(endpoint, "small", "intruder", USERS["intruder"], agents=list(AGENTS))
+        intruder = Intruder(endpoint, "small", "intruder", USERS["intruder"], agents=list(AGENTS), catalog=catalog)
         observer.subscribe(Keys.JOINT_STATES, on_state)
         observer.subscribe(Keys.EVAL_LABELS, on_label)
         observer.subscribe(Keys.SCORES, on_score)
@@ -111,7 +120,9 @@ async def test_intruder_changes_nothing_during_a_real_lesson(tmp_path, endpoint)
         system.kill()
 
     # the intruder was heard by nobody and heard nothing
-    assert intruder.rounds >= 20 and intruder.sent >= 20 * 2 * len(Keys.topics())
+    assert {Keys.DEMONSTRATIONS.suffix, Keys.TEACHING_PROGRESS.suffix, "errors/{agent}"} <= {
+        t.suffix for t in catalog.topics()}
+    assert intruder.rounds >= 20 and intruder.sent >= 20 * 2 * len(catalog.topics())
     assert intruder.queries == 0 and intruder.received == 0, system.output[-3000:]
     # memory/recognize was answered by the memory alone, every time it was asked
     assert len(answers) >= 4 and all(len(a) == 1 and a[0] is not None for a in answers), answers
@@ -131,8 +142,8 @@ async def test_intruder_changes_nothing_during_a_real_lesson(tmp_path, endpoint)
     assert fold["scores"] == offline["scores"]
     assert (fold["wm_size"], fold["ltm_size"], fold["accuracy"]) == (
         offline["wm_size"], offline["ltm_size"], offline["accuracy"])
-    print(f"intruder: {intruder.rounds} rounds, {intruder.sent} puts and deletes on {len(Keys.topics())} keys, "
-          f"queryables on {len(Keys.services())} services; 0 delivered, 0 queries reached it; "
+    print(f"intruder: {intruder.rounds} rounds, {intruder.sent} puts and deletes on {len(catalog.topics())} topics, "
+          f"queryables on {len(catalog.services())} services; 0 delivered, 0 queries reached it; "
           f"{len(answers)} recognize queries answered by the memory only")
 
 
@@ -162,7 +173,8 @@ async def test_attached_identity_has_its_class_permissions_and_no_more(tmp_path,
         assert "Unable to connect" in anonymous.output
 
         # teacher2 may do what a teacher does (labels, marks), not what the memory does (scores, recognize)
-        impostor = Intruder(endpoint, "small", "teacher2", USERS["teacher2"], agents=["memory"])
+        impostor = Intruder(endpoint, "small", "teacher2", USERS["teacher2"], agents=["memory"],
+                            catalog=catalog_of(tmp_path / "secure.toml"))
         await asyncio.sleep(1.0)
         score = RecognitionScore(demo_id="t2-x", predicted="angry", effect="angry", score=1, log_likelihood=0.0,
                                  learned=True)

@@ -8,11 +8,14 @@ from pathlib import Path
 
 import pytest
 
+from cil.agents.evaluator.agent import EvaluatorAgent
 from cil.agents.memory.agent import MemoryAgent
 from cil.agents.teacher.agent import TeacherAgent
 from cil.runtime.access import Grant, access_control
-from cil.runtime.config import ConfigError, load_config
-from cil.runtime.interface import Interface, agent_classes
+from cil.runtime.config import ConfigError, load_config, read_structure, system_classes
+from cil.runtime.config_files import shipped_configs
+from cil.runtime.interface import Interface
+from tests.support.agents import EchoAgent
 from cil.runtime.schemas import RuntimeKeys
 
 
@@ -43,20 +46,39 @@ def test_each_identity_may_do_exactly_what_its_class_declares():
     assert allowed(acl, "t", "ingress", "liveliness_token") >= {"cil/agents/teacher"}
     assert "cil/agents/memory" not in allowed(acl, "t", "ingress", "liveliness_token")
     # a reader reads every topic and writes nothing; an unknown identity gets no rule at all
-    assert "cil/body/joint_states" in allowed(acl, "rec", "egress", "put")
+    assert "cil/**" in allowed(acl, "rec", "egress", "put")  # every topic, the user's too
     assert "cil/**" in allowed(acl, "rec", "ingress", "declare_subscriber")  # cil record's subscription
     assert allowed(acl, "rec", "ingress", "query") & {"cil/memory/learn", "cil/memory/import", "cil/**"} == set()
     assert allowed(acl, "rec", "ingress", "put") == set() and allowed(acl, "rec", "ingress", "reply") == set()
     assert allowed(acl, "nobody", "egress", "put") == set()
 
 
-def test_every_product_agent_class_declares_its_keys():
-    classes = {c.__name__ for c in agent_classes()}
-    assert classes >= {"BodyAgent", "MemoryAgent", "PerceptionAgent", "ResponderAgent", "TeacherAgent",
-                       "EvaluatorAgent"}
-    for cls in agent_classes():
+def shipped_classes() -> list[type]:
+    return list(dict.fromkeys(c for path in shipped_configs().values() for c in system_classes(read_structure(path))))
+
+
+def test_every_shipped_agent_class_declares_its_keys():
+    assert {c.__name__ for c in shipped_classes()} >= {"BodyAgent", "MemoryAgent", "PerceptionAgent",
+                                                      "ResponderAgent", "TeacherAgent", "EvaluatorAgent", "FleetAgent"}
+    for cls in shipped_classes():
         face = Interface.of(cls)
         assert face.subscribes and RuntimeKeys.ERRORS in face.publishes and RuntimeKeys.AGENT_INFO in face.serves, cls
+
+
+def test_a_reader_recovers_the_durable_topics_of_the_granted_classes_only():
+    """The generated rules take the configured and attach classes: a reader may ask for the history
+    of the durable topics they declare, and of no other."""
+    def history(grants: list[Grant]) -> set[str]:
+        return {k for k in allowed(access_control(grants, ["rec"], "cil"), "rec", "ingress", "query")
+                if "@adv" in k}
+
+    evaluator = {f"cil/{k}/@adv/pub/**" for k in ("eval/labels", "memory/scores", "memory/episodes")}
+    assert history([Grant("e", "evaluator", Interface.of(EvaluatorAgent))]) == evaluator  # what it subscribes to
+    with_teacher = history([Grant("e", "evaluator", Interface.of(EvaluatorAgent)),
+                            Grant("t", "teacher", Interface.of(TeacherAgent))])
+    assert with_teacher - evaluator == {"cil/teacher/episodes/@adv/pub/**", "cil/teacher/progress/@adv/pub/**",
+                                        "cil/perception/demonstrations/@adv/pub/**"}  # the teacher's own
+    assert history([Grant("e", "echo", Interface.of(EchoAgent))]) == set()  # no durable topic declared
 
 
 SECURE = """

@@ -116,9 +116,9 @@ async def test_bus_refuses_what_the_class_does_not_declare(agents):
         sender.bus.publish(PONG, Ping(n=1), agent="x")
     with pytest.raises(UndeclaredKeyError, match="Sender.serves"):
         sender.bus.serve(ECHO, sender_echo, agent="sender")
-    with pytest.raises(UndeclaredKeyError, match="add Keys.SCORES to Sender.subscribes"):
+    with pytest.raises(UndeclaredKeyError, match=r"subscribes 'memory/scores'.*add that topic to Sender.subscribes"):
         sender.bus.subscribe(Keys.SCORES, sender_echo)
-    with pytest.raises(UndeclaredKeyError, match="add Keys.SNAPSHOT to Sender.calls"):
+    with pytest.raises(UndeclaredKeyError, match=r"calls 'memory/snapshot'.*add that service to Sender.calls"):
         await sender.bus.request(Keys.SNAPSHOT, Empty())
     sender.bus.publish(PING, Ping(n=1))  # declared: fine
     sender.bus.publish(RuntimeKeys.ERRORS, ErrorReport(agent="sender", key="k", error="e"), agent="sender")  # the runtime's

@@ -1,9 +1,10 @@
 """An authenticated identity that owns no agent, attacking every key and service with valid messages.
 
 It puts (with BLOCK, so nothing is lost on its side) and deletes a well-formed message on every
-topic of ``Keys``, declares a queryable on every service and answers each query it gets with a
-valid forged reply, publishes durable topics through advanced publishers (whose caches would
-answer late subscribers), and subscribes to the whole namespace. The forgeries are chosen to do
+topic of the system's catalog (what its configured and attach classes declare), declares a
+queryable on every service of it and answers each query it gets with a valid forged reply,
+publishes durable topics through advanced publishers (whose caches would answer late
+subscribers), and subscribes to the whole namespace. The forgeries are chosen to do
 harm if they got through: a pressed head sensor and happy faces during lessons, demonstrations
 labelled ``happy``, bad scores for the real demonstration ids, an early episode report.
 """
@@ -20,14 +21,13 @@ from cil.runtime.config import ZenohSettings, build_zenoh_config, credentials_ex
 from cil.messages import (CameraFrame, ConceptState, DemoMark, DemonstrationEvent, EpisodeMark, EpisodeReport,
                           EvalLabel, GenerateReply, HandPathCommand, JointState, JointTrajectoryCommand, Keys,
                           MemoryState, MotionStatus, Reaction, RecognitionScore, RecognizeReply, RegenerationResult,
-                          SnapshotReply, TactileEvent, TouchRequest)
+                          SnapshotReply, TactileEvent, TeachingProgress, TouchRequest)
+from cil.runtime.catalog import Catalog, Entry
 from cil.runtime.schemas import AgentInfo, ErrorReport, Message, RuntimeKeys
 from cil.runtime.wire import Image, NDArray
 from cil.sim.faces import render_view
 from cil.sim.nao_model import PERCEIVED_JOINTS
 
-#: every service an intruder answers forged replies on: the application's and the runtime's own
-SERVICES = [*Keys.services(), ("AGENT_INFO", RuntimeKeys.AGENT_INFO)]
 #: what the intruder answers in place of the memory: no real agent ever says it
 FORGED_EFFECT = "forged"
 
@@ -40,9 +40,10 @@ class Intruder:
     """One Zenoh client session as ``user``; ``attack()`` does one round on every key."""
 
     def __init__(self, endpoint: str, namespace: str, user: str, password: str, agents: list[str],
-                 extra: dict | None = None) -> None:
+                 catalog: Catalog, extra: dict | None = None) -> None:
         self.ns = namespace
         self.agents = agents
+        self.catalog = catalog
         self.session = zenoh.open(build_zenoh_config(ZenohSettings(
             mode="client", connect=[endpoint], extra={**credentials_extra(user, password), **(extra or {})})))
         self.lock = threading.Lock()
@@ -56,12 +57,12 @@ class Intruder:
         self._declared: list = [self.session.declare_subscriber(
             f"{namespace}/**", self._on_sample, allowed_origin=zenoh.Locality.REMOTE)]  # not its own puts
         self._publishers: dict[str, object] = {}
-        for _, service in SERVICES:
+        for service in catalog.services():
             for key in self._keys(service):
                 self._declared.append(self.session.declare_queryable(key, self._answer(service, key),
                                                                     allowed_origin=zenoh.Locality.REMOTE))
 
-    def _keys(self, entry) -> list[str]:
+    def _keys(self, entry: Entry) -> list[str]:
         return [entry.key(self.ns, agent=a) for a in self.agents] if "{agent}" in entry.suffix else [entry.key(self.ns)]
 
     def _on_sample(self, _: zenoh.Sample) -> None:
@@ -78,54 +79,56 @@ class Intruder:
 
         return answer
 
-    def forged_reply(self, service) -> Message:
+    def forged_reply(self, service: Entry) -> Message:
         state = MemoryState(demonstrations=99, wm_size=0, ltm_size=0, concepts=(ConceptState(
             effect=FORGED_EFFECT, exemplars=1, prototypes=0),), c_w=(FORGED_EFFECT,), c_l=(), last_event="forged",
             consolidating=False)
         reply = {
-            "AGENT_INFO": AgentInfo(name="memory", cls="forged:Forged", pid=1, host="x", started_at=0, uptime_s=0),
-            "CAMERA_SNAPSHOT": CameraFrame(stamp=0, source="body/head_camera", image=self.face),
-            "RECOGNIZE": RecognizeReply(effect=FORGED_EFFECT, log_likelihood=0.0),
-            "GENERATE": GenerateReply(effect=FORGED_EFFECT, rate_hz=50, joints=PERCEIVED_JOINTS,
-                                      positions=_nd(np.zeros((10, 4)))),
-            "SNAPSHOT": SnapshotReply(state=state, path="/forged"),
+            RuntimeKeys.AGENT_INFO: AgentInfo(name="memory", cls="forged:Forged", pid=1, host="x", started_at=0,
+                                              uptime_s=0),
+            Keys.CAMERA_SNAPSHOT: CameraFrame(stamp=0, source="body/head_camera", image=self.face),
+            Keys.RECOGNIZE: RecognizeReply(effect=FORGED_EFFECT, log_likelihood=0.0),
+            Keys.GENERATE: GenerateReply(effect=FORGED_EFFECT, rate_hz=50, joints=PERCEIVED_JOINTS,
+                                         positions=_nd(np.zeros((10, 4)))),
+            Keys.SNAPSHOT: SnapshotReply(state=state, path="/forged"),
         }
-        name = next(n for n, s in SERVICES if s is service)
-        return reply.get(name) or RecognitionScore(demo_id="forged", predicted=FORGED_EFFECT, effect=FORGED_EFFECT,
-                                                   score=1, log_likelihood=0.0, learned=True)
+        return {s.suffix: m for s, m in reply.items()}.get(service.suffix) or RecognitionScore(
+            demo_id="forged", predicted=FORGED_EFFECT, effect=FORGED_EFFECT, score=1, log_likelihood=0.0, learned=True)
 
     def forged_messages(self, stamp: float, k: int) -> dict[str, Message]:
-        """A valid, harmful message for every topic of Keys."""
+        """A valid, harmful message for every topic of the catalog, by key suffix."""
         x = np.linspace(0, 1, 60)[:, None] * np.array([0.5, -0.3, 1.0, 0.8])
         real = self.demo_ids[k % len(self.demo_ids)] if self.demo_ids else f"evil-{k}"
-        return {
-            "ERRORS": ErrorReport(agent="memory", key=f"{self.ns}/memory/scores", error="forged"),
-            "JOINT_STATES": JointState(stamp=stamp, seq=10**6 + k, names=PERCEIVED_JOINTS, positions=(0.4,) * 4),
-            "TACTILE": TactileEvent(stamp=stamp, pressed=True),
-            "BODY_CAMERA": CameraFrame(stamp=stamp, source="body/head_camera", image=self.face),
-            "MOTION": MotionStatus(command_id=f"evil-{k}", phase="begin", stamp=stamp, kind="guided", by="robot"),
-            "HAND_PATH": HandPathCommand(command_id=f"evil-{k}", rate_hz=100.0, points=_nd(np.full((50, 3), 0.1))),
-            "JOINT_TRAJECTORY": JointTrajectoryCommand(command_id=f"evil-{k}", rate_hz=50.0, names=PERCEIVED_JOINTS,
-                                                       positions=_nd(np.zeros((20, 4)))),
-            "TOUCH": TouchRequest(duration_s=0.5),
-            "DEMO_MARKS": DemoMark(demo_id=real, phase="end", stamp=stamp),
-            "EPISODES": EpisodeMark(episode="fold1", phase="end", demos=1),
-            "EVAL_LABELS": EvalLabel(demo_id=real, action="throw_fist"),
-            "SCENE_VIEW": CameraFrame(stamp=stamp, source="responder/face", image=self.face),
-            "REACTIONS": Reaction(motion_id=real, kind="face", expression="happy"),
-            "DEMONSTRATIONS": DemonstrationEvent(demo_id=f"evil-{k}", source="teacher", sequence=_nd(x),
-                                                 joints=PERCEIVED_JOINTS, effect="happy", confidence=1.0,
-                                                 stamp_begin=stamp - 1, stamp_end=stamp),
-            "SCORES": RecognitionScore(demo_id=real, episode="fold1", predicted="happy", effect="angry", score=-1,
-                                       log_likelihood=-1.0, learned=True),
-            "REGENERATION": RegenerationResult(episode="fold1", effect="angry", command_id="x", produced=None,
-                                               success=False),
-            "EPISODE_REPORTS": EpisodeReport(episode="fold1", demonstrations=1, wm_size=0, ltm_size=0,
-                                             prototypes_per_effect={}, prototype_effects=(),
-                                             prototype_distances=_nd(np.zeros((0, 0))), regeneration=()),
-            "MEMORY_STATE": MemoryState(demonstrations=99, wm_size=0, ltm_size=0, concepts=(), c_w=(), c_l=(),
-                                        last_event="forged", consolidating=False),
+        forged = {
+            RuntimeKeys.ERRORS: ErrorReport(agent="memory", key=f"{self.ns}/memory/scores", error="forged"),
+            Keys.JOINT_STATES: JointState(stamp=stamp, seq=10**6 + k, names=PERCEIVED_JOINTS, positions=(0.4,) * 4),
+            Keys.TACTILE: TactileEvent(stamp=stamp, pressed=True),
+            Keys.BODY_CAMERA: CameraFrame(stamp=stamp, source="body/head_camera", image=self.face),
+            Keys.MOTION: MotionStatus(command_id=f"evil-{k}", phase="begin", stamp=stamp, kind="guided", by="robot"),
+            Keys.HAND_PATH: HandPathCommand(command_id=f"evil-{k}", rate_hz=100.0, points=_nd(np.full((50, 3), 0.1))),
+            Keys.JOINT_TRAJECTORY: JointTrajectoryCommand(command_id=f"evil-{k}", rate_hz=50.0, names=PERCEIVED_JOINTS,
+                                                          positions=_nd(np.zeros((20, 4)))),
+            Keys.TOUCH: TouchRequest(duration_s=0.5),
+            Keys.DEMO_MARKS: DemoMark(demo_id=real, phase="end", stamp=stamp),
+            Keys.EPISODES: EpisodeMark(episode="fold1", phase="end", demos=1),
+            Keys.TEACHING_PROGRESS: TeachingProgress(episode="fold1", taught=99),
+            Keys.EVAL_LABELS: EvalLabel(demo_id=real, action="throw_fist"),
+            Keys.SCENE_VIEW: CameraFrame(stamp=stamp, source="responder/face", image=self.face),
+            Keys.REACTIONS: Reaction(motion_id=real, kind="face", expression="happy"),
+            Keys.DEMONSTRATIONS: DemonstrationEvent(demo_id=f"evil-{k}", source="teacher", sequence=_nd(x),
+                                                    joints=PERCEIVED_JOINTS, effect="happy", confidence=1.0,
+                                                    stamp_begin=stamp - 1, stamp_end=stamp),
+            Keys.SCORES: RecognitionScore(demo_id=real, episode="fold1", predicted="happy", effect="angry", score=-1,
+                                          log_likelihood=-1.0, learned=True),
+            Keys.REGENERATION: RegenerationResult(episode="fold1", effect="angry", command_id="x", produced=None,
+                                                  success=False),
+            Keys.EPISODE_REPORTS: EpisodeReport(episode="fold1", demonstrations=1, wm_size=0, ltm_size=0,
+                                                prototypes_per_effect={}, prototype_effects=(),
+                                                prototype_distances=_nd(np.zeros((0, 0))), regeneration=()),
+            Keys.MEMORY_STATE: MemoryState(demonstrations=99, wm_size=0, ltm_size=0, concepts=(), c_w=(), c_l=(),
+                                           last_event="forged", consolidating=False),
         }
+        return {topic.suffix: message for topic, message in forged.items()}
 
     def _publisher(self, key: str, durable: bool):
         publisher = self._publishers.get(key)
@@ -141,10 +144,12 @@ class Intruder:
         return publisher
 
     def attack(self, stamp: float) -> None:
-        """Put and delete a forged message on every key (every agent's, for per-agent keys)."""
+        """Put and delete a forged message on every topic's key (every agent's, for per-agent keys)."""
         k = self.rounds
-        for name, message in self.forged_messages(stamp, k).items():
-            topic = getattr(Keys, name, None) or getattr(RuntimeKeys, name)
+        forged = self.forged_messages(stamp, k)
+        for topic in self.catalog.topics():
+            message = forged.get(topic.suffix)
+            assert message is not None, f"the intruder has no forgery for {topic.suffix}: add one to forged_messages"
             for key in self._keys(topic):
                 self._publisher(key, topic.durable).put(message.model_dump_json())
                 self.session.delete(key)
