@@ -34,12 +34,20 @@ REPO = Path(__file__).resolve().parents[1]
 
 from cil.runtime.agent import open_session  # noqa: E402
 from cil.runtime.bag.mcapio import iter_messages, read_summary  # noqa: E402
+from cil.runtime.agent import Agent  # noqa: E402
 from cil.runtime.bag.recorder import Recorder  # noqa: E402
+from cil.runtime.catalog import Catalog  # noqa: E402
 from cil.runtime.config import RecordSettings, ZenohSettings  # noqa: E402
 from cil.messages import JointState, Keys
 
 NAMESPACE = "bench"
 COMPARED = ("accuracy", "wm_size", "ltm_size", "prototypes_per_concept", "scores")
+
+
+class BurstPublisher(Agent):
+    """What the burst's raw publisher is: the recorder knows its key as it knows a configured class's."""
+
+    publishes = (Keys.JOINT_STATES,)
 
 
 def free_endpoint() -> str:
@@ -103,7 +111,8 @@ def burst(mode: str, n: int, folder: Path) -> float:
             sub.undeclare()
             return n / ((times[1] - times[0]) / 1e9)
         path = folder / "burst.mcap"
-        recorder = Recorder(session, NAMESPACE, path, RecordSettings(enabled=True))
+        recorder = Recorder(session, NAMESPACE, path, RecordSettings(enabled=True),
+                            catalog=Catalog.of_classes([BurstPublisher]))
         recorder.start()
         time.sleep(2.0)
         go.set()
