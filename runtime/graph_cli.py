@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import queue
 import sys
 import time
@@ -77,7 +78,7 @@ def register(sub: Any) -> None:
 # ---------------------------------------------------------------------------------------------- keys
 
 def run_keys(args: argparse.Namespace) -> int:
-    from cil.runtime.catalog import Catalog
+    from cil.runtime.catalog import Catalog, CatalogError
     from cil.runtime.config import ConfigError, read_structure, system_classes
     from cil.runtime.config_files import resolve_config
     from cil.runtime.wire_doc import render, render_json
@@ -98,7 +99,10 @@ def run_keys(args: argparse.Namespace) -> int:
     else:
         classes = [c for name in (args.configs or ["default"]) for c in system_classes(read_structure(
             resolve_config(name)))]
-        catalog, namespace = Catalog.of_classes(dict.fromkeys(classes)), "<ns>"
+        try:
+            catalog, namespace = Catalog.of_classes(dict.fromkeys(classes)), "<ns>"
+        except CatalogError as exc:
+            raise ConfigError(f"{', '.join(args.configs or ['default'])}: {exc}") from exc
     print(render_json(catalog) if args.json else render(catalog, namespace))
     return 0
 
@@ -147,7 +151,7 @@ def run_echo(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         pass
     except BrokenPipeError:  # `cil echo ... | head`: the reader has what it wanted
-        sys.stderr.close()
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error when Python exits
         return 0
     finally:
         subscriber.undeclare()

@@ -59,7 +59,7 @@ def publisher_qos(entry: Entry) -> str:
 def _who(entry: Entry, role: str) -> str:
     if (role, entry.suffix) in _RUNTIME_OWN:
         return "every agent, on its own `<agent>`"
-    names = entry.players.get(role, ())  # type: ignore[call-overload]
+    names = entry.players.get(role, ())
     return ", ".join(sorted(names)) if names else "-"
 
 
@@ -67,7 +67,7 @@ def _names(catalog: Catalog) -> dict[str, str]:
     """Schema name -> how the tables call it: the class name, or the whole name where two share one."""
     names = {s.name for e in catalog.entries() for s in e.schemas}
     short = {n: n.rpartition(".")[2] for n in names}
-    taken = [s for s in short.values()]
+    taken = list(short.values())
     return {n: s if taken.count(s) == 1 else n for n, s in short.items()}
 
 

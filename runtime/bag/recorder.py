@@ -27,6 +27,7 @@ then, whose catch-up brings the held samples back from the publishers' caches.
 from __future__ import annotations
 
 import json
+import logging
 import queue
 import threading
 import time
@@ -45,6 +46,8 @@ from cil.runtime.config import RecordSettings
 from cil.runtime.durable import DurableSubscriber
 from cil.runtime.graph import ask_infos, decode_info
 from cil.runtime.schemas import RuntimeKeys
+
+log = logging.getLogger("cil.record")
 
 _BATCH = 4096  # samples taken from one channel before the others get their turn
 _IDLE_SLEEP_S = 0.002  # every channel empty: look again this much later
@@ -75,7 +78,7 @@ class Holding:
         self._since.setdefault(key, now)
         self._held.setdefault(key, []).append(item)
 
-    def due(self, now: float, declared) -> list[tuple[str, list]]:
+    def due(self, now: float, declared: Callable[[str], bool]) -> list[tuple[str, list]]:
         """The keys whose wait is over, ``declared(key)`` now or its time up, with their samples in order."""
         ready = [key for key in self._held if declared(key) or now - self._since[key] >= self.wait_s]
         return [(key, self._pop(key)) for key in ready]
@@ -311,8 +314,12 @@ class Recorder:
             try:
                 while (reply := query.try_recv()) is not None:
                     info = decode_info(reply)
-                    if info is not None and self.catalog.add_info(info):
+                    if info is None:
+                        continue
+                    if self.catalog.add_info(info):
                         self._declare_durable(self.catalog.durable_topics())
+                    else:  # its keys are recorded as it sends them, without its schemas
+                        log.warning("record: %s", self.catalog.problems[-1])
             except zenoh.ZError:  # the query has ended
                 self._info_queries.remove(query)
                 if query is self._everyone:
