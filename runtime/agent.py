@@ -61,9 +61,10 @@ class Agent:
     """Base of every agent. Subclasses set ``Params`` and override the lifecycle hooks."""
 
     Params: ClassVar[type[BaseModel]] = NoParams
-    #: What the agent's code does on the bus (keys from runtime.schemas; the runtime adds its error
-    #: key and info service). Anything else is refused by the bus when the code declares it, and
-    #: under [security] the router's access control allows exactly these (runtime.access).
+    #: What the agent's code does on the bus (``Topic`` and ``Service`` objects, defined anywhere; the
+    #: runtime adds its error key and info service). Anything else is refused by the bus when the
+    #: code declares it; the system's catalog is made of these (runtime.catalog), the agent's info
+    #: announces them, and under [security] the router's access control allows exactly these.
     publishes: ClassVar[tuple[Topic, ...]] = ()
     subscribes: ClassVar[tuple[Topic, ...]] = ()
     serves: ClassVar[tuple[Service, ...]] = ()
