@@ -11,6 +11,8 @@ and a rule only ever names keys inside the system's namespace. What an identity 
 - the services it serves: ingress ``declare_queryable`` and ``reply``, egress ``query``;
 - the services it calls: ingress ``query``, egress ``reply``;
 - liveliness: its own token ``<ns>/agents/<name>``; it may watch and list everyone's;
+- the run's state ``<ns>/run/state``, which the launcher's router publishes itself: every identity
+  may follow it (an attached agent stops with the run), as a subscriber of every class does;
 - a durable topic (zenoh.ext advanced pub/sub) adds its ``<key>/@adv/...`` side channel: the
   publisher's cache answers late subscribers (``reply`` on the key itself), its presence token
   and heartbeats; the subscriber's history queries and its own token.
@@ -25,7 +27,7 @@ import string
 from dataclasses import dataclass, field
 from typing import Any
 
-from cil.runtime.interface import Interface
+from cil.runtime.interface import RUNTIME_SUBSCRIBES, Interface
 from cil.messages import Keys
 from cil.runtime.schemas import RuntimeKeys, Service, Topic
 
@@ -132,7 +134,7 @@ def grant_rules(grant: Grant, namespace: str) -> _Rules:
 def reader_rules(namespace: str) -> _Rules:
     """A reader (a recorder, `cil status`): every topic and who is up; it writes nothing."""
     rules = _Rules()
-    for _, topic in Keys.topics():  # durable topics' history channels, one by one
+    for topic in (*(t for _, t in Keys.topics()), *RUNTIME_SUBSCRIBES):  # durable topics' history channels
         _subscribe(rules, topic, topic.pattern(namespace))
     rules.allow(INGRESS, ("declare_subscriber",), f"{namespace}/**")  # a recorder takes the whole namespace
     rules.allow(EGRESS, ("put",), f"{namespace}/**")

@@ -31,7 +31,8 @@ from cil.runtime.bus import Bus
 from cil.runtime.config import RerunSettings, ZenohSettings, build_zenoh_config
 from cil.runtime.interface import Interface
 from cil.runtime.rerun_sink import close_recording, open_recording
-from cil.runtime.schemas import AgentInfo, Empty, RuntimeKeys, Service, Topic
+from cil.runtime.run_state import until_run_ends
+from cil.runtime.schemas import AgentInfo, Empty, RunState, RuntimeKeys, Service, Topic
 
 R = TypeVar("R")
 _VIEWER_LANE = "rerun"  # the thread that logs to Rerun (Agent.observe)
@@ -55,6 +56,8 @@ class AgentContext(BaseModel):
     rerun: RerunSettings = Field(default_factory=lambda: RerunSettings(sink="off"))
     run_dir: Path = Field(default_factory=Path.cwd)
     run_id: str = Field(default="cil", description="Rerun recording id shared by the run's agents")
+    stop_with_run: bool = Field(default=False, description="stop when the run it joined finishes (<ns>/run/state): "
+                                "an attached agent's, unless `cil attach --stay`")
 
 
 class Agent:
@@ -159,10 +162,12 @@ def open_session(settings: ZenohSettings) -> zenoh.Session:
 
 
 async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: BaseModel,
-                      ready: Callable[[Agent], None] | None = None) -> None:
+                      ready: Callable[[Agent], None] | None = None) -> RunState | None:
     """Run one agent's whole lifecycle on the current loop; always cleans up.
 
-    ``ready(agent)`` is called once ``setup`` has declared everything (the launcher's "up").
+    ``ready(agent)`` is called once ``setup`` has declared everything (the launcher's "up"). With
+    ``context.stop_with_run`` the agent's ``run`` is cancelled when the run it joined finishes;
+    that run's state is returned (None: the agent finished on its own).
     """
     log = logging.getLogger(f"cil.agent.{context.name}")
     loopcheck.starting(context.name)  # the test suite's slow-callback check waits until the agent is up
@@ -190,8 +195,13 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
         is_up = True
         if ready is not None:
             ready(agent)
-        await agent.run()
+        if context.stop_with_run:
+            ended = await until_run_ends(bus, agent.run(), log)
+        else:
+            await agent.run()
+            ended = None
         log.info("finished")
+        return ended
     finally:
         loopcheck.down(is_up)
         if is_up:
@@ -207,25 +217,27 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
 
 
 def run_agent_process(agent_cls: type[Agent], context: AgentContext, params: BaseModel,
-                      ready: Callable[[Agent], None] | None = None) -> None:
-    """Serve one agent in this process until it finishes or SIGTERM/SIGINT asks it to stop."""
-    run_until_stopped(lambda: serve_agent(agent_cls, context, params, ready), context.name)
+                      ready: Callable[[Agent], None] | None = None) -> RunState | None:
+    """Serve one agent in this process until it finishes, the run it joined finishes (returned) or
+    SIGTERM/SIGINT asks it to stop."""
+    return run_until_stopped(lambda: serve_agent(agent_cls, context, params, ready), context.name)
 
 
-def run_until_stopped(main: Callable[[], Awaitable[None]], label: str = "") -> None:
-    """Run ``main()`` on a new event loop until it returns or SIGTERM/SIGINT cancels it
-    (``label``: who runs there, for the test suite's slow-callback reports)."""
+def run_until_stopped(main: Callable[[], Awaitable[R]], label: str = "") -> R | None:
+    """Run ``main()`` on a new event loop until it returns (its result) or SIGTERM/SIGINT cancels
+    it (None; ``label``: who runs there, for the test suite's slow-callback reports)."""
 
-    async def guarded() -> None:
+    async def guarded() -> R | None:
         task = asyncio.current_task()
         loop = asyncio.get_running_loop()
         loopcheck.enable_from_env(loop, label)  # the test suite's slow-callback check
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, task.cancel)
         with contextlib.suppress(asyncio.CancelledError):
-            await main()
+            return await main()
+        return None
 
-    asyncio.run(guarded())
+    return asyncio.run(guarded())
 
 
 async def _teardown(agent: Agent, log: logging.Logger) -> None:

@@ -228,8 +228,7 @@ class Bus:
 
     def _decode_reply(self, service: Service[Req, Rep], key_expr: str, reply: zenoh.Reply) -> Rep:
         if reply.ok is None:
-            text = reply.err.payload.to_bytes().decode("utf-8", errors="replace") if reply.err else "?"
-            raise RequestError(f"{key_expr} refused the request: {text}")
+            raise RequestError(f"{key_expr} refused the request: {_refusal(reply)}")
         try:
             return service.reply.model_validate_json(reply.ok.payload.to_bytes())
         except ValidationError as exc:
@@ -321,6 +320,16 @@ def _callback(bridge: Bridge) -> zenoh.handlers.Callback:
     is the back-pressure the LOSSLESS policy promises.
     """
     return zenoh.handlers.Callback(bridge.push, indirect=True)
+
+
+def _refusal(reply: zenoh.Reply) -> str:
+    """Why a replier refused: the ``error`` of its ErrorReport (the report's JSON, with the request
+    escaped inside it, read as JSON in JSON), else the error payload as text."""
+    payload = reply.err.payload.to_bytes() if reply.err is not None else b""
+    try:
+        return ErrorReport.model_validate_json(payload).error.removeprefix("refused: ")
+    except ValidationError:
+        return payload.decode("utf-8", errors="replace") or "no reason given"
 
 
 def _summarise(exc: ValidationError) -> str:

@@ -1,7 +1,10 @@
-"""`cil`: the command line of the conceptual-imitation runtime.
+"""`cil`: the command line of the runtime.
 
 Argument parsing lives here only; every subcommand hands validated objects to the module that
-does the work (launcher, attach, status, router, experiment, recording).
+does the work (launcher, attach, status, router). The framework's own commands are here; the
+others (recording, the experiment, transfer, a user's) are registered by the packages that own
+them through the entry-point group ``cil.commands`` (``runtime.plugins``): this module imports
+none of them.
 """
 
 from __future__ import annotations
@@ -16,16 +19,20 @@ from pathlib import Path
 from typing import Any
 
 from cil.runtime import logs
-from cil.runtime.config import AgentSpec, ConfigError, ZenohSettings, load_config, parse_config
-from cil.runtime.console import say
+from cil.runtime.config import AgentSpec, ConfigError, ZenohSettings, import_from, load_config, parse_config
+from cil.runtime.connect import NoLink, add_connection_args, open_tool_session, zenoh_settings
+from cil.runtime.console import EXIT_PIPE_CLOSED, say, stdout_gone
+from cil.runtime.plugins import register_commands
 
 EPILOG = """\
 examples:
   cil launch default                           one fold of the paper's experiment, live
+  cil launch default --listen tcp/127.0.0.1:7447    the same, its bus on a port others can name
   cil launch paper --out runs/p                all five folds
   cil launch --list                            the shipped configs (a path to a TOML file works too)
-  cil attach agents.teacher.agent:TeacherAgent --connect tcp/127.0.0.1:7447 --name teacher2 \\
+  cil attach cil.agents.teacher.agent:TeacherAgent --connect tcp/127.0.0.1:7447 --name teacher2 \\
       --param id_prefix=t2- --param protocol=train_all --param announce_episodes=false
+  cil attach mine.agent:MyAgent --path ~/mine --connect tcp/127.0.0.1:7447    a class of your own
   cil status --connect tcp/127.0.0.1:7447      which agents are up, their class and uptime
   cil transfer --connect tcp/127.0.0.1:7447 --from nao1 --to nao3    nao3 learns what nao1 knows
   cil router --listen tcp/0.0.0.0:7447         a router for agents on several machines
@@ -36,22 +43,9 @@ examples:
 """
 
 
-def _add_connection_args(p: argparse.ArgumentParser, need_connect: bool = True) -> None:
-    p.add_argument("--connect", action="append", required=need_connect, default=[], metavar="ENDPOINT",
-                   help="Zenoh endpoint of the running system, e.g. tcp/127.0.0.1:7447 (repeatable)")
-    p.add_argument("--namespace", default="cil", help="key namespace of the system (default: %(default)s)")
-    p.add_argument("--mode", choices=("peer", "client"), default="peer",
-                   help="Zenoh mode of this process (client: only through a router)")
-    p.add_argument("--zenoh", action="append", default=[], metavar="PATH=JSON",
-                   help="raw Zenoh config override, e.g. transport/link/tls/root_ca_certificate='\"ca.pem\"'")
-    p.add_argument("--user", help="Zenoh user/password authentication: this process's user")
-    p.add_argument("--password-env", default="CIL_PASSWORD", metavar="VAR",
-                   help="environment variable holding the password (default: %(default)s)")
-    p.add_argument("--tls-ca", type=Path, metavar="PEM", help="TLS: the CA that signed the router's certificate "
-                   "(connect to tls/HOST:PORT endpoints)")
-    p.add_argument("--tls-cert", type=Path, metavar="PEM", help="TLS: this client's certificate, for a router "
-                   "that asks for one (mutual TLS)")
-    p.add_argument("--tls-key", type=Path, metavar="PEM", help="TLS: the private key of --tls-cert")
+def _add_path_arg(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--path", action="append", type=Path, default=[], metavar="DIR",
+                   help=f"a folder to import {what} from (repeatable; default: the current directory)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -72,20 +66,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--processes", choices=("separate", "single", "namespace"), help="override launch.processes")
     p.add_argument("--record", action="store_true", help="record the bus to bus.mcap in the run folder "
                    "(as [record] enabled = true; see docs/recording.md)")
+    p.add_argument("--listen", action="append", metavar="ENDPOINT", help="the bus's endpoint instead of the "
+                   "config's zenoh.listen, e.g. tcp/127.0.0.1:7447 (repeatable; port 0: a free one)")
+    _add_path_arg(p, "the agent classes the config names")
 
     p = sub.add_parser("attach", help="start one more agent that joins a running system",
                        description="Start one agent in this process and connect it to a running system.")
-    p.add_argument("cls", metavar="package.module:Class", help="the agent class to run")
+    p.add_argument("cls", metavar="package.module:Class", help="the agent class to run: installed, or in the "
+                   "current directory (or --path)")
     p.add_argument("--name", help="agent name (default: --user, else the class name, lower case); under "
                    "[security] it must be the identity's name, whose liveliness and error keys it may use")
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="agent param; VALUE is JSON if it parses, else a string; KEY may be dotted (a.b=1)")
     p.add_argument("--run-dir", type=Path, default=Path.cwd(), help="folder for the agent's files")
-    _add_connection_args(p)
+    p.add_argument("--stay", action="store_true", help="keep running when the run it joined finishes "
+                   "(default: stop with it, when its launcher says so on <ns>/run/state)")
+    _add_path_arg(p, "the class")
+    add_connection_args(p)
 
     p = sub.add_parser("status", help="list the live agents of a running system")
     p.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for answers")
-    _add_connection_args(p)
+    add_connection_args(p)
 
     p = sub.add_parser("router", help="run a Zenoh router (zenohd is not on PyPI)",
                        description="A router-mode Zenoh session: agents in client mode reach each other "
@@ -94,22 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="other routers")
 
     sub.add_parser("keys", help="print every key expression and message schema (the wire format)")
-    _register_optional(sub)
+    register_commands(sub)
     return parser
-
-
-def _register_optional(sub: Any) -> None:
-    """Subcommands that live with their feature (experiment, recording), when present."""
-    import importlib
-
-    for module_name in ("cil.experiment.cli", "cil.sim.cli", "cil.runtime.transfer", "cil.runtime.bag.cli"):
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name != module_name:
-                raise
-            continue
-        module.register(sub)
 
 
 def parse_params(pairs: list[str]) -> dict[str, Any]:
@@ -129,48 +116,6 @@ def parse_params(pairs: list[str]) -> dict[str, Any]:
             node = node.setdefault(part, {})
         node[leaf] = value
     return out
-
-
-def _zenoh_settings(args: argparse.Namespace) -> ZenohSettings:
-    extra = {}
-    for item in args.zenoh:
-        path, sep, raw = item.partition("=")
-        if not sep:
-            raise ConfigError(f"--zenoh {item!r}: expected PATH=JSON")
-        try:
-            extra[path] = json.loads(raw)
-        except json.JSONDecodeError as exc:
-            raise ConfigError(f"--zenoh {item!r}: value is not JSON ({exc})") from exc
-    if args.user:
-        import os
-
-        from cil.runtime.config import credentials_extra
-
-        password = os.environ.get(args.password_env)
-        if not password:
-            raise ConfigError(f"--user {args.user}: set the password in the environment variable {args.password_env}")
-        extra.update(credentials_extra(args.user, password))
-    if args.tls_ca or args.tls_cert or args.tls_key:
-        extra.update(_tls_args(args))
-    return ZenohSettings(mode=args.mode, connect=args.connect, extra=extra)
-
-
-def _tls_args(args: argparse.Namespace) -> dict[str, Any]:
-    from cil.runtime.config import tls_extra
-
-    if args.tls_ca is None:
-        raise ConfigError("--tls-cert/--tls-key need --tls-ca: the CA that signed the router's certificate")
-    if (args.tls_cert is None) != (args.tls_key is None):
-        raise ConfigError("--tls-cert and --tls-key go together")
-    for flag, path in (("--tls-ca", args.tls_ca), ("--tls-cert", args.tls_cert), ("--tls-key", args.tls_key)):
-        if path is not None and not path.is_file():
-            raise ConfigError(f"{flag} {path}: no such file")
-    plain = [ep for ep in args.connect if not ep.startswith("tls/")]
-    if plain:
-        raise ConfigError(f"--connect {plain}: with --tls-ca connect to tls/HOST:PORT endpoints")
-    resolve = (lambda p: p.resolve() if p is not None else None)
-    return tls_extra(resolve(args.tls_ca), resolve(args.tls_cert), resolve(args.tls_key),
-                     mutual=args.tls_cert is not None)
 
 
 def _default_run_dir(config_path: Path) -> Path:
@@ -200,83 +145,61 @@ def cmd_launch(args: argparse.Namespace) -> int:
     if args.config is None:
         raise ConfigError("launch needs CONFIG: a shipped config's name (cil launch --list) or a TOML file")
     config_path = resolve_config(args.config)
-    cfg = load_config(config_path)
-    updates: dict[str, Any] = {}
+    import_from(args.path or [Path.cwd()])
+    overrides: dict[str, Any] = {}
     if args.rerun:
-        updates["rerun"] = cfg.rerun.model_copy(update={"sink": args.rerun})
+        overrides["rerun.sink"] = args.rerun
     if args.processes:
-        updates["launch"] = cfg.launch.model_copy(update={"processes": args.processes})
+        overrides["launch.processes"] = args.processes
     if args.record:
-        updates["record"] = cfg.record.model_copy(update={"enabled": True})
-    cfg = cfg.model_copy(update=updates)
+        overrides["record.enabled"] = True
+    if args.listen:
+        overrides["zenoh.listen"] = args.listen
+    cfg = load_config(config_path, overrides)
     run_dir = args.out or _default_run_dir(config_path)
     result = asyncio.run(launch(cfg, run_dir.resolve(), out=say))
     return result.exit_code
 
 
 def cmd_attach(args: argparse.Namespace) -> int:
+    import zenoh
+
     from cil.runtime import interpreter
     from cil.runtime.agent import AgentContext, run_agent_process
     from cil.runtime.config import RerunSettings, import_class, validate_agent_params
+    from cil.runtime.connect import no_link_reason
 
+    import_from(args.path or [Path.cwd()])
     name = args.name or args.user or args.cls.rpartition(":")[2].lower()  # under security: the identity
     raw = {"namespace": args.namespace, "agents": [{"name": name, "class": args.cls, "params": parse_params(args.param)}]}
     cfg = parse_config(raw, "cil attach")
     spec: AgentSpec = cfg.agents[0]
     params = validate_agent_params(spec, "cil attach", 0)
-    context = AgentContext(name=name, cls_path=spec.cls, namespace=cfg.namespace, zenoh=_zenoh_settings(args),
-                           rerun=RerunSettings(sink="off"), run_dir=args.run_dir.resolve())
+    context = AgentContext(name=name, cls_path=spec.cls, namespace=cfg.namespace, zenoh=zenoh_settings(args),
+                           rerun=RerunSettings(sink="off"), run_dir=args.run_dir.resolve(),
+                           stop_with_run=not args.stay)
 
     interpreter.set_gil_switch(cfg.launch.gil_switch_ms)  # as a launched agent's process
-    run_agent_process(import_class(spec.cls), context, params,
-                      ready=lambda _: say(f"attached: {name} ({spec.cls})"))
+    try:
+        ended = run_agent_process(import_class(spec.cls), context, params,
+                                  ready=lambda _: say(f"attached: {name} ({spec.cls})"))
+    except zenoh.ZError:  # client mode: no router let it in
+        raise NoLink(no_link_reason(args)) from None
+    if ended is not None:
+        say(f"stopped: {name}: the run {ended.run} finished ({ended.reason or 'no reason given'}); "
+            "--stay keeps an attached agent up")
     return 0
 
 
-def _reachable(endpoint: str, timeout: float = 1.0) -> bool | None:
-    """Whether a TCP endpoint accepts a connection; None for a protocol this cannot probe."""
-    import socket
-
-    proto, _, address = endpoint.partition("/")
-    host, _, port = address.rpartition(":")
-    if proto not in ("tcp", "tls") or not port.isdigit():
-        return None
-    try:
-        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
-    except OSError:
-        return False
-    return True
-
-
-def no_link_reason(endpoints: list[str], authenticating: bool) -> str:
-    """Why a session opened on ``endpoints`` found no router or peer there, in the user's words."""
-    closed = [ep for ep in endpoints if _reachable(ep) is False]
-    if closed and len(closed) == len(endpoints):
-        return (f"could not connect to {', '.join(closed)}: nothing listens there (is the system running? "
-                "`cil launch` prints its bus endpoint)")
-    if authenticating:
-        return (f"authentication refused by {', '.join(endpoints)}: check --user and the password in "
-                "--password-env, and that the user is in the system's credentials file")
-    return (f"connected to {', '.join(endpoints)} but the system refused the session: it may be secured "
-            "(pass --user and set the password in CIL_PASSWORD) or not be a Zenoh endpoint")
-
-
 def cmd_status(args: argparse.Namespace) -> int:
-    import zenoh
-
-    from cil.runtime.agent import open_session
     from cil.runtime.bus import Bus
     from cil.runtime.schemas import AgentInfo, Empty, RuntimeKeys
 
-    settings = _zenoh_settings(args)
-
-    async def main() -> list[AgentInfo] | None:
-        session = await asyncio.to_thread(open_session, settings)
+    async def main() -> list[AgentInfo]:
+        session = await asyncio.to_thread(open_tool_session, args)
         bus = Bus(session, args.namespace, "cil-status")
         try:
-            await asyncio.sleep(0.3)  # let the link come up and declarations propagate
-            if not list(session.info.routers_zid()) and not list(session.info.peers_zid()):
-                return None
+            await asyncio.sleep(0.3)  # let declarations propagate
             live = await bus.live_agents(timeout=args.timeout)
             while True:  # a peer still linking to the others answers for some: ask until nothing new
                 await asyncio.sleep(0.3)
@@ -293,13 +216,7 @@ def cmd_status(args: argparse.Namespace) -> int:
             await bus.close()
             await asyncio.to_thread(session.close)
 
-    try:
-        agents = asyncio.run(main())
-    except zenoh.ZError:  # client mode: opening fails when no router lets it in
-        agents = None
-    if agents is None:
-        print(f"cil status: {no_link_reason(args.connect, bool(args.user))}", file=sys.stderr)
-        return 1
+    agents = asyncio.run(main())
     if not agents:
         print(f"no live agents in namespace {args.namespace!r} via {', '.join(args.connect)}")
         return 1
@@ -349,6 +266,12 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"cil {args.command}: {exc}", file=sys.stderr)
         return 2
+    except NoLink as exc:
+        print(f"cil {args.command}: {exc}", file=sys.stderr)
+        return 1
+    except BrokenPipeError:  # `cil bag info FILE | head`: the reader has gone, so end quietly
+        stdout_gone()
+        return EXIT_PIPE_CLOSED
 
 
 if __name__ == "__main__":

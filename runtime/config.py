@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 import json
 import logging
+import sys
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
@@ -287,17 +288,53 @@ def current_class_path(path: str) -> str:
     return new
 
 
+#: Folders a user's own modules are imported from (``cil attach``/``cil launch`` ``--path``, by
+#: default the working directory), first on ``sys.path``; named when a class is not found.
+_user_folders: list[Path] = []
+
+
+def import_from(folders: list[Path]) -> None:
+    """Let ``import_class`` find modules in ``folders`` (a user's agents, outside any installed
+    package), ahead of the installed ones as Python puts a script's own folder. Spawned agent
+    processes inherit ``sys.path``, so they find the same classes."""
+    for folder in reversed([f.resolve() for f in folders]):
+        if not folder.is_dir():
+            raise ConfigError(f"--path {folder}: no such folder")
+        if str(folder) not in sys.path:
+            sys.path.insert(0, str(folder))
+        if folder not in _user_folders:
+            _user_folders.insert(0, folder)
+
+
 def import_class(path: str) -> type:
-    """Import ``package.module:Class``; errors say which part was not found."""
+    """Import ``package.module:Class``; errors say which part was not found, where, and the fix."""
     module_name, _, attr = path.partition(":")
     try:
         module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        raise ConfigError(_not_found(path, module_name, exc.name or module_name)) from exc
     except ImportError as exc:
         raise ConfigError(f"cannot import module {module_name!r} (from {path!r}): {exc}") from exc
     try:
         return getattr(module, attr)
     except AttributeError as exc:
-        raise ConfigError(f"module {module_name!r} has no class {attr!r} (from {path!r})") from exc
+        raise ConfigError(f"module {module_name!r} ({module.__file__}) has no class {attr!r} (from {path!r})") from exc
+
+
+def _not_found(path: str, module_name: str, missing: str) -> str:
+    """Why ``module_name`` was not found: its top package nowhere, one of its modules missing, or
+    something it imports missing."""
+    top = module_name.partition(".")[0]
+    where = f"in {', '.join(map(str, _user_folders))} or on sys.path" if _user_folders else "on sys.path"
+    if missing == top:
+        return (f"no module {top!r} {where} (from {path!r}): run from the folder that holds {top}/ "
+                f"(or {top}.py), or pass --path FOLDER, or pip install the package that provides it")
+    parent, _, leaf = missing.rpartition(".")
+    if f"{module_name}.".startswith(f"{missing}."):
+        folders = ", ".join(importlib.import_module(parent).__path__)
+        return f"package {parent!r} ({folders}) has no module {leaf!r} (from {path!r})"
+    return (f"module {module_name!r} (from {path!r}) imports {missing!r}, which is not found: install it, or "
+            "put it beside that module")
 
 
 def _describe(exc: ValidationError, source: str, prefix: str = "") -> str:
@@ -378,7 +415,10 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> SystemConfig
     return cfg
 
 
-def load_config(path: str | Path) -> SystemConfig:
+def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> SystemConfig:
+    """Read, validate and check a config file. ``overrides`` (dotted field -> value, e.g.
+    ``{"zenoh.listen": ["tcp/127.0.0.1:7447"]}``: the command line's) replace the file's values
+    before validation, so they are checked exactly as the file's own."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -388,6 +428,12 @@ def load_config(path: str | Path) -> SystemConfig:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+    for dotted, value in (overrides or {}).items():
+        node = data
+        *parents, leaf = dotted.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
     _resolve_paths(data, path.resolve().parent)
     return parse_config(data, str(path))
 

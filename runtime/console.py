@@ -1,17 +1,37 @@
-"""Lines for the user's console, from any process of a run.
+"""Lines for the user's console, from any process of a run, and what happens when no one reads them.
 
 Every agent process of a launch shares the launcher's stdout. ``print`` writes the text and
 its newline as two writes when output is unbuffered (``PYTHONUNBUFFERED``, as tests and CI
 run), so another process's line could land between them (``... (1/1)down: teacher``). One
 write per whole line keeps lines whole: a pipe writes up to 4 KiB atomically.
+
+When the reader of stdout goes (``cil bag info FILE | head``), a write raises BrokenPipeError,
+and so would the interpreter's last flush at exit. A command then ends quietly, as a Unix tool
+killed by SIGPIPE does: stdout is pointed at /dev/null and the exit status is 128 + SIGPIPE.
 """
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
+
+#: exit status of a command whose output's reader went away (a shell's for SIGPIPE)
+EXIT_PIPE_CLOSED = 128 + signal.SIGPIPE
 
 
 def say(line: str) -> None:
-    """Print ``line`` on stdout in one write and flush it (progress of a long run)."""
-    sys.stdout.write(line + "\n")
-    sys.stdout.flush()
+    """Print ``line`` on stdout in one write and flush it (progress of a long run); when nobody
+    reads stdout any more, the line is dropped and the run goes on."""
+    try:
+        sys.stdout.write(line + "\n")
+        sys.stdout.flush()
+    except BrokenPipeError:
+        stdout_gone()
+
+
+def stdout_gone() -> None:
+    """Send what is still buffered, and anything printed later, to /dev/null (no second error at exit)."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)

@@ -23,8 +23,10 @@ Role = Literal["publishes", "subscribes", "serves", "calls"]
 ROLES: tuple[Role, ...] = ("publishes", "subscribes", "serves", "calls")
 
 #: What the runtime does for every agent whatever its class: reports refused payloads on its own
-#: error key and answers `cil status` on its own info key.
+#: error key, answers `cil status` on its own info key, and, for an attached agent, follows the
+#: run's state to stop when the run finishes.
 RUNTIME_PUBLISHES = (RuntimeKeys.ERRORS,)
+RUNTIME_SUBSCRIBES = (RuntimeKeys.RUN_STATE,)
 RUNTIME_SERVES = (RuntimeKeys.AGENT_INFO,)
 
 
@@ -60,7 +62,7 @@ class Interface:
             return frozenset(entries)
 
         return cls(owner=f"{agent_cls.__module__}:{agent_cls.__qualname__}",
-                   publishes=declared("publishes", RUNTIME_PUBLISHES), subscribes=declared("subscribes"),
+                   publishes=declared("publishes", RUNTIME_PUBLISHES), subscribes=declared("subscribes", RUNTIME_SUBSCRIBES),
                    serves=declared("serves", RUNTIME_SERVES), calls=declared("calls"))
 
     def check(self, role: Role, entry: Topic | Service, agent: str) -> None:

@@ -8,7 +8,9 @@ exponential backoff up to ``launch.restart.max_restarts`` while the others keep 
 
 How a run ends: an agent whose ``run()`` returns has *finished*. Agents marked
 ``ends_run = true`` in the config end the run once all of them have finished; without any, the
-run lasts until SIGINT/SIGTERM. Exit status: 0 when the run completed or was stopped by a
+run lasts until SIGINT/SIGTERM. The launcher says so on ``<ns>/run/state`` (``running`` at the
+start, ``finished`` and why at the end, before it stops its agents), so agents attached to the
+run stop with it (``runtime.run_state``). Exit status: 0 when the run completed or was stopped by a
 signal, 1 when an agent failed beyond its restarts or the run exceeded ``launch.max_run_s``.
 """
 
@@ -38,6 +40,7 @@ from cil.runtime.config import (AgentSpec, SystemConfig, ZenohSettings, credenti
                             tls_extra, validate_agent_params)
 from cil.runtime.interface import Interface
 from cil.runtime.run_folder import RunFolder
+from cil.runtime.schemas import RunState, RuntimeKeys
 
 log = logging.getLogger("cil.launcher")
 
@@ -280,9 +283,11 @@ class Launcher:
         rerun_settings, server, recorder = cfg.rerun, None, None
         buses = [bus] + [Bus(session, ns, "launcher") for ns in sorted(  # presence in each robot's namespace
             {cfg.namespace_of(a) for a in cfg.agents} - {cfg.namespace})]
+        ended = "the launcher failed"
         try:
             for watcher in buses:
                 watcher.watch_agents(functools.partial(self._on_presence, watcher.namespace))
+            self._announce(buses, "running")
             self.out(f"bus: {', '.join(self.endpoints)}  namespace: {cfg.namespace}  run folder: {self.run_dir}")
             if cfg.record.enabled:  # on the router's own session, before any agent exists: nothing is missed
                 recorder = Recorder(session, cfg.namespace, self.run_dir / cfg.record.path, cfg.record,
@@ -321,8 +326,11 @@ class Launcher:
                 self.slot_of.update({cfg.label(s): slot for s, _ in members})
                 Path(context.run_dir).mkdir(parents=True, exist_ok=True)
                 runner.start()
-            return await self._supervise()
+            result = await self._supervise()
+            ended = result.reason
+            return result
         finally:
+            self._announce(buses, "finished", ended)  # before the agents stop: attached ones stop with them
             await self._stop_all()
             if recorder is not None:
                 self.out((await asyncio.to_thread(recorder.stop)).line())
@@ -333,6 +341,13 @@ class Launcher:
             if cfg.rerun.sink == "save":
                 await self._save_recording(self.run_dir / cfg.rerun.path)
             rerun_sink.stop_server(server)
+
+    def _announce(self, buses: list[Bus], phase: str, reason: str = "") -> None:
+        """The run's state on ``<ns>/run/state`` of every namespace it runs (durable: who joins later
+        learns it from the cache)."""
+        state = RunState(phase=phase, run=self.run_dir.name, reason=reason)
+        for bus in buses:
+            bus.publish(RuntimeKeys.RUN_STATE, state)
 
     async def _save_recording(self, target: Path) -> None:
         """Merge the agents' parts into one file: tens of seconds for a long run, so say so first."""

@@ -9,7 +9,8 @@ one): a receiver refuses a version it does not know instead of misreading it.
 Keys and messages of an application live in its own packages (as ROS keeps ``*_msgs``
 packages) and are declared by its agent classes; the catalog of a system is built from those
 declarations (``cil.runtime.catalog``). The runtime itself owns only what every agent does
-whatever its class: report refused payloads, say who it is, show that it is alive.
+whatever its class: report refused payloads, say who it is, show that it is alive; and the
+launcher's own: whether the run is on.
 """
 
 from __future__ import annotations
@@ -124,11 +125,24 @@ class Empty(Message):
     """A request or reply with no content."""
 
 
+class RunState(Message):
+    """Where a launched run is: what an agent attached to it, or a recorder, stops on."""
+
+    phase: Literal["running", "finished"]
+    run: str = Field(description="the run's id (its run folder's name): an agent stops with the run it joined")
+    reason: str = Field(default="", description="how the run finished: completed, stopped by SIGINT, "
+                        "agent <name> failed, ...")
+
+
 class RuntimeKeys:
-    """The keys every agent has whatever its class (the runtime declares them for it)."""
+    """The keys every agent has whatever its class (the runtime declares them for it), and the
+    launcher's run state, which any agent may follow."""
 
     ERRORS: ClassVar = Topic("errors/{agent}", ErrorReport, Delivery.LOSSLESS, 1024,
                              "refused payloads and failed handlers, per agent")
     AGENT_INFO: ClassVar = Service("agents/{agent}", Empty, AgentInfo, "who an agent is and what it declares")
+    RUN_STATE: ClassVar = Topic("run/state", RunState, Delivery.LATEST, 1,
+                                "the launcher's run: running when it starts, finished (and how) when it ends; "
+                                "attached agents stop with it", durable=True)
     #: liveliness token of each agent (a liveliness key, not a data key)
     LIVELINESS: ClassVar[str] = "agents/{agent}"

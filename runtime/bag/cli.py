@@ -10,11 +10,11 @@ from pathlib import Path
 from typing import Any
 
 from cil.runtime.bag.mcapio import BagError
+from cil.runtime.connect import add_connection_args
 
 
-def register(sub: Any) -> None:
-    from cil.runtime.cli import _add_connection_args
-
+def register_record(sub: Any) -> None:
+    """`cil record` (entry point ``record`` of group ``cil.commands``)."""
     p = sub.add_parser("record", help="record a running system's bus traffic to an MCAP file",
                        description="Join a running system and record every key of its namespace (or --keys) "
                        "to an MCAP file until Ctrl-C, or until the run ends (--until-finished).")
@@ -22,11 +22,14 @@ def register(sub: Any) -> None:
                    help="keys relative to the namespace, wildcards allowed (default: every key, '**')")
     p.add_argument("--out", type=Path, required=True, metavar="FILE.mcap", help="the recording to write")
     p.add_argument("--until-finished", action="store_true",
-                   help="stop once every agent of the namespace that was seen has gone (the run ended)")
+                   help="stop when the run being recorded finishes (its launcher says so on <ns>/run/state)")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
-    _add_connection_args(p)
+    add_connection_args(p)
     p.set_defaults(run=_guard(run_record))
 
+
+def register_replay(sub: Any) -> None:
+    """`cil replay` (entry point ``replay`` of group ``cil.commands``)."""
     p = sub.add_parser("replay", help="replay a recording into a running system or one it launches",
                        description="Republish a recording's messages with their original relative timing "
                        "(--speed scales it) or as fast as the subscribers take them (--fast, nothing dropped), "
@@ -36,15 +39,19 @@ def register(sub: Any) -> None:
     p.add_argument("--launch", metavar="CONFIG", help="start this config's system and replay into it")
     p.add_argument("--out", type=Path, help="with --launch: the run folder (default: a new folder under runs/)")
     p.add_argument("--keys", nargs="+", default=[], metavar="KEY",
-                   help="recorded keys to replay, relative to the namespace, wildcards allowed (default: all)")
+                   help="recorded keys to replay, relative to the namespace, wildcards allowed (default: all but "
+                   "the recorded run's own run/state)")
     timing = p.add_mutually_exclusive_group()
     timing.add_argument("--speed", type=float, default=1.0, help="time scale of the original timing "
                         "(2: twice as fast; default: %(default)s)")
     timing.add_argument("--fast", action="store_true",
                         help="back to back, congestion control BLOCK on every key: as fast as subscribers take them")
-    _add_connection_args(p, need_connect=False)
+    add_connection_args(p, need_connect=False)
     p.set_defaults(run=_guard(run_replay), namespace=None)
 
+
+def register_bag(sub: Any) -> None:
+    """`cil bag info` (entry point ``bag`` of group ``cil.commands``)."""
     bag = sub.add_parser("bag", help="inspect MCAP recordings", description="Inspect MCAP recordings.")
     bag_sub = bag.add_subparsers(dest="bag_command", required=True, metavar="COMMAND")
     p = bag_sub.add_parser("info", help="duration, start, end and per key: type, count, rate, bytes")
@@ -66,21 +73,23 @@ def _guard(command):
 
 
 def run_record(args: argparse.Namespace) -> int:
-    from cil.runtime.agent import open_session
-    from cil.runtime.bag.recorder import Recorder, watch_run_end
-    from cil.runtime.cli import _zenoh_settings
+    from cil.runtime.bag.recorder import Recorder
     from cil.runtime.config import RecordSettings
+    from cil.runtime.connect import open_tool_session
+    from cil.runtime.run_state import watch_run_end
 
     settings = RecordSettings(enabled=True, keys=args.keys, compression=args.compression)
-    session = open_session(_zenoh_settings(args))
+    session = open_tool_session(args)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     recorder = Recorder(session, args.namespace, args.out, settings, {"connect": ",".join(args.connect)})
-    watch = watch_run_end(session, args.namespace, stop.set) if args.until_finished else None
+    watch = None
     try:
         recorder.start()
-        until = "until the run ends" if args.until_finished else "Ctrl-C to stop"
+        if args.until_finished:  # after the recorder: the run's last messages come before its end
+            watch = watch_run_end(session, args.namespace, lambda _: stop.set())
+        until = "until the run finishes" if args.until_finished else "Ctrl-C to stop"
         print(f"recording {', '.join(recorder.patterns)} to {args.out} ({until})", flush=True)
         stop.wait()
     finally:
@@ -96,8 +105,8 @@ def run_replay(args: argparse.Namespace) -> int:
     import asyncio
 
     from cil.runtime.bag.replay import ReplayPlan, feed_launched, replay_session
-    from cil.runtime.cli import _zenoh_settings
     from cil.runtime.config import ConfigError
+    from cil.runtime.connect import zenoh_settings
 
     if bool(args.connect) == bool(args.launch):
         raise ConfigError("replay needs one of --connect ENDPOINT (a running system) or --launch CONFIG")
@@ -106,7 +115,7 @@ def run_replay(args: argparse.Namespace) -> int:
     speed = None if args.fast else args.speed
     plan = ReplayPlan.of(args.file, args.keys)  # a bad file or key is refused before anything starts
     if args.connect:
-        stats = asyncio.run(replay_session(_zenoh_settings(args), plan, namespace=args.namespace, speed=speed))
+        stats = asyncio.run(replay_session(zenoh_settings(args), plan, namespace=args.namespace, speed=speed))
         print(stats.line(), flush=True)
         return 0
 

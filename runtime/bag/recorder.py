@@ -22,7 +22,6 @@ import queue
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,7 +32,6 @@ from cil.runtime.bag.channels import (MESSAGE_ENCODING, METADATA_LOSS, METADATA_
 from cil.runtime.bag.mcapio import COMPRESSION, BagWriter
 from cil.runtime.config import RecordSettings
 from cil.runtime.durable import DurableSubscriber
-from cil.runtime.schemas import RuntimeKeys
 
 _BATCH = 4096  # samples taken from one channel before the others get their turn
 _IDLE_SLEEP_S = 0.002  # every channel empty: look again this much later
@@ -247,25 +245,3 @@ class Recorder:
         writer.finish()
         self._stats = RecordStats(self.path, messages=stats.message_count, keys=len(channels),
                                   bytes=self._file.tell(), dropped=dropped)
-
-
-def watch_run_end(session: zenoh.Session, namespace: str, ended: Callable[[], None]) -> object:
-    """Call ``ended()`` once every agent that was seen alive in ``namespace`` has gone (the run ended).
-
-    Returns the liveliness subscriber (undeclare it when done).
-    """
-    alive: set[str] = set()
-    seen = threading.Event()
-
-    def on_token(sample: zenoh.Sample) -> None:
-        name = str(sample.key_expr)
-        if sample.kind == zenoh.SampleKind.PUT:
-            alive.add(name)
-            seen.set()
-        else:
-            alive.discard(name)
-            if seen.is_set() and not alive:
-                ended()
-
-    pattern = f"{namespace}/" + RuntimeKeys.LIVELINESS.format(agent="*")
-    return session.liveliness().declare_subscriber(pattern, on_token, history=True)

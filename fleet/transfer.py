@@ -10,17 +10,18 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import sys
 from collections.abc import Callable
 from typing import Any
 
-from cil.runtime.bus import Bus, RequestError
-from cil.runtime.config import ConfigError, ZenohSettings
 from cil.messages import ExportRequest, ImportReply, ImportRequest, Keys
+from cil.runtime.bus import Bus, RequestError
+from cil.runtime.config import ConfigError
+from cil.runtime.connect import add_connection_args
 
 
 def register(sub: Any) -> None:
-    from cil.runtime.cli import _add_connection_args
-
+    """`cil transfer` (entry point ``transfer`` of group ``cil.commands``)."""
     p = sub.add_parser("transfer", help="move one robot's concepts into another robot's memory",
                        description="Robot TO's memory imports the concepts of robot FROM's memory (both running "
                        "on one Zenoh network, under their own namespaces); prints what TO knew before and after.")
@@ -30,7 +31,7 @@ def register(sub: Any) -> None:
     p.add_argument("--sequences", action="store_true",
                    help="send member sequences too (larger; otherwise B samples pseudo-members from each HMM)")
     p.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for each answer (default: %(default)s)")
-    _add_connection_args(p)
+    add_connection_args(p)
     p.set_defaults(run=run)
 
 
@@ -53,23 +54,21 @@ async def transfer(bus: Bus, source: str, target: str, effects: list[str] | None
 
 
 def run(args: argparse.Namespace) -> int:
-    from cil.runtime.agent import open_session
-    from cil.runtime.cli import _zenoh_settings
+    from cil.runtime.connect import open_tool_session
 
     if args.source == args.target:
         raise ConfigError(f"--from and --to are both {args.source!r}: name two robots")
-    settings: ZenohSettings = _zenoh_settings(args)
 
     async def main() -> int:
-        session = await asyncio.to_thread(open_session, settings)
+        session = await asyncio.to_thread(open_tool_session, args)
         bus = Bus(session, args.target, "cil-transfer")
         try:
-            await asyncio.sleep(0.3)  # let the link come up and declarations propagate
+            await asyncio.sleep(0.3)  # let declarations propagate
             await transfer(bus, args.source, args.target, args.concepts, args.sequences, args.timeout,
                            lambda line: print(line, flush=True))
             return 0
         except RequestError as exc:
-            print(f"cil transfer: {exc}", flush=True)
+            print(f"cil transfer: {exc}", file=sys.stderr, flush=True)
             return 1
         finally:
             await bus.close()
