@@ -166,28 +166,29 @@ def cmd_attach(args: argparse.Namespace) -> int:
 
     from cil.runtime import interpreter
     from cil.runtime.agent import AgentContext, run_agent_process
-    from cil.runtime.config import RerunSettings, import_class, validate_agent_params
+    from cil.runtime.config import RerunSettings, current_class_path, import_class, validate_agent_params
     from cil.runtime.connect import no_link_reason
 
     import_from(args.path or [Path.cwd()])
+    agent_cls = import_class(current_class_path(args.cls))  # its own error, before any config's
     name = args.name or args.user or args.cls.rpartition(":")[2].lower()  # under security: the identity
     raw = {"namespace": args.namespace, "agents": [{"name": name, "class": args.cls, "params": parse_params(args.param)}]}
-    cfg = parse_config(raw, "cil attach")
+    cfg = parse_config(raw, "--param")
     spec: AgentSpec = cfg.agents[0]
-    params = validate_agent_params(spec, "cil attach", 0)
+    params = validate_agent_params(spec, "--param", 0)
     context = AgentContext(name=name, cls_path=spec.cls, namespace=cfg.namespace, zenoh=zenoh_settings(args),
                            rerun=RerunSettings(sink="off"), run_dir=args.run_dir.resolve(),
                            stop_with_run=not args.stay)
 
     interpreter.set_gil_switch(cfg.launch.gil_switch_ms)  # as a launched agent's process
     try:
-        ended = run_agent_process(import_class(spec.cls), context, params,
+        ended = run_agent_process(agent_cls, context, params,
                                   ready=lambda _: say(f"attached: {name} ({spec.cls})"))
     except zenoh.ZError:  # client mode: no router let it in
         raise NoLink(no_link_reason(args)) from None
     if ended is not None:
-        say(f"stopped: {name}: the run {ended.run} finished ({ended.reason or 'no reason given'}); "
-            "--stay keeps an attached agent up")
+        say(f"stopped: {name}, as the run it joined finished ({ended.reason or 'no reason given'}; run "
+            f"{ended.run}); cil attach --stay keeps an agent up")
     return 0
 
 
@@ -256,18 +257,19 @@ COMMANDS = {"launch": cmd_launch, "attach": cmd_attach, "status": cmd_status, "r
 def main(argv: list[str] | None = None) -> int:
     """Run a ``cil`` command: as the program (``argv`` None: the command line), it also sets up the
     process's logging; called in a Python process with ``argv``, it leaves the caller's as it is."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if argv is None:
-        logs.configure([logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)])
-    handler = COMMANDS.get(args.command) or getattr(args, "run", None)
+    command = "cil"
     try:
+        args = build_parser().parse_args(argv)  # prints help and usage errors itself
+        command = f"cil {args.command}"
+        if argv is None:
+            logs.configure([logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)])
+        handler = COMMANDS.get(args.command) or args.run
         return int(handler(args) or 0)
     except ConfigError as exc:
-        print(f"cil {args.command}: {exc}", file=sys.stderr)
+        print(f"{command}: {exc}", file=sys.stderr)
         return 2
     except NoLink as exc:
-        print(f"cil {args.command}: {exc}", file=sys.stderr)
+        print(f"{command}: {exc}", file=sys.stderr)
         return 1
     except BrokenPipeError:  # `cil bag info FILE | head`: the reader has gone, so end quietly
         stdout_gone()

@@ -318,7 +318,8 @@ def import_class(path: str) -> type:
     try:
         return getattr(module, attr)
     except AttributeError as exc:
-        raise ConfigError(f"module {module_name!r} ({module.__file__}) has no class {attr!r} (from {path!r})") from exc
+        raise ConfigError(f"module {module_name!r} has no class {attr!r} (from {path!r}; the module is "
+                          f"{module.__file__})") from exc
 
 
 def _not_found(path: str, module_name: str, missing: str) -> str:

@@ -287,13 +287,13 @@ class Launcher:
         try:
             for watcher in buses:
                 watcher.watch_agents(functools.partial(self._on_presence, watcher.namespace))
-            self._announce(buses, "running")
             self.out(f"bus: {', '.join(self.endpoints)}  namespace: {cfg.namespace}  run folder: {self.run_dir}")
             if cfg.record.enabled:  # on the router's own session, before any agent exists: nothing is missed
                 recorder = Recorder(session, cfg.namespace, self.run_dir / cfg.record.path, cfg.record,
                                     {"config": cfg.model_dump_json(by_alias=True), "run_dir": str(self.run_dir)})
                 recorder.start()
                 self.out(f"record: {', '.join(recorder.patterns)} to {recorder.path}")
+            self._announce(buses, "running")
             if cfg.rerun.sink == "serve":
                 # on this thread: the server is told to die with the thread that started it
                 server, url = rerun_sink.start_server(cfg.rerun.serve_port, cfg.rerun.serve_bind)

@@ -3,6 +3,7 @@ shows runnable examples, the launcher names every output of a run, library banne
 
 from __future__ import annotations
 
+import re
 import socket
 import subprocess
 import sys
@@ -13,7 +14,7 @@ import pytest
 
 from cil.runtime import rerun_sink
 from cil.runtime.agent import open_session
-from cil.runtime.config import ZenohSettings, credentials_extra
+from cil.runtime.config import ZenohSettings, credentials_extra, tls_extra
 from cil.runtime.launcher import output_lines
 from tests.conftest import free_port
 from tests.support.processes import REPO, child_env, pid_alive, run_cil
@@ -131,3 +132,84 @@ def test_import_quietly_drops_the_banner_and_keeps_other_output(tmp_path, monkey
     out, err = capfd.readouterr()
     assert module.VALUE == 7
     assert out == "real output\n" and "noisy" not in err
+
+
+@pytest.fixture(scope="module")
+def tls_routers(tmp_path_factory):
+    """Routers on free ports: TLS, mutual TLS (both with user/password), plain tcp; the CA that signed
+    theirs, a client certificate from it and one from another CA."""
+    from tests.support.certs import Authority
+
+    tmp = tmp_path_factory.mktemp("pki")
+    ca, rogue = Authority(tmp / "ca"), Authority(tmp / "rogue", "rogue CA")
+    router, client, stranger = ca.issue("router"), ca.issue("client"), rogue.issue("client")
+    credentials = tmp / "credentials.txt"
+    credentials.write_text("launcher:l-secret\nops:o-secret\n")
+    login = credentials_extra("launcher", "l-secret", credentials)
+    ports = {"tls": free_port(), "mtls": free_port(), "tcp": free_port()}
+    sessions = [
+        open_session(ZenohSettings(mode="router", listen=[f"tls/127.0.0.1:{ports['tls']}"], extra={
+            **login, **tls_extra(ca.ca, router.cert, router.key, listen=True)})),
+        open_session(ZenohSettings(mode="router", listen=[f"tls/127.0.0.1:{ports['mtls']}"], extra={
+            **login, **tls_extra(ca.ca, router.cert, router.key, listen=True, mutual=True)})),
+        open_session(ZenohSettings(mode="router", listen=[f"tcp/127.0.0.1:{ports['tcp']}"])),
+    ]
+    try:
+        yield ports, {"ca": ca.ca, "rogue": rogue.ca, "cert": client.cert, "key": client.key,
+                      "stranger": stranger.cert, "stranger-key": stranger.key}
+    finally:
+        for session in sessions:
+            session.close()
+
+
+#: (what is wrong, the router, the endpoint's protocol, the flags, what the message must say)
+TLS_CASES = [
+    ("no --tls-ca", "tls", "tls", [], r"is TLS: pass --tls-ca PEM, the CA that signed the router's certificate"),
+    ("plain tcp to a TLS port", "tls", "tcp", [],
+     r"tcp/127\.0\.0\.1:\d+ is a TLS port: connect to tls/127\.0\.0\.1:\d+ and pass --tls-ca PEM"),
+    ("another CA", "tls", "tls", ["--tls-ca", "rogue"],
+     r"the router's certificate does not verify against --tls-ca .*rogue.*: pass the CA that signed it"),
+    ("no client certificate", "mtls", "tls", ["--tls-ca", "ca"],
+     r"the router asks for a client certificate \(mutual TLS\): pass --tls-cert PEM and --tls-key PEM"),
+    ("a client certificate another CA signed", "mtls", "tls",
+     ["--tls-ca", "ca", "--tls-cert", "stranger", "--tls-key", "stranger-key"],
+     r"the router refused the client certificate --tls-cert .*client\.pem: it is not signed by the CA the router"),
+    ("TLS to a plain port", "tcp", "tls", [], r"does not speak TLS: it is a plain Zenoh port, connect to tcp/"),
+    ("TLS holds, the password is wrong", "mtls", "tls", ["--tls-ca", "ca", "--tls-cert", "cert", "--tls-key", "key"],
+     r"authentication refused by tls/127\.0\.0\.1:\d+: check --user and the password in CIL_PASSWORD"),
+]
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("what, router, proto, flags, expected", TLS_CASES, ids=[c[0] for c in TLS_CASES])
+def test_a_tls_failure_says_what_is_wrong_and_the_fix(tls_routers, what, router, proto, flags, expected):
+    ports, files = tls_routers
+    endpoint = f"{proto}/127.0.0.1:{ports[router]}"
+    given = [str(files[f]) if i % 2 else f for i, f in enumerate(flags)]
+    result = subprocess.run([sys.executable, "-m", "cil.runtime.cli", "status", "--connect", endpoint, "--mode",
+                             "client", "--user", "ops", *given, "--timeout", "0.5"], cwd=REPO, capture_output=True,
+                            text=True, env={**child_env(), "CIL_PASSWORD": "wrong"}, timeout=60)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert re.search(expected, result.stderr), result.stderr
+    if "password" not in what:
+        assert "authentication refused" not in result.stderr and "check the password" not in result.stderr
+
+
+@pytest.mark.parametrize("argv", [["keys"], ["launch", "--list"]])
+def test_output_into_a_closed_pipe_ends_quietly(argv):
+    """`cil keys | head`: once the reader has gone the command stops, with no traceback."""
+    proc = subprocess.Popen([sys.executable, "-m", "cil.runtime.cli", *argv], cwd=REPO, env=child_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # before the command writes its first line
+    err = proc.stderr.read()
+    assert proc.wait(60) == 141, err
+    assert err == ""
+
+
+def test_a_log_line_says_its_level_once():
+    script = ("import logging; from cil.runtime import logs; logs.configure(logging.INFO); "
+              "logging.getLogger('cil.agent.teacher2').warning('t2-1: %s; performing it again', 'late')")
+    result = subprocess.run([sys.executable, "-c", script], cwd=REPO, env=child_env(), capture_output=True, text=True,
+                            timeout=60)
+    assert re.fullmatch(r"\S+ \S+ cil\.agent\.teacher2 WARNING t2-1: late; performing it again\n", result.stderr), \
+        result.stderr

@@ -38,7 +38,10 @@ def test_good_config_loads(tmp_path):
     (GOOD.replace('[zenoh]', '[zenoh]\nmode = "mesh"'), r"zenoh\.mode: Input should be 'peer', 'client' or 'router'"),
     (GOOD.replace('tcp/127.0.0.1:0', '127.0.0.1:0'), r"zenoh\.listen: Value error, endpoint '127.0.0.1:0' needs a protocol"),
     (GOOD.replace('EchoAgent"', 'NoSuchAgent"'), r"agents\[0\] \(echo\)\.class: module 'tests.support.agents' has no class 'NoSuchAgent'"),
-    (GOOD.replace('tests.support.agents', 'no.such.module'), r"cannot import module 'no.such.module'"),
+    (GOOD.replace('tests.support.agents', 'no.such.module'),
+     r"no module 'no' (in .* or )?on sys.path \(from 'no.such.module:EchoAgent'\): run from the folder that holds no/"),
+    (GOOD.replace('tests.support.agents', 'tests.support.nosuch'), r"package 'tests.support' \(.*tests/support\) has no "
+     r"module 'nosuch'"),
     (GOOD.replace('class = "tests.support.agents:EchoAgent"', 'class = "EchoAgent"'), r"agents\.0\.class: String should match pattern"),
     (GOOD + GOOD[GOOD.index("[[agents]]"):], r"agent names must be unique, repeated: \['echo'\]"),
     (GOOD.replace('namespace = "robot1"', 'namespace = "a b"'), r"namespace: String should match pattern"),

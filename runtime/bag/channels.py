@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from cil.messages import Keys
-from cil.runtime.schemas import Topic
+from cil.runtime.schemas import RuntimeKeys, Topic
 
 #: MCAP encodings of every channel and schema we write
 MESSAGE_ENCODING = "json"
@@ -48,10 +48,15 @@ class KeyInfo:
                 "droppable": str(self.droppable).lower(), "durable": str(self.durable).lower()}
 
 
+def _topics() -> list[Topic]:
+    """The application's topics and the runtime's own (errors, the run's state)."""
+    return [topic for _, topic in Keys.topics()] + [v for v in vars(RuntimeKeys).values() if isinstance(v, Topic)]
+
+
 @lru_cache(maxsize=None)
 def _patterns() -> tuple[tuple[re.Pattern[str], Topic], ...]:
     out = []
-    for _, topic in Keys.topics():
+    for topic in _topics():
         parts = re.split(r"({[^}]+})", topic.suffix)
         regex = "".join("[^/]+" if p.startswith("{") else re.escape(p) for p in parts)
         out.append((re.compile(f"^{regex}$"), topic))
@@ -75,7 +80,7 @@ def describe_key(key: str, namespace: str) -> KeyInfo:
 
 
 def durable_topics() -> list[Topic]:
-    return [topic for _, topic in Keys.topics() if topic.durable]
+    return [topic for topic in _topics() if topic.durable]
 
 
 @lru_cache(maxsize=None)

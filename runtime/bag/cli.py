@@ -106,7 +106,8 @@ def run_replay(args: argparse.Namespace) -> int:
 
     from cil.runtime.bag.replay import ReplayPlan, feed_launched, replay_session
     from cil.runtime.config import ConfigError
-    from cil.runtime.connect import zenoh_settings
+    from cil.runtime.connect import open_tool_session
+    from cil.runtime.console import say
 
     if bool(args.connect) == bool(args.launch):
         raise ConfigError("replay needs one of --connect ENDPOINT (a running system) or --launch CONFIG")
@@ -115,12 +116,12 @@ def run_replay(args: argparse.Namespace) -> int:
     speed = None if args.fast else args.speed
     plan = ReplayPlan.of(args.file, args.keys)  # a bad file or key is refused before anything starts
     if args.connect:
-        stats = asyncio.run(replay_session(zenoh_settings(args), plan, namespace=args.namespace, speed=speed))
-        print(stats.line(), flush=True)
+        stats = asyncio.run(replay_session(lambda: open_tool_session(args), plan, namespace=args.namespace,
+                                           speed=speed, out=say))
+        say(stats.line())
         return 0
 
     from cil.runtime.cli import _default_run_dir
-    from cil.runtime.console import say
     from cil.runtime.config import load_config
     from cil.runtime.config_files import resolve_config
     from cil.runtime.launcher import launch

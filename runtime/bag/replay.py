@@ -16,6 +16,7 @@ import asyncio
 import threading
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -25,12 +26,14 @@ import zenoh
 from cil.runtime.bag.channels import METADATA_RUN, describe_key
 from cil.runtime.bag.mcapio import BagError, BagSummary, iter_messages, read_summary
 from cil.runtime.bus import declare_topic_publisher
-from cil.runtime.config import ZenohSettings
+from cil.runtime.schemas import RuntimeKeys
 
 if TYPE_CHECKING:
     from cil.runtime.launcher import Launcher
 
 _MATCH_POLL_S = 0.02
+PROGRESS_S = 10.0  #: how often a replay says how far it is
+PROGRESS_NS = int(PROGRESS_S * 1e9)
 
 
 @dataclass
@@ -61,8 +64,8 @@ def select_channels(bag: BagSummary, keys: list[str]) -> list[str]:
     """Recorded keys (channel topics) that ``keys`` (relative, wildcards allowed) select; all when empty."""
     namespace = recorded_namespace(bag)
     topics = sorted({channel.topic for channel in bag.channels.values()})
-    if not keys:
-        return topics
+    if not keys:  # all but the recorded launcher's run state: it would end the runs of this system's attached agents
+        return [t for t in topics if t != RuntimeKeys.RUN_STATE.key(namespace)]
     wanted = [zenoh.KeyExpr(f"{namespace}/{k}") for k in keys]
     chosen = [t for t in topics if any(w.includes(zenoh.KeyExpr(t)) for w in wanted)]
     unmatched = [k for k, w in zip(keys, wanted) if not any(w.includes(zenoh.KeyExpr(t)) for t in topics)]
@@ -84,18 +87,32 @@ class ReplayPlan:
     path: Path
     source: str
     channels: list[str]
+    messages: int = 0  #: how many messages the selected channels hold
+    recorded_s: float = 0.0  #: from the first recorded message to the last (every channel)
 
     @classmethod
     def of(cls, path: Path, keys: list[str] | None = None) -> "ReplayPlan":
         bag = read_summary(Path(path))
-        return cls(Path(path), recorded_namespace(bag), select_channels(bag, keys or []))
+        channels = select_channels(bag, keys or [])
+        stats = bag.summary.statistics
+        counts = stats.channel_message_counts
+        messages = sum(counts.get(cid, 0) for cid, channel in bag.channels.items() if channel.topic in channels)
+        return cls(Path(path), recorded_namespace(bag), channels, messages,
+                   max(stats.message_end_time - stats.message_start_time, 0) / 1e9)
+
+    def describe(self, namespace: str, speed: float | None) -> str:
+        """The line a replay starts with: what, where to, how fast, and about how long it takes."""
+        keys = ", ".join(describe_key(c, self.source).relative for c in self.channels)
+        how = "as fast as taken" if speed is None else f"at speed {speed:g}, about {self.recorded_s / speed:.0f} s"
+        return f"replay: {self.path} ({keys}) into {namespace}: {self.messages} messages, {how}"
 
 
 class Replayer:
     """Replays a plan into ``namespace`` over ``session`` (``speed`` None: as fast as taken)."""
 
     def __init__(self, session: zenoh.Session, plan: ReplayPlan, *, namespace: str | None = None,
-                 speed: float | None = 1.0, match_timeout_s: float = 5.0) -> None:
+                 speed: float | None = 1.0, match_timeout_s: float = 5.0,
+                 progress: Callable[[str], None] | None = None) -> None:
         if speed is not None and speed <= 0:
             raise ValueError(f"speed must be > 0, got {speed}")
         self.session = session
@@ -106,6 +123,9 @@ class Replayer:
         self.speed = speed
         self.match_timeout_s = match_timeout_s
         self.stop_event = threading.Event()
+        self.plan = plan
+        #: told how far the replay is every ``PROGRESS_S`` (a replay at speed 1 lasts as long as its run)
+        self.progress = progress
 
     def target_key(self, recorded_key: str) -> str:
         info = describe_key(recorded_key, self.source)
@@ -125,6 +145,8 @@ class Replayer:
 
     def _await_subscribers(self) -> None:
         """Give the network a moment to tell us who subscribes (up to ``match_timeout_s`` in all)."""
+        if self.progress is not None:
+            self.progress(f"replay: waiting up to {self.match_timeout_s:g} s for subscribers of its keys")
         deadline = time.monotonic() + self.match_timeout_s
         for recorded in self.channels:
             probe = self.session.declare_publisher(self.target_key(recorded))
@@ -142,6 +164,7 @@ class Replayer:
             self._await_subscribers()
             wanted = set(self.channels)
             start = time.perf_counter_ns()
+            report_at = start + PROGRESS_NS
             first_log: int | None = None
             for channel, message in iter_messages(self.path, topics=sorted(wanted)):
                 if self.stop_event.is_set():
@@ -154,11 +177,18 @@ class Replayer:
                 publishers[channel.topic].put(message.data)
                 stats.messages += 1
                 stats.per_key[channel.topic] += 1
+                if self.progress is not None and time.perf_counter_ns() >= report_at:
+                    report_at += PROGRESS_NS
+                    self.progress(self._progress_line(stats, time.perf_counter_ns() - start))
             stats.seconds = (time.perf_counter_ns() - start) / 1e9
         finally:
             for publisher in publishers.values():
                 publisher.undeclare()
         return stats
+
+    def _progress_line(self, stats: ReplayStats, elapsed_ns: int) -> str:
+        share = f" ({100 * stats.messages / self.plan.messages:.0f} %)" if self.plan.messages else ""
+        return f"replay: {stats.messages}/{self.plan.messages} messages{share} in {elapsed_ns / 1e9:.0f} s"
 
     def _sleep_until(self, due_ns: int) -> None:
         while True:
@@ -169,13 +199,13 @@ class Replayer:
             time.sleep(max(left - 1_000_000, 200_000) / 1e9 if left > 1_200_000 else left / 1e9)
 
 
-async def replay_session(settings: ZenohSettings, plan: ReplayPlan, *, namespace: str | None,
-                         speed: float | None) -> ReplayStats:
-    """Open a session, replay on a worker thread, close; a cancellation stops the replay first."""
-    from cil.runtime.agent import open_session
-
-    session = await asyncio.to_thread(open_session, settings)
-    replayer = Replayer(session, plan, namespace=namespace, speed=speed)
+async def replay_session(open_session: Callable[[], zenoh.Session], plan: ReplayPlan, *, namespace: str | None,
+                         speed: float | None, out: Callable[[str], None]) -> ReplayStats:
+    """Open a session, replay on a worker thread telling ``out`` how far it is, close; a
+    cancellation stops the replay first."""
+    session = await asyncio.to_thread(open_session)
+    replayer = Replayer(session, plan, namespace=namespace, speed=speed, progress=out)
+    out(plan.describe(replayer.namespace, speed))
     work = asyncio.ensure_future(asyncio.to_thread(replayer.run))
     try:
         return await asyncio.shield(work)
@@ -197,8 +227,9 @@ async def feed_launched(launcher: "Launcher", plan: ReplayPlan, *, speed: float 
     except TimeoutError:
         launcher.request_stop(f"replay: the system was not up within {up_timeout_s} s")
         return
-    out(f"replay: {plan.path} ({', '.join(describe_key(c, plan.source).relative for c in plan.channels)}) "
-        f"into {launcher.config.namespace} {'as fast as taken' if speed is None else f'at speed {speed}'}")
-    stats = await replay_session(agent_settings(launcher.config.zenoh, launcher.endpoints), plan,
-                                 namespace=launcher.config.namespace, speed=speed)
+    from cil.runtime.agent import open_session
+
+    settings = agent_settings(launcher.config.zenoh, launcher.endpoints)
+    stats = await replay_session(lambda: open_session(settings), plan, namespace=launcher.config.namespace,
+                                 speed=speed, out=out)
     out(stats.line())
