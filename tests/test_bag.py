@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import re
 import subprocess
 import sys
 import time
@@ -20,11 +21,11 @@ import zenoh.ext
 from cil.runtime.agent import open_session
 from cil.runtime.bag.channels import METADATA_LOSS, METADATA_RUN, describe_key
 from cil.runtime.bag.mcapio import iter_messages, read_summary
-from cil.runtime.bus import Bus
+from cil.runtime.bus import Bus, declare_topic_publisher
 from cil.runtime.config import ZenohSettings, parse_config
 from cil.runtime.launcher import launch
 from cil.messages import EvalLabel, Keys
-from cil.runtime.schemas import RuntimeKeys
+from cil.runtime.schemas import RunState, RuntimeKeys
 from tests.support.processes import REPO, CilProcess, child_env
 
 pytestmark = [pytest.mark.integration]
@@ -129,6 +130,15 @@ def test_bag_info_lists_every_key_with_type_count_rate_and_bytes(recorded_run):
     assert f"messages:    {sum(counts.values())} on {len(counts)} channels" in out
 
 
+def test_bag_info_into_a_closed_pipe_ends_quietly(recorded_run):
+    """`cil bag info FILE | head`: no BrokenPipeError traceback."""
+    proc = subprocess.Popen([sys.executable, "-m", "cil.runtime.cli", "bag", "info", str(recorded_run[0] / "bus.mcap")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=child_env())
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(60) == 141 and err == "", err
+
+
 @pytest.mark.parametrize("damage", ["truncated", "not mcap", "flipped chunk", "empty"])
 def test_damaged_file_is_refused_with_a_clear_message(recorded_run, tmp_path, damage):
     data = (recorded_run[0] / "bus.mcap").read_bytes()
@@ -154,12 +164,14 @@ def test_damaged_file_is_refused_with_a_clear_message(recorded_run, tmp_path, da
 
 def test_cil_record_joins_late_and_records_durable_history(tmp_path, endpoint):
     """A durable topic's history reaches a recorder that joins after it was published; a plain key
-    is recorded from the moment the recorder is up; --until-finished ends with the run. (Live
-    samples of the durable key are left out: published while the history query is still on its way,
-    under load, they would make the advanced subscriber skip the older history.)"""
+    is recorded from the moment the recorder is up; --until-finished ends when the run's launcher
+    says it finished (its durable run/state, recorded too). (Live samples of the durable key are
+    left out: published while the history query is still on its way, under load, they would make
+    the advanced subscriber skip the older history.)"""
     router = open_session(ZenohSettings(mode="router", listen=[endpoint]))
     publisher_session = open_session(ZenohSettings(connect=[endpoint]))
-    token = publisher_session.liveliness().declare_token("late/" + RuntimeKeys.LIVELINESS.format(agent="teacher"))
+    run_state = declare_topic_publisher(publisher_session, RuntimeKeys.RUN_STATE, RuntimeKeys.RUN_STATE.key("late"))
+    run_state.put(RunState(phase="running", run="r1").model_dump_json())
     labels = zenoh.ext.declare_advanced_publisher(
         publisher_session, Keys.EVAL_LABELS.key("late"), cache=zenoh.ext.CacheConfig(max_samples=100),
         publisher_detection=True, congestion_control=zenoh.CongestionControl.BLOCK,
@@ -176,17 +188,23 @@ def test_cil_record_joins_late_and_records_durable_history(tmp_path, endpoint):
         publisher_session.put(Keys.TACTILE.key("late"), b'{"version":1,"stamp":1.0,"pressed":true}',
                               congestion_control=zenoh.CongestionControl.BLOCK)
         time.sleep(0.5)
-        token.undeclare()  # the only agent goes: the run has ended
+        run_state.put(RunState(phase="running", run="r2").model_dump_json())  # another run's (a replay): not ours
+        time.sleep(1.0)
+        assert recorder.proc.poll() is None, recorder.output
+        run_state.put(RunState(phase="finished", run="r1", reason="completed").model_dump_json())
         assert recorder.wait(30) == 0, recorder.output
     finally:
         if recorder is not None:
             recorder.kill()
         labels.undeclare()
+        run_state.undeclare()
         publisher_session.close()
         router.close()
-    assert "record: 6 messages on 2 keys" in recorder.output, recorder.output
+    assert "record: 9 messages on 3 keys" in recorder.output, recorder.output
     ids = [json.loads(m.data)["demo_id"] for c, m in iter_messages(out) if c.topic == "late/eval/labels"]
     assert ids == [f"d{i}" for i in range(5)]
+    states = [RunState.model_validate_json(m.data) for c, m in iter_messages(out) if c.topic == "late/run/state"]
+    assert [(s.phase, s.run) for s in states] == [("running", "r1"), ("running", "r2"), ("finished", "r1")]
 
 
 def test_replay_into_replay_config_learns_the_recorded_run_again(recorded_run, tmp_path):
@@ -218,7 +236,7 @@ def test_replay_at_speed_one_keeps_the_original_gaps(recorded_run, endpoint):
     import numpy as np
 
     run_dir, _ = recorded_run
-    original = [m.log_time for _, m in iter_messages(run_dir / "bus.mcap")]
+    original = [m.log_time for c, m in iter_messages(run_dir / "bus.mcap") if c.topic != "tiny/run/state"]
     router = open_session(ZenohSettings(mode="router", listen=[endpoint]))
     arrivals: list[int] = []
     subscriber = router.declare_subscriber("again/**", lambda s: arrivals.append(time.perf_counter_ns()))
@@ -232,6 +250,11 @@ def test_replay_at_speed_one_keeps_the_original_gaps(recorded_run, endpoint):
         subscriber.undeclare()
         router.close()
     assert len(arrivals) == len(original), proc.output
+    stats = read_summary(run_dir / "bus.mcap").summary.statistics
+    recorded_s = (stats.message_end_time - stats.message_start_time) / 1e9
+    assert f"{len(original)} messages, at speed 1, up to {recorded_s:.0f} s" in proc.output, proc.output  # what it does
+    if (original[-1] - original[0]) / 1e9 > 12:  # and how far it is, every 10 s
+        assert re.search(rf"replay: \d+/{len(original)} messages \(\d+ %\) in 1\d s", proc.output), proc.output
     error_ms = np.abs(np.diff(arrivals) - np.diff(original)) / 1e6
     assert np.percentile(error_ms, 95) < 5.0, (np.percentile(error_ms, [50, 95, 99]), proc.output)
     span = (arrivals[-1] - arrivals[0]) / (original[-1] - original[0])

@@ -88,7 +88,7 @@ class ReplayPlan:
     source: str
     channels: list[str]
     messages: int = 0  #: how many messages the selected channels hold
-    recorded_s: float = 0.0  #: from the first recorded message to the last (every channel)
+    recorded_s: float = 0.0  #: from the first recorded message to the last, of every channel (a bound)
 
     @classmethod
     def of(cls, path: Path, keys: list[str] | None = None) -> "ReplayPlan":
@@ -103,7 +103,7 @@ class ReplayPlan:
     def describe(self, namespace: str, speed: float | None) -> str:
         """The line a replay starts with: what, where to, how fast, and about how long it takes."""
         keys = ", ".join(describe_key(c, self.source).relative for c in self.channels)
-        how = "as fast as taken" if speed is None else f"at speed {speed:g}, about {self.recorded_s / speed:.0f} s"
+        how = "as fast as taken" if speed is None else f"at speed {speed:g}, up to {self.recorded_s / speed:.0f} s"
         return f"replay: {self.path} ({keys}) into {namespace}: {self.messages} messages, {how}"
 
 
