@@ -62,7 +62,8 @@ class Interface:
             return frozenset(entries)
 
         return cls(owner=f"{agent_cls.__module__}:{agent_cls.__qualname__}",
-                   publishes=declared("publishes", RUNTIME_PUBLISHES), subscribes=declared("subscribes", RUNTIME_SUBSCRIBES),
+                   publishes=declared("publishes", RUNTIME_PUBLISHES),
+                   subscribes=declared("subscribes", RUNTIME_SUBSCRIBES),
                    serves=declared("serves", RUNTIME_SERVES), calls=declared("calls"))
 
     def check(self, role: Role, entry: Topic | Service, agent: str) -> None:

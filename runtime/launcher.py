@@ -30,14 +30,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
+import zenoh
+
 from cil.runtime import interpreter, logs, rerun_sink
 from cil.runtime.orphan import stop_when_orphaned
 from cil.runtime.agent import AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent
 from cil.runtime.bag.recorder import Recorder
 from cil.runtime.bus import Bus
 from cil.runtime.access import Grant, access_control
-from cil.runtime.config import (AgentSpec, SystemConfig, ZenohSettings, credentials_extra, import_class, read_credentials,
-                            tls_extra, validate_agent_params)
+from cil.runtime.config import (AgentSpec, ConfigError, SystemConfig, ZenohSettings, credentials_extra, import_class,
+                                read_credentials, tls_extra, validate_agent_params)
 from cil.runtime.interface import Interface
 from cil.runtime.run_folder import RunFolder
 from cil.runtime.schemas import RunState, RuntimeKeys
@@ -63,6 +65,24 @@ def concrete_endpoints(endpoints: list[str]) -> list[str]:
             ep = f"{proto}/{host}:{free_tcp_port(host.strip('[]'))}"
         out.append(ep)
     return out
+
+
+def cannot_listen(endpoints: list[str], exc: Exception) -> str:
+    """Why the router could not open on ``endpoints``: what the OS says of each port, else Zenoh's words."""
+    problems = []
+    for ep in endpoints:
+        proto, _, address = ep.partition("/")
+        host, _, port = address.rpartition(":")
+        if proto in ("tcp", "tls") and port.isdigit():
+            try:
+                with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+                    probe.bind((host.strip("[]"), int(port)))
+            except OSError as err:
+                problems.append(f"{ep}: {err.strerror}")
+    if not problems:
+        return f"cannot open the bus on {', '.join(endpoints)}: {exc}"
+    return (f"cannot listen on {'; '.join(problems)} (another system on that port? `cil launch --listen "
+            "tcp/127.0.0.1:0` picks a free one)")
 
 
 def agent_settings(system: ZenohSettings, router_endpoints: list[str]) -> ZenohSettings:
@@ -278,7 +298,10 @@ class Launcher:
         if users:  # authenticate everyone who connects; each identity may do what its class declares
             router_settings = router_settings.model_copy(update={"extra": {
                 **router_settings.extra, **self._router_security(users)}})
-        session = await asyncio.to_thread(open_session, router_settings)
+        try:
+            session = await asyncio.to_thread(open_session, router_settings)
+        except zenoh.ZError as exc:
+            raise ConfigError(cannot_listen(self.endpoints, exc)) from None
         bus = Bus(session, cfg.namespace, "launcher")
         rerun_settings, server, recorder = cfg.rerun, None, None
         buses = [bus] + [Bus(session, ns, "launcher") for ns in sorted(  # presence in each robot's namespace

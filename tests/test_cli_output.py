@@ -213,3 +213,20 @@ def test_a_log_line_says_its_level_once():
                             timeout=60)
     assert re.fullmatch(r"\S+ \S+ cil\.agent\.teacher2 WARNING t2-1: late; performing it again\n", result.stderr), \
         result.stderr
+
+
+def test_launch_listen_is_checked_like_the_config_and_a_port_in_use_is_named(tmp_path):
+    config = tmp_path / "one.toml"
+    config.write_text('namespace = "one"\n[rerun]\nsink = "off"\n[[agents]]\nname = "echo"\n'
+                      'class = "tests.support.agents:EchoAgent"\n')
+    no_protocol = run_cil("launch", str(config), "--out", str(tmp_path / "a"), "--listen", "127.0.0.1:7447")
+    assert no_protocol.returncode == 2
+    assert "zenoh.listen: Value error, endpoint '127.0.0.1:7447' needs a protocol" in no_protocol.stderr
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        endpoint = f"tcp/127.0.0.1:{taken.getsockname()[1]}"
+        in_use = run_cil("launch", str(config), "--out", str(tmp_path / "b"), "--listen", endpoint)
+    assert in_use.returncode == 2, in_use.stdout + in_use.stderr
+    assert in_use.stderr == (f"cil launch: cannot listen on {endpoint}: Address already in use (another system on "
+                             "that port? `cil launch --listen tcp/127.0.0.1:0` picks a free one)\n")

@@ -110,8 +110,9 @@ async def test_cil_transfer_merges_two_robots_into_a_third(agents, taught, endpo
         code, out = await cil_transfer("--connect", endpoint, "--from", "nao1", "--to", "nao3", "--concepts", "bored")
         assert code == 1, out
         assert out.splitlines()[-1] == (
-            "cil transfer: nao3/memory/import refused the request: cannot fetch concepts from 'nao1': nao1/memory/export "
-            f"refused the request: unknown effects ['bored']; this memory knows {list(first.prototypes_per_effect())}"), out
+            "cil transfer: nao3/memory/import refused the request: cannot fetch concepts from 'nao1': "
+            "nao1/memory/export refused the request: unknown effects ['bored']; this memory knows "
+            f"{list(first.prototypes_per_effect())}"), out
         assert '\\"' not in out and '{"version"' not in out, out
     finally:
         await bus.close()
