@@ -24,7 +24,9 @@ def register(sub: Any) -> None:
     """`cil transfer` (entry point ``transfer`` of group ``cil.commands``)."""
     p = sub.add_parser("transfer", help="move one robot's concepts into another robot's memory",
                        description="Robot TO's memory imports the concepts of robot FROM's memory (both running "
-                       "on one Zenoh network, under their own namespaces); prints what TO knew before and after.")
+                       "on one Zenoh network, under their own namespaces); prints what TO knew before and after.",
+                       epilog="example (nao3 learns what nao1 knows; docs/fleet.md): "
+                       "cil transfer --connect tcp/127.0.0.1:7447 --from nao1 --to nao3")
     p.add_argument("--from", dest="source", required=True, metavar="NS_A", help="namespace of the robot that knows")
     p.add_argument("--to", dest="target", required=True, metavar="NS_B", help="namespace of the robot that learns")
     p.add_argument("--concepts", nargs="+", metavar="EFFECT", help="only these concepts (effect labels, e.g. angry)")

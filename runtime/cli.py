@@ -26,20 +26,16 @@ from cil.runtime.plugins import register_commands
 
 EPILOG = """\
 examples:
-  cil launch default                           one fold of the paper's experiment, live
-  cil launch default --listen tcp/127.0.0.1:7447    the same, its bus on a port others can name
-  cil launch paper --out runs/p                all five folds
-  cil launch --list                            the shipped configs (a path to a TOML file works too)
-  cil attach cil.agents.teacher.agent:TeacherAgent --connect tcp/127.0.0.1:7447 --name teacher2 \\
-      --param id_prefix=t2- --param protocol=train_all --param announce_episodes=false
-  cil attach mine.agent:MyAgent --path ~/mine --connect tcp/127.0.0.1:7447    a class of your own
+  cil launch --list                            the configs installed packages ship (a TOML file's path works too)
+  cil launch default --listen tcp/127.0.0.1:7447    run one, its bus on a port the others can name
   cil status --connect tcp/127.0.0.1:7447      which agents are up, their class and uptime
-  cil transfer --connect tcp/127.0.0.1:7447 --from nao1 --to nao3    nao3 learns what nao1 knows
+  cil attach mine.agent:MyAgent --path ~/mine --connect tcp/127.0.0.1:7447 \\
+      --name mine2 --param rate=2              one more agent, of a class of your own, joins the run
   cil router --listen tcp/0.0.0.0:7447         a router for agents on several machines
   cil keys                                     every key expression and message schema
   cil launch default --record --out A          the run and its bus traffic, A/bus.mcap
   cil bag info A/bus.mcap                      what a recording holds, per key
-  cil replay A/bus.mcap --connect tcp/127.0.0.1:7447 --speed 1    play it back (docs/recording.md)
+  cil COMMAND --help                           a command's own options and examples
 """
 
 

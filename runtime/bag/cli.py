@@ -34,7 +34,8 @@ def register_replay(sub: Any) -> None:
                        description="Republish a recording's messages with their original relative timing "
                        "(--speed scales it) or as fast as the subscribers take them (--fast, nothing dropped), "
                        "into a running system (--connect) or into the system of CONFIG, started first "
-                       "(--launch; the replay ends when that run ends, with its run folder and results).")
+                       "(--launch; the replay ends when that run ends, with its run folder and results).",
+                       epilog="example (docs/recording.md): cil replay A/bus.mcap --connect tcp/127.0.0.1:7447 --speed 1")
     p.add_argument("file", type=Path, help="an MCAP file written by cil record or cil launch --record")
     p.add_argument("--launch", metavar="CONFIG", help="start this config's system and replay into it")
     p.add_argument("--out", type=Path, help="with --launch: the run folder (default: a new folder under runs/)")
