@@ -177,6 +177,7 @@ def cmd_attach(args: argparse.Namespace) -> int:
                            stop_with_run=not args.stay)
 
     interpreter.set_gil_switch(cfg.launch.gil_switch_ms)  # as a launched agent's process
+    open_tool_session(args).close()  # a system is there (else why not, e.g. a TLS step), in any mode
     try:
         ended = run_agent_process(agent_cls, context, params,
                                   ready=lambda _: say(f"attached: {name} ({spec.cls})"))
