@@ -158,8 +158,8 @@ async def test_attached_identity_has_its_class_permissions_and_no_more(tmp_path,
         # no credentials: the router does not even let it connect
         anonymous = CilProcess("attach", "cil.agents.teacher.agent:TeacherAgent", "--connect", endpoint, "--mode", "client",
                                "--namespace", "small", "--param", "wait_for_agents=[]")
-        assert await asyncio.to_thread(anonymous.wait, 60) != 0
-        assert "Unable to connect" in anonymous.output
+        assert await asyncio.to_thread(anonymous.wait, 60) == 1
+        assert "the system refused the session: it may be secured (pass --user" in anonymous.output, anonymous.output
 
         # teacher2 may do what a teacher does (labels, marks), not what the memory does (scores, recognize)
         impostor = Intruder(endpoint, "small", "teacher2", USERS["teacher2"], agents=["memory"])
