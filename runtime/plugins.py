@@ -69,7 +69,7 @@ def register_commands(sub: Any) -> list[BrokenPlugin]:
 def _stand_in(sub: Any, failure: BrokenPlugin) -> None:
     """A command in place of one whose plugin failed: listed, and saying why when run. Its prefix
     character is one no argument starts with, so it takes any arguments without refusing them."""
-    p = sub.add_parser(failure.name, help=f"(not available: its plugin failed to load, run it to see why)",
+    p = sub.add_parser(failure.name, help="(not available: its plugin failed to load, run it to see why)",
                        add_help=False, prefix_chars="\0")
     p.add_argument("ignored", nargs="*")
     p.set_defaults(run=_refuse(failure))
