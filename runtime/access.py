@@ -11,6 +11,8 @@ and a rule only ever names keys inside the system's namespace. What an identity 
 - the services it serves: ingress ``declare_queryable`` and ``reply``, egress ``query``;
 - the services it calls: ingress ``query``, egress ``reply``;
 - liveliness: its own token ``<ns>/agents/<name>``; it may watch and list everyone's;
+- the run's state ``<ns>/run/state``, which the launcher's router publishes itself: every identity
+  may follow it (an attached agent stops with the run), as a subscriber of every class does;
 - a durable topic (zenoh.ext advanced pub/sub) adds its ``<key>/@adv/...`` side channel: the
   publisher's cache answers late subscribers (``reply`` on the key itself), its presence token
   and heartbeats; the subscriber's history queries and its own token.

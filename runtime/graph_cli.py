@@ -18,14 +18,14 @@ import sys
 import time
 from typing import Any
 
+from cil.runtime.connect import add_connection_args
+
 #: how long a tool waits for the agents' infos (the live catalog)
 CATALOG_TIMEOUT_S = 2.0
 _LINK_SETTLE_S = 0.3  # after opening: let the link come up and declarations propagate
 
 
-def register(sub: Any) -> None:
-    from cil.runtime.cli import _add_connection_args
-
+def register_keys(sub: Any) -> None:
     p = sub.add_parser("keys", help="the keys of a config's agents, or of a live system, with their schemas",
                        description="Print every key a system uses, from what its agent classes declare: of CONFIG "
                        "(shipped names or TOML files, several add up; default: default, its security.attach "
@@ -34,9 +34,11 @@ def register(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="the catalog as JSON, JSON Schemas whole")
     p.add_argument("--timeout", type=float, default=CATALOG_TIMEOUT_S, help="with --connect: seconds to wait for "
                    "the agents' infos (default: %(default)s)")
-    _add_connection_args(p, need_connect=False)
+    add_connection_args(p, need_connect=False)
     p.set_defaults(run=run_keys)
 
+
+def register_echo(sub: Any) -> None:
     p = sub.add_parser("echo", help="print what is published on a key of a live system, one JSON per line",
                        description="Subscribe to KEY (a key expression, namespace included, wildcards allowed) and "
                        "print each message as one line of JSON. A message that does not match its key's schema is "
@@ -46,9 +48,11 @@ def register(sub: Any) -> None:
     p.add_argument("--count", type=int, metavar="N", help="stop after N messages")
     p.add_argument("--timeout", type=float, metavar="S", help="stop after S seconds (exit 1 if --count was not met)")
     p.add_argument("--with-key", action="store_true", help='print {"key": KEY, "message": MESSAGE} per line')
-    _add_connection_args(p)
+    add_connection_args(p)
     p.set_defaults(run=run_echo)
 
+
+def register_pub(sub: Any) -> None:
     p = sub.add_parser("pub", help="publish a message on a key of a live system",
                        description="Publish JSON on KEY, checked against the key's schema in the live catalog, "
                        "with the key's policy (BLOCK unless droppable; durable keys through an advanced publisher, "
@@ -61,9 +65,11 @@ def register(sub: Any) -> None:
                    "%(default)s)")
     p.add_argument("--wait", type=float, default=2.0, metavar="S", help="wait up to S seconds for a subscriber "
                    "first (default: %(default)s)")
-    _add_connection_args(p)
+    add_connection_args(p)
     p.set_defaults(run=run_pub)
 
+
+def register_call(sub: Any) -> None:
     p = sub.add_parser("call", help="call a service of a live system and print its replies",
                        description="Query SERVICE with the JSON request, checked against its schema in the live "
                        "catalog, and print each reply as one line of JSON; an error reply goes to stderr.")
@@ -71,7 +77,7 @@ def register(sub: Any) -> None:
     p.add_argument("message", metavar="JSON", nargs="?", default="{}", help="the request (default: {})")
     p.add_argument("--timeout", type=float, default=10.0, metavar="S", help="seconds to wait for replies "
                    "(default: %(default)s)")
-    _add_connection_args(p)
+    add_connection_args(p)
     p.set_defaults(run=run_call)
 
 
@@ -260,26 +266,19 @@ def run_call(args: argparse.Namespace) -> int:
 def _open(args: argparse.Namespace, command: str, timeout: float = CATALOG_TIMEOUT_S):
     """A session on the system, its live catalog and its agents' infos, or None (said on stderr) when
     nothing is reached."""
-    import zenoh
-
-    from cil.runtime.agent import open_session
-    from cil.runtime.cli import _zenoh_settings, no_link_reason
+    from cil.runtime.connect import NoLink, open_tool_session
     from cil.runtime.graph import live_catalog
 
     try:
-        session = open_session(_zenoh_settings(args))
-    except zenoh.ZError:  # client mode: opening fails when no router lets it in
-        session = None
-    if session is not None:
-        time.sleep(_LINK_SETTLE_S)
-        if list(session.info.routers_zid()) or list(session.info.peers_zid()):
-            catalog, infos = live_catalog(session, args.namespace, timeout)
-            for problem in catalog.problems:
-                print(f"cil {command}: {problem}", file=sys.stderr)
-            return session, catalog, infos
-        session.close()
-    print(f"cil {command}: {no_link_reason(args.connect, bool(args.user))}", file=sys.stderr)
-    return None
+        session = open_tool_session(args)
+    except NoLink as exc:
+        print(f"cil {command}: {exc}", file=sys.stderr)
+        return None
+    time.sleep(_LINK_SETTLE_S)  # linked: let the agents' declarations propagate
+    catalog, infos = live_catalog(session, args.namespace, timeout)
+    for problem in catalog.problems:
+        print(f"cil {command}: {problem}", file=sys.stderr)
+    return session, catalog, infos
 
 
 def _hint(catalog, key: str, namespace: str, kind: str) -> None:

@@ -8,7 +8,9 @@ exponential backoff up to ``launch.restart.max_restarts`` while the others keep 
 
 How a run ends: an agent whose ``run()`` returns has *finished*. Agents marked
 ``ends_run = true`` in the config end the run once all of them have finished; without any, the
-run lasts until SIGINT/SIGTERM. Exit status: 0 when the run completed or was stopped by a
+run lasts until SIGINT/SIGTERM. The launcher says so on ``<ns>/run/state`` (``running`` at the
+start, ``finished`` and why at the end, before it stops its agents), so agents attached to the
+run stop with it (``runtime.run_state``). Exit status: 0 when the run completed or was stopped by a
 signal, 1 when an agent failed beyond its restarts or the run exceeded ``launch.max_run_s``.
 """
 
@@ -28,6 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
+import zenoh
+
 from cil.runtime import interpreter, logs, rerun_sink
 from cil.runtime.orphan import stop_when_orphaned
 from cil.runtime.agent import AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent
@@ -35,10 +39,11 @@ from cil.runtime.bag.recorder import Recorder
 from cil.runtime.catalog import Catalog
 from cil.runtime.bus import Bus
 from cil.runtime.access import Grant, access_control
-from cil.runtime.config import (AgentSpec, SystemConfig, ZenohSettings, credentials_extra, import_class, read_credentials,
-                            system_classes, tls_extra, validate_agent_params)
+from cil.runtime.config import (AgentSpec, ConfigError, SystemConfig, ZenohSettings, credentials_extra, import_class,
+                                read_credentials, system_classes, tls_extra, validate_agent_params)
 from cil.runtime.interface import Interface
 from cil.runtime.run_folder import RunFolder
+from cil.runtime.schemas import RunState, RuntimeKeys
 
 log = logging.getLogger("cil.launcher")
 
@@ -61,6 +66,24 @@ def concrete_endpoints(endpoints: list[str]) -> list[str]:
             ep = f"{proto}/{host}:{free_tcp_port(host.strip('[]'))}"
         out.append(ep)
     return out
+
+
+def cannot_listen(endpoints: list[str], exc: Exception) -> str:
+    """Why the router could not open on ``endpoints``: what the OS says of each port, else Zenoh's words."""
+    problems = []
+    for ep in endpoints:
+        proto, _, address = ep.partition("/")
+        host, _, port = address.rpartition(":")
+        if proto in ("tcp", "tls") and port.isdigit():
+            try:
+                with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+                    probe.bind((host.strip("[]"), int(port)))
+            except OSError as err:
+                problems.append(f"{ep}: {err.strerror}")
+    if not problems:
+        return f"cannot open the bus on {', '.join(endpoints)}: {exc}"
+    return (f"cannot listen on {'; '.join(problems)} (another system on that port? `cil launch --listen "
+            "tcp/127.0.0.1:0` picks a free one)")
 
 
 def agent_settings(system: ZenohSettings, router_endpoints: list[str]) -> ZenohSettings:
@@ -276,11 +299,15 @@ class Launcher:
         if users:  # authenticate everyone who connects; each identity may do what its class declares
             router_settings = router_settings.model_copy(update={"extra": {
                 **router_settings.extra, **self._router_security(users)}})
-        session = await asyncio.to_thread(open_session, router_settings)
+        try:
+            session = await asyncio.to_thread(open_session, router_settings)
+        except zenoh.ZError as exc:
+            raise ConfigError(cannot_listen(self.endpoints, exc)) from None
         bus = Bus(session, cfg.namespace, "launcher")
         rerun_settings, server, recorder = cfg.rerun, None, None
         buses = [bus] + [Bus(session, ns, "launcher") for ns in sorted(  # presence in each robot's namespace
             {cfg.namespace_of(a) for a in cfg.agents} - {cfg.namespace})]
+        ended = "the launcher failed"
         try:
             for watcher in buses:
                 watcher.watch_agents(functools.partial(self._on_presence, watcher.namespace))
@@ -291,6 +318,7 @@ class Launcher:
                                     catalog=Catalog.of_classes(system_classes(cfg)))
                 recorder.start()
                 self.out(f"record: {', '.join(recorder.patterns)} to {recorder.path}")
+            self._announce(buses, "running")
             if cfg.rerun.sink == "serve":
                 # on this thread: the server is told to die with the thread that started it
                 server, url = rerun_sink.start_server(cfg.rerun.serve_port, cfg.rerun.serve_bind)
@@ -323,8 +351,11 @@ class Launcher:
                 self.slot_of.update({cfg.label(s): slot for s, _ in members})
                 Path(context.run_dir).mkdir(parents=True, exist_ok=True)
                 runner.start()
-            return await self._supervise()
+            result = await self._supervise()
+            ended = result.reason
+            return result
         finally:
+            self._announce(buses, "finished", ended)  # before the agents stop: attached ones stop with them
             await self._stop_all()
             if recorder is not None:
                 self.out((await asyncio.to_thread(recorder.stop)).line())
@@ -335,6 +366,13 @@ class Launcher:
             if cfg.rerun.sink == "save":
                 await self._save_recording(self.run_dir / cfg.rerun.path)
             rerun_sink.stop_server(server)
+
+    def _announce(self, buses: list[Bus], phase: str, reason: str = "") -> None:
+        """The run's state on ``<ns>/run/state`` of every namespace it runs (durable: who joins later
+        learns it from the cache)."""
+        state = RunState(phase=phase, run=self.run_dir.name, reason=reason)
+        for bus in buses:
+            bus.publish(RuntimeKeys.RUN_STATE, state)
 
     async def _save_recording(self, target: Path) -> None:
         """Merge the agents' parts into one file: tens of seconds for a long run, so say so first."""

@@ -58,6 +58,7 @@ def info_of(name: str, agent_cls: type) -> AgentInfo:
 
 def test_the_catalog_is_the_union_of_the_classes_declarations_and_the_runtimes_keys():
     assert {(e.kind, e.suffix) for e in Catalog().entries()} == {("topic", RuntimeKeys.ERRORS.suffix),
+                                                                ("topic", RuntimeKeys.RUN_STATE.suffix),
                                                                 ("service", RuntimeKeys.AGENT_INFO.suffix)}
     catalog = Catalog.of_classes([EchoAgent, Sender, Counter])
     ping = catalog.find("test/ping")
@@ -73,7 +74,7 @@ def test_the_catalog_is_the_union_of_the_classes_declarations_and_the_runtimes_k
     reset = catalog.find("user/reset", "service")
     assert (reset.request.name, reset.reply.name) == ("tests.test_catalog.Count",) * 2
     assert catalog.find("user/reset") is None  # a service is not a topic
-    assert [e.suffix for e in catalog.durable_topics()] == ["user/count/{agent}"]
+    assert [e.suffix for e in catalog.durable_topics()] == [RuntimeKeys.RUN_STATE.suffix, "user/count/{agent}"]
 
 
 def test_a_model_carries_its_own_schema_version():

@@ -18,12 +18,6 @@ ROOT = Path(__file__).resolve().parents[1]
 RUNTIME = ROOT / "runtime"
 #: The application's packages (cil.<name>): what runtime/ must not depend on.
 APPLICATION = ("messages", "agents", "behaviours", "sim", "signals", "experiment", "config", "evaluation", "fleet")
-#: Modules that still hold application code, until it moves out. Nothing else may be added here.
-ALLOWED = {
-    "runtime/cli.py",  # hard-codes the experiment and sim commands: removed by the cli helper
-    "runtime/transfer.py",  # the fleet's `cil transfer`: removed by the cli helper
-    "runtime/config_files.py",  # the shipped configs (cil.config): removed by the cli helper
-}
 _APP_MODULE = re.compile(r"^cil\.(" + "|".join(APPLICATION) + r")(\.[\w.]+)?(:\w+)?$")
 #: every key suffix the application declares, e.g. body/joint_states
 SUFFIXES = sorted({v.suffix for v in vars(Keys).values() if isinstance(v, Topic | Service)})
@@ -61,14 +55,7 @@ def violations(path: Path) -> list[str]:
 MODULES = sorted(RUNTIME.rglob("*.py"))
 
 
-def test_every_allowed_module_exists_and_still_needs_it():
-    """An allow-list entry whose module no longer depends on the application must go."""
-    for name in sorted(ALLOWED):
-        assert (ROOT / name).is_file(), f"{name} is gone: drop it from ALLOWED"
-        assert violations(ROOT / name), f"{name} no longer depends on the application: drop it from ALLOWED"
-
-
-@pytest.mark.parametrize("path", [p for p in MODULES if str(p.relative_to(ROOT)) not in ALLOWED],
+@pytest.mark.parametrize("path", MODULES,
                          ids=lambda p: str(p.relative_to(ROOT)))
 def test_runtime_module_knows_nothing_of_the_application(path: Path):
     assert violations(path) == []

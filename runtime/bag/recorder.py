@@ -374,25 +374,3 @@ class Recorder:
         writer.finish()
         self._stats = RecordStats(self.path, messages=stats.message_count, keys=len(channels),
                                   bytes=self._file.tell(), dropped=dropped)
-
-
-def watch_run_end(session: zenoh.Session, namespace: str, ended: Callable[[], None]) -> object:
-    """Call ``ended()`` once every agent that was seen alive in ``namespace`` has gone (the run ended).
-
-    Returns the liveliness subscriber (undeclare it when done).
-    """
-    alive: set[str] = set()
-    seen = threading.Event()
-
-    def on_token(sample: zenoh.Sample) -> None:
-        name = str(sample.key_expr)
-        if sample.kind == zenoh.SampleKind.PUT:
-            alive.add(name)
-            seen.set()
-        else:
-            alive.discard(name)
-            if seen.is_set() and not alive:
-                ended()
-
-    pattern = f"{namespace}/" + RuntimeKeys.LIVELINESS.format(agent="*")
-    return session.liveliness().declare_subscriber(pattern, on_token, history=True)
