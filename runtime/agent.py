@@ -13,8 +13,11 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import functools
+import importlib
+import inspect
 import logging
 import os
+import pkgutil
 import signal
 import socket
 import time
@@ -28,10 +31,10 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from cil.runtime import interpreter, loopcheck
 from cil.runtime.bus import Bus
-from cil.runtime.config import RerunSettings, ZenohSettings, build_zenoh_config
 from cil.runtime.interface import Interface
 from cil.runtime.rerun_sink import close_recording, open_recording
 from cil.runtime.schemas import AgentInfo, Empty, RuntimeKeys, Service, Topic
+from cil.runtime.settings import RerunSettings, ZenohSettings, build_zenoh_config
 
 R = TypeVar("R")
 _VIEWER_LANE = "rerun"  # the thread that logs to Rerun (Agent.observe)
@@ -145,6 +148,24 @@ class Agent:
         if viewer is not None:  # what was logged reaches the recording before it closes
             viewer.shutdown(wait=True)
         close_recording(self.rerun)
+
+
+def agent_classes(package: str = "cil.agents") -> list[type]:
+    """The agent classes of the product: each ``agents.<name>.agent`` module's Agent subclasses."""
+    found: list[type] = []
+    root = importlib.import_module(package)
+    for info in sorted(pkgutil.iter_modules(root.__path__), key=lambda i: i.name):
+        if not info.ispkg:
+            continue
+        try:
+            module = importlib.import_module(f"{package}.{info.name}.agent")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{package}.{info.name}.agent":
+                raise
+            continue
+        found += [obj for _, obj in inspect.getmembers(module, inspect.isclass)
+                  if issubclass(obj, Agent) and obj is not Agent and obj.__module__ == module.__name__]
+    return found
 
 
 def _started_lane(name: str) -> ThreadPoolExecutor:

@@ -10,9 +10,6 @@ the same declarations (``runtime.access``), and `cil keys` shows who publishes a
 
 from __future__ import annotations
 
-import importlib
-import inspect
-import pkgutil
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -70,26 +67,6 @@ class Interface:
             raise UndeclaredKeyError(
                 f"agent {agent!r} ({self.owner}) {role.removesuffix('s')}s {entry.suffix!r}, which its class does "
                 f"not declare: add {key_name(entry)} to {cls_name}.{role}")
-
-
-def agent_classes(package: str = "cil.agents") -> list[type]:
-    """The agent classes of the product: each ``agents.<name>.agent`` module's Agent subclasses."""
-    from cil.runtime.agent import Agent
-
-    found: list[type] = []
-    root = importlib.import_module(package)
-    for info in sorted(pkgutil.iter_modules(root.__path__), key=lambda i: i.name):
-        if not info.ispkg:
-            continue
-        try:
-            module = importlib.import_module(f"{package}.{info.name}.agent")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{package}.{info.name}.agent":
-                raise
-            continue
-        found += [obj for _, obj in inspect.getmembers(module, inspect.isclass)
-                  if issubclass(obj, Agent) and obj is not Agent and obj.__module__ == module.__name__]
-    return found
 
 
 def roles_by_key(classes: list[type]) -> dict[Any, dict[Role, list[str]]]:

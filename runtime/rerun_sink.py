@@ -24,7 +24,7 @@ import sys
 import time
 from pathlib import Path
 
-from cil.runtime.config import RerunSettings
+from cil.runtime.settings import RerunSettings
 
 APPLICATION_ID = "cil"
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h

@@ -11,7 +11,8 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 from pydantic import BaseModel
 
-from cil.runtime.interface import RUNTIME_PUBLISHES, RUNTIME_SERVES, agent_classes, roles_by_key
+from cil.runtime.agent import agent_classes
+from cil.runtime.interface import RUNTIME_PUBLISHES, RUNTIME_SERVES, roles_by_key
 from cil.messages import Keys
 from cil.runtime.schemas import Message, RuntimeKeys, Topic
 

@@ -1,8 +1,10 @@
-"""The layout's rule, checked on the source: no agent package imports another agent's package.
+"""The layout's rules, checked on the source (imports inside functions count too).
 
-Each `agents/<name>/` may import `runtime`, `sim`, `behaviours`, `signals`, its own package and
-third-party libraries; replacing one agent (a real camera, a real third person) must never mean
-editing another. Imports inside functions count too.
+- No agent package imports another agent's package: each `agents/<name>/` may import the runtime,
+  the shared packages, its own package and third-party libraries; replacing one agent (a real
+  camera, a real third person) must never mean editing another.
+- No runtime module imports one that imports it back, directly or through others: the framework's
+  modules form layers (an import cycle works only while every import in it happens to run late).
 """
 
 from __future__ import annotations
@@ -34,6 +36,75 @@ def imported_modules(path: Path) -> list[tuple[int, str]]:
                 module = node.module or ""
             found.append((node.lineno, module))
     return found
+
+
+def module_name(path: Path) -> str:
+    """``runtime/bag/cli.py`` -> ``cil.runtime.bag.cli`` (a package's ``__init__`` is the package)."""
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(("cil", *(parts[:-1] if parts[-1] == "__init__" else parts)))
+
+
+def import_graph(folder: Path) -> dict[str, set[str]]:
+    """Module -> the modules of ``folder`` it imports, anywhere in its source.
+
+    ``from package import name`` imports the module ``package.name`` when there is one, else the
+    package; importing a module also runs the ``__init__`` of each package above it.
+    """
+    modules = {module_name(path): path for path in folder.rglob("*.py")}
+    graph: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        targets: set[str] = set()
+        for _, imported in imported_modules(path):
+            targets.add(imported)
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                targets |= {f"{node.module}.{alias.name}" for alias in node.names}
+        reached = set()
+        for target in targets:
+            parts = target.split(".")
+            reached |= {".".join(parts[:k]) for k in range(1, len(parts) + 1)} & modules.keys()
+        graph[name] = reached - {name}
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Each import cycle once, as the path from its smallest module back to it."""
+    found: set[tuple[str, ...]] = set()
+
+    def walk(path: list[str]) -> None:
+        for target in sorted(graph[path[-1]]):
+            if target == path[0]:
+                found.add(tuple(path))
+            elif target > path[0] and target not in path:
+                walk(path + [target])
+
+    for start in sorted(graph):
+        walk([start])
+    return [list(c) + [c[0]] for c in sorted(found)]
+
+
+def test_runtime_modules_import_no_cycle() -> None:
+    graph = import_graph(ROOT / "runtime")
+    assert {"cil.runtime.agent", "cil.runtime.config", "cil.runtime.bus"} <= graph.keys()
+    assert [" -> ".join(c) for c in cycles(graph)] == []
+
+
+def test_the_cycle_check_catches_a_late_import_back() -> None:
+    """The walker itself: a cycle closed by an import inside a function is found, through a
+    ``from package import module`` and three modules."""
+    probe = ROOT / "runtime" / "_cycle_probe_"
+    probe.mkdir()
+    try:
+        (probe / "__init__.py").write_text("")
+        (probe / "a.py").write_text("from cil.runtime._cycle_probe_ import b\n")
+        (probe / "b.py").write_text("import cil.runtime._cycle_probe_.c as c\n")
+        (probe / "c.py").write_text("def f():\n    from cil.runtime._cycle_probe_.a import x\n")
+        found = cycles(import_graph(probe))
+    finally:
+        for p in probe.iterdir():
+            p.unlink()
+        probe.rmdir()
+    assert found == [[f"cil.runtime._cycle_probe_.{m}" for m in "abca"]]
 
 
 def violations(agent_dir: Path) -> list[str]:

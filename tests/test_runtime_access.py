@@ -12,7 +12,8 @@ from cil.agents.memory.agent import MemoryAgent
 from cil.agents.teacher.agent import TeacherAgent
 from cil.runtime.access import Grant, access_control
 from cil.runtime.config import ConfigError, load_config
-from cil.runtime.interface import Interface, agent_classes
+from cil.runtime.agent import agent_classes
+from cil.runtime.interface import Interface
 from cil.runtime.schemas import RuntimeKeys
 
 

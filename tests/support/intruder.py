@@ -16,7 +16,8 @@ import numpy as np
 import zenoh
 import zenoh.ext
 
-from cil.runtime.config import ZenohSettings, build_zenoh_config, credentials_extra
+from cil.runtime.config import ZenohSettings, credentials_extra
+from cil.runtime.settings import build_zenoh_config
 from cil.messages import (CameraFrame, ConceptState, DemoMark, DemonstrationEvent, EpisodeMark, EpisodeReport,
                           EvalLabel, GenerateReply, HandPathCommand, JointState, JointTrajectoryCommand, Keys,
                           MemoryState, MotionStatus, Reaction, RecognitionScore, RecognizeReply, RegenerationResult,
