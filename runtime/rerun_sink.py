@@ -106,14 +106,14 @@ def start_server(port: int, bind: str = "127.0.0.1", timeout: float = 10.0) -> t
 def _rerun_binary() -> str:
     """The viewer binary itself: the ``rerun`` script would run it as a child that outlives a kill."""
     try:
-        import rerun_cli
+        import rerun_cli as packaged  # not `rerun_cli`: that name would hide the function below
     except ImportError:
-        rerun_cli_module = None
+        binary = None
     else:
-        rerun_cli_module = Path(rerun_cli.__file__).with_name("rerun")
-    if rerun_cli_module is not None and rerun_cli_module.exists():
-        return str(rerun_cli_module)
-    cli = rerun_cli()
+        binary = Path(packaged.__file__).with_name("rerun")
+    if binary is not None and binary.exists():
+        return str(binary)
+    cli = rerun_cli()  # the script, which runs the binary as its child
     if cli is None:
         raise RuntimeError("rerun sink 'serve' needs the rerun executable (it ships with rerun-sdk)")
     return cli

@@ -121,6 +121,15 @@ def test_rerun_server_dies_with_a_killed_launcher(tmp_path):
     assert not pid_alive(server_pid)
 
 
+def test_without_the_packaged_viewer_binary_the_server_runs_the_rerun_script(monkeypatch):
+    """The fallback of ``_rerun_binary``: with no ``rerun_cli`` package to import, the ``rerun``
+    executable beside the interpreter (or on PATH) is used."""
+    monkeypatch.setitem(sys.modules, "rerun_cli", None)  # `import rerun_cli` raises ImportError
+    script = rerun_sink.rerun_cli()
+    assert script is not None and Path(script).exists()
+    assert rerun_sink._rerun_binary() == script
+
+
 def test_import_quietly_drops_the_banner_and_keeps_other_output(tmp_path, monkeypatch, capfd):
     (tmp_path / "noisy_ext.py").write_text(
         "import os\nos.write(2, b'noisy build time: today\\n')\nos.write(1, b'real output\\n')\nVALUE = 7\n")
