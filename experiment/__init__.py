@@ -1,6 +1,6 @@
-"""The paper's offline experiment on the concept memory: k-fold runs, results, report and figures.
+"""The paper's offline experiment on the concept memory: k-fold runs, baselines, condition grids.
 
-Shared by `cil experiment` (offline, straight on the core) and the evaluator agent (the same
-summary and figures from a live run's traffic), so neither the memory agent nor the evaluator
-holds the other's code.
+A tool, as the benchmarks are: it runs the memory core straight (no bus) and writes the same
+results, report and figures as a live run through ``cil.evaluation``. It may import agents'
+cores; no agent imports it.
 """

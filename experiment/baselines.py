@@ -33,7 +33,7 @@ from cil.agents.memory._state import Element, MemoryState
 from cil.agents.memory._train import fit_hmm
 from cil.agents.memory.memory import ConceptMemory
 from cil.agents.memory.params import MemoryParams
-from cil.experiment.summary import convergence_index
+from cil.evaluation.folds import convergence_index
 from cil.signals.dtw import dtw_distances
 
 #: Num_th that no concept reaches: the memory never consolidates.

@@ -25,7 +25,7 @@ from cil.behaviours.concepts import ConceptTable, default_concept_table
 from cil.behaviours.dataset import DemoDataset
 from cil.behaviours.protocol import fold_plan
 from cil.experiment.baselines import MemoryLearner, evaluate, run_baselines
-from cil.experiment.summary import summarise
+from cil.evaluation.summary import summarise
 
 
 def run_fold(

@@ -98,7 +98,11 @@ class Agent:
         await self._stop.wait()
 
     async def teardown(self) -> None:
-        """Release what ``setup`` and ``run`` acquired (the bus undeclares its own)."""
+        """Release what ``setup`` and ``run`` acquired (the bus undeclares its own).
+
+        Runs only after ``setup`` completed, so it may use everything ``setup`` made: an agent whose
+        setup failed ends with that error alone (a setup that fails half-way releases what it took).
+        """
 
     # ---- helpers for subclasses
     def stop(self) -> None:
@@ -195,6 +199,7 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
         raise
     bus = Bus(session, context.namespace, context.name, interface=Interface.of(agent_cls))
     agent: Agent | None = None
+    set_up = False
     try:
         agent = agent_cls(context, params, bus)
 
@@ -203,6 +208,7 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
 
         bus.serve(RuntimeKeys.AGENT_INFO, answer_info, agent=context.name)
         await agent.setup()
+        set_up = True
         bus.declare(session.liveliness().declare_token(f"{context.namespace}/" + RuntimeKeys.LIVELINESS.format(
             agent=context.name)))
         log.info("up")
@@ -218,7 +224,7 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
         if is_up:
             interpreter.agent_down()
         try:
-            if agent is not None:
+            if set_up:
                 await asyncio.shield(_teardown(agent, log))
         finally:
             await asyncio.shield(bus.close())

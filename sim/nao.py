@@ -30,7 +30,6 @@ from cil.sim.nao_model import (
 from cil.sim.quiet_import import import_quietly
 from cil.sim.urdf import URDF_PATH
 
-p = import_quietly("pybullet", r"pybullet build time:")
 
 #: The NAO's usual standing posture with arms down (Aldebaran's "init" pose, rounded).
 REST_POSE: dict[str, float] = {
@@ -109,37 +108,40 @@ class NaoSim:
 
     def __init__(self, config: SimConfig = SimConfig()) -> None:
         self.config = config
-        self._client = p.connect(p.DIRECT)
+        #: pybullet, imported by the first simulation rather than with this module, so that what
+        #: only reads the model's constants (a config check, the launcher) never loads it
+        self._p = import_quietly("pybullet", r"pybullet build time:")
+        self._client = self._p.connect(self._p.DIRECT)
         try:
             self._setup()
         except BaseException:
-            p.disconnect(self._client)
+            self._p.disconnect(self._client)
             raise
 
     def _setup(self) -> None:
         cfg, cid = self.config, self._client
-        p.setTimeStep(cfg.time_step_s, physicsClientId=cid)
-        p.setGravity(0, 0, cfg.gravity, physicsClientId=cid)
-        p.setPhysicsEngineParameter(numSolverIterations=cfg.solver_iterations, physicsClientId=cid)
-        self._robot = p.loadURDF(
-            str(cfg.urdf_path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid
+        self._p.setTimeStep(cfg.time_step_s, physicsClientId=cid)
+        self._p.setGravity(0, 0, cfg.gravity, physicsClientId=cid)
+        self._p.setPhysicsEngineParameter(numSolverIterations=cfg.solver_iterations, physicsClientId=cid)
+        self._robot = self._p.loadURDF(
+            str(cfg.urdf_path), useFixedBase=True, flags=self._p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid
         )
         self._joint: dict[str, int] = {}
         self._link: dict[str, int] = {}
         movable: list[str] = []
         lower, upper, effort = [], [], []
-        for index in range(p.getNumJoints(self._robot, physicsClientId=cid)):
-            info = p.getJointInfo(self._robot, index, physicsClientId=cid)
+        for index in range(self._p.getNumJoints(self._robot, physicsClientId=cid)):
+            info = self._p.getJointInfo(self._robot, index, physicsClientId=cid)
             name, kind = info[1].decode(), info[2]
             self._joint[name] = index
             self._link[info[12].decode()] = index
-            if kind != p.JOINT_FIXED:
+            if kind != self._p.JOINT_FIXED:
                 movable.append(name)
                 lower.append(info[8])
                 upper.append(info[9])
                 effort.append(info[10])
             # pybullet gives every joint a velocity motor by default; motors here are set explicitly.
-            p.setJointMotorControl2(self._robot, index, p.VELOCITY_CONTROL, force=0, physicsClientId=cid)
+            self._p.setJointMotorControl2(self._robot, index, self._p.VELOCITY_CONTROL, force=0, physicsClientId=cid)
         self.movable_joints: tuple[str, ...] = tuple(movable)
         self._movable_index = [self._joint[n] for n in movable]
         self.lower = np.array(lower)
@@ -166,7 +168,7 @@ class NaoSim:
     def close(self) -> None:
         """Disconnect the physics server; safe to call twice."""
         if self._client >= 0:
-            p.disconnect(self._client)
+            self._p.disconnect(self._client)
             self._client = -1
 
     def __enter__(self) -> "NaoSim":
@@ -194,7 +196,7 @@ class NaoSim:
             raise KeyError(f"reset: unknown joints {sorted(unknown)}; movable: {list(self.movable_joints)}")
         q = np.clip([target.get(n, 0.0) for n in self.movable_joints], self.lower, self.upper)
         for index, angle in zip(self._movable_index, q):
-            p.resetJointState(self._robot, index, float(angle), 0.0, physicsClientId=self._client)
+            self._p.resetJointState(self._robot, index, float(angle), 0.0, physicsClientId=self._client)
         self._command = q.copy()
         self._steps = 0
         self._end_caress()
@@ -202,12 +204,12 @@ class NaoSim:
 
     def joint_angles(self, names: Sequence[str] = PERCEIVED_JOINTS) -> np.ndarray:
         """Measured angles (rad) of the named joints, from the physics state, in that order."""
-        states = p.getJointStates(self._robot, [self._joint[n] for n in names], physicsClientId=self._client)
+        states = self._p.getJointStates(self._robot, [self._joint[n] for n in names], physicsClientId=self._client)
         return np.array([s[0] for s in states])
 
     def perceived_angles(self) -> np.ndarray:
         """The robot's 4-D proprioception: RShoulderPitch, RShoulderRoll, RElbowYaw, RElbowRoll."""
-        states = p.getJointStates(self._robot, self._perceived_index, physicsClientId=self._client)
+        states = self._p.getJointStates(self._robot, self._perceived_index, physicsClientId=self._client)
         return np.array([s[0] for s in states])
 
     def arm_angles(self) -> np.ndarray:
@@ -216,7 +218,8 @@ class NaoSim:
 
     def hand_position(self) -> np.ndarray:
         """Right hand tip in the torso frame (m)."""
-        state = p.getLinkState(self._robot, self._tip, computeForwardKinematics=True, physicsClientId=self._client)
+        state = self._p.getLinkState(self._robot, self._tip, computeForwardKinematics=True,
+                                     physicsClientId=self._client)
         return np.array(state[4])
 
     # -- motion ----------------------------------------------------------------------------
@@ -226,16 +229,16 @@ class NaoSim:
         for _ in range(n):
             if self._caresser is not None:
                 self._move_caresser()
-            p.stepSimulation(physicsClientId=self._client)
+            self._p.stepSimulation(physicsClientId=self._client)
             self._steps += 1
 
     def _drive(self, q: np.ndarray, gains: MotorGains) -> None:
         """Position-control every movable joint towards q with the given gains."""
         n = len(self._movable_index)
-        p.setJointMotorControlArray(
+        self._p.setJointMotorControlArray(
             self._robot,
             self._movable_index,
-            p.POSITION_CONTROL,
+            self._p.POSITION_CONTROL,
             targetPositions=q.tolist(),
             targetVelocities=[0.0] * n,
             forces=(self._effort * gains.force_fraction).tolist(),
@@ -260,10 +263,10 @@ class NaoSim:
         ``calculateInverseKinematics`` answers one value per movable joint, in joint-index order.
         """
         cfg, cid, robot, dofs = self.config, self._client, self._robot, self._perceived_dofs
-        physical = p.getJointStates(robot, self._perceived_index, physicsClientId=cid)
+        physical = self._p.getJointStates(robot, self._perceived_index, physicsClientId=cid)
         for index, angle in zip(self._perceived_index, self._command[dofs]):
-            p.resetJointState(robot, index, float(angle), 0.0, physicsClientId=cid)
-        solution = p.calculateInverseKinematics(
+            self._p.resetJointState(robot, index, float(angle), 0.0, physicsClientId=cid)
+        solution = self._p.calculateInverseKinematics(
             robot,
             self._tip,
             [float(v) for v in target_xyz],
@@ -273,7 +276,7 @@ class NaoSim:
             physicsClientId=cid,
         )
         for index, (angle, velocity, *_) in zip(self._perceived_index, physical):
-            p.resetJointState(robot, index, angle, velocity, physicsClientId=cid)
+            self._p.resetJointState(robot, index, angle, velocity, physicsClientId=cid)
         return np.clip(np.asarray(solution)[dofs], self._command_lower[dofs], self._command_upper[dofs])
 
     def reset_hand_at(self, target_xyz: Sequence[float], posture: Mapping[str, float] | None = None) -> float:
@@ -315,16 +318,16 @@ class NaoSim:
     def camera_image(self, width: int = 160, height: int = 120) -> np.ndarray:
         """RGB image (height, width, 3) uint8 from the top head camera (47.8 deg horizontal fov)."""
         cfg, cid = self.config, self._client
-        state = p.getLinkState(self._robot, self._camera, computeForwardKinematics=True, physicsClientId=cid)
+        state = self._p.getLinkState(self._robot, self._camera, computeForwardKinematics=True, physicsClientId=cid)
         eye, orientation = np.array(state[4]), state[5]
-        rotation = np.array(p.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        rotation = np.array(self._p.getMatrixFromQuaternion(orientation)).reshape(3, 3)
         forward, up = rotation[:, 0], rotation[:, 2]
-        view = p.computeViewMatrix(eye.tolist(), (eye + forward).tolist(), up.tolist())
+        view = self._p.computeViewMatrix(eye.tolist(), (eye + forward).tolist(), up.tolist())
         aspect = width / height
         vfov = np.degrees(2 * np.arctan(np.tan(np.radians(CAMERA_HFOV_DEG) / 2) / aspect))
-        projection = p.computeProjectionMatrixFOV(float(vfov), aspect, cfg.camera_near_m, cfg.camera_far_m)
-        _, _, rgba, _, _ = p.getCameraImage(
-            width, height, view, projection, renderer=p.ER_TINY_RENDERER, physicsClientId=cid
+        projection = self._p.computeProjectionMatrixFOV(float(vfov), aspect, cfg.camera_near_m, cfg.camera_far_m)
+        _, _, rgba, _, _ = self._p.getCameraImage(
+            width, height, view, projection, renderer=self._p.ER_TINY_RENDERER, physicsClientId=cid
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
@@ -335,8 +338,9 @@ class NaoSim:
         of simulated time; ``tactile_pressed`` reports the contact, as the NAO's sensor would.
         """
         if self._caresser is None:
-            shape = p.createCollisionShape(p.GEOM_SPHERE, radius=0.015, physicsClientId=self._client)
-            self._caresser = p.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape, physicsClientId=self._client)
+            shape = self._p.createCollisionShape(self._p.GEOM_SPHERE, radius=0.015, physicsClientId=self._client)
+            self._caresser = self._p.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape,
+                                                     physicsClientId=self._client)
         self._caress_start_s = self.time_s
         self._caress_end_s = self.time_s + strokes * self.config.caress_stroke_s
         self._move_caresser()
@@ -348,16 +352,18 @@ class NaoSim:
             return
         cfg = self.config
         phase = ((self.time_s - self._caress_start_s) / cfg.caress_stroke_s) % 1.0
-        pad = p.getLinkState(self._robot, self._tactile, computeForwardKinematics=True, physicsClientId=self._client)
-        rotation = np.array(p.getMatrixFromQuaternion(pad[5])).reshape(3, 3)
+        pad = self._p.getLinkState(self._robot, self._tactile, computeForwardKinematics=True,
+                                   physicsClientId=self._client)
+        rotation = np.array(self._p.getMatrixFromQuaternion(pad[5])).reshape(3, 3)
         along = (0.8 - 1.6 * phase) * TACTILE_PAD_RADIUS  # front to back
         lift = 0.015 + cfg.caress_gap_m + 0.003  # sphere radius + gap + half pad thickness
         position = np.array(pad[4]) + rotation @ np.array([along, 0.0, lift])
-        p.resetBasePositionAndOrientation(self._caresser, position.tolist(), [0, 0, 0, 1], physicsClientId=self._client)
+        self._p.resetBasePositionAndOrientation(self._caresser, position.tolist(), [0, 0, 0, 1],
+                                                physicsClientId=self._client)
 
     def _end_caress(self) -> None:
         if self._caresser is not None:
-            p.removeBody(self._caresser, physicsClientId=self._client)
+            self._p.removeBody(self._caresser, physicsClientId=self._client)
             self._caresser = None
 
     @property
@@ -365,7 +371,7 @@ class NaoSim:
         """Whether anything outside the robot touches the head tactile pad right now."""
         if self._caresser is None:
             return False
-        close = p.getClosestPoints(
+        close = self._p.getClosestPoints(
             self._caresser, self._robot, self.config.touch_threshold_m,
             linkIndexB=self._tactile, physicsClientId=self._client,
         )

@@ -11,7 +11,7 @@ from cil.agents.memory.params import MemoryParams
 from cil.behaviours.protocol import fold_plan
 from cil.experiment.baselines import BASELINES, evaluate, run_baselines
 from cil.experiment.run import run_experiment
-from cil.experiment.summary import COLUMNS
+from cil.evaluation.summary import COLUMNS
 from cil.experiment.synthetic import synthetic_dataset
 
 

@@ -8,8 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from cil.experiment.report import SMOOTHING_WINDOW, concept_colour, folds_text, smoothed_mean_scores
-from cil.experiment.summary import convergence_index, summarise
+from cil.evaluation.report import SMOOTHING_WINDOW, concept_colour, folds_text, smoothed_mean_scores
+from cil.evaluation.folds import convergence_index
+from cil.evaluation.summary import summarise
 
 CONCEPTS = {"angry": "anger", "unhappy": "unhappiness", "happy": "happiness", "love": "love", "disgusted": "disgust"}
 

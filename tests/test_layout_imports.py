@@ -2,7 +2,10 @@
 
 - No agent package imports another agent's package: each `agents/<name>/` may import the runtime,
   the shared packages, its own package and third-party libraries; replacing one agent (a real
-  camera, a real third person) must never mean editing another.
+  camera, a real third person) must never mean editing another. No agent imports the offline
+  experiment (a tool that may import agents' cores, as the benchmarks do).
+- The shared packages (the messages, behaviours, simulation, signals, evaluation and fleet code the
+  agents share) import no agent, and nothing that does.
 - No runtime module imports one that imports it back, directly or through others: the framework's
   modules form layers (an import cycle works only while every import in it happens to run late).
 """
@@ -16,9 +19,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 AGENTS = ROOT / "agents"
-#: Top-level packages of this project an agent may import besides its own.
-SHARED = {"runtime", "sim", "behaviours", "signals", "experiment"}
-PROJECT = SHARED | {"agents", "benchmarks", "tests"}
+#: The application's packages the agents share: agents may import them, they import no agent.
+SHARED = ("messages", "behaviours", "sim", "signals", "evaluation", "fleet")
+#: What an agent may import of this project besides its own package.
+AGENT_MAY_IMPORT = {"runtime", *SHARED}
+#: What a shared package must not import: the agents, and what imports them (tools, tests).
+NOT_FOR_SHARED = {"agents", "experiment", "benchmarks", "tests"}
 
 
 def imported_modules(path: Path) -> list[tuple[int, str]]:
@@ -107,20 +113,28 @@ def test_the_cycle_check_catches_a_late_import_back() -> None:
     assert found == [[f"cil.runtime._cycle_probe_.{m}" for m in "abca"]]
 
 
+def project_imports(folder: Path) -> list[tuple[str, int, str]]:
+    """(file, line, module without ``cil.``) for each import of this project under ``folder``."""
+    return [(str(path.relative_to(ROOT)), line, module.removeprefix("cil."))
+            for path in sorted(folder.rglob("*.py")) for line, module in imported_modules(path)
+            if module.startswith("cil.")]
+
+
 def violations(agent_dir: Path) -> list[str]:
     own = f"agents.{agent_dir.name}"
     bad = []
-    for path in sorted(agent_dir.rglob("*.py")):
-        for line, module in imported_modules(path):
-            if not module.startswith("cil."):
-                continue
-            module = module.removeprefix("cil.")
-            top = module.split(".")[0]
-            if top == "agents" and module != own and not module.startswith(own + "."):
-                bad.append(f"{path.relative_to(ROOT)}:{line} imports {module}")
-            elif top in PROJECT - SHARED - {"agents"}:
-                bad.append(f"{path.relative_to(ROOT)}:{line} imports {module}")
+    for where, line, module in project_imports(agent_dir):
+        top = module.split(".")[0]
+        if top == "agents" and module != own and not module.startswith(own + "."):
+            bad.append(f"{where}:{line} imports {module}")
+        elif top not in AGENT_MAY_IMPORT | {"agents"}:
+            bad.append(f"{where}:{line} imports {module}")
     return bad
+
+
+def shared_violations(package_dir: Path) -> list[str]:
+    return [f"{where}:{line} imports {module}" for where, line, module in project_imports(package_dir)
+            if module.split(".")[0] in NOT_FOR_SHARED]
 
 
 AGENT_DIRS = sorted(p for p in AGENTS.iterdir() if (p / "__init__.py").exists())
@@ -150,3 +164,37 @@ def test_the_check_catches_a_cross_import(tmp_path: Path) -> None:
             p.unlink()
         fake.rmdir()
     assert [v.split(" imports ")[1] for v in found] == ["agents.memory", "agents.body"]
+
+
+SHARED_DIRS = [ROOT / name for name in SHARED if (ROOT / name / "__init__.py").exists()]
+
+
+def test_shared_packages_found() -> None:
+    assert {p.name for p in SHARED_DIRS} >= {"messages", "behaviours", "sim", "signals", "evaluation"}
+
+
+@pytest.mark.parametrize("package_dir", SHARED_DIRS, ids=lambda p: p.name)
+def test_shared_package_imports_no_agent(package_dir: Path) -> None:
+    assert shared_violations(package_dir) == []
+
+
+def test_the_check_catches_an_agent_in_a_shared_package_and_the_experiment_in_an_agent() -> None:
+    """The walkers themselves: a shared package importing an agent (or the experiment, which imports
+    agents' cores) is caught, and so is an agent importing the experiment."""
+    probe = ROOT / "evaluation" / "_layout_probe_"
+    fake = ROOT / "agents" / "_layout_probe_"
+    for folder in (probe, fake):
+        folder.mkdir()
+    try:
+        (probe / "__init__.py").write_text("def f():\n    from cil.agents.memory.memory import ConceptMemory\n")
+        (probe / "core.py").write_text("import cil.experiment.run\nfrom cil.messages import Keys\n")
+        (fake / "__init__.py").write_text("from cil.evaluation.folds import fold_result\n")
+        (fake / "agent.py").write_text("from cil.experiment.synthetic import gesture\n")
+        shared, agent = shared_violations(probe), violations(fake)
+    finally:
+        for folder in (probe, fake):
+            for p in folder.iterdir():
+                p.unlink()
+            folder.rmdir()
+    assert [v.split(" imports ")[1] for v in shared] == ["agents.memory.memory", "experiment.run"]
+    assert [v.split(" imports ")[1] for v in agent] == ["experiment.synthetic"]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cil.experiment.run import run_experiment
-from cil.experiment.summary import convergence_index
+from cil.evaluation.folds import convergence_index
 from cil.behaviours.protocol import stratified_folds
 from cil.experiment.synthetic import synthetic_dataset
 

@@ -11,7 +11,7 @@ from cil.agents.memory._distance import pseudo_distances, symmetric
 from cil.agents.memory._forward import ModelBank
 from cil.agents.memory._model import GaussianHmm
 from cil.agents.memory._train import fit_hmm
-from cil.agents.memory.mds import classical_mds
+from cil.evaluation.mds import classical_mds
 from cil.agents.memory.params import MemoryParams
 from cil.experiment.synthetic import KEYFRAMES, gesture
 

@@ -91,8 +91,7 @@ class BodyAgent(Agent):
         self.bus.serve(Keys.CAMERA_SNAPSHOT, self._snapshot)
 
     async def teardown(self) -> None:
-        if hasattr(self, "sim"):
-            await self.offload(self.sim.close)
+        await self.offload(self.sim.close)
 
     async def _enqueue(self, command: Command) -> None:
         if isinstance(command, (HandPathCommand, JointTrajectoryCommand)):

@@ -16,8 +16,8 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from cil.experiment.folds import fold_result
-from cil.experiment.summary import summarise
+from cil.evaluation.folds import fold_result
+from cil.evaluation.summary import summarise
 from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
 from cil.runtime.agent import Agent
 from cil.runtime.console import say

@@ -7,7 +7,7 @@ runs the exchange in the configured order, each step one ``<to>/memory/import`` 
 ``<from>`` (the importing memory fetches the concepts itself), then lets every teacher go on
 (``<ns>/teacher/resume``): every robot is tested on the same held-out fold and performs every
 concept it knows, its own third agent judging. From each robot's labels, scores and episode
-report it writes ``fleet.json`` and ``fleet_protosymbols.png`` (``experiment.fleet``), then
+report it writes ``fleet.json`` and ``fleet_protosymbols.png`` (``evaluation.fleet``), then
 finishes, which ends the run when the config marks it ``ends_run``.
 """
 
@@ -21,8 +21,8 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
-from cil.experiment.fleet import robot_summary, write_fleet
-from cil.experiment.folds import fold_result
+from cil.evaluation.fleet import robot_summary, write_fleet
+from cil.evaluation.folds import fold_result
 from cil.runtime.agent import Agent
 from cil.messages import (EpisodeReport, EvalLabel, ImportRequest, Keys, RecognitionScore, ResumeRequest,
                           TeachingProgress)

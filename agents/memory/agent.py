@@ -182,8 +182,7 @@ class MemoryAgent(Agent):
         self.bus.serve(Keys.MEMORY_LEARN, self._learn_request)
 
     async def teardown(self) -> None:
-        if hasattr(self, "ledger"):
-            await self.offload(self.ledger.close, lane="learn")
+        await self.offload(self.ledger.close, lane="learn")
 
     # ---- arrivals (the loop): queue in order; recognised and learned by the learner
     def _sequence(self, array: NDArray) -> np.ndarray:

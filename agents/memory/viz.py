@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from cil.agents.memory.mds import classical_mds
+from cil.evaluation.mds import classical_mds
 from cil.sim.kinematics import hand_positions
 from cil.messages import MemoryState, RecognitionScore
 

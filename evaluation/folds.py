@@ -1,6 +1,7 @@
 """Turn one live episode's bus traffic into the offline experiment's per-fold result.
 
-Pure: given the teacher's ground truth (demo id -> action), the memory's scores in the order it
+Pure and light (no plotting library: the evaluator and the fleet coordinator import it with their
+classes): given the teacher's ground truth (demo id -> action), the memory's scores in the order it
 published them, and its episode report, compute what ``cil experiment`` computes for a fold:
 the +1/-1 score curve against the *true* effect, test accuracy, WM/LTM sizes, prototypes per
 concept, and the per-concept regeneration outcome.
@@ -8,9 +9,14 @@ concept, and the per-concept regeneration outcome.
 
 from __future__ import annotations
 
-from cil.experiment.summary import convergence_index
 from cil.behaviours.concepts import ConceptTable
 from cil.messages import EpisodeReport, EvalLabel, RecognitionScore
+
+
+def convergence_index(scores: list[int]) -> int:
+    """How many demonstrations it took until every later score is +1 (0: never wrong)."""
+    wrong = [i for i, s in enumerate(scores) if s != 1]
+    return wrong[-1] + 1 if wrong else 0
 
 
 def fold_result(index: int, labels: dict[str, EvalLabel], scores: list[RecognitionScore], report: EpisodeReport,

@@ -1,6 +1,6 @@
 """A fleet's results: per robot what it was taught, what it imported and how well it does.
 
-Pure but for the files it writes: given each robot's episode result (``experiment.folds``), what
+Pure but for the files it writes: given each robot's episode result (``evaluation.folds``), what
 it was taught and imported, write ``fleet.json`` and ``fleet_protosymbols.png`` (the proto-symbol
 space of every robot after the exchange, one panel each, one colour per concept throughout).
 """
@@ -16,7 +16,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
 
-from cil.experiment.report import protosymbol_panel  # noqa: E402
+from cil.evaluation.report import protosymbol_panel  # noqa: E402
 
 
 def robot_summary(namespace: str, taught: int, taught_concepts: list[str], imported_from: dict[str, list[str]],

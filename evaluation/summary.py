@@ -11,13 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cil.experiment.report import write_figures, write_report
-
-
-def convergence_index(scores: list[int]) -> int:
-    """How many demonstrations it took until every later score is +1 (0: never wrong)."""
-    wrong = [i for i, s in enumerate(scores) if s != 1]
-    return wrong[-1] + 1 if wrong else 0
+from cil.evaluation.report import write_figures, write_report
 
 
 #: The columns every configuration and baseline reports per fold (experiment.baselines.evaluate).

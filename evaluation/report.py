@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
 import numpy as np  # noqa: E402
 
-from cil.agents.memory.mds import classical_mds  # noqa: E402
+from cil.evaluation.mds import classical_mds  # noqa: E402
 
 #: Fig. 4 of the paper smooths the +-1 scores with a window of 10 demonstrations.
 SMOOTHING_WINDOW = 10
