@@ -13,6 +13,9 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from cil.behaviours.gestures import ACTIONS
+from cil.runtime.checks import Problem
+
 DEFAULT_TABLE_PATH = Path(__file__).with_name("concepts.toml")
 
 #: Facial expressions the third agent can show; "neutral" is its face when not reacting.
@@ -99,7 +102,23 @@ def load_concept_table(path: str | Path = DEFAULT_TABLE_PATH) -> ConceptTable:
     try:
         return ConceptTable.model_validate(data)
     except ValidationError as exc:
-        raise ValueError(f"{path}: invalid concept table:\n{exc}") from exc
+        errors = "; ".join(f"{'.'.join(map(str, e['loc'])) or '<root>'}: {e['msg']}" for e in exc.errors())
+        raise ValueError(f"{path}: invalid concept table: {errors}") from exc
+
+
+def table_problems(path: str | Path, field: str = "concept_table") -> list[Problem]:
+    """What keeps the table at ``path`` from being taught, for the ``check`` of each agent that
+    takes one (``runtime.checks``): it cannot be read or is invalid (an effect no face shows,
+    an action in two concepts), or it names an action no gesture performs."""
+    try:
+        table = load_concept_table(path)
+    except ValueError as exc:
+        return [Problem(field, str(exc), f"correct the file, or leave {field} out for Table I ({DEFAULT_TABLE_PATH})")]
+    unknown = [a for a in table.actions if a not in ACTIONS]
+    if unknown:
+        return [Problem(field, f"{path}: actions {unknown} have no gesture (the known ones: {list(ACTIONS)})",
+                        "name known actions, or give each new action a gesture in cil.behaviours.gestures")]
+    return []
 
 
 def default_concept_table() -> ConceptTable:

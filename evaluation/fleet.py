@@ -10,13 +10,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
-
-from cil.evaluation.report import protosymbol_panel  # noqa: E402
+from cil.evaluation.report import protosymbol_panel, pyplot
 
 
 def robot_summary(namespace: str, taught: int, taught_concepts: list[str], imported_from: dict[str, list[str]],
@@ -44,6 +38,7 @@ def robot_summary(namespace: str, taught: int, taught_concepts: list[str], impor
 def write_fleet(robots: list[dict], out_dir: Path, concept_of_effect: dict[str, str], extra: dict) -> dict:
     """fleet.json (``{"robots": [...], **extra}``) and fleet_protosymbols.png in ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    plt = pyplot()
     fig = plt.figure(figsize=(5 * len(robots), 4.5))
     for k, robot in enumerate(robots, 1):
         ax = fig.add_subplot(1, len(robots), k, projection="3d")

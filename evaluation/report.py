@@ -1,20 +1,20 @@
 """The experiment's human-readable outputs: report.md (Tables II and III) and Figs. 4 and 5.
 
 Each table shows this run beside the paper's published numbers, so a reader sees at once
-where the re-implementation agrees. matplotlib runs on the Agg backend: no display needed.
+where the re-implementation agrees. matplotlib runs on the Agg backend: no display needed. It is
+imported when a figure is first drawn (``pyplot``), not with this module: the evaluator's class
+imports it, and a config check, which imports the class, must not load matplotlib.
 """
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
+from types import ModuleType
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
-import numpy as np  # noqa: E402
-
-from cil.evaluation.mds import classical_mds  # noqa: E402
+from cil.evaluation.mds import classical_mds
 
 #: Fig. 4 of the paper smooths the +-1 scores with a window of 10 demonstrations.
 SMOOTHING_WINDOW = 10
@@ -23,6 +23,18 @@ PAPER_CONCEPTS = ("anger", "unhappiness", "happiness", "love", "disgust")
 PAPER_TABLE_II = ((2, 2, 1, 3, 2), (2, 2, 1, 3, 1), (2, 2, 2, 3, 2), (2, 2, 2, 3, 2), (2, 2, 2, 3, 1))
 #: Table III of the paper: (mean, std) of accuracy %, WM size and LTM size.
 PAPER_TABLE_III = {"accuracy": (100.00, 0.00), "wm": (18.00, 5.92), "ltm": (10.20, 0.84)}
+
+
+@functools.cache
+def pyplot() -> ModuleType:
+    """matplotlib.pyplot on the Agg backend, imported once. An agent that draws at the end of a
+    run calls it in its setup, so the import costs start-up time, not a pause at the end."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # before pyplot: no display
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def smoothed_mean_scores(folds: list[dict]) -> np.ndarray:
@@ -40,7 +52,7 @@ def smoothed_mean_scores(folds: list[dict]) -> np.ndarray:
 
 def concept_colour(concepts: list[str], concept: str) -> tuple:
     """One colour per concept, by its place in the concept table: the same in every run."""
-    return plt.cm.tab10(concepts.index(concept) % 10)
+    return pyplot().cm.tab10(concepts.index(concept) % 10)
 
 
 def concept_label(concept: str, effect: str) -> str:
@@ -54,6 +66,7 @@ def folds_text(n: int) -> str:
 
 def write_figures(results: dict, out_dir: Path, concept_of_effect: dict[str, str]) -> dict:
     """fig4_scores.png and fig5_protosymbols.png; returns the MDS fit of the last fold."""
+    plt = pyplot()
     folds = results["folds"]
     curve = smoothed_mean_scores(folds)
     fig, ax = plt.subplots(figsize=(7, 3.5))

@@ -31,6 +31,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from cil.runtime import interpreter, loopcheck
 from cil.runtime.bus import Bus
+from cil.runtime.checks import Problem, ProblemsFound
 from cil.runtime.interface import Interface
 from cil.runtime.rerun_sink import close_recording, open_recording
 from cil.runtime.schemas import AgentInfo, Empty, RuntimeKeys, Service, Topic
@@ -88,6 +89,13 @@ class Agent:
         # held a loop for 0.05-0.13 s on a busy machine when the first job started it.
         names = self.lanes + ((_VIEWER_LANE,) if self.rerun is not None else ())
         self._lanes: dict[str, Executor] = {name: _started_lane(f"{self.name}-{name}") for name in names}
+
+    @classmethod
+    def check(cls, params: BaseModel) -> list[Problem]:
+        """What stops ``params`` from working, found before any agent starts (``runtime.checks``):
+        what the files they name hold, beyond the types and ranges ``Params`` checks. The default
+        finds nothing. Runs in the launcher's process: quick, and no heavy library imported."""
+        return []
 
     # ---- lifecycle hooks
     async def setup(self) -> None:
@@ -187,8 +195,12 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
                       ready: Callable[[Agent], None] | None = None) -> None:
     """Run one agent's whole lifecycle on the current loop; always cleans up.
 
-    ``ready(agent)`` is called once ``setup`` has declared everything (the launcher's "up").
+    ``ready(agent)`` is called once ``setup`` has declared everything (the launcher's "up"). Params
+    its class's ``check`` refuses raise ``ProblemsFound`` before anything starts.
     """
+    problems = agent_cls.check(params)
+    if problems:
+        raise ProblemsFound(f"agent {context.name!r}", problems)
     log = logging.getLogger(f"cil.agent.{context.name}")
     loopcheck.starting(context.name)  # the test suite's slow-callback check waits until the agent is up
     is_up = False

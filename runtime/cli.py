@@ -67,6 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "which are up, restart crashed ones, stop all on Ctrl-C/SIGTERM.")
     p.add_argument("config", nargs="?", help="a shipped config's name (default, paper: see --list) or a TOML file")
     p.add_argument("--list", action="store_true", help="name the configs shipped with cil and exit")
+    p.add_argument("--check", action="store_true", help="check CONFIG as a launch does before it starts any agent "
+                   "(every field, and each agent's own checks of its params) and exit: 'ok', or the problems (exit 2)")
     p.add_argument("--out", type=Path, help="run folder (default: a new folder under runs/)")
     p.add_argument("--rerun", choices=("off", "save", "serve", "connect"), help="override the config's Rerun sink")
     p.add_argument("--processes", choices=("separate", "single", "namespace"), help="override launch.processes")
@@ -200,7 +202,10 @@ def cmd_launch(args: argparse.Namespace) -> int:
     if args.config is None:
         raise ConfigError("launch needs CONFIG: a shipped config's name (cil launch --list) or a TOML file")
     config_path = resolve_config(args.config)
-    cfg = load_config(config_path)
+    cfg = load_config(config_path)  # with every agent's own checks: a ConfigError (exit 2) names each problem
+    if args.check:
+        print("ok")
+        return 0
     updates: dict[str, Any] = {}
     if args.rerun:
         updates["rerun"] = cfg.rerun.model_copy(update={"sink": args.rerun})

@@ -305,7 +305,8 @@ def _check_identities(cfg: SystemConfig, users: dict[str, str], source: str) -> 
 
 
 def parse_config(data: dict[str, Any], source: str = "<config>") -> SystemConfig:
-    """Validate a config mapping and every agent's params; raise ConfigError naming the field."""
+    """Validate a config mapping, every agent's params, and what each agent's class checks of them
+    (``Agent.check``: every problem of every agent at once); raise ConfigError naming the field."""
     try:
         cfg = SystemConfig.model_validate(data)
     except ValidationError as exc:
@@ -320,13 +321,21 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> SystemConfig
             raise ConfigError(f"{source}: security.launcher_user {cfg.security.launcher_user!r} is not in "
                               f"{cfg.security.credentials}")
         _check_identities(cfg, users, source)
+    problems = []
     for index, spec in enumerate(cfg.agents):
+        where = f"agents[{index}] ({spec.name})"
         try:
-            validate_agent_params(spec, source, index)
+            agent_cls = import_class(spec.cls)
         except ConfigError as exc:
-            if str(exc).startswith(source):
-                raise
-            raise ConfigError(f"{source}: agents[{index}] ({spec.name}).class: {exc}") from exc
+            raise ConfigError(f"{source}: {where}.class: {exc}") from exc
+        if not (isinstance(agent_cls, type) and issubclass(agent_cls, Agent)):
+            raise ConfigError(f"{source}: {where}.class: {spec.cls} is not an agent class (a subclass of "
+                              "cil.runtime.agent.Agent)")
+        params = validate_agent_params(spec, source, index)
+        problems += [problem.describe(where) for problem in agent_cls.check(params)]
+    if problems:
+        raise ConfigError(f"{source}: {len(problems)} problem(s) found before start\n  "
+                          + "\n  ".join(problems))
     return cfg
 
 

@@ -20,11 +20,11 @@ import os
 import time
 from pathlib import Path
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from cil.agents.body import viz
 from cil.runtime.agent import Agent
 from cil.messages import (CameraFrame, CameraRequest, HandPathCommand, JointState, JointTrajectoryCommand, Keys,
                           MotionStatus, TactileEvent, TouchRequest)
@@ -32,6 +32,9 @@ from cil.runtime.wire import Image
 from cil.sim.nao import NaoSim, SimConfig
 from cil.sim.nao_model import PERCEIVED_JOINTS
 from cil.sim.recording import commanded_samples, guided_samples, resample_path, steps_per_sample
+
+if TYPE_CHECKING:  # Rerun is imported by setup, in a run that logs
+    from cil.agents.body.viz import BodyView
 
 
 class BodyParams(BaseModel):
@@ -76,7 +79,11 @@ class BodyAgent(Agent):
         self.sim: NaoSim = await self.offload(NaoSim, SimConfig(time_step_s=p.time_step_s))
         self.steps = steps_per_sample(p.rate_hz, p.time_step_s)
         self.seq = 0
-        self.view = viz.BodyView(self.rerun, PERCEIVED_JOINTS) if self.rerun is not None else None
+        self.view: BodyView | None = None
+        if self.rerun is not None:
+            from cil.agents.body.viz import BodyView
+
+            self.view = BodyView(self.rerun, PERCEIVED_JOINTS)
         #: The body's clock: samples counted from an origin that only moves forward. In lockstep
         #: the clock runs ahead of the wall clock, so a restarted body resumes after every stamp
         #: its predecessor published (segmenters cut the joint stream by stamp, and the third agent

@@ -17,9 +17,11 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field
 
 from cil.evaluation.folds import fold_result
+from cil.evaluation.report import pyplot
 from cil.evaluation.summary import summarise
-from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
+from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table, table_problems
 from cil.runtime.agent import Agent
+from cil.runtime.checks import Problem
 from cil.runtime.console import say
 from cil.messages import EpisodeReport, EvalLabel, Keys, RecognitionScore
 
@@ -39,7 +41,12 @@ class EvaluatorAgent(Agent):
     subscribes = (Keys.EVAL_LABELS, Keys.SCORES, Keys.EPISODE_REPORTS)
     params: EvaluatorParams
 
+    @classmethod
+    def check(cls, params: EvaluatorParams) -> list[Problem]:
+        return table_problems(params.concept_table)
+
     async def setup(self) -> None:
+        pyplot()  # matplotlib, for the figures at the end: loaded at start-up, not with the class
         self.table = load_concept_table(self.params.concept_table)
         self.out = self.params.out if self.params.out.is_absolute() else Path(self.context.run_dir) / self.params.out
         self.labels: dict[str, EvalLabel] = {}

@@ -20,10 +20,12 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
+from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table, table_problems
 from cil.evaluation.fleet import robot_summary, write_fleet
 from cil.evaluation.folds import fold_result
+from cil.evaluation.report import pyplot
 from cil.runtime.agent import Agent
+from cil.runtime.checks import Problem
 from cil.messages import (EpisodeReport, EvalLabel, ImportRequest, Keys, RecognitionScore, ResumeRequest,
                           TeachingProgress)
 from cil.runtime.schemas import NAMESPACE_PATTERN
@@ -68,11 +70,23 @@ class FleetAgent(Agent):
     subscribes = (Keys.TEACHING_PROGRESS, Keys.EVAL_LABELS, Keys.SCORES, Keys.EPISODE_REPORTS)
     calls = (Keys.MEMORY_IMPORT, Keys.TEACHER_RESUME)
 
+    @classmethod
+    def check(cls, params: FleetParams) -> list[Problem]:
+        """The concept table can be taught, and every concept an exchange step names is in it."""
+        problems = table_problems(params.concept_table)
+        if problems:
+            return problems
+        names = [e.name for e in load_concept_table(params.concept_table).concept]
+        for k, step in enumerate(params.exchange):
+            unknown = sorted(set(step.concepts or ()) - set(names))
+            if unknown:
+                problems.append(Problem(f"exchange.{k}.concepts", f"concepts {unknown} are not in the concept table "
+                                        f"{params.concept_table}", f"name concepts of the table: {names}"))
+        return problems
+
     async def setup(self) -> None:
+        pyplot()  # matplotlib, for the figure at the end: loaded at start-up, not with the class
         self.table = load_concept_table(self.params.concept_table)
-        unknown = {c for step in self.params.exchange for c in step.concepts or ()} - {e.name for e in self.table.concept}
-        if unknown:
-            raise ValueError(f"exchange names concepts {sorted(unknown)} that are not in {self.params.concept_table}")
         self.out = self.params.out if self.params.out.is_absolute() else Path(self.context.run_dir) / self.params.out
         loop = asyncio.get_running_loop()
         self.labels: dict[str, dict[str, EvalLabel]] = {ns: {} for ns in self.params.robots}

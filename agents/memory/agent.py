@@ -24,6 +24,7 @@ episode waits behind it. After every change the memory is saved atomically.
 from __future__ import annotations
 
 import asyncio
+import functools
 import json
 import time
 import zlib
@@ -31,18 +32,16 @@ from collections import defaultdict, deque
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from cil.agents.memory import viz
 from cil.agents.memory._input import as_sequence
 from cil.agents.memory.ledger import Ledger
-from cil.agents.memory.memory import ConceptMemory
 from cil.agents.memory.params import PRESETS, MemoryParams
 from cil.agents.memory.results import ConsolidationResult
-from cil.agents.memory.snapshots import SnapshotStore
 from cil.runtime.agent import Agent
 from cil.runtime.bus import RequestError
 from cil.behaviours.ids import opaque_ids
@@ -52,6 +51,9 @@ from cil.messages import (ConceptState, DemonstrationEvent, EpisodeMark, Episode
                           SnapshotReply)
 from cil.runtime.schemas import Empty
 from cil.runtime.wire import NDArray
+
+if TYPE_CHECKING:  # the core (hmmlearn, scipy) and Rerun are imported by setup, not with the class
+    from cil.agents.memory.memory import ConceptMemory
 
 _COMMAND_ID_STREAM = 15  # seeds the regeneration command ids apart from the memory's own draws
 
@@ -136,10 +138,20 @@ class MemoryAgent(Agent):
     params: MemoryAgentParams
 
     async def setup(self) -> None:
+        from cil.agents.memory.memory import ConceptMemory
+        from cil.agents.memory.snapshots import SnapshotStore
+
         p = self.params
         folder = p.snapshot if p.snapshot.is_absolute() else Path(self.context.run_dir) / p.snapshot
         self.snapshots = SnapshotStore(folder)
-        self.memory = ConceptMemory(p.memory, seed=p.seed)
+        #: a new memory for each episode (the same seed: an episode's memory does not depend on the last)
+        self.fresh_memory = functools.partial(ConceptMemory, p.memory, seed=p.seed)
+        self.memory = self.fresh_memory()
+        self.viz: ModuleType | None = None  # what shows the memory in Rerun, in a run that logs
+        if self.rerun is not None:
+            from cil.agents.memory import viz
+
+            self.viz = viz
         #: every demonstration processed and the score it got, and the episode marks done: a
         #: demonstration sent again (a restarted perception, history recovered after our own
         #: restart) is answered, not learned twice. Append-only, beside the snapshots.
@@ -290,8 +302,8 @@ class MemoryAgent(Agent):
             log_likelihood=rec.log_likelihood if np.isfinite(rec.log_likelihood) else None, learned=learned)
         self.bus.publish(Keys.SCORES, message)
         self.step += 1
-        if self.rerun is not None:
-            self.observe(viz.log_score, self.rerun, self.step, message)
+        if self.viz is not None:
+            self.observe(self.viz.log_score, self.rerun, self.step, message)
         return message
 
     # ---- the learner (one task, strictly in order)
@@ -375,9 +387,9 @@ class MemoryAgent(Agent):
             self.consolidating = False
             formed = len(outcome.formed) if outcome is not None else 0
             self.last_event += f"; consolidated {event.effect}: {formed} cluster(s) formed"
-            if self.rerun is not None:
+            if self.viz is not None:
                 distances = await self.offload(self.memory.prototype_distances, lane="learn")
-                self.observe(viz.log_protosymbols, self.rerun, self.step, distances.effects, distances.distances,
+                self.observe(self.viz.log_protosymbols, self.rerun, self.step, distances.effects, distances.distances,
                              list(self.memory.effects))
         self._publish_state()
 
@@ -424,7 +436,7 @@ class MemoryAgent(Agent):
     async def _begin_episode(self, mark: EpisodeMark) -> None:
         if mark.episode == self.episode and self.demonstrations:
             return  # restored mid-episode: carry on with what was learned
-        self.memory = ConceptMemory(self.params.memory, seed=self.params.seed)
+        self.memory = self.fresh_memory()
         self.episode, self.demonstrations = mark.episode, 0
         self.last_event = f"episode {mark.episode} begins"
         self._publish_state()
@@ -436,7 +448,7 @@ class MemoryAgent(Agent):
             rng = np.random.default_rng([self.params.seed, _COMMAND_ID_STREAM, zlib.crc32(mark.episode.encode())])
             for effect, command_id in zip(effects, opaque_ids(rng, len(effects))):
                 results.append(await self._regenerate(mark.episode, effect, command_id))
-        if self.rerun is not None:
+        if self.viz is not None:
             await self._log_prototype_motions(mark.episode)
         distances = await self.offload(self.memory.prototype_distances, lane="learn")
         self.bus.publish(Keys.EPISODE_REPORTS, EpisodeReport(
@@ -454,16 +466,16 @@ class MemoryAgent(Agent):
         for effect, count in self.memory.prototypes_per_effect().items():
             for k in range(count):
                 motion = await self.offload(self.memory.generate, effect, k, lane="learn")
-                self.observe(viz.log_generated, self.rerun, f"memory/prototypes/{episode}/{effect}/p{k}", self.joints,
-                             motion, self.params.rate_hz)
+                self.observe(self.viz.log_generated, self.rerun, f"memory/prototypes/{episode}/{effect}/p{k}",
+                             self.joints, motion, self.params.rate_hz)
 
     async def _regenerate(self, episode: str, effect: str, command_id: str) -> RegenerationResult:
         """Perform a motion generated for ``effect`` under the opaque ``command_id`` (drawn from
         the seed and the episode: the same ids if a restarted memory performs them again); the
         reaction it gets is what it produced."""
         motion = await self.offload(self.memory.generate, effect, lane="learn")
-        if self.rerun is not None:
-            self.observe(viz.log_generated, self.rerun, f"memory/generated/{effect}", self.joints, motion,
+        if self.viz is not None:
+            self.observe(self.viz.log_generated, self.rerun, f"memory/generated/{effect}", self.joints, motion,
                          self.params.rate_hz)
         seen = asyncio.get_running_loop().create_future()
         self._self_motions[command_id] = seen
@@ -494,8 +506,8 @@ class MemoryAgent(Agent):
     def _publish_state(self) -> None:
         state = self.state()
         self.bus.publish(Keys.MEMORY_STATE, state)
-        if self.rerun is not None:
-            self.observe(viz.log_state, self.rerun, self.step, state, list(self.memory.effects))
+        if self.viz is not None:
+            self.observe(self.viz.log_state, self.rerun, self.step, state, list(self.memory.effects))
 
     async def _save(self) -> None:
         memory, state = self.memory, {"episode": self.episode, "demonstrations": self.demonstrations,

@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import asyncio
 from dataclasses import dataclass, field
+from types import ModuleType
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from cil.agents.perception import viz
 from cil.agents.perception.effects import Attribution, EffectMatcher
-from cil.agents.perception.expression import ExpressionParams, ExpressionRecogniser
 from cil.signals.segmenter import DemoSegmenter, Segment, SegmenterParams
 from cil.runtime.agent import Agent
 from cil.messages import CameraFrame, DemoMark, DemonstrationEvent, JointState, Keys, MotionStatus, TactileEvent
@@ -66,7 +65,16 @@ class PerceptionAgent(Agent):
     params: PerceptionParams
 
     async def setup(self) -> None:
+        # the face reader (OpenCV) and Rerun are imported here, not with the class: a config check
+        # imports the class
+        from cil.agents.perception.expression import ExpressionParams, ExpressionRecogniser
+
         p = self.params
+        self.viz: ModuleType | None = None  # what shows perception in Rerun, in a run that logs
+        if self.rerun is not None:
+            from cil.agents.perception import viz
+
+            self.viz = viz
         self.expressions = await self.offload(ExpressionRecogniser, ExpressionParams(
             seed=p.gallery_seed, per_expression=p.per_expression, n_components=p.n_components))
         self.segmenter = DemoSegmenter(SegmenterParams(history_frames=p.history_frames))
@@ -123,8 +131,8 @@ class PerceptionAgent(Agent):
         if not self.pending:
             return  # nobody is waiting for a reaction
         expression, confidence = await self.offload(self.expressions.recognise_expression, bgr)
-        if self.rerun is not None:
-            self.observe(viz.log_view, self.rerun, frame.stamp, bgr, expression, confidence)
+        if self.viz is not None:
+            self.observe(self.viz.log_view, self.rerun, frame.stamp, bgr, expression, confidence)
         if expression in (None, "neutral") or confidence < self.params.min_confidence:
             return
         self._attribute(self.matcher.observe(frame.stamp, expression, confidence))
@@ -163,8 +171,8 @@ class PerceptionAgent(Agent):
         del self.pending[demo.demo_id]
         seg = demo.segment
         assert seg is not None
-        if self.rerun is not None:
-            self.observe(viz.log_demonstration, self.rerun, seg.end_stamp, demo.demo_id, demo.effect, demo.confidence,
+        if self.viz is not None:
+            self.observe(self.viz.log_demonstration, self.rerun, seg.end_stamp, demo.demo_id, demo.effect, demo.confidence,
                          len(seg.frames))
         self.bus.publish(Keys.DEMONSTRATIONS, DemonstrationEvent(
             demo_id=demo.demo_id, source=demo.source, episode=demo.episode, learn=demo.learn,

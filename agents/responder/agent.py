@@ -16,6 +16,7 @@ with a real camera.
 from __future__ import annotations
 
 import asyncio
+import functools
 import time
 from pathlib import Path
 
@@ -24,10 +25,10 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from cil.signals.segmenter import DemoSegmenter, Segment, SegmenterParams
 from cil.agents.responder.action_recognizer import ActionRecogniser, ActionRecognitionParams
-from cil.sim.faces import render_view
 from cil.agents.responder.reactions import ReactionErrors, Reactor
-from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
+from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table, table_problems
 from cil.runtime.agent import Agent
+from cil.runtime.checks import Problem
 from cil.messages import CameraFrame, JointState, Keys, MotionStatus, Reaction, TouchRequest
 from cil.runtime.schemas import Delivery
 from cil.runtime.wire import Image
@@ -68,9 +69,17 @@ class ResponderAgent(Agent):
     subscribes = (Keys.JOINT_STATES, Keys.MOTION)
     params: ResponderParams
 
+    @classmethod
+    def check(cls, params: ResponderParams) -> list[Problem]:
+        return table_problems(params.concept_table)
+
     async def setup(self) -> None:
+        from cil.sim.faces import render_view  # OpenCV: imported here, not with the class
+
         p = self.params
         table = load_concept_table(p.concept_table)
+        #: one view of the person showing an expression, drawn from a generator
+        self.render_view = functools.partial(render_view, size=(p.view_width, p.view_height))
         self.recogniser = await self.offload(ActionRecogniser.build, ActionRecognitionParams(
             seed=p.template_seed, templates_per_action=p.templates_per_action), table.actions)
         self.reactor = Reactor(table, ReactionErrors(p.error_rate, p.missing_share, p.error_seed))
@@ -139,4 +148,4 @@ class ResponderAgent(Agent):
         """The frames of one reaction, drawn while the delay runs."""
         p = self.params
         rng = np.random.default_rng([p.face_seed, view])
-        return [render_view(expression, rng, (p.view_width, p.view_height))[0] for _ in range(p.frames_per_reaction)]
+        return [self.render_view(expression, rng)[0] for _ in range(p.frames_per_reaction)]

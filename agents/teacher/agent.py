@@ -17,14 +17,16 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from cil.agents.teacher.schedule import Episode, Lesson, build_schedule, dataset_labels, only_training_of
-from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table
+from cil.behaviours.concepts import DEFAULT_TABLE_PATH, ConceptTable, load_concept_table, table_problems
 from cil.behaviours.dataset import DemoDataset
 from cil.behaviours.gestures import draw_variation
 from cil.runtime.agent import Agent
+from cil.runtime.checks import Problem
 from cil.messages import (DemoMark, DemonstrationEvent, EpisodeMark, EpisodeReport, EvalLabel, HandPathCommand,
                           JointTrajectoryCommand, Keys, MotionStatus, RecognitionScore, ResumeRequest, TeachingProgress)
 from cil.runtime.schemas import Empty
 from cil.runtime.wire import NDArray
+from cil.sim.nao_model import PERCEIVED_JOINTS
 from cil.sim.recording import demo_rng, guidance_path, start_posture
 
 
@@ -83,6 +85,26 @@ class TeacherAgent(Agent):
     subscribes = (Keys.MOTION, Keys.SCORES, Keys.DEMONSTRATIONS, Keys.EPISODE_REPORTS)
     params: TeacherParams
 
+    @classmethod
+    def check(cls, params: TeacherParams) -> list[Problem]:
+        """The concept table can be taught; the actions and concepts named are in it; a replayed
+        recording is of the body's joints and of the table's actions."""
+        problems = table_problems(params.concept_table)
+        if problems:
+            return problems
+        table = load_concept_table(params.concept_table)
+        unknown = [a for a in params.actions or () if a not in table.actions]
+        if unknown:
+            problems.append(Problem("actions", f"actions {unknown} are not in the concept table {params.concept_table}",
+                                    f"name actions of the table: {list(table.actions)}"))
+        unknown = sorted(set(params.teach or ()) - {e.name for e in table.concept})
+        if unknown:
+            problems.append(Problem("teach", f"concepts {unknown} are not in the concept table {params.concept_table}",
+                                    f"name concepts of the table: {[e.name for e in table.concept]}"))
+        if params.source == "replay":
+            problems += _recording_problems(params.dataset, table, params.concept_table)
+        return problems
+
     async def setup(self) -> None:
         p = self.params
         table = load_concept_table(p.concept_table)
@@ -91,17 +113,10 @@ class TeacherAgent(Agent):
             labels = tuple((a, i) for i, a in enumerate(self.dataset.action))
         else:
             self.dataset = None
-            actions = tuple(p.actions) if p.actions else table.actions
-            unknown = [a for a in actions if a not in table.actions]
-            if unknown:
-                raise ValueError(f"actions {unknown} are not in the concept table {p.concept_table}")
-            labels = dataset_labels(actions, p.per_action)
+            labels = dataset_labels(tuple(p.actions) if p.actions else table.actions, p.per_action)
         self.episodes = build_schedule(labels, protocol=p.protocol, folds=p.folds, fold=p.fold,
                                        seed=p.seed if p.order_seed is None else p.order_seed, id_prefix=p.id_prefix)
         if p.teach is not None:
-            unknown = sorted(set(p.teach) - {e.name for e in table.concept})
-            if unknown:
-                raise ValueError(f"teach: concepts {unknown} are not in the concept table {p.concept_table}")
             self.episodes = only_training_of(self.episodes, {a for a in table.actions if table.concept_of(a) in p.teach})
         self._resumed: set[str] = set()
         self._waiters: dict[tuple[str, str], asyncio.Future] = {}
@@ -241,3 +256,21 @@ class TeacherAgent(Agent):
         return HandPathCommand(command_id=lesson.demo_id, rate_hz=p.path_rate_hz,
                                points=NDArray.from_numpy(np.asarray(points, dtype=np.float64)),
                                start_pose=start_posture(variation))
+
+
+def _recording_problems(path: Path, table: ConceptTable, table_path: Path) -> list[Problem]:
+    """A recording to replay must be readable, of the joints the body takes, and of the table's actions."""
+    record = "record one with `cil record-demos --out FILE` (sim/recording.py)"
+    try:
+        dataset = DemoDataset.load(path)
+    except ValueError as exc:
+        return [Problem("dataset", str(exc), record)]
+    problems = []
+    if dataset.joints != PERCEIVED_JOINTS:
+        problems.append(Problem("dataset", f"{path}: the recording's joints are {list(dataset.joints)}; the body "
+                                f"takes {list(PERCEIVED_JOINTS)}", f"{record}, with the body's joints"))
+    unknown = sorted(set(dataset.action) - set(table.actions))
+    if unknown:
+        problems.append(Problem("dataset", f"{path}: actions {unknown} are not in the concept table {table_path}",
+                                "replay a recording of the table's actions, or name a table that has them"))
+    return problems

@@ -102,3 +102,13 @@ class Observer(Agent):
 
     subscribes = (Keys.JOINT_STATES, Keys.SCORES, Keys.EVAL_LABELS)
     calls = (Keys.SNAPSHOT, Keys.RECOGNIZE, Keys.MEMORY_LEARN)
+
+
+class FailingSetupAgent(Agent):
+    """Fails in its setup before it made what its teardown releases, as any agent's setup may."""
+
+    async def setup(self) -> None:
+        raise OSError("no camera on this robot")
+
+    async def teardown(self) -> None:
+        self.camera.close()  # what setup would have opened
