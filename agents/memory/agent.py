@@ -14,11 +14,10 @@ learned, as the offline experiment classifies its test fold with the final memor
 Episodes (folds): at ``begin`` the memory starts afresh; at ``end`` the robot regenerates a
 motion for each concept, performs it, and sees whether the third agent reacts with that effect;
 then it publishes an ``EpisodeReport``. Marks and demonstrations travel on different keys, so
-their order on arrival is not guaranteed (a replayed recording sends them back to back): a
-demonstration of an episode whose ``begin`` has not come waits for it (``episode_begin_wait_s``,
-then it is learned as an unannounced episode's); an ``end`` waits until the episode's ``demos``
-demonstrations have arrived (or ``episode_end_wait_s``), and what arrives after it for a later
-episode waits behind it. After every change the memory is saved atomically.
+their order on arrival is not guaranteed (a replayed recording sends them back to back): the
+intake (``agents/memory/intake.py``, pure) puts them back in the teacher's order and lets each
+demonstration be learned once; this shell times its waits (``episode_begin_wait_s``,
+``episode_end_wait_s``). After every change the memory is saved atomically.
 """
 
 from __future__ import annotations
@@ -28,7 +27,6 @@ import functools
 import json
 import time
 import zlib
-from collections import defaultdict, deque
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +37,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from cil.agents.memory._input import as_sequence
+from cil.agents.memory.intake import Demonstration, Intake, Mark, Step
 from cil.agents.memory.ledger import Ledger
 from cil.agents.memory.params import PRESETS, MemoryParams
 from cil.agents.memory.results import ConsolidationResult
@@ -102,23 +101,6 @@ class MemoryAgentParams(BaseModel):
 
 
 @dataclass
-class _Learn:
-    event: DemonstrationEvent
-    x: np.ndarray  # its sequence, decoded and checked once on arrival
-
-
-@dataclass
-class _Test:
-    event: DemonstrationEvent
-    x: np.ndarray
-
-
-@dataclass
-class _Episode:
-    mark: EpisodeMark
-
-
-@dataclass
 class _Job:
     """A request answered in order with learning (an export sees every demonstration received
     before it, an import merges after them); ``done`` gets the reply."""
@@ -156,21 +138,9 @@ class MemoryAgent(Agent):
         #: demonstration sent again (a restarted perception, history recovered after our own
         #: restart) is answered, not learned twice. Append-only, beside the snapshots.
         self.ledger = Ledger(self.snapshots.folder / "ledger.jsonl")
-        self.queued: set[str] = set()
         #: memory/learn requests waiting for their demonstration to be learned and saved, by id
         self.acks: dict[str, list[asyncio.Future[RecognitionScore]]] = {}
         self.saving: str | None = None  # processed, in the ledger, its snapshot not yet written
-        #: per episode, the demonstration ids that arrived: an episode's end waits for its count
-        self.arrived: dict[str, set[str]] = defaultdict(set)
-        #: work waiting behind an episode end whose demonstrations are still on their way, and
-        #: the episodes whose begin is among it (their demonstrations wait too)
-        self.held: deque[_Learn | _Test | _Episode | _Job] = deque()
-        self.held_episodes: set[str] = set()
-        self.overdue: set[str] = set()  # episodes whose end stopped waiting (episode_end_wait_s)
-        #: episodes whose begin arrived (or that turned out not to announce one), and demonstrations
-        #: of other episodes that wait a moment for their begin
-        self.episodes_seen: set[str] = set()
-        self.unbegun: dict[str, list[_Learn | _Test]] = {}
         self.episode = "default"
         self.demonstrations = 0
         self.last_event = "started"
@@ -181,8 +151,9 @@ class MemoryAgent(Agent):
             await self.offload(self._restore, lane="learn")
         else:
             await self.offload(self.ledger.load, 0, lane="learn")
-        self.episodes_seen.add(self.episode)  # restored mid-episode: its begin is done
-        self.work: asyncio.Queue[_Learn | _Test | _Episode | _Job] = asyncio.Queue()
+        #: what the learner does next, in the teacher's order, each demonstration once
+        self.intake: Intake[_Job] = Intake(self.ledger, self.ledger.marks, self.episode)
+        self.work: asyncio.Queue[Demonstration | Mark | _Job] = asyncio.Queue()
         self._self_motions: dict[str, asyncio.Future[DemonstrationEvent]] = {}
         self.bus.subscribe(Keys.DEMONSTRATIONS, self._on_demonstration)
         self.bus.subscribe(Keys.EPISODES, self._on_episode)
@@ -214,84 +185,38 @@ class MemoryAgent(Agent):
             if waiter is not None and not waiter.done():
                 waiter.set_result(event)
             return
-        self.arrived[event.episode].add(event.demo_id)
-        if event.demo_id in self.ledger:  # seen before: the same answer
-            self._release_held()
-            recorded = RecognitionScore.model_validate(
-                await self.offload(self.ledger.score, event.demo_id, lane="recognize"))
-            self.bus.publish(Keys.SCORES, recorded)
-            if event.demo_id != self.saving:  # else the learner acknowledges it once saved
-                self._acknowledge(event.demo_id, recorded)
-            return
-        if event.demo_id in self.queued:
-            return  # a second copy of one still waiting to be learned
-        self.queued.add(event.demo_id)
         self.joints = self.joints or tuple(event.joints)
-        item = _Learn(event, x) if event.learn else _Test(event, x)
-        if event.episode in self.episodes_seen:
-            self._queue_demonstration(item, event.episode)
-        else:  # its episode's begin may still be on its way (another key): wait for it a moment
-            waiting = self.unbegun.setdefault(event.episode, [])
-            if not waiting:
-                asyncio.get_running_loop().call_later(self.params.episode_begin_wait_s, self._begin_overdue,
-                                                      event.episode)
-            waiting.append(item)
-        self._release_held()
-
-    def _queue_demonstration(self, item: _Learn | _Test, episode: str) -> None:
-        if episode in self.held_episodes:
-            self.held.append(item)  # its episode has not begun yet: the one before is still ending
-        else:
-            self.work.put_nowait(item)
+        step = self.intake.demonstration(event, x)
+        self._apply(step)
+        if step.repeat is not None:  # processed before: the same answer
+            recorded = RecognitionScore.model_validate(
+                await self.offload(self.ledger.score, step.repeat, lane="recognize"))
+            self.bus.publish(Keys.SCORES, recorded)
+            if step.repeat != self.saving:  # else the learner acknowledges it once saved
+                self._acknowledge(step.repeat, recorded)
 
     async def _on_episode(self, mark: EpisodeMark) -> None:
-        self.episodes_seen.add(mark.episode)
-        if f"{mark.episode}:{mark.phase}" not in self.ledger.marks:
-            if not self.held and self._ready(mark):
-                self.work.put_nowait(_Episode(mark))
-            else:
-                self.held.append(_Episode(mark))
-                if mark.phase == "begin":
-                    self.held_episodes.add(mark.episode)
-                elif not self._ready(mark):
-                    asyncio.get_running_loop().call_later(self.params.episode_end_wait_s, self._end_overdue, mark)
-        self._flush_unbegun(mark.episode)
+        self._apply(self.intake.episode(mark))
 
     def _begin_overdue(self, episode: str) -> None:
-        """No begin came for ``episode``: a teacher that does not announce episodes; learn into the memory."""
-        self.episodes_seen.add(episode)
-        self._flush_unbegun(episode)
-
-    def _flush_unbegun(self, episode: str) -> None:
-        for item in self.unbegun.pop(episode, []):
-            self._queue_demonstration(item, episode)
-        self._release_held()
-
-    def _ready(self, mark: EpisodeMark) -> bool:
-        if mark.phase == "begin":
-            return True
-        if self.unbegun.get(mark.episode):
-            return False  # some of its demonstrations still wait for its begin
-        return len(self.arrived[mark.episode]) >= mark.demos or mark.episode in self.overdue
-
-    def _release_held(self) -> None:
-        """Queue held work in order, up to the first episode end still waiting for demonstrations."""
-        while self.held:
-            head = self.held[0]
-            if isinstance(head, _Episode) and not self._ready(head.mark):
-                return
-            self.held.popleft()
-            if isinstance(head, _Episode) and head.mark.phase == "begin":
-                self.held_episodes.discard(head.mark.episode)
-            self.work.put_nowait(head)
+        self._apply(self.intake.begin_overdue(episode))
 
     def _end_overdue(self, mark: EpisodeMark) -> None:
-        missing = mark.demos - len(self.arrived[mark.episode])
-        if missing > 0:
+        missing = self.intake.missing(mark)
+        if missing:
             self.log.warning("episode %s ends without %d of its %d demonstrations (episode_end_wait_s = %s)",
                              mark.episode, missing, mark.demos, self.params.episode_end_wait_s)
-        self.overdue.add(mark.episode)
-        self._release_held()
+        self._apply(self.intake.end_overdue(mark))
+
+    def _apply(self, step: Step[_Job]) -> None:
+        """Queue what the intake lets through, in its order, and start the waits it asks for."""
+        for item in step.work:
+            self.work.put_nowait(item)
+        loop = asyncio.get_running_loop()
+        for episode in step.wait_begin:
+            loop.call_later(self.params.episode_begin_wait_s, self._begin_overdue, episode)
+        for mark in step.wait_end:
+            loop.call_later(self.params.episode_end_wait_s, self._end_overdue, mark)
 
     async def _score(self, event: DemonstrationEvent, x: np.ndarray, learned: bool) -> RecognitionScore:
         """Recognise ``event`` with the memory as it stands after everything queued before it."""
@@ -311,10 +236,10 @@ class MemoryAgent(Agent):
         while True:
             item = await self.work.get()
             processed: RecognitionScore | None = None
-            if isinstance(item, _Learn):
+            if isinstance(item, Demonstration) and item.event.learn:
                 processed = await self._score(item.event, item.x, learned=item.event.effect is not None)
                 await self._learn(item.event, item.x)
-            elif isinstance(item, _Test):
+            elif isinstance(item, Demonstration):
                 processed = await self._score(item.event, item.x, learned=False)
             if processed is not None:
                 self.saving = processed.demo_id
@@ -361,7 +286,7 @@ class MemoryAgent(Agent):
 
     async def _done(self, demo_id: str, score: RecognitionScore) -> None:
         await self.offload(self.ledger.add_score, demo_id, score.__pydantic_serializer__.to_json(score), lane="learn")
-        self.queued.discard(demo_id)
+        self.intake.processed(demo_id)
 
     async def _learn(self, event: DemonstrationEvent, x: np.ndarray) -> None:
         if event.effect is None:
@@ -410,11 +335,7 @@ class MemoryAgent(Agent):
 
     async def _in_order(self, run: Callable[[], Awaitable[Any]], changes_memory: bool) -> Any:
         done = asyncio.get_running_loop().create_future()
-        job = _Job(run, done, changes_memory)
-        if self.held:
-            self.held.append(job)  # after what arrived before it
-        else:
-            self.work.put_nowait(job)
+        self._apply(self.intake.job(_Job(run, done, changes_memory)))  # after what arrived before it
         return await done
 
     async def _import(self, document: dict, source: str | None) -> ImportReply:
