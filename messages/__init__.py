@@ -3,8 +3,8 @@
 Any agent, tool or test imports them from here; the runtime knows none of them.
 """
 
-from cil.messages.body import (CameraFrame, CameraRequest, HandPathCommand, JointState, JointTrajectoryCommand,
-                               MotionStatus, TactileEvent, TouchRequest)
+from cil.messages.body import (ArmReply, ArmRequest, CameraFrame, CameraRequest, HandPathCommand, JointState,
+                               JointTrajectoryCommand, MotionStatus, TactileEvent, TouchRequest)
 from cil.messages.keys import Keys
 from cil.messages.memory import (ConceptState, EpisodeReport, ExportReply, ExportRequest, GenerateReply,
                                  GenerateRequest, ImportReply, ImportRequest, MemoryState, RecognitionScore,
@@ -14,7 +14,7 @@ from cil.messages.reaction import Reaction
 from cil.messages.teaching import DemoMark, EpisodeMark, EvalLabel, ResumeRequest, TeachingProgress
 
 __all__ = [
-    "CameraFrame", "CameraRequest", "ConceptState", "DemoMark", "DemonstrationEvent", "EffectLabel", "EpisodeMark",
+    "ArmReply", "ArmRequest", "CameraFrame", "CameraRequest", "ConceptState", "DemoMark", "DemonstrationEvent", "EffectLabel", "EpisodeMark",
     "EpisodeReport", "EvalLabel", "ExportReply", "ExportRequest", "GenerateReply", "GenerateRequest",
     "HandPathCommand", "ImportReply", "ImportRequest", "JointState", "JointTrajectoryCommand", "Keys",
     "MemoryState", "MotionStatus", "Reaction", "RecognitionScore", "RecognizeReply", "RecognizeRequest",

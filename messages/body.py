@@ -85,3 +85,19 @@ class TouchRequest(Message):
 class CameraRequest(Message):
     width: int = Field(default=160, gt=0, le=1280)
     height: int = Field(default=120, gt=0, le=960)
+
+
+class ArmRequest(Message):
+    """Take the robot's arm before guiding it, give it back after (``body/arm``): the body lets one
+    guide it at a time, the others wait in turn."""
+
+    holder: str = Field(min_length=1, description="who asks: the agent name of the teacher")
+    take: bool = Field(description="true: take the arm (or keep it); false: give it back")
+
+
+class ArmReply(Message):
+    """Who guides the arm now, and whether the asker does."""
+
+    granted: bool = Field(description="the asker holds the arm (after a give-back: false)")
+    holder: str | None = Field(description="who holds it; None: nobody")
+    waiting: tuple[str, ...] = Field(default=(), description="who waits for it, in the order they get it")

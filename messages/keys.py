@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-from cil.messages.body import (CameraFrame, CameraRequest, HandPathCommand, JointState, JointTrajectoryCommand,
-                               MotionStatus, TactileEvent, TouchRequest)
+from cil.messages.body import (ArmReply, ArmRequest, CameraFrame, CameraRequest, HandPathCommand, JointState,
+                               JointTrajectoryCommand, MotionStatus, TactileEvent, TouchRequest)
 from cil.messages.memory import (EpisodeReport, ExportReply, ExportRequest, GenerateReply, GenerateRequest,
                                  ImportReply, ImportRequest, MemoryState, RecognitionScore, RecognizeReply,
                                  RecognizeRequest, RegenerationResult, SnapshotReply)
@@ -68,6 +68,9 @@ class Keys:
 
     CAMERA_SNAPSHOT: ClassVar = Service("body/camera/snap", CameraRequest, CameraFrame,
                                         "one head camera frame on request")
+    ARM: ClassVar = Service("body/arm", ArmRequest, ArmReply,
+                            "take the arm before guiding it, give it back after: one teacher guides it at a time, "
+                            "the others wait in turn")
     RECOGNIZE: ClassVar = Service("memory/recognize", RecognizeRequest, RecognizeReply,
                                   "which concept is this sequence")
     GENERATE: ClassVar = Service("memory/generate", GenerateRequest, GenerateReply,

@@ -16,11 +16,12 @@ from cil.experiment.run import run_fold
 from cil.agents.memory.params import MemoryParams
 from cil.behaviours.concepts import ConceptTable, default_concept_table
 from cil.behaviours.protocol import fold_plan
-from cil.messages import Keys, MemoryState, SnapshotReply
+from cil.messages import EvalLabel, Keys, MemoryState, RecognitionScore, SnapshotReply
 from cil.runtime.schemas import Empty
 from cil.sim.recording import record_dataset
 from tests.support.ids import assert_opaque
-from tests.support.processes import CilProcess
+from tests.conftest import eventually
+from tests.support.processes import STARTUP_S, CilProcess
 from tests.test_runtime_launch import Client
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -208,3 +209,47 @@ async def test_attached_teacher_is_learned_too(tmp_path, endpoint):
         system.signal(signal.SIGTERM)
         system.wait(15)
         await client.close()
+
+
+async def test_a_second_teacher_waits_for_the_arm_and_every_lesson_keeps_its_effect(tmp_path, endpoint):
+    """README's `cil attach ... --name teacher2` during a live run: the body lends the arm to one
+    teacher at a time, so the two teachers' lessons alternate and never mix. When both guided it
+    at once, a reaction to one lesson was filed under the other and the run fell to 66.7-70.4 %."""
+    run_dir = tmp_path / "run"
+    system = CilProcess("launch", str(small_config(tmp_path, endpoint, sink="off", human_timing=True)),
+                        "--out", str(run_dir))
+    client = Client(endpoint)
+    client.bus.namespace = "small"
+    labels: dict[str, EvalLabel] = {}
+    scores: dict[str, RecognitionScore] = {}
+
+    async def on_label(label: EvalLabel) -> None:
+        labels[label.demo_id] = label
+
+    async def on_score(score: RecognitionScore) -> None:
+        scores.setdefault(score.demo_id, score)
+
+    client.bus.subscribe(Keys.EVAL_LABELS, on_label)
+    client.bus.subscribe(Keys.SCORES, on_score)
+    teacher2 = None
+    try:
+        system.wait_for("up: teacher", STARTUP_S)
+        teacher2 = CilProcess("-v", "attach", "cil.agents.teacher.agent:TeacherAgent", "--connect", endpoint,
+                              "--namespace", "small", "--name", "teacher2", "--param", "per_action=2",
+                              "--param", "id_prefix=t2-", "--param", "protocol=train_all",
+                              "--param", "announce_episodes=false", "--param", f"actions={json.dumps(ACTIONS)}")
+        assert await asyncio.to_thread(teacher2.wait, 300) == 0, teacher2.output
+        assert await asyncio.to_thread(system.wait, 300) == 0, system.output
+        await eventually(lambda: len(labels) == len(ACTIONS) * (PER_ACTION + 2) and set(labels) <= set(scores),
+                         timeout=30, what="every lesson's label and score")
+    finally:
+        if teacher2 is not None:
+            teacher2.kill()
+        system.kill()
+        await client.close()
+    table = default_concept_table()
+    assert {i: (labels[i].action, scores[i].effect) for i in labels
+            if scores[i].effect != table.effect_of(labels[i].action)} == {}  # each lesson perceived as given
+    assert json.loads((run_dir / "results.json").read_text())["folds"][0]["accuracy"] == 1.0
+    assert any(re.search(r"t2-\S+: waiting for the arm: teacher guides it", line) for line in teacher2.lines), \
+        teacher2.output  # they did take turns

@@ -11,6 +11,9 @@ the physics goes; the recorded sequences are the same at any pace), 1 is real ti
 motions the clock runs with the wall clock, as a real robot's does: a third agent that stamps
 what it shows by the body's time (the last stamp it saw plus the time since) then stamps it
 between the motion it answers and the next one.
+
+The body owns the arm and lends it to one teacher at a time (``body/arm``, ``agents/body/arm.py``):
+a teacher takes it before guiding a lesson and gives it back after; another waits its turn.
 """
 
 from __future__ import annotations
@@ -25,9 +28,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from cil.agents.body.arm import Arm
 from cil.runtime.agent import Agent
-from cil.messages import (CameraFrame, CameraRequest, HandPathCommand, JointState, JointTrajectoryCommand, Keys,
-                          MotionStatus, TactileEvent, TouchRequest)
+from cil.messages import (ArmReply, ArmRequest, CameraFrame, CameraRequest, HandPathCommand, JointState,
+                          JointTrajectoryCommand, Keys, MotionStatus, TactileEvent, TouchRequest)
 from cil.runtime.wire import Image
 from cil.sim.nao import NaoSim, SimConfig
 from cil.sim.nao_model import PERCEIVED_JOINTS
@@ -71,7 +75,7 @@ class BodyAgent(Agent):
     Params = BodyParams
     publishes = (Keys.JOINT_STATES, Keys.MOTION, Keys.TACTILE, Keys.BODY_CAMERA)
     subscribes = (Keys.HAND_PATH, Keys.JOINT_TRAJECTORY, Keys.TOUCH)
-    serves = (Keys.CAMERA_SNAPSHOT,)
+    serves = (Keys.CAMERA_SNAPSHOT, Keys.ARM)
     params: BodyParams
 
     async def setup(self) -> None:
@@ -96,6 +100,9 @@ class BodyAgent(Agent):
         self.bus.subscribe(Keys.JOINT_TRAJECTORY, self._enqueue)
         self.bus.subscribe(Keys.TOUCH, self._enqueue)
         self.bus.serve(Keys.CAMERA_SNAPSHOT, self._snapshot)
+        self.arm = Arm()  # who guides it
+        self.bus.serve(Keys.ARM, self._lend_arm)
+        self.bus.watch_agents(self._on_presence)
 
     async def teardown(self) -> None:
         await self.offload(self.sim.close)
@@ -107,6 +114,17 @@ class BodyAgent(Agent):
                 raise ValueError(f"command {command.command_id}: shape {list(data.shape)} outside "
                                  f"1..{self.params.max_points * self.steps} rows")
         await self.commands.put(command)
+
+    async def _lend_arm(self, request: ArmRequest) -> ArmReply:
+        if request.take:
+            turn = self.arm.take(request.holder, time.monotonic())
+        else:
+            turn = self.arm.give_back(request.holder)
+        return ArmReply(granted=turn.granted, holder=turn.holder, waiting=turn.waiting)
+
+    async def _on_presence(self, name: str, alive: bool) -> None:
+        if not alive:
+            self.arm.gone(name)  # a teacher stopped or killed holding the arm does not keep it
 
     async def _snapshot(self, request: CameraRequest) -> CameraFrame:
         image = await self.offload(self.sim.camera_image, request.width, request.height)

@@ -1,8 +1,10 @@
 """Teacher agent: guides the robot's hand through its schedule and marks each demonstration.
 
-For every lesson: mark ``begin``, move the robot's hand along the gesture path (or, replaying a
-recording, send the recorded joint trajectory), wait until the body has finished the motion,
-mark ``end``, then wait for the robot's outcome before the next lesson (``wait_for``). The true
+For every lesson: take the robot's arm (the body lends it to one teacher at a time: a second
+teacher waits its turn), mark ``begin``, move the robot's hand along the gesture path (or,
+replaying a recording, send the recorded joint trajectory), wait until the body has finished the
+motion, mark ``end``, wait until the lesson is perceived and give the arm back, then wait for the
+robot's outcome before the next lesson (``wait_for``). The true
 action goes only to the evaluation key. At the end of each episode the teacher waits for the
 memory's episode report (the robot has shown what it learned) before the next one.
 """
@@ -10,6 +12,8 @@ memory's episode report (the robot has shown what it learned) before the next on
 from __future__ import annotations
 
 import asyncio
+import contextlib
+from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Literal
 
@@ -21,13 +25,18 @@ from cil.behaviours.concepts import DEFAULT_TABLE_PATH, ConceptTable, load_conce
 from cil.behaviours.dataset import DemoDataset
 from cil.behaviours.gestures import draw_variation
 from cil.runtime.agent import Agent
+from cil.runtime.bus import RequestError
 from cil.runtime.checks import Problem
-from cil.messages import (DemoMark, DemonstrationEvent, EpisodeMark, EpisodeReport, EvalLabel, HandPathCommand,
+from cil.messages import (ArmRequest, DemoMark, DemonstrationEvent, EpisodeMark, EpisodeReport, EvalLabel, HandPathCommand,
                           JointTrajectoryCommand, Keys, MotionStatus, RecognitionScore, ResumeRequest, TeachingProgress)
 from cil.runtime.schemas import Empty
 from cil.runtime.wire import NDArray
 from cil.sim.nao_model import PERCEIVED_JOINTS
 from cil.sim.recording import demo_rng, guidance_path, start_posture
+
+
+_ARM_ASK_S = 2.0  # the body answers body/arm at once; longer: it is restarting
+_ARM_POLL_S = 0.1  # how often a waiting teacher asks again (the body keeps its turn while it does)
 
 
 class TeacherParams(BaseModel):
@@ -54,6 +63,8 @@ class TeacherParams(BaseModel):
     lesson_timeout_s: float = Field(default=15.0, gt=0, description="wait for each stage of a lesson; then retry it")
     lesson_retries: int = Field(default=3, ge=0, description="times a lesson is performed again before giving up")
     episode_timeout_s: float = Field(default=120.0, gt=0)
+    arm_timeout_s: float = Field(default=120.0, gt=0, description="wait this long for the arm (another teacher "
+                                 "guiding it) before the lesson counts as failed and is tried again")
     id_prefix: str = Field(default="", description="prefix of demonstration ids (a second teacher uses its own)")
     teach: list[str] | None = Field(
         default=None, description="concepts (names, e.g. anger) whose training demonstrations this teacher gives; "
@@ -82,6 +93,7 @@ class TeacherAgent(Agent):
     publishes = (Keys.EVAL_LABELS, Keys.HAND_PATH, Keys.JOINT_TRAJECTORY, Keys.DEMO_MARKS, Keys.EPISODES,
                  Keys.TEACHING_PROGRESS)
     serves = (Keys.TEACHER_RESUME,)
+    calls = (Keys.ARM,)
     subscribes = (Keys.MOTION, Keys.SCORES, Keys.DEMONSTRATIONS, Keys.EPISODE_REPORTS)
     params: TeacherParams
 
@@ -227,23 +239,61 @@ class TeacherAgent(Agent):
 
     async def _attempt(self, episode: str, lesson: Lesson, command: HandPathCommand | JointTrajectoryCommand) -> None:
         p = self.params
-        began = self._expect("motion-begin", lesson.demo_id)
-        ended = self._expect("motion-end", lesson.demo_id)
-        outcome = ended if p.wait_for == "motion-end" else self._expect(p.wait_for, lesson.demo_id)
-        self.bus.publish(Keys.EVAL_LABELS, EvalLabel(demo_id=lesson.demo_id, action=lesson.action,
-                                                     split="train" if lesson.learn else "test"))
-        topic = Keys.HAND_PATH if isinstance(command, HandPathCommand) else Keys.JOINT_TRAJECTORY
-        self.bus.publish(topic, command)
-        # The teacher holds the arm: its marks carry the body's own clock, so a segmenter can
-        # cut the joint stream exactly, whatever order the messages arrive in.
-        for future, phase in ((began, "begin"), (ended, "end")):
-            status: MotionStatus = await self._await(future, p.lesson_timeout_s,
-                                                     f"the body's motion {phase} for {lesson.demo_id}")
-            self.bus.publish(Keys.DEMO_MARKS, DemoMark(demo_id=lesson.demo_id, phase=phase, stamp=status.stamp,
-                                                       episode=episode, learn=lesson.learn))
+        async with self._arm(lesson.demo_id):
+            began = self._expect("motion-begin", lesson.demo_id)
+            ended = self._expect("motion-end", lesson.demo_id)
+            outcome = ended if p.wait_for == "motion-end" else self._expect(p.wait_for, lesson.demo_id)
+            # the arm is free once the lesson is perceived (its reaction seen): the score is the memory's
+            seen = "demonstration" if p.wait_for == "score" else p.wait_for
+            perceived = self._expect(seen, lesson.demo_id) if seen != p.wait_for else outcome
+            self.bus.publish(Keys.EVAL_LABELS, EvalLabel(demo_id=lesson.demo_id, action=lesson.action,
+                                                         split="train" if lesson.learn else "test"))
+            topic = Keys.HAND_PATH if isinstance(command, HandPathCommand) else Keys.JOINT_TRAJECTORY
+            self.bus.publish(topic, command)
+            # The teacher holds the arm: its marks carry the body's own clock, so a segmenter can
+            # cut the joint stream exactly, whatever order the messages arrive in.
+            for future, phase in ((began, "begin"), (ended, "end")):
+                status: MotionStatus = await self._await(future, p.lesson_timeout_s,
+                                                         f"the body's motion {phase} for {lesson.demo_id}")
+                self.bus.publish(Keys.DEMO_MARKS, DemoMark(demo_id=lesson.demo_id, phase=phase, stamp=status.stamp,
+                                                           episode=episode, learn=lesson.learn))
+            await self._await(perceived, p.lesson_timeout_s, f"the {seen} of {lesson.demo_id}")
         await self._await(outcome, p.lesson_timeout_s, f"the {p.wait_for} of {lesson.demo_id}")
         if p.pause_s:
             await asyncio.sleep(p.pause_s)
+
+    @contextlib.asynccontextmanager
+    async def _arm(self, lesson: str) -> AsyncIterator[None]:
+        """Hold the robot's arm for one lesson: the body lends it to one teacher at a time, so two
+        teachers' lessons never mix (the reaction to one seen in the other's window)."""
+        await self._take_arm(lesson)
+        try:
+            yield
+        finally:
+            if not asyncio.current_task().cancelling():  # stopping: the body frees it when this agent goes
+                with contextlib.suppress(RequestError):  # the body is gone: so is what it lent
+                    await self.bus.request(Keys.ARM, ArmRequest(holder=self.name, take=False), timeout=_ARM_ASK_S)
+
+    async def _take_arm(self, lesson: str) -> None:
+        """Ask the body for the arm until it lends it (another teacher's lesson first, in turn)."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.params.arm_timeout_s
+        said = ""
+        while True:
+            try:
+                reply = await self.bus.request(Keys.ARM, ArmRequest(holder=self.name, take=True), timeout=_ARM_ASK_S)
+            except RequestError as exc:
+                why = f"the body does not answer ({exc})"
+            else:
+                if reply.granted:
+                    return
+                why = f"{reply.holder} guides it" if reply.holder else "another teacher's turn"
+            if why != said:  # once per wait and reason: a second teacher waits at every lesson
+                self.log.info("%s: waiting for the arm: %s", lesson, why)
+                said = why
+            if loop.time() > deadline:
+                raise TimeoutError(f"the arm did not come within {self.params.arm_timeout_s} s ({why})")
+            await asyncio.sleep(_ARM_POLL_S)
 
     def _command_for(self, lesson: Lesson) -> HandPathCommand | JointTrajectoryCommand:
         p = self.params
