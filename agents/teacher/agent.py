@@ -275,24 +275,30 @@ class TeacherAgent(Agent):
                     await self.bus.request(Keys.ARM, ArmRequest(holder=self.name, take=False), timeout=_ARM_ASK_S)
 
     async def _take_arm(self, lesson: str) -> None:
-        """Ask the body for the arm until it lends it (another teacher's lesson first, in turn)."""
+        """Ask the body for the arm until it lends it: after another teacher's lesson, in turn
+        (``arm_timeout_s``), or once a body that does not answer is back (``lesson_timeout_s``,
+        as for a motion that does not come)."""
+        p = self.params
         loop = asyncio.get_running_loop()
-        deadline = loop.time() + self.params.arm_timeout_s
+        started = loop.time()
         said = ""
         while True:
             try:
                 reply = await self.bus.request(Keys.ARM, ArmRequest(holder=self.name, take=True), timeout=_ARM_ASK_S)
             except RequestError as exc:
-                why = f"the body does not answer ({exc})"
+                why, patience = "the body does not answer", p.lesson_timeout_s
+                detail = f": {exc}"
             else:
+                detail = ""
                 if reply.granted:
                     return
                 why = f"{reply.holder} guides it" if reply.holder else "another teacher's turn"
+                patience = p.arm_timeout_s
             if why != said:  # once per wait and reason: a second teacher waits at every lesson
                 self.log.info("%s: waiting for the arm: %s", lesson, why)
                 said = why
-            if loop.time() > deadline:
-                raise TimeoutError(f"the arm did not come within {self.params.arm_timeout_s} s ({why})")
+            if loop.time() - started > patience:
+                raise TimeoutError(f"the arm did not come within {patience} s ({why}{detail})")
             await asyncio.sleep(_ARM_POLL_S)
 
     def _command_for(self, lesson: Lesson) -> HandPathCommand | JointTrajectoryCommand:
