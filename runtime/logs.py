@@ -24,6 +24,11 @@ def configure(level: int) -> None:
     stream = logging.StreamHandler(sys.stderr)
     stream.setFormatter(logging.Formatter(FORMAT))
     listener = logging.handlers.QueueListener(records, stream)
-    logging.basicConfig(level=level, handlers=[logging.handlers.QueueHandler(records)], force=True)
+    # The queue handler renders the message (and any traceback) into the record, which the writer
+    # then formats: given no formatter of its own, basicConfig's "LEVEL:name:message" went in
+    # too, and every line read "... WARNING WARNING:cil.agent.teacher2:...".
+    enqueue = logging.handlers.QueueHandler(records)
+    enqueue.setFormatter(logging.Formatter("%(message)s"))
+    logging.basicConfig(level=level, handlers=[enqueue], force=True)
     listener.start()
     atexit.register(listener.stop)

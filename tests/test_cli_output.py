@@ -121,6 +121,19 @@ def test_rerun_server_dies_with_a_killed_launcher(tmp_path):
     assert not pid_alive(server_pid)
 
 
+def test_a_log_line_names_its_level_once_and_keeps_its_traceback():
+    """Each line is ``date time logger LEVEL message`` (it read ``WARNING WARNING:logger:message``)."""
+    script = ("import logging; from cil.runtime import logs; logs.configure(logging.INFO); "
+              "log = logging.getLogger('cil.agent.teacher2'); log.warning('%s: waiting for the arm', 't2-x')\n"
+              "try:\n    1 / 0\nexcept ZeroDivisionError:\n    log.exception('lesson failed')")
+    result = subprocess.run([sys.executable, "-c", script], cwd=REPO, env=child_env(), capture_output=True, text=True,
+                            timeout=60)
+    lines = result.stderr.splitlines()
+    assert [line.split(" ", 2)[2] for line in lines[:2]] == ["cil.agent.teacher2 WARNING t2-x: waiting for the arm",
+                                                              "cil.agent.teacher2 ERROR lesson failed"], result.stderr
+    assert lines[2] == "Traceback (most recent call last):" and lines[-1] == "ZeroDivisionError: division by zero"
+
+
 def test_without_the_packaged_viewer_binary_the_server_runs_the_rerun_script(monkeypatch):
     """The fallback of ``_rerun_binary``: with no ``rerun_cli`` package to import, the ``rerun``
     executable beside the interpreter (or on PATH) is used."""
