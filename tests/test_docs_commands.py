@@ -182,7 +182,9 @@ def run_step(command: DocCommand, step: tuple[str, ...], tmp: Path, endpoint: st
         proc.kill()
     assert code == 0, f"{command}\n$ {' '.join(argv)}\n{proc.output}"
     assert not foreign_lines(proc.lines), proc.output
-    if step[:2] == ("cil", "launch") and "--list" not in step:
+    if step[:2] == ("cil", "launch") and "--check" in step:
+        assert proc.lines == ["ok"], proc.output
+    elif step[:2] == ("cil", "launch") and "--list" not in step:
         assert proc.lines[-1] == "run completed; exit 0", proc.output
         assert any(re.match(r"report: +\S+report\.md$", line) for line in proc.lines), proc.output
         if "serve" in step:
