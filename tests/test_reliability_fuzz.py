@@ -149,6 +149,7 @@ async def test_fuzzed_payloads_are_refused_and_nothing_changes(agents, tmp_path)
                 (Keys.SNAPSHOT.key("test"), service_payloads),
                 (Keys.MEMORY_LEARN.key("test"), service_payloads + [json.dumps(p).encode() for p in SEMANTIC["DEMONSTRATIONS"]]),
                 (Keys.CAMERA_SNAPSHOT.key("test"), service_payloads + [b'{"version": 1, "width": 100000}']),
+                (Keys.ARM.key("test"), service_payloads + [b'{"version": 1, "holder": "", "take": true}']),
                 (RuntimeKeys.AGENT_INFO.key("test", agent="memory"), service_payloads)]
     for key, payloads in services:
         for payload in payloads:
