@@ -28,11 +28,12 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from cil.runtime import interpreter, loopcheck
 from cil.runtime.bus import Bus
-from cil.runtime.config import RerunSettings, ZenohSettings, build_zenoh_config
+from cil.runtime.checks import Problem, ProblemsFound
 from cil.runtime.interface import Interface
 from cil.runtime.rerun_sink import close_recording, open_recording
 from cil.runtime.run_state import until_run_ends
 from cil.runtime.schemas import AgentInfo, Empty, RunState, RuntimeKeys, Service, Topic
+from cil.runtime.settings import RerunSettings, ZenohSettings, build_zenoh_config
 
 R = TypeVar("R")
 _VIEWER_LANE = "rerun"  # the thread that logs to Rerun (Agent.observe)
@@ -90,6 +91,13 @@ class Agent:
         names = self.lanes + ((_VIEWER_LANE,) if self.rerun is not None else ())
         self._lanes: dict[str, Executor] = {name: _started_lane(f"{self.name}-{name}") for name in names}
 
+    @classmethod
+    def check(cls, params: BaseModel) -> list[Problem]:
+        """What stops ``params`` from working, found before any agent starts (``runtime.checks``):
+        what the files they name hold, beyond the types and ranges ``Params`` checks. The default
+        finds nothing. Runs in the launcher's process: quick, and no heavy library imported."""
+        return []
+
     # ---- lifecycle hooks
     async def setup(self) -> None:
         """Declare subscriptions and services. Runs before the agent counts as up."""
@@ -99,7 +107,11 @@ class Agent:
         await self._stop.wait()
 
     async def teardown(self) -> None:
-        """Release what ``setup`` and ``run`` acquired (the bus undeclares its own)."""
+        """Release what ``setup`` and ``run`` acquired (the bus undeclares its own).
+
+        Runs only after ``setup`` completed, so it may use everything ``setup`` made: an agent whose
+        setup failed ends with that error alone (a setup that fails half-way releases what it took).
+        """
 
     # ---- helpers for subclasses
     def stop(self) -> None:
@@ -171,8 +183,12 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
 
     ``ready(agent)`` is called once ``setup`` has declared everything (the launcher's "up"). With
     ``context.stop_with_run`` the agent's ``run`` is cancelled when the run it joined finishes;
-    that run's state is returned (None: the agent finished on its own).
+    that run's state is returned (None: the agent finished on its own). Params its class's
+    ``check`` refuses raise ``ProblemsFound`` before anything starts.
     """
+    problems = agent_cls.check(params)
+    if problems:
+        raise ProblemsFound(f"agent {context.name!r}", problems)
     log = logging.getLogger(f"cil.agent.{context.name}")
     loopcheck.starting(context.name)  # the test suite's slow-callback check waits until the agent is up
     is_up = False
@@ -183,6 +199,7 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
         raise
     bus = Bus(session, context.namespace, context.name, interface=Interface.of(agent_cls))
     agent: Agent | None = None
+    set_up = False
     try:
         agent = agent_cls(context, params, bus)
 
@@ -191,6 +208,7 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
 
         bus.serve(RuntimeKeys.AGENT_INFO, answer_info, agent=context.name)
         await agent.setup()
+        set_up = True
         bus.declare(session.liveliness().declare_token(f"{context.namespace}/" + RuntimeKeys.LIVELINESS.format(
             agent=context.name)))
         log.info("up")
@@ -211,7 +229,7 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
         if is_up:
             interpreter.agent_down()
         try:
-            if agent is not None:
+            if set_up:
                 await asyncio.shield(_teardown(agent, log))
         finally:
             await asyncio.shield(bus.close())

@@ -60,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "which are up, restart crashed ones, stop all on Ctrl-C/SIGTERM.")
     p.add_argument("config", nargs="?", help="a shipped config's name (default, paper: see --list) or a TOML file")
     p.add_argument("--list", action="store_true", help="name the configs shipped with cil and exit")
+    p.add_argument("--check", action="store_true", help="check CONFIG as a launch does before it starts any agent "
+                   "(every field, and each agent's own checks of its params) and exit: 'ok', or the problems (exit 2)")
     p.add_argument("--out", type=Path, help="run folder (default: a new folder under runs/)")
     p.add_argument("--rerun", choices=("off", "save", "serve", "connect"), help="override the config's Rerun sink")
     p.add_argument("--processes", choices=("separate", "single", "namespace"), help="override launch.processes")
@@ -153,7 +155,10 @@ def cmd_launch(args: argparse.Namespace) -> int:
         overrides["record.enabled"] = True
     if args.listen:
         overrides["zenoh.listen"] = args.listen
-    cfg = load_config(config_path, overrides)
+    cfg = load_config(config_path, overrides)  # every agent's own checks too: a ConfigError (exit 2) names each problem
+    if args.check:
+        print("ok")
+        return 0
     run_dir = args.out or _default_run_dir(config_path)
     result = asyncio.run(launch(cfg, run_dir.resolve(), out=say))
     return result.exit_code
