@@ -29,11 +29,11 @@ def configure(level: int) -> None:
     stream = logging.StreamHandler(sys.stderr)
     stream.setFormatter(logging.Formatter("%(message)s"))  # the text QueueHandler.prepare made
     listener = logging.handlers.QueueListener(records, stream)
-    # The queue handler renders the message (and any traceback) into the record, which the writer
-    # then formats: given no formatter of its own, basicConfig's "LEVEL:name:message" went in
-    # too, and every line read "... WARNING WARNING:cil.agent.teacher2:...".
+    # The queue handler renders the whole line (and any traceback) into the record, which the
+    # writer prints as it is: given no formatter of its own, basicConfig's "LEVEL:name:message" went
+    # in too, and every line read "... WARNING WARNING:cil.agent.teacher2:...".
     enqueue = logging.handlers.QueueHandler(records)
-    enqueue.setFormatter(logging.Formatter("%(message)s"))
+    enqueue.setFormatter(logging.Formatter(FORMAT))
     logging.basicConfig(level=level, handlers=[enqueue], force=True)
     listener.start()
     atexit.register(listener.stop)

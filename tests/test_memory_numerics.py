@@ -134,6 +134,7 @@ def test_classical_mds_keeps_only_positive_eigenvalues() -> None:
 
 _TWO_LANES = """
 import threading
+import numpy  # loads BLAS, as every module of the memory that computes does
 from threadpoolctl import ThreadpoolController
 from cil.agents.memory._blas import single_blas_thread
 

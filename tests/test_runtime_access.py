@@ -72,13 +72,14 @@ def test_a_reader_recovers_the_durable_topics_of_the_granted_classes_only():
         return {k for k in allowed(access_control(grants, ["rec"], "cil"), "rec", "ingress", "query")
                 if "@adv" in k}
 
-    evaluator = {f"cil/{k}/@adv/pub/**" for k in ("eval/labels", "memory/scores", "memory/episodes")}
+    evaluator = {f"cil/{k}/@adv/pub/**" for k in ("eval/labels", "memory/scores", "memory/episodes",
+                                                   "run/state")}  # the last: every agent follows the run's state
     assert history([Grant("e", "evaluator", Interface.of(EvaluatorAgent))]) == evaluator  # what it subscribes to
     with_teacher = history([Grant("e", "evaluator", Interface.of(EvaluatorAgent)),
                             Grant("t", "teacher", Interface.of(TeacherAgent))])
     assert with_teacher - evaluator == {"cil/teacher/episodes/@adv/pub/**", "cil/teacher/progress/@adv/pub/**",
                                         "cil/perception/demonstrations/@adv/pub/**"}  # the teacher's own
-    assert history([Grant("e", "echo", Interface.of(EchoAgent))]) == set()  # no durable topic declared
+    assert history([Grant("e", "echo", Interface.of(EchoAgent))]) == {"cil/run/state/@adv/pub/**"}  # the runtime's
 
 
 SECURE = """
