@@ -26,10 +26,10 @@ from typing import Any, ClassVar, TypeVar
 import zenoh
 from pydantic import BaseModel, ConfigDict, Field
 
-from cil.runtime import interpreter, loopcheck
 from cil.runtime.bus import Bus
 from cil.runtime.config import RerunSettings, ZenohSettings, build_zenoh_config
 from cil.runtime.interface import Interface
+from cil.runtime.lag import LagProbe
 from cil.runtime.rerun_sink import close_recording, open_recording
 from cil.runtime.schemas import AgentInfo, Empty, RuntimeKeys, Service, Topic
 
@@ -81,6 +81,8 @@ class Agent:
         #: this agent's Rerun stream, or None when the run logs nothing (see runtime.rerun_sink)
         self.rerun = open_recording(context.rerun, context.run_dir, context.name, context.run_id)
         self._stop = asyncio.Event()
+        #: how late this agent's loop runs what is due, from when the agent is up (served in its info)
+        self.lag = LagProbe()
         # Each lane's thread starts now, in start-up: a thread's start waits until it runs, which
         # held a loop for 0.05-0.13 s on a busy machine when the first job started it.
         names = self.lanes + ((_VIEWER_LANE,) if self.rerun is not None else ())
@@ -136,9 +138,11 @@ class Agent:
 
     def info(self) -> AgentInfo:
         return AgentInfo(name=self.name, cls=self.context.cls_path, pid=os.getpid(), host=socket.gethostname(),
-                         started_at=self.started_at, uptime_s=time.time() - self.started_at)
+                         started_at=self.started_at, uptime_s=time.time() - self.started_at,
+                         loop_lag=self.lag.figures())
 
     def _release(self) -> None:
+        self.lag.stop()
         viewer = self._lanes.pop(_VIEWER_LANE, None)
         for executor in self._lanes.values():
             executor.shutdown(wait=False, cancel_futures=True)
@@ -165,16 +169,12 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
     ``ready(agent)`` is called once ``setup`` has declared everything (the launcher's "up").
     """
     log = logging.getLogger(f"cil.agent.{context.name}")
-    loopcheck.starting(context.name)  # the test suite's slow-callback check waits until the agent is up
-    is_up = False
-    try:
-        session = await asyncio.to_thread(open_session, context.zenoh)
-    except BaseException:
-        loopcheck.down(is_up)
-        raise
+    session = await asyncio.to_thread(open_session, context.zenoh)
     bus = Bus(session, context.namespace, context.name, interface=Interface.of(agent_cls))
     agent: Agent | None = None
     try:
+        # off the loop, which other agents of the process may be serving on
+        await asyncio.to_thread(bus.declare_publishers)
         agent = agent_cls(context, params, bus)
 
         async def answer_info(_: Empty) -> AgentInfo:
@@ -185,17 +185,12 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
         bus.declare(session.liveliness().declare_token(f"{context.namespace}/" + RuntimeKeys.LIVELINESS.format(
             agent=context.name)))
         log.info("up")
-        interpreter.agent_up()
-        loopcheck.up()  # from now on the agent serves: nothing may hold its loop
-        is_up = True
+        agent.lag.start(asyncio.get_running_loop())
         if ready is not None:
             ready(agent)
         await agent.run()
         log.info("finished")
     finally:
-        loopcheck.down(is_up)
-        if is_up:
-            interpreter.agent_down()
         try:
             if agent is not None:
                 await asyncio.shield(_teardown(agent, log))
@@ -209,17 +204,15 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
 def run_agent_process(agent_cls: type[Agent], context: AgentContext, params: BaseModel,
                       ready: Callable[[Agent], None] | None = None) -> None:
     """Serve one agent in this process until it finishes or SIGTERM/SIGINT asks it to stop."""
-    run_until_stopped(lambda: serve_agent(agent_cls, context, params, ready), context.name)
+    run_until_stopped(lambda: serve_agent(agent_cls, context, params, ready))
 
 
-def run_until_stopped(main: Callable[[], Awaitable[None]], label: str = "") -> None:
-    """Run ``main()`` on a new event loop until it returns or SIGTERM/SIGINT cancels it
-    (``label``: who runs there, for the test suite's slow-callback reports)."""
+def run_until_stopped(main: Callable[[], Awaitable[None]]) -> None:
+    """Run ``main()`` on a new event loop until it returns or SIGTERM/SIGINT cancels it."""
 
     async def guarded() -> None:
         task = asyncio.current_task()
         loop = asyncio.get_running_loop()
-        loopcheck.enable_from_env(loop, label)  # the test suite's slow-callback check
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, task.cancel)
         with contextlib.suppress(asyncio.CancelledError):

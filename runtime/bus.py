@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import string
 import time
 from collections.abc import Awaitable, Callable
 from typing import Any, TypeVar
@@ -78,12 +79,9 @@ class Bus:
         """
         if not isinstance(message, topic.message):
             raise TypeError(f"{topic.suffix} carries {topic.message.__name__}, got {type(message).__name__}")
-        cache_key = (topic.suffix, *key_fields.values()) if key_fields else topic.suffix
-        publisher = self._publishers.get(cache_key)
+        publisher = self._publishers.get(_publisher_key(topic, key_fields))
         if publisher is None:
-            self._check("publishes", topic)
-            publisher = self._publishers[cache_key] = self._declare_publisher(topic, topic.key(self.namespace,
-                                                                                               **key_fields))
+            publisher = self._add_publisher(topic, key_fields)
         # pydantic-core's serializer directly: what model_dump_json does, 0.5 us less per message
         payload = message.__pydantic_serializer__.to_json(message)
         if topic.droppable:
@@ -99,8 +97,22 @@ class Bus:
         if self._writer is not None:
             await self._writer.drained(limit)
 
-    def _declare_publisher(self, topic: Topic, key: str):
-        return declare_topic_publisher(self.session, topic, key)
+    def declare_publishers(self) -> None:
+        """Declare now the publisher of each topic the agent's class declares whose key is known
+        before it runs: no placeholder but ``{agent}``, filled with the agent's name. An agent's
+        start-up does this, before it counts as up: a declaration on a serving loop held it
+        0.22 s on a busy machine (the responder's first face). Other keys are declared by their
+        first publication."""
+        for topic in self.interface.publishes if self.interface is not None else ():
+            fields = {name: self.agent for name in _placeholders(topic.suffix)}
+            if set(fields) <= {"agent"}:
+                self._add_publisher(topic, fields)
+
+    def _add_publisher(self, topic: Topic, key_fields: dict[str, str]):
+        self._check("publishes", topic)
+        publisher = declare_topic_publisher(self.session, topic, topic.key(self.namespace, **key_fields))
+        self._publishers[_publisher_key(topic, key_fields)] = publisher
+        return publisher
 
     # ------------------------------------------------------------------ subscribe
     def subscribe(self, topic: Topic[M], handler: Callable[[M], Awaitable[None]], *,
@@ -221,7 +233,7 @@ class Bus:
 
         # run on Zenoh's thread (indirect=False): appending and waking the loop never block, and an
         # indirect callback starts a Python thread per query, a start the loop waited for (100 ms
-        # and more on a loaded machine, seen by the slow-callback check)
+        # and more on a loaded machine, seen by the test suite's former slow-callback check)
         start(zenoh.handlers.Callback(replies.append, finished, indirect=False))
         await asyncio.wait_for(done, timeout + 1.0)
         return replies
@@ -310,6 +322,15 @@ def declare_topic_publisher(session: zenoh.Session, topic: Topic, key: str, *, l
         session, key, encoding=_JSON, congestion_control=congestion,
         cache=zenoh.ext.CacheConfig(max_samples=topic.depth),
         sample_miss_detection=zenoh.ext.MissDetectionConfig(heartbeat=_HEARTBEAT_S), publisher_detection=True)
+
+
+def _placeholders(suffix: str) -> list[str]:
+    return [name for _, name, _, _ in string.Formatter().parse(suffix) if name is not None]
+
+
+def _publisher_key(topic: Topic, key_fields: dict[str, str]) -> object:
+    """Which declared publisher a publication goes to: one per topic and filled-in key."""
+    return (topic.suffix, *key_fields.values()) if key_fields else topic.suffix
 
 
 def _callback(bridge: Bridge) -> zenoh.handlers.Callback:

@@ -215,9 +215,9 @@ def cmd_launch(args: argparse.Namespace) -> int:
 
 
 def cmd_attach(args: argparse.Namespace) -> int:
-    from cil.runtime import interpreter
     from cil.runtime.agent import AgentContext, run_agent_process
     from cil.runtime.config import RerunSettings, import_class, validate_agent_params
+    from cil.runtime.interpreter import InterpreterPolicy
 
     name = args.name or args.user or args.cls.rpartition(":")[2].lower()  # under security: the identity
     raw = {"namespace": args.namespace, "agents": [{"name": name, "class": args.cls, "params": parse_params(args.param)}]}
@@ -227,9 +227,12 @@ def cmd_attach(args: argparse.Namespace) -> int:
     context = AgentContext(name=name, cls_path=spec.cls, namespace=cfg.namespace, zenoh=_zenoh_settings(args),
                            rerun=RerunSettings(sink="off"), run_dir=args.run_dir.resolve())
 
-    interpreter.set_gil_switch(cfg.launch.gil_switch_ms)  # as a launched agent's process
-    run_agent_process(import_class(spec.cls), context, params,
-                      ready=lambda _: say(f"attached: {name} ({spec.cls})"))
+    def attached(agent: object) -> None:
+        ready(agent)
+        say(f"attached: {name} ({spec.cls})")
+
+    with InterpreterPolicy.of(cfg.launch).applied() as ready:  # as a launched agent's process
+        run_agent_process(import_class(spec.cls), context, params, ready=attached)
     return 0
 
 

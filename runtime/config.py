@@ -233,6 +233,9 @@ class LaunchSettings(BaseModel):
         default=1.0, gt=0, le=100, description="how soon a thread of an agent process waiting for the GIL gets it "
         "(sys.setswitchinterval; Python's own is 5 ms): short keeps each loop answering while worker threads compute "
         "(runtime/interpreter.py)")
+    freeze_heap: bool = Field(
+        default=True, description="once a process's agents are up, freeze what it holds out of full garbage "
+        "collections (gc.freeze), which otherwise stall every thread for tens of ms (runtime/interpreter.py)")
 
 
 class SystemConfig(BaseModel):

@@ -1,4 +1,4 @@
-"""The interpreter settings that keep every agent's event loop of a process answering.
+"""The interpreter policy of a process that serves agents: what keeps every event loop in it answering.
 
 Two things of CPython stall a loop however little its callbacks do, and both grow with what else
 the process runs (a ``launch.processes = "namespace"`` process runs a robot's five agents, each
@@ -7,44 +7,73 @@ with its worker threads):
 - **The GIL's switch interval.** A thread that gives up the GIL (any system call, Zenoh, a
   wait) gets it back only when the holder is asked to drop it, which the holder does after the
   switch interval, 5 ms by default. With four computing threads, a loop step making ten such calls
-  took 127 ms at the 99th percentile (174 ms at worst); at 1 ms, 29 ms (38 ms). Agent processes use
-  ``launch.gil_switch_ms`` (default 1 ms), set by ``set_gil_switch``.
+  took 127 ms at the 99th percentile (174 ms at worst); at 1 ms, 29 ms (38 ms):
+  ``launch.gil_switch_ms`` (default 1 ms).
 - **Full garbage collections.** A full collection walks every tracked object while holding the
   GIL, stalling every thread. After start-up an agent process holds about 190k of them (zenoh,
   rerun, pybullet, OpenCV, hmmlearn, scipy, pydantic), nearly all alive until it exits: one full
-  collection of them took 43-54 ms on a quiet machine. While agents serve, the objects their
-  process held when they came up are frozen out of the collector (``gc.freeze``), so full
-  collections see only what was made since. Garbage frozen with them is not lost: when the
-  process's last agent stops, they are unfrozen and collected as usual (the test suite runs agents
-  in its own process, test after test).
+  collection of them took 43-54 ms on a quiet machine. Once the process's agents are up, the
+  objects it holds are frozen out of the collector (``gc.freeze``, ``launch.freeze_heap``), so full
+  collections see only what was made since. Garbage frozen with them is not lost: leaving the
+  policy unfreezes them (the test suite runs agents in its own process, test after test).
 
-The test suite's slow-callback check (runtime.loopcheck) found both: steps off a CPU with the
-watchdog thread itself late, because another thread held the GIL.
+Each process entry point (``cil launch``, a spawned agent or group process, ``cil attach``,
+``cil.testing``'s agents on a test's loop) applies one ``InterpreterPolicy`` built from its
+config's ``[launch]`` table, around all it runs, and calls the ``ready`` it gets when an agent is
+up; nothing else in the runtime touches these settings. The agents' lag probes
+(``runtime.lag``) show what the loops get.
 """
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import sys
-
-_serving = 0  # agents of this process that are up
-
-
-def agent_up() -> None:
-    """An agent of this process now serves: freeze what exists."""
-    global _serving
-    _serving += 1
-    gc.freeze()
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any, Protocol
 
 
-def agent_down() -> None:
-    """An agent that was up stopped: once none is, the frozen objects are collected again."""
-    global _serving
-    _serving -= 1
-    if _serving == 0:
-        gc.unfreeze()
+class _LaunchTable(Protocol):
+    gil_switch_ms: float
+    freeze_heap: bool
 
 
-def set_gil_switch(ms: float) -> None:
-    """Let a thread waiting for the GIL have it after ``ms`` milliseconds (``sys.setswitchinterval``)."""
-    sys.setswitchinterval(ms / 1000)
+@dataclass(frozen=True)
+class InterpreterPolicy:
+    """The GIL switch interval and the start-up heap freeze of one process (picklable: a launcher
+    hands it to the processes it spawns)."""
+
+    gil_switch_ms: float
+    freeze_heap: bool
+
+    @classmethod
+    def of(cls, launch: _LaunchTable) -> "InterpreterPolicy":
+        """The policy a config's ``[launch]`` table (``runtime.config.LaunchSettings``) sets."""
+        return cls(gil_switch_ms=launch.gil_switch_ms, freeze_heap=launch.freeze_heap)
+
+    @contextlib.contextmanager
+    def applied(self) -> Iterator[Callable[..., None]]:
+        """Hold this policy for what runs inside; restore the interpreter's settings on exit (and
+        hand what was frozen back to the collector).
+
+        Yields ``ready``: call it each time an agent of the process is up (it takes and ignores
+        the agent, so it can be the serve functions' ``ready`` itself); it freezes what the
+        process holds then, its start-up done.
+        """
+        switch_s = sys.getswitchinterval()
+        froze = False
+
+        def ready(*_: Any) -> None:
+            nonlocal froze
+            if self.freeze_heap:
+                gc.freeze()
+                froze = True
+
+        sys.setswitchinterval(self.gil_switch_ms / 1000)
+        try:
+            yield ready
+        finally:
+            sys.setswitchinterval(switch_s)
+            if froze:
+                gc.unfreeze()

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
-from cil.runtime import interpreter, logs, rerun_sink
+from cil.runtime import logs, rerun_sink
 from cil.runtime.orphan import stop_when_orphaned
 from cil.runtime.agent import AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent
 from cil.runtime.bag.recorder import Recorder
@@ -37,6 +37,7 @@ from cil.runtime.access import Grant, access_control
 from cil.runtime.config import (AgentSpec, SystemConfig, ZenohSettings, credentials_extra, import_class, read_credentials,
                             tls_extra, validate_agent_params)
 from cil.runtime.interface import Interface
+from cil.runtime.interpreter import InterpreterPolicy
 from cil.runtime.run_folder import RunFolder
 
 log = logging.getLogger("cil.launcher")
@@ -82,21 +83,20 @@ class Runner(Protocol):
     async def stop(self, timeout: float) -> None: ...
 
 
-def _prepare_agent_process(log_level: int, launcher_pid: int, gil_switch_ms: float) -> None:
-    """What a spawned agent process sets up before its agents: logging, an end with its launcher,
-    the GIL switch interval."""
+def _prepare_agent_process(log_level: int, launcher_pid: int) -> None:
+    """What a spawned agent process sets up before its agents: logging, an end with its launcher."""
     logs.configure(log_level)
     stop_when_orphaned(launcher_pid)
-    interpreter.set_gil_switch(gil_switch_ms)
 
 
 def agent_process_main(spec_json: str, context_json: str, log_level: int, launcher_pid: int,
-                       gil_switch_ms: float) -> None:
+                       policy: InterpreterPolicy) -> None:
     """Entry point of a spawned agent process."""
-    _prepare_agent_process(log_level, launcher_pid, gil_switch_ms)
+    _prepare_agent_process(log_level, launcher_pid)
     spec = AgentSpec.model_validate_json(spec_json)
     context = AgentContext.model_validate_json(context_json)
-    run_agent_process(import_class(spec.cls), context, validate_agent_params(spec, "<launcher>", 0))
+    with policy.applied() as ready:
+        run_agent_process(import_class(spec.cls), context, validate_agent_params(spec, "<launcher>", 0), ready)
 
 
 @dataclass
@@ -105,7 +105,7 @@ class ProcessRunner:
 
     spec: AgentSpec
     context: AgentContext
-    gil_switch_ms: float  #: launch.gil_switch_ms, for the new interpreter
+    policy: InterpreterPolicy  #: the config's, for the new interpreter
     process: multiprocessing.Process | None = None
 
     def start(self) -> None:
@@ -113,7 +113,7 @@ class ProcessRunner:
         self.process = ctx.Process(
             target=agent_process_main, name=f"cil-{self.spec.name}", daemon=False,
             args=(self.spec.model_dump_json(by_alias=True), self.context.model_dump_json(),
-                  logging.getLogger().getEffectiveLevel(), os.getpid(), self.gil_switch_ms))
+                  logging.getLogger().getEffectiveLevel(), os.getpid(), self.policy))
         self.process.start()
 
     def exit_code(self) -> int | None:
@@ -138,20 +138,22 @@ class ProcessRunner:
 
 
 def group_process_main(specs_json: list[str], contexts_json: list[str], log_level: int, launcher_pid: int,
-                       gil_switch_ms: float) -> None:
+                       policy: InterpreterPolicy) -> None:
     """Entry point of a spawned process that serves several agents (``launch.processes = "namespace"``)."""
-    _prepare_agent_process(log_level, launcher_pid, gil_switch_ms)
+    _prepare_agent_process(log_level, launcher_pid)
     specs = [AgentSpec.model_validate_json(s) for s in specs_json]
     members = [(spec, import_class(spec.cls), AgentContext.model_validate_json(c),
                 validate_agent_params(spec, "<launcher>", 0)) for spec, c in zip(specs, contexts_json)]
+    with policy.applied() as ready:
+        run_until_stopped(lambda: serve_group(members, ready))
 
-    run_until_stopped(lambda: serve_group(members), "+".join(spec.name for spec in specs))
 
-
-async def serve_group(members: list[tuple[AgentSpec, type, AgentContext, object]]) -> None:
+async def serve_group(members: list[tuple[AgentSpec, type, AgentContext, object]],
+                      ready: Callable[[object], None] | None = None) -> None:
     """Serve agents side by side until those that end the run (else all) finish; one failure
-    cancels the others and is raised, so the supervisor restarts the group."""
-    tasks = {asyncio.create_task(serve_agent(cls, context, params), name=f"cil-{spec.name}"): spec
+    cancels the others and is raised, so the supervisor restarts the group. ``ready(agent)``:
+    as ``serve_agent``'s, for each."""
+    tasks = {asyncio.create_task(serve_agent(cls, context, params, ready), name=f"cil-{spec.name}"): spec
              for spec, cls, context, params in members}
     awaited = {t for t, spec in tasks.items() if spec.ends_run} or set(tasks)
     pending = set(tasks)
@@ -179,7 +181,7 @@ class GroupRunner(ProcessRunner):
             target=group_process_main, name=f"cil-{self.context.namespace}", daemon=False,
             args=([spec.model_dump_json(by_alias=True) for spec, _ in self.members],
                   [context.model_dump_json() for _, context in self.members],
-                  logging.getLogger().getEffectiveLevel(), os.getpid(), self.gil_switch_ms))
+                  logging.getLogger().getEffectiveLevel(), os.getpid(), self.policy))
         self.process.start()
 
 
@@ -189,12 +191,13 @@ class TaskRunner:
 
     spec: AgentSpec
     context: AgentContext
+    ready: Callable[[object], None]  #: the launcher process's interpreter policy's
     task: asyncio.Task | None = None
 
     def start(self) -> None:
         agent_cls = import_class(self.spec.cls)
         params = validate_agent_params(self.spec, "<launcher>", 0)
-        self.task = asyncio.get_running_loop().create_task(serve_agent(agent_cls, self.context, params),
+        self.task = asyncio.get_running_loop().create_task(serve_agent(agent_cls, self.context, params, self.ready),
                                                            name=f"cil-{self.spec.name}")
 
     def exit_code(self) -> int | None:
@@ -268,8 +271,12 @@ class Launcher:
         self._stopping.set()
 
     async def run(self) -> LaunchResult:
+        # its loop serves the run (and, in one process, every agent)
+        with InterpreterPolicy.of(self.config.launch).applied() as ready:
+            return await self._run(ready)
+
+    async def _run(self, ready: Callable[[object], None]) -> LaunchResult:
         cfg = self.config
-        interpreter.set_gil_switch(cfg.launch.gil_switch_ms)  # its loop serves the run (and, single, every agent)
         router_settings = cfg.zenoh.model_copy(update={"mode": "router", "listen": self.endpoints})
         users = read_credentials(cfg.security.credentials) if cfg.security.enabled else {}
         if users:  # authenticate everyone who connects; each identity may do what its class declares
@@ -310,12 +317,13 @@ class Launcher:
                 groups.setdefault(group, []).append((spec, context))
             for label, members in groups.items():
                 spec, context = members[0]
+                policy = InterpreterPolicy.of(cfg.launch)
                 if cfg.launch.processes == "namespace":
-                    runner: Runner = GroupRunner(spec, context, cfg.launch.gil_switch_ms, members=tuple(members))
+                    runner: Runner = GroupRunner(spec, context, policy, members=tuple(members))
                 elif cfg.launch.processes == "separate":
-                    runner = ProcessRunner(spec, context, cfg.launch.gil_switch_ms)
+                    runner = ProcessRunner(spec, context, policy)
                 else:
-                    runner = TaskRunner(spec, context)
+                    runner = TaskRunner(spec, context, ready)
                 slot = self.slots[label] = _Slot(runner, restart=all(s.restart for s, _ in members),
                                                  ends_run=any(s.ends_run for s, _ in members))
                 self.slot_of.update({cfg.label(s): slot for s, _ in members})

@@ -3,7 +3,7 @@
 A process's log lines go to stderr, which for a launched agent is a pipe the launcher reads:
 while that pipe is full (the launcher busy, a burst of refused payloads being logged), a plain
 ``StreamHandler`` waits in its write, on the thread that logged, which is the agent's loop (the
-slow-callback check caught an evaluator's flush taking 0.14 s during the fuzz test). Here the
+test suite's former slow-callback check caught an evaluator's flush taking 0.14 s during the fuzz test). Here the
 loop only puts the record on a queue; a listener thread formats and writes it, in order.
 """
 

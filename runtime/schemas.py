@@ -109,6 +109,19 @@ class ErrorReport(Message):
     excerpt: str = Field(default="", description="start of the offending payload, for debugging")
 
 
+class LoopLag(BaseModel):
+    """How late the agent's event loop ran a callback due at a known time, since the agent was up
+    (``runtime.lag``): what any message, query or answer due then waited too."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    samples: int = 0
+    p50_ms: float = 0.0
+    p99_ms: float = 0.0
+    max_ms: float = 0.0
+    period_ms: float = Field(default=0.0, description="how often the probe asks to run")
+
+
 class AgentInfo(Message):
     """What `cil status` shows for one live agent."""
 
@@ -118,6 +131,7 @@ class AgentInfo(Message):
     host: str
     started_at: float = Field(description="UNIX time the agent started")
     uptime_s: float
+    loop_lag: LoopLag = Field(default_factory=LoopLag, description="its event loop's lag so far")
 
 
 class Empty(Message):

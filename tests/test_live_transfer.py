@@ -49,7 +49,7 @@ def free_port(host: str) -> int:
 
 async def start_memory(agents, namespace: str, settings: ZenohSettings, memory: ConceptMemory | None) -> None:
     """A robot's memory agent under its own namespace, restored from its taught snapshot if any."""
-    folder = agents.tmp_path / namespace
+    folder = agents.run_dir / namespace
     if memory is not None:
         SnapshotStore(folder).write(memory, {"episode": "taught", "demonstrations": 1, "joints": list(JOINTS),
                                              "processed": {}, "marks_done": []})

@@ -21,6 +21,7 @@ from cil.messages import (DemonstrationEvent, EpisodeMark, EpisodeReport, Keys, 
 from cil.runtime.schemas import Empty
 from cil.runtime.wire import NDArray
 from cil.sim.recording import record_dataset
+from cil.testing import assert_responsive
 from tests.conftest import eventually
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -139,6 +140,7 @@ async def test_slow_consolidation_keeps_scores_exact_and_replies_prompt(agents, 
     # average); answered from the settled memory it takes milliseconds (the odd one longer when
     # the shared machine deschedules us or the clustering holds the GIL, never a whole delay)
     assert len(latencies) >= 5 and statistics.median(latencies) < 0.1 and max(latencies) < delay, latencies
+    assert_responsive(await agents.lag())  # the memory's loop (this test's) stayed free while it clustered
 
 
 async def test_memory_restores_its_snapshot(agents, dataset, tmp_path):

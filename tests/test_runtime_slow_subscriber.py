@@ -15,6 +15,7 @@ import pytest
 import zenoh
 
 from cil.runtime.schemas import RuntimeKeys
+from cil.testing import assert_responsive
 from tests.support.agents import PING, PONG, EchoAgent, Ping
 from tests.support.processes import REPO, child_env
 
@@ -112,3 +113,4 @@ async def test_stalled_subscriber_does_not_delay_the_publishers_answers(agents, 
     assert len(ms) > 50
     assert ms[int(0.95 * len(ms))] < 100 and ms[-1] < 1000, f"answer times (ms): {ms}"
     assert received == list(range(N_MESSAGES))  # nothing lost, in order, once it reads again
+    assert_responsive(await agents.lag())  # and the agent's loop was never held meanwhile
