@@ -306,9 +306,10 @@ def cmd_status(args: argparse.Namespace) -> int:
     if not agents:
         print(f"no live agents in namespace {args.namespace!r} via {', '.join(args.connect)}")
         return 1
-    print(f"{'NAME':<16} {'CLASS':<44} {'HOST':<16} {'PID':>7} {'UPTIME':>9}")
-    for info in agents:
-        print(f"{info.name:<16} {info.cls:<44} {info.host:<16} {info.pid:>7} {info.uptime_s:>8.1f}s")
+    print(f"{'NAME':<16} {'CLASS':<44} {'HOST':<16} {'PID':>7} {'UPTIME':>9} {'LAG P99':>9}")
+    for info in agents:  # lag: how late the agent's loop ran what was due (99th percentile, runtime/lag.py)
+        print(f"{info.name:<16} {info.cls:<44} {info.host:<16} {info.pid:>7} {info.uptime_s:>8.1f}s "
+              f"{info.loop_lag.p99_ms:>7.1f}ms")
     return 0
 
 

@@ -81,8 +81,9 @@ class LagProbe:
         self._due = 0.0
 
     def start(self, loop: asyncio.AbstractEventLoop) -> None:
+        """Tick at once (how soon the loop gets to it after the agent is up), then every period."""
         self._loop = loop
-        self._schedule()
+        self._schedule(0.0)
 
     def stop(self) -> None:
         if self._handle is not None:
@@ -92,9 +93,9 @@ class LagProbe:
     def figures(self) -> LoopLag:
         return self.histogram.figures(self.period_s)
 
-    def _schedule(self) -> None:
+    def _schedule(self, delay_s: float) -> None:
         assert self._loop is not None
-        self._due = self._loop.time() + self.period_s
+        self._due = self._loop.time() + delay_s
         self._handle = self._loop.call_at(self._due, self._tick)
 
     def _tick(self) -> None:
@@ -103,4 +104,4 @@ class LagProbe:
         self.histogram.add(max(0.0, (self._loop.time() - self._due) * 1000))
         # the next tick is due a period after this one ran, not on a fixed grid: one long stall
         # is one late sample, not a burst of catching-up ticks
-        self._schedule()
+        self._schedule(self.period_s)

@@ -103,7 +103,8 @@ else:
 
     def _needs_pytest_asyncio(name: str):
         def fixture() -> None:
-            raise pytest.UsageError(f"{name} is an async fixture: install pytest-asyncio (pip install pytest-asyncio)")
+            raise pytest.UsageError(f"{name} is an async fixture: install pytest-asyncio "
+                                   "(pip install 'conceptual-imitation[testing]')")
 
         return pytest.fixture(name=name)(fixture)
 

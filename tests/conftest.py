@@ -15,6 +15,7 @@ import pytest
 from cil.testing import Agents, eventually, free_port  # noqa: F401  (imported from here by tests)
 
 REPO = Path(__file__).resolve().parents[1]
+pytest_plugins = ["pytester"]  # tests/test_testing_kit.py runs users' suites
 
 
 @pytest.fixture

@@ -3,11 +3,14 @@ different concepts, an exchange, every robot tested on one held-out fold and reg
 
 from __future__ import annotations
 
+import asyncio
 import json
 from pathlib import Path
 
 import pytest
 
+from cil.runtime.config import ZenohSettings
+from cil.testing import Client, LagWatch, assert_responsive
 from tests.support.processes import CilProcess
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -36,13 +39,18 @@ def small_fleet(tmp_path: Path, endpoint: str) -> Path:
     return path
 
 
-def test_small_fleet_exchanges_concepts_and_every_robot_knows_all(tmp_path, endpoint):
+async def test_small_fleet_exchanges_concepts_and_every_robot_knows_all(tmp_path, cil_endpoint, cil_lag):
     run_dir = tmp_path / "run"
-    proc = CilProcess("launch", str(small_fleet(tmp_path, endpoint)), "--out", str(run_dir))
+    proc = CilProcess("launch", str(small_fleet(tmp_path, cil_endpoint)), "--out", str(run_dir))
+    client = Client(ZenohSettings(connect=[cil_endpoint]), "fleet")
     try:
-        assert proc.wait(420) == 0, proc.output
+        async with LagWatch(client) as lag:  # every robot's agents, read while the run lasts
+            assert await asyncio.to_thread(proc.wait, 420) == 0, proc.output
     finally:
         proc.kill()
+        await client.close()
+    cil_lag.add(lag.figures)
+    assert_responsive(lag.figures)  # fifteen agents and a coordinator: every loop answered within 100 ms
     fleet = json.loads((run_dir / "fleet.json").read_text())
     robots = {r["namespace"]: r for r in fleet["robots"]}
     assert list(robots) == ["nao1", "nao2", "nao3"]

@@ -17,14 +17,15 @@ from cil.agents.memory.agent import MemoryAgent
 from cil.experiment.run import run_fold
 from cil.agents.memory.params import MemoryParams
 from cil.behaviours.protocol import fold_plan
-from cil.messages import Keys, MemoryState, RecognitionScore
+from cil.messages import Keys, MemoryState
+from cil.runtime.config import ZenohSettings
 from cil.runtime.schemas import Empty
 from cil.sim.recording import record_dataset
+from cil.testing import Client, LagWatch
 from tests.conftest import eventually
 from tests.support.processes import STARTUP_S, CilProcess
 from tests.test_live_system import ACTIONS, FOLDS, PER_ACTION, small_config, subset_table
 from tests.test_memory_agent import Feeder
-from tests.test_runtime_launch import Client
 
 pytestmark = [pytest.mark.reliability, pytest.mark.integration, pytest.mark.slow]
 
@@ -38,7 +39,7 @@ def offline_fold() -> dict:
 
 
 @pytest.mark.parametrize("victim", ["memory", "perception", "body"])
-async def test_agent_killed_mid_run_and_nothing_is_lost(tmp_path, endpoint, victim):
+async def test_agent_killed_mid_run_and_nothing_is_lost(tmp_path, endpoint, victim, cil_lag):
     run_dir = tmp_path / "run"
     # Reactions at once: the run is busiest, and a body killed mid-motion used to resume its clock
     # behind stamps it had published, so the next reaction fell outside perception's window
@@ -46,22 +47,18 @@ async def test_agent_killed_mid_run_and_nothing_is_lost(tmp_path, endpoint, vict
     cfg = small_config(tmp_path, endpoint, sink="off")
     cfg.write_text(cfg.read_text().replace("[launch]", "[launch]\nrestart = { max_restarts = 3, backoff_s = 0.2 }"))
     proc = CilProcess("launch", str(cfg), "--out", str(run_dir))
-    client = Client(endpoint)
-    client.bus.namespace = "small"
-    scores: list[RecognitionScore] = []
-
-    async def on_score(score: RecognitionScore) -> None:
-        scores.append(score)
-
-    client.bus.subscribe(Keys.SCORES, on_score)
+    client = Client(ZenohSettings(connect=[endpoint]), "small")
+    scores = client.subscribe(Keys.SCORES)
     try:
-        (up,) = proc.wait_for(rf"up: {victim} \(pid (\d+)\)", STARTUP_S)
-        await eventually(lambda: len(scores) >= 7, timeout=120, what="7 scores before the fault")
-        os.kill(int(up.group(1)), signal.SIGKILL)
-        assert await asyncio.to_thread(proc.wait, 200) == 0, proc.output
+        async with LagWatch(client) as lag:
+            (up,) = await asyncio.to_thread(proc.wait_for, rf"up: {victim} \(pid (\d+)\)", STARTUP_S)
+            await eventually(lambda: len(scores.messages) >= 7, timeout=120, what="7 scores before the fault")
+            os.kill(int(up.group(1)), signal.SIGKILL)
+            assert await asyncio.to_thread(proc.wait, 200) == 0, proc.output
     finally:
         proc.kill()
         await client.close()
+    cil_lag.add(lag.figures)
     assert f"crashed: {victim}" in proc.output and len(proc.wait_for(rf"up: {victim}", 1, count=2)) == 2
 
     fold = json.loads((run_dir / "results.json").read_text())["folds"][0]
@@ -69,7 +66,8 @@ async def test_agent_killed_mid_run_and_nothing_is_lost(tmp_path, endpoint, vict
     n_train = len(ACTIONS) * PER_ACTION - len(ACTIONS) * PER_ACTION // FOLDS
     current = (run_dir / "memory" / "CURRENT").read_text().strip()
     learned = json.loads((run_dir / "memory" / current / "state.json").read_text())
-    assert learned["demonstrations"] == n_train  # each training demonstration learned exactly once
+    unlearned = [(s.demo_id, s.effect) for s in scores.messages if not s.learned]  # the test fold's, and any lost
+    assert learned["demonstrations"] == n_train, (unlearned, proc.output)  # each training one learned exactly once
     assert (fold["wm_size"], fold["ltm_size"], fold["accuracy"]) == (
         offline["wm_size"], offline["ltm_size"], offline["accuracy"])
     assert fold["regeneration"] and all(r["success"] for r in fold["regeneration"].values())

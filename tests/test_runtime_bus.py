@@ -13,7 +13,7 @@ from cil.runtime.bridge import Bridge
 from cil.runtime.bus import RequestError
 from cil.runtime.interface import UndeclaredKeyError
 from cil.messages import Keys
-from cil.runtime.schemas import Delivery, Empty, ErrorReport, RuntimeKeys
+from cil.runtime.schemas import Delivery, Empty, ErrorReport, RuntimeKeys, Topic
 from cil.runtime.wire import Image, NDArray
 from tests.conftest import eventually
 from tests.support.agents import ECHO, PING, PONG, EchoAgent, Ping, Sender
@@ -122,6 +122,22 @@ async def test_bus_refuses_what_the_class_does_not_declare(agents):
         await sender.bus.request(Keys.SNAPSHOT, Empty())
     sender.bus.publish(PING, Ping(n=1))  # declared: fine
     sender.bus.publish(RuntimeKeys.ERRORS, ErrorReport(agent="sender", key="k", error="e"), agent="sender")  # the runtime's
+
+
+class ById(Agent):
+    """Publishes on a key only its code can fill in (a demonstration id, say)."""
+
+    publishes = (PONG, Topic("test/by-id/{id}", Ping, Delivery.LOSSLESS, 10, "per id"))
+
+
+async def test_an_agents_publishers_are_declared_before_it_is_up(agents):
+    """Where a key is known before the agent runs (no placeholder but its name), its publisher
+    exists once the agent is up: no publication on the serving loop declares one."""
+    agent = await agents.start(ById, "byid")
+    declared = dict(agent.bus._publishers)
+    assert set(declared) == {("test/pong/{agent}", "byid"), ("errors/{agent}", "byid")}
+    agent.bus.publish(PONG, Ping(n=1), agent="byid")
+    assert agent.bus._publishers == declared  # the publication used the one declared at start-up
 
 
 async def sender_echo(request: Ping) -> Ping:

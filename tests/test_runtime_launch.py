@@ -195,6 +195,7 @@ async def test_attach_shows_in_status_and_exchanges_messages(tmp_path, endpoint)
         rows = {line.split()[0]: line.split() for line in status.stdout.splitlines()[1:]}
         assert rows["extra"][1] == "tests.support.agents:EchoAgent"
         assert rows["base"][1] == "tests.support.agents:EchoAgent"
+        assert rows["extra"][-1].endswith("ms") and float(rows["extra"][-1].removesuffix("ms")) >= 0  # loop lag p99
         assert (await _echo_until_answer(client, "extra", 1)).n == 101
         # the attached agent also takes part in pub/sub with the launched one
         pongs: list[Ping] = []
