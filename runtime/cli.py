@@ -167,10 +167,10 @@ def cmd_launch(args: argparse.Namespace) -> int:
 def cmd_attach(args: argparse.Namespace) -> int:
     import zenoh
 
-    from cil.runtime import interpreter
     from cil.runtime.agent import AgentContext, run_agent_process
     from cil.runtime.config import RerunSettings, current_class_path, import_class, validate_agent_params
     from cil.runtime.connect import no_link_reason
+    from cil.runtime.interpreter import InterpreterPolicy
 
     import_from(args.path or [Path.cwd()])
     agent_cls = import_class(current_class_path(args.cls))  # its own error, before any config's
@@ -183,13 +183,17 @@ def cmd_attach(args: argparse.Namespace) -> int:
                            rerun=RerunSettings(sink="off"), run_dir=args.run_dir.resolve(),
                            stop_with_run=not args.stay)
 
-    interpreter.set_gil_switch(cfg.launch.gil_switch_ms)  # as a launched agent's process
     open_tool_session(args).close()  # a system is there (else why not, e.g. a TLS step), in any mode
-    try:
-        ended = run_agent_process(agent_cls, context, params,
-                                  ready=lambda _: say(f"attached: {name} ({spec.cls})"))
-    except zenoh.ZError:  # client mode: no router let it in
-        raise NoLink(no_link_reason(args)) from None
+
+    def attached(agent: object) -> None:
+        ready(agent)
+        say(f"attached: {name} ({spec.cls})")
+
+    with InterpreterPolicy.of(cfg.launch).applied() as ready:  # as a launched agent's process
+        try:
+            ended = run_agent_process(agent_cls, context, params, ready=attached)
+        except zenoh.ZError:  # client mode: no router let it in
+            raise NoLink(no_link_reason(args)) from None
     if ended is not None:
         say(f"stopped: {name}, as the run it joined finished ({ended.reason or 'no reason given'}; run "
             f"{ended.run}); cil attach --stay keeps an agent up")
@@ -225,9 +229,10 @@ def cmd_status(args: argparse.Namespace) -> int:
     if not agents:
         print(f"no live agents in namespace {args.namespace!r} via {', '.join(args.connect)}")
         return 1
-    print(f"{'NAME':<16} {'CLASS':<44} {'HOST':<16} {'PID':>7} {'UPTIME':>9}")
-    for info in agents:
-        print(f"{info.name:<16} {info.cls:<44} {info.host:<16} {info.pid:>7} {info.uptime_s:>8.1f}s")
+    print(f"{'NAME':<16} {'CLASS':<44} {'HOST':<16} {'PID':>7} {'UPTIME':>9} {'LAG P99':>9}")
+    for info in agents:  # lag: how late the agent's loop ran what was due (99th percentile, runtime/lag.py)
+        print(f"{info.name:<16} {info.cls:<44} {info.host:<16} {info.pid:>7} {info.uptime_s:>8.1f}s "
+              f"{info.loop_lag.p99_ms:>7.1f}ms")
     return 0
 
 
