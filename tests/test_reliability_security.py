@@ -101,7 +101,8 @@ async def test_intruder_changes_nothing_during_a_real_lesson(tmp_path, endpoint)
         async def on_score(score: RecognitionScore) -> None:
             scores.append(score)
 
-        intruder = Intruder(endpoint, "small", "intruder", USERS["intruder"], agents=list(AGENTS), catalog=catalog)
+        intruder = Intruder(endpoint, "small", "intruder", USERS["intruder"], agents=list(AGENTS), catalog=catalog,
+                            run=run_dir.name)
         observer.subscribe(Keys.JOINT_STATES, on_state)
         observer.subscribe(Keys.EVAL_LABELS, on_label)
         observer.subscribe(Keys.SCORES, on_score)

@@ -24,7 +24,7 @@ from cil.messages import (CameraFrame, ConceptState, DemoMark, DemonstrationEven
                           MemoryState, MotionStatus, Reaction, RecognitionScore, RecognizeReply, RegenerationResult,
                           SnapshotReply, TactileEvent, TeachingProgress, TouchRequest)
 from cil.runtime.catalog import Catalog, Entry
-from cil.runtime.schemas import AgentInfo, ErrorReport, Message, RuntimeKeys
+from cil.runtime.schemas import AgentInfo, ErrorReport, Message, RunState, RuntimeKeys
 from cil.runtime.wire import Image, NDArray
 from cil.sim.faces import render_view
 from cil.sim.nao_model import PERCEIVED_JOINTS
@@ -41,8 +41,9 @@ class Intruder:
     """One Zenoh client session as ``user``; ``attack()`` does one round on every key."""
 
     def __init__(self, endpoint: str, namespace: str, user: str, password: str, agents: list[str],
-                 catalog: Catalog, extra: dict | None = None) -> None:
+                 catalog: Catalog, extra: dict | None = None, run: str = "forged") -> None:
         self.ns = namespace
+        self.run = run  # the launched run's id: a forged "finished" would stop whoever joined it
         self.agents = agents
         self.catalog = catalog
         self.session = zenoh.open(build_zenoh_config(ZenohSettings(
@@ -102,6 +103,7 @@ class Intruder:
         real = self.demo_ids[k % len(self.demo_ids)] if self.demo_ids else f"evil-{k}"
         forged = {
             RuntimeKeys.ERRORS: ErrorReport(agent="memory", key=f"{self.ns}/memory/scores", error="forged"),
+            RuntimeKeys.RUN_STATE: RunState(phase="finished", run=self.run, reason="forged"),
             Keys.JOINT_STATES: JointState(stamp=stamp, seq=10**6 + k, names=PERCEIVED_JOINTS, positions=(0.4,) * 4),
             Keys.TACTILE: TactileEvent(stamp=stamp, pressed=True),
             Keys.BODY_CAMERA: CameraFrame(stamp=stamp, source="body/head_camera", image=self.face),
