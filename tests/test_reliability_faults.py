@@ -19,7 +19,7 @@ from cil.agents.memory.params import MemoryParams
 from cil.behaviours.protocol import fold_plan
 from cil.messages import Keys, MemoryState
 from cil.runtime.config import ZenohSettings
-from cil.runtime.schemas import Empty
+from cil.runtime.schemas import Empty, RuntimeKeys
 from cil.sim.recording import record_dataset
 from cil.testing import Client, LagWatch
 from tests.conftest import eventually
@@ -49,6 +49,7 @@ async def test_agent_killed_mid_run_and_nothing_is_lost(tmp_path, endpoint, vict
     proc = CilProcess("launch", str(cfg), "--out", str(run_dir))
     client = Client(ZenohSettings(connect=[endpoint]), "small")
     scores = client.subscribe(Keys.SCORES)
+    errors = client.subscribe(RuntimeKeys.ERRORS)  # what was refused: a failure says it
     try:
         async with LagWatch(client) as lag:
             (up,) = await asyncio.to_thread(proc.wait_for, rf"up: {victim} \(pid (\d+)\)", STARTUP_S)
@@ -66,8 +67,10 @@ async def test_agent_killed_mid_run_and_nothing_is_lost(tmp_path, endpoint, vict
     n_train = len(ACTIONS) * PER_ACTION - len(ACTIONS) * PER_ACTION // FOLDS
     current = (run_dir / "memory" / "CURRENT").read_text().strip()
     learned = json.loads((run_dir / "memory" / current / "state.json").read_text())
-    unlearned = [(s.demo_id, s.effect) for s in scores.messages if not s.learned]  # the test fold's, and any lost
-    assert learned["demonstrations"] == n_train, (unlearned, proc.output)  # each training one learned exactly once
+    seen = {"not learned (the test fold's, and any lost)": [(s.demo_id, s.effect) for s in scores.messages
+                                                            if not s.learned],
+            "refused": [(e.agent, e.error) for e in errors.messages], "log": proc.output[-6000:]}
+    assert learned["demonstrations"] == n_train, seen  # each training demonstration learned exactly once
     assert (fold["wm_size"], fold["ltm_size"], fold["accuracy"]) == (
         offline["wm_size"], offline["ltm_size"], offline["accuracy"])
     assert fold["regeneration"] and all(r["success"] for r in fold["regeneration"].values())
