@@ -153,19 +153,21 @@ class Client:
     async def subscribed(self, topic: Topic, timeout: float = 10.0, **key_fields: str) -> None:
         """Wait until a subscriber of ``topic``'s key is known to this client: a message published
         before then reaches nobody, unless the topic is durable."""
-        publisher = self.session.declare_publisher(topic.key(self.namespace, **key_fields))
-        try:
-            deadline = time.monotonic() + timeout
-            while not publisher.matching_status.matching:
-                if time.monotonic() > deadline:
-                    raise AssertionError(f"nothing subscribes to {publisher.key_expr} after {timeout} s")
-                await asyncio.sleep(0.02)
-        finally:
-            publisher.undeclare()
+        key = topic.key(self.namespace, **key_fields)
+        await _matched(self.session.declare_publisher(key), timeout, f"nothing subscribes to {key}")
+
+    async def served(self, service: Service, timeout: float = 10.0, namespace: str | None = None,
+                     **key_fields: str) -> None:
+        """Wait until something serving ``service``'s key is known to this client (an agent just up
+        may not have reached it yet)."""
+        key = service.key(namespace or self.namespace, **key_fields)
+        await _matched(self.session.declare_querier(key), timeout, f"nothing serves {key}")
 
     async def call(self, service: Service[Req, Rep], request: Req, *, timeout: float = 5.0,
                    namespace: str | None = None, **key_fields: str) -> Rep:
-        """Ask ``service`` (``RequestError`` on an error reply or silence); the decoded reply."""
+        """Ask ``service`` once something serves it (both within ``timeout``); the decoded reply,
+        ``RequestError`` on an error reply or silence."""
+        await self.served(service, timeout, namespace, **key_fields)
         return await self.bus.request(service, request, timeout=timeout, namespace=namespace, **key_fields)
 
     async def wait_up(self, *names: str, timeout: float = 60.0, namespace: str | None = None) -> None:
@@ -205,3 +207,15 @@ class Client:
     async def close(self) -> None:
         await self.bus.close()
         await asyncio.to_thread(self.session.close)
+
+
+async def _matched(entity, timeout: float, what: str) -> None:
+    """Wait until a publisher's or querier's counterpart is known (its matching status); undeclare it."""
+    try:
+        deadline = time.monotonic() + timeout
+        while not entity.matching_status.matching:
+            if time.monotonic() > deadline:
+                raise AssertionError(f"{what} after {timeout} s")
+            await asyncio.sleep(0.02)
+    finally:
+        entity.undeclare()

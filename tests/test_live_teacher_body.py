@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import time
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from cil.agents.teacher.agent import TeacherAgent
 from cil.agents.teacher.schedule import build_schedule, dataset_labels
 from cil.behaviours.gestures import draw_variation
 from cil.runtime.agent import Agent
-from cil.messages import DemoMark, EvalLabel, JointState, JointTrajectoryCommand, Keys
+from cil.messages import CameraRequest, DemoMark, EvalLabel, JointState, JointTrajectoryCommand, Keys, TouchRequest
 from cil.runtime.schemas import Delivery
 from cil.runtime.wire import NDArray
 from cil.sim.nao import NaoSim
@@ -109,3 +110,20 @@ async def test_a_body_stopped_mid_motion_resumes_its_clock_after_every_stamp_it_
     await eventually(lambda: len(commander.states) >= before + 50, timeout=30, what="the restarted body's motion")
     resumed = [s.stamp for s in commander.states[before:]]
     assert min(resumed) > published, (min(resumed), published)
+
+
+async def test_a_caress_is_stamped_when_it_begins_not_when_its_simulation_is_done(cil_agents, cil_client):
+    """Lockstep: the body computes a caress before it publishes it; its contact is stamped with the
+    clock when the caress began (as a motion's first sample is), not after that computation, which
+    takes longer the busier the machine (the third agent's reaction then fell later in perception's
+    window: a caress stamped 1.45 s after the motion it answered, beside a restarting perception)."""
+    await cil_agents.start(BodyAgent, "body")
+    contacts = cil_client.subscribe(Keys.TACTILE)
+    await cil_client.subscribed(Keys.TOUCH)
+    before = (await cil_client.call(Keys.CAMERA_SNAPSHOT, CameraRequest(width=64, height=48))).stamp
+    asked = time.monotonic()
+    cil_client.publish(Keys.TOUCH, TouchRequest(duration_s=10))  # 500 samples to compute
+    pressed = await contacts.until(lambda event: event.pressed, timeout=60)
+    took = time.monotonic() - asked  # the request's way there, the caress's computation, the event's way back
+    assert took > 0.05, "the caress computed too fast to tell the stamps apart"
+    assert pressed.stamp - before < took / 2, (pressed.stamp - before, took)

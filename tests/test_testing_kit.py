@@ -84,8 +84,12 @@ async def test_a_spawned_agent_answers_reports_its_lag_and_can_be_killed(cil_age
     echo.kill()
     await asyncio.to_thread(echo._runner.process.join, 10)
     assert echo.exit_code == -signal.SIGKILL
-    with pytest.raises(AssertionError, match=r"agents \['echo'\] of test are not up"):
-        await cil_client.wait_up("echo", timeout=1.0)
+    for _ in range(100):  # the router drops a dead session's token once it notices the link gone
+        if "echo" not in await cil_client.bus.live_agents(timeout=0.5):
+            break
+        await asyncio.sleep(0.1)
+    with pytest.raises(AssertionError, match=r"agents \['echo'\] of test are not up after 0.5 s"):
+        await cil_client.wait_up("echo", timeout=0.5)
 
 
 async def test_waiting_for_what_never_comes_says_what_it_waited_for(cil_agents, cil_client):

@@ -233,8 +233,10 @@ class BodyAgent(Agent):
 
     async def _caress(self, request: TouchRequest) -> None:
         pressed = False
-        samples = await self.offload(self._caress_samples, request, self.seq)
+        # the caress begins now: computing it takes wall time (more, the busier the machine) that
+        # must not join its stamps, as a motion's samples are stamped by count from its start
         self._wake()
+        samples = await self.offload(self._caress_samples, request, self.seq)
         await self.offload(self._save_clock, self.stamp + len(samples) / self.params.rate_hz)
         for sample, touching in samples:
             if touching != pressed:
