@@ -6,8 +6,12 @@ import gc
 import pickle
 import sys
 
+import pytest
+
+from cil.runtime.agent import Agent
 from cil.runtime.config import LaunchSettings
 from cil.runtime.interpreter import InterpreterPolicy
+from cil.runtime.schemas import Empty, Message, Service
 
 
 def test_the_policy_comes_from_the_launch_table_and_crosses_spawn():
@@ -39,3 +43,33 @@ def test_a_policy_without_the_freeze_freezes_nothing():
     with InterpreterPolicy(gil_switch_ms=1.0, freeze_heap=False).applied() as ready:
         ready(object())
         assert gc.get_freeze_count() == 0
+
+
+class Settings(Message):
+    switch_ms: float
+    frozen: int
+
+
+SETTINGS = Service("test/interpreter/{agent}", Empty, Settings, "the interpreter settings of the agent's process")
+
+
+class Probe(Agent):
+    """Says what its process's interpreter holds."""
+
+    serves = (SETTINGS,)
+
+    async def setup(self) -> None:
+        self.bus.serve(SETTINGS, self.settings, agent=self.name)
+
+    async def settings(self, _: Empty) -> Settings:
+        return Settings(switch_ms=sys.getswitchinterval() * 1000, frozen=gc.get_freeze_count())
+
+
+@pytest.mark.integration
+async def test_a_spawned_agent_process_holds_the_launch_policy(cil_agents, cil_client):
+    """What `cil launch` spawns applies the config's policy itself: its switch interval, and its
+    start-up heap frozen once its agent is up."""
+    await cil_agents.spawn(Probe, "probe")
+    settings = await cil_client.call(SETTINGS, Empty(), agent="probe")
+    assert settings.switch_ms == pytest.approx(LaunchSettings().gil_switch_ms)
+    assert settings.frozen > 10_000
