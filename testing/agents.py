@@ -61,6 +61,12 @@ class SpawnedAgent:
         if self._runner.process is not None and self._runner.process.exitcode is None:
             self._runner.process.kill()
 
+    async def wait(self, timeout: float = 30.0) -> int | None:
+        """Wait until the process has ended (up to ``timeout`` s); its exit code (None: still running)."""
+        if self._runner.process is not None:
+            await asyncio.to_thread(self._runner.process.join, timeout)
+        return self.exit_code
+
     async def stop(self, timeout: float = _STOP_S) -> None:
         """SIGTERM, then SIGKILL after ``timeout`` s."""
         await self._runner.stop(timeout)

@@ -119,8 +119,10 @@ def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Co
         return
     from cil.testing.lag import lag_lines
 
+    def worst(record: LagRecord) -> float:
+        return max(f.p99_ms for f in record.figures.values())
+
     terminalreporter.section("cil: event-loop lag of each test's agents (p99 ms)")
-    worst = lambda r: max(f.p99_ms for f in r.figures.values())  # noqa: E731
     for record in sorted(records, key=worst, reverse=True):
         agents = ", ".join(f"{label} {f.p99_ms:.1f}" if f.samples else f"{label} -"
                            for label, f in sorted(record.figures.items()))

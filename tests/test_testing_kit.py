@@ -33,9 +33,10 @@ def test_the_docs_example_runs_in_strict_mode_from_an_empty_folder(pytester: pyt
     pytester.makepyfile(test_counter=docs_example())
     result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-o", "asyncio_mode=strict", timeout=240)
     result.assert_outcomes(passed=2)
-    result.stdout.fnmatch_lines(["*cil: event-loop lag of each test's agents (p99 ms)*",
-                                 "*test_counter.py::test_a_counter_counts_every_tick?loop?: test/c1 *",
-                                 "*test_counter.py::test_a_counter_counts_every_tick?process?: test/c1 *"])
+    for line in ("*cil: event-loop lag of each test's agents (p99 ms)*",  # worst first: any order
+                 "test_counter.py::test_a_counter_counts_every_tick?loop?: test/c1 *",
+                 "test_counter.py::test_a_counter_counts_every_tick?process?: test/c1 *"):
+        result.stdout.fnmatch_lines([line])
 
 
 UNRELATED_SUITE = """
@@ -82,8 +83,7 @@ async def test_a_spawned_agent_answers_reports_its_lag_and_can_be_killed(cil_age
     assert watch.figures["test/echo"].samples > 5  # 20 ticks a second since it was up
     assert_responsive(watch.figures, p99_ms=10_000)
     echo.kill()
-    await asyncio.to_thread(echo._runner.process.join, 10)
-    assert echo.exit_code == -signal.SIGKILL
+    assert await echo.wait(10) == -signal.SIGKILL
     for _ in range(100):  # the router drops a dead session's token once it notices the link gone
         if "echo" not in await cil_client.bus.live_agents(timeout=0.5):
             break
