@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import functools
+import importlib
 import logging
 import os
 import signal
@@ -75,6 +76,11 @@ class Agent:
     calls: ClassVar[tuple[Service, ...]] = ()
     #: The worker threads the agent offloads to (``offload(..., lane=...)``), started with the agent.
     lanes: ClassVar[tuple[str, ...]] = ("work",)
+    #: Modules ``setup`` imports (the agent's core and the robot, vision or learning libraries it
+    #: needs). Not imported with the class, so that checking a config loads none of them; the
+    #: runtime imports them on a worker thread before the agent is made, so that no loop, a
+    #: loop-mate's included (``launch.processes`` single or namespace), waits for an import.
+    imports: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, context: AgentContext, params: BaseModel, bus: Bus) -> None:
         self.context = context
@@ -176,6 +182,17 @@ def _started_lane(name: str) -> ThreadPoolExecutor:
     return executor
 
 
+def start_up_imports(agent_cls: type[Agent], context: AgentContext) -> None:
+    """Import what the agent needs to start: its class's ``imports``, and Rerun when the run logs.
+
+    Blocking (an import runs the module's code, and loading an extension holds the GIL): a process
+    entry point calls it before its loop starts; ``serve_agent`` calls it on a worker thread for
+    agents started on a loop that already serves others (imported modules cost nothing twice).
+    """
+    for name in agent_cls.imports + (("rerun",) if context.rerun.sink != "off" else ()):
+        importlib.import_module(name)
+
+
 def open_session(settings: ZenohSettings) -> zenoh.Session:
     return zenoh.open(build_zenoh_config(settings))
 
@@ -200,6 +217,7 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
     try:
         # off the loop, which other agents of the process may be serving on
         await asyncio.to_thread(bus.declare_publishers)
+        await asyncio.to_thread(start_up_imports, agent_cls, context)
         agent = agent_cls(context, params, bus)
 
         async def answer_info(_: Empty) -> AgentInfo:

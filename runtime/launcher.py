@@ -34,7 +34,8 @@ import zenoh
 
 from cil.runtime import logs, rerun_sink
 from cil.runtime.orphan import stop_when_orphaned
-from cil.runtime.agent import AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent
+from cil.runtime.agent import (AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent,
+                               start_up_imports)
 from cil.runtime.bag.recorder import Recorder
 from cil.runtime.catalog import Catalog
 from cil.runtime.bus import Bus
@@ -119,8 +120,10 @@ def agent_process_main(spec_json: str, context_json: str, log_level: int, launch
     _prepare_agent_process(log_level, launcher_pid)
     spec = AgentSpec.model_validate_json(spec_json)
     context = AgentContext.model_validate_json(context_json)
+    agent_cls = import_class(spec.cls)
+    start_up_imports(agent_cls, context)  # before the loop: no loop waits for them
     with policy.applied() as ready:
-        run_agent_process(import_class(spec.cls), context, validate_agent_params(spec, "<launcher>", 0), ready)
+        run_agent_process(agent_cls, context, validate_agent_params(spec, "<launcher>", 0), ready)
 
 
 @dataclass
@@ -168,6 +171,8 @@ def group_process_main(specs_json: list[str], contexts_json: list[str], log_leve
     specs = [AgentSpec.model_validate_json(s) for s in specs_json]
     members = [(spec, import_class(spec.cls), AgentContext.model_validate_json(c),
                 validate_agent_params(spec, "<launcher>", 0)) for spec, c in zip(specs, contexts_json)]
+    for _, agent_cls, context, _ in members:  # before the loop: no agent of the group waits for another's
+        start_up_imports(agent_cls, context)
     with policy.applied() as ready:
         run_until_stopped(lambda: serve_group(members, ready))
 

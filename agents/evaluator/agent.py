@@ -46,7 +46,7 @@ class EvaluatorAgent(Agent):
         return table_problems(params.concept_table)
 
     async def setup(self) -> None:
-        pyplot()  # matplotlib, for the figures at the end: loaded at start-up, not with the class
+        await self.offload(pyplot)  # matplotlib, for the figures at the end: loaded at start-up, off the loop
         self.table = load_concept_table(self.params.concept_table)
         self.out = self.params.out if self.params.out.is_absolute() else Path(self.context.run_dir) / self.params.out
         self.labels: dict[str, EvalLabel] = {}

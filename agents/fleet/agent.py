@@ -85,7 +85,7 @@ class FleetAgent(Agent):
         return problems
 
     async def setup(self) -> None:
-        pyplot()  # matplotlib, for the figure at the end: loaded at start-up, not with the class
+        await self.offload(pyplot)  # matplotlib, for the figure at the end: loaded at start-up, off the loop
         self.table = load_concept_table(self.params.concept_table)
         self.out = self.params.out if self.params.out.is_absolute() else Path(self.context.run_dir) / self.params.out
         loop = asyncio.get_running_loop()

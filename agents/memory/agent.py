@@ -117,6 +117,7 @@ class MemoryAgent(Agent):
     serves = (Keys.RECOGNIZE, Keys.GENERATE, Keys.SNAPSHOT, Keys.MEMORY_EXPORT, Keys.MEMORY_IMPORT, Keys.MEMORY_LEARN)
     calls = (Keys.MEMORY_EXPORT,)  # another robot's, to import from it
     lanes = ("learn", "recognize")  # recognition answers while a consolidation runs
+    imports = ("cil.agents.memory.memory", "cil.agents.memory.snapshots")  # hmmlearn, scipy: with setup
     params: MemoryAgentParams
 
     async def setup(self) -> None:

@@ -62,11 +62,10 @@ class PerceptionAgent(Agent):
     Params = PerceptionParams
     publishes = (Keys.DEMONSTRATIONS,)
     subscribes = (Keys.JOINT_STATES, Keys.DEMO_MARKS, Keys.MOTION, Keys.SCENE_VIEW, Keys.TACTILE)
+    imports = ("cil.agents.perception.expression",)  # OpenCV: with setup, not with the class
     params: PerceptionParams
 
     async def setup(self) -> None:
-        # the face reader (OpenCV) and Rerun are imported here, not with the class: a config check
-        # imports the class
         from cil.agents.perception.expression import ExpressionParams, ExpressionRecogniser
 
         p = self.params

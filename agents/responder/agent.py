@@ -67,6 +67,7 @@ class ResponderAgent(Agent):
     Params = ResponderParams
     publishes = (Keys.TOUCH, Keys.SCENE_VIEW, Keys.REACTIONS)
     subscribes = (Keys.JOINT_STATES, Keys.MOTION)
+    imports = ("cil.sim.faces",)  # OpenCV: with setup, not with the class
     params: ResponderParams
 
     @classmethod
@@ -74,7 +75,7 @@ class ResponderAgent(Agent):
         return table_problems(params.concept_table)
 
     async def setup(self) -> None:
-        from cil.sim.faces import render_view  # OpenCV: imported here, not with the class
+        from cil.sim.faces import render_view
 
         p = self.params
         table = load_concept_table(p.concept_table)
