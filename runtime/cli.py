@@ -69,6 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "(as [record] enabled = true; see docs/recording.md)")
     p.add_argument("--listen", action="append", metavar="ENDPOINT", help="the bus's endpoint instead of the "
                    "config's zenoh.listen, e.g. tcp/127.0.0.1:7447 (repeatable; port 0: a free one)")
+    p.add_argument("--stay", action="store_true", help="once the run has ended, keep the agents that are still up "
+                   "serving until Ctrl-C (as launch.stay = true), e.g. a fleet's memories for cil transfer")
     _add_path_arg(p, "the agent classes the config names")
 
     p = sub.add_parser("attach", help="start one more agent that joins a running system",
@@ -155,6 +157,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
         overrides["record.enabled"] = True
     if args.listen:
         overrides["zenoh.listen"] = args.listen
+    if args.stay:
+        overrides["launch.stay"] = True
     cfg = load_config(config_path, overrides)  # every agent's own checks too: a ConfigError (exit 2) names each problem
     if args.check:
         print("ok")

@@ -184,6 +184,9 @@ class LaunchSettings(BaseModel):
     restart: RestartPolicy = Field(default_factory=RestartPolicy)
     shutdown_timeout_s: float = Field(default=4.0, gt=0, le=30)
     max_run_s: float | None = Field(default=None, gt=0, description="fail the run if it takes longer")
+    stay: bool = Field(default=False, description="once the run has ended (and said so on run/state), keep the "
+                       "agents that are still up serving until SIGINT/SIGTERM, e.g. memories to transfer from "
+                       "(`cil launch --stay`)")
     gil_switch_ms: float = Field(
         default=1.0, gt=0, le=100, description="how soon a thread of an agent process waiting for the GIL gets it "
         "(sys.setswitchinterval; Python's own is 5 ms): short keeps each loop answering while worker threads compute "

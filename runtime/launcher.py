@@ -10,7 +10,8 @@ How a run ends: an agent whose ``run()`` returns has *finished*. Agents marked
 ``ends_run = true`` in the config end the run once all of them have finished; without any, the
 run lasts until SIGINT/SIGTERM. The launcher says so on ``<ns>/run/state`` (``running`` at the
 start, ``finished`` and why at the end, before it stops its agents), so agents attached to the
-run stop with it (``runtime.run_state``). Exit status: 0 when the run completed or was stopped by a
+run stop with it (``runtime.run_state``); with ``launch.stay`` (``cil launch --stay``) the agents still up
+then serve on, unsupervised, until a signal (a fleet's memories to transfer from). Exit status: 0 when the run completed or was stopped by a
 signal, 1 when an agent failed beyond its restarts or the run exceeded ``launch.max_run_s``.
 """
 
@@ -315,6 +316,7 @@ class Launcher:
         buses = [bus] + [Bus(session, ns, "launcher") for ns in sorted(  # presence in each robot's namespace
             {cfg.namespace_of(a) for a in cfg.agents} - {cfg.namespace})]
         ended = "the launcher failed"
+        announced = False
         try:
             for watcher in buses:
                 watcher.watch_agents(functools.partial(self._on_presence, watcher.namespace))
@@ -361,9 +363,14 @@ class Launcher:
                 runner.start()
             result = await self._supervise()
             ended = result.reason
+            if cfg.launch.stay and not self._stopping.is_set():
+                self._announce(buses, "finished", ended)
+                announced = True
+                await self._stay(result)
             return result
         finally:
-            self._announce(buses, "finished", ended)  # before the agents stop: attached ones stop with them
+            if not announced:  # before the agents stop: attached ones stop with them
+                self._announce(buses, "finished", ended)
             await self._stop_all()
             if recorder is not None:
                 self.out((await asyncio.to_thread(recorder.stop)).line())
@@ -374,6 +381,12 @@ class Launcher:
             if cfg.rerun.sink == "save":
                 await self._save_recording(self.run_dir / cfg.rerun.path)
             rerun_sink.stop_server(server)
+
+    async def _stay(self, result: LaunchResult) -> None:
+        """``launch.stay``: the run has ended; the agents still up serve on, unsupervised, until a signal."""
+        up = [name for name, slot in self.slots.items() if slot.runner.exit_code() is None]
+        self.out(f"run {result.reason}; its agents stay up until Ctrl-C (--stay): {', '.join(up) or 'none'}")
+        await self._stopping.wait()
 
     def _announce(self, buses: list[Bus], phase: str, reason: str = "") -> None:
         """The run's state on ``<ns>/run/state`` of every namespace it runs (durable: who joins later

@@ -179,6 +179,29 @@ ends_run = true
     assert time.monotonic() - started < 15  # refused at once, not after launch.max_run_s
 
 
+async def test_with_stay_the_agents_still_up_serve_after_the_run_ended_until_a_signal(tmp_path, endpoint):
+    agents = ECHO_AGENT.format(name="a", offset=1) + """
+[[agents]]
+name = "timer"
+class = "tests.support.agents:FinishingAgent"
+ends_run = true
+"""
+    proc = CilProcess("launch", str(write_config(tmp_path, endpoint, agents)), "--out", str(tmp_path / "run"), "--stay")
+    client = Client(endpoint)
+    try:
+        proc.wait_for("run completed; its agents stay up until Ctrl-C \\(--stay\\): a$", 60)
+        assert (await _echo_until_answer(client, "a", 1)).n == 2  # served after the run ended
+        stopped = await asyncio.to_thread(run_cil, "echo", "test/run/state", "--connect", endpoint, "--namespace",
+                                          "test", "--count", "1", "--timeout", "20")
+        assert '"phase": "finished"' in stopped.stdout and '"reason": "completed"' in stopped.stdout, stopped
+        proc.signal(signal.SIGINT)
+        assert await asyncio.to_thread(proc.wait, 20) == 0, proc.output
+        assert proc.lines[-1] == "run completed; exit 0", proc.output
+    finally:
+        await client.close()
+        proc.kill()
+
+
 async def test_attach_shows_in_status_and_exchanges_messages(tmp_path, endpoint):
     cfg = write_config(tmp_path, endpoint, ECHO_AGENT.format(name="base", offset=1))
     system = CilProcess("launch", str(cfg), "--out", str(tmp_path / "run"))
