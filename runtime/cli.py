@@ -19,7 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from cil.runtime import logs
-from cil.runtime.config import AgentSpec, ConfigError, ZenohSettings, import_from, load_config, parse_config
+from cil.runtime.config import (AgentSpec, ConfigError, ZenohSettings, add_path_arg, import_from, load_config,
+                                parse_config)
 from cil.runtime.connect import NoLink, add_connection_args, open_tool_session, zenoh_settings
 from cil.runtime.console import EXIT_PIPE_CLOSED, say, stdout_gone
 from cil.runtime.plugins import register_commands
@@ -40,11 +41,6 @@ examples:
   cil bag info A/bus.mcap                      what a recording holds, per key
   cil COMMAND --help                           a command's own options and examples
 """
-
-
-def _add_path_arg(p: argparse.ArgumentParser, what: str) -> None:
-    p.add_argument("--path", action="append", type=Path, default=[], metavar="DIR",
-                   help=f"a folder to import {what} from (repeatable; default: the current directory)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -71,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "config's zenoh.listen, e.g. tcp/127.0.0.1:7447 (repeatable; port 0: a free one)")
     p.add_argument("--stay", action="store_true", help="once the run has ended, keep the agents that are still up "
                    "serving until Ctrl-C (as launch.stay = true), e.g. a fleet's memories for cil transfer")
-    _add_path_arg(p, "the agent classes the config names")
+    add_path_arg(p, "the agent classes the config names")
 
     p = sub.add_parser("attach", help="start one more agent that joins a running system",
                        description="Start one agent in this process and connect it to a running system.")
@@ -84,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--run-dir", type=Path, default=Path.cwd(), help="folder for the agent's files")
     p.add_argument("--stay", action="store_true", help="keep running when the run it joined finishes "
                    "(default: stop with it, when its launcher says so on <ns>/run/state)")
-    _add_path_arg(p, "the class")
+    add_path_arg(p, "the class")
     add_connection_args(p)
 
     p = sub.add_parser("status", help="list the live agents of a running system")

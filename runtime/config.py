@@ -266,6 +266,12 @@ def import_from(folders: list[Path]) -> None:
             _user_folders.insert(0, folder)
 
 
+def add_path_arg(parser: Any, what: str) -> None:
+    """A command's ``--path DIR`` (repeatable), for ``import_from(args.path or [Path.cwd()])``."""
+    parser.add_argument("--path", action="append", type=Path, default=[], metavar="DIR",
+                        help=f"a folder to import {what} from (repeatable; default: the current directory)")
+
+
 def import_class(path: str) -> type:
     """Import ``package.module:Class``; errors say which part was not found, where, and the fix."""
     module_name, _, attr = path.partition(":")

@@ -16,8 +16,10 @@ import os
 import queue
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
+from cil.runtime.config import add_path_arg
 from cil.runtime.connect import add_connection_args
 
 #: how long a tool waits for the agents' infos (the live catalog)
@@ -34,6 +36,7 @@ def register_keys(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="the catalog as JSON, JSON Schemas whole")
     p.add_argument("--timeout", type=float, default=CATALOG_TIMEOUT_S, help="with --connect: seconds to wait for "
                    "the agents' infos (default: %(default)s)")
+    add_path_arg(p, "the agent classes the configs name")
     add_connection_args(p, need_connect=False)
     p.set_defaults(run=run_keys)
 
@@ -85,7 +88,7 @@ def register_call(sub: Any) -> None:
 
 def run_keys(args: argparse.Namespace) -> int:
     from cil.runtime.catalog import Catalog, CatalogError
-    from cil.runtime.config import ConfigError, read_structure, system_classes
+    from cil.runtime.config import ConfigError, import_from, read_structure, system_classes
     from cil.runtime.config_files import resolve_config
     from cil.runtime.wire_doc import render, render_json
 
@@ -103,6 +106,7 @@ def run_keys(args: argparse.Namespace) -> int:
             return 1
         namespace = args.namespace
     else:
+        import_from(args.path or [Path.cwd()])  # a user's classes, as cil launch finds them
         classes = [c for name in (args.configs or ["default"]) for c in system_classes(read_structure(
             resolve_config(name)))]
         try:

@@ -29,8 +29,12 @@ def child_env() -> dict[str, str]:
 class ChildProcess:
     """A command run from the checkout, with its merged output collected line by line."""
 
-    def __init__(self, argv: list[str], cwd: Path = REPO, env: dict[str, str] | None = None) -> None:
-        self.proc = subprocess.Popen(argv, cwd=cwd, env={**child_env(), **(env or {})},
+    def __init__(self, argv: list[str], cwd: Path = REPO, env: dict[str, str] | None = None,
+                 new_session: bool = False) -> None:
+        #: in a session of its own (``new_session``), a signal goes to every process it started
+        #: (a shell and the command it runs), as a terminal's Ctrl-C does
+        self.new_session = new_session
+        self.proc = subprocess.Popen(argv, cwd=cwd, env={**child_env(), **(env or {})}, start_new_session=new_session,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -58,7 +62,10 @@ class ChildProcess:
             time.sleep(0.05)
 
     def signal(self, sig: int = signal.SIGTERM) -> None:
-        self.proc.send_signal(sig)
+        if self.new_session:
+            os.killpg(self.proc.pid, sig)
+        else:
+            self.proc.send_signal(sig)
 
     def wait(self, timeout: float = 30.0) -> int:
         code = self.proc.wait(timeout)
@@ -67,7 +74,7 @@ class ChildProcess:
 
     def kill(self) -> None:
         if self.proc.poll() is None:
-            self.proc.kill()
+            self.signal(signal.SIGKILL)
             self.proc.wait(5)
 
 
