@@ -4,6 +4,8 @@ effect Table I expects, and no action label reaches the learning side."""
 from __future__ import annotations
 
 import asyncio
+import itertools
+import math
 
 import pytest
 
@@ -13,7 +15,8 @@ from cil.agents.responder.agent import ResponderAgent
 from cil.agents.teacher.agent import TeacherAgent
 from cil.behaviours.concepts import default_concept_table
 from cil.runtime.agent import Agent
-from cil.messages import DemonstrationEvent, EvalLabel, Keys, Reaction
+from cil.messages import DemoMark, DemonstrationEvent, EvalLabel, JointState, Keys, Reaction
+from cil.runtime.schemas import RuntimeKeys
 from tests.conftest import eventually
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -62,3 +65,37 @@ async def test_demonstration_events_carry_the_expected_effect(agents):
     actions = set(table.actions)
     assert not any(a in e.model_dump_json() for e in learner.events for a in actions)
     assert len(learner.reactions) == 9
+
+
+async def test_a_demonstration_performed_again_or_ended_twice_is_published_once(cil_agents, cil_client):
+    """The teacher performs a lesson again before perception published it (a retry), and its end
+    mark comes twice (a recording replayed into a live system): one event, of the last attempt."""
+    await cil_agents.start(PerceptionAgent, "perception", PerceptionAgent.Params(per_expression=80, window_s=0.5))
+    events = cil_client.subscribe(Keys.DEMONSTRATIONS)
+    errors = cil_client.subscribe(RuntimeKeys.ERRORS)
+    for topic in (Keys.DEMO_MARKS, Keys.JOINT_STATES):
+        await cil_client.subscribed(topic)
+    seq = itertools.count()
+
+    def frames(start: float, end: float) -> None:
+        for k in range(round(start * 50), round(end * 50)):
+            t = k / 50
+            cil_client.publish(Keys.JOINT_STATES, JointState(stamp=t, seq=next(seq), names=("a", "b"),
+                                                             positions=(math.sin(t), math.cos(t))))
+
+    def mark(phase: str, stamp: float) -> None:
+        cil_client.publish(Keys.DEMO_MARKS, DemoMark(demo_id="d1", phase=phase, stamp=stamp))
+
+    mark("begin", 0.0)
+    frames(0.0, 1.2)
+    mark("end", 1.0)
+    frames(1.2, 1.4)
+    mark("begin", 2.0)  # again, before the first attempt's window has passed
+    frames(1.4, 3.1)
+    mark("end", 3.0)
+    mark("end", 3.0)
+    frames(3.1, 3.3)
+    event = await events.next(timeout=20)
+    assert event.demo_id == "d1" and event.stamp_begin >= 2.0, event
+    await asyncio.sleep(2.0)  # every window has passed
+    assert len(events.messages) == 1 and errors.messages == [], (events.messages[1:], errors.messages)

@@ -56,6 +56,8 @@ class _Pending:
     confidences: dict[str, list[float]] = field(default_factory=dict)
     decided: asyncio.Event = field(default_factory=asyncio.Event)
     segmented: asyncio.Event = field(default_factory=asyncio.Event)
+    #: from its end mark: waits for its effect and last frames, then publishes it
+    publishing: asyncio.Task | None = None
 
 
 class PerceptionAgent(Agent):
@@ -103,16 +105,22 @@ class PerceptionAgent(Agent):
 
     def _bracket(self, demo_id: str, phase: str, stamp: float, source: str, episode: str, learn: bool) -> None:
         if phase == "begin":
-            if demo_id in self.pending:  # performed again (the teacher retried it): start over
-                self.log.info("%s begins again", demo_id)
+            if demo_id in self.pending:  # performed again (the teacher retried it): start over, only
+                self.log.info("%s begins again", demo_id)  # this attempt is published
                 self.segmenter.cancel(demo_id)
+                if (earlier := self.pending[demo_id].publishing) is not None:
+                    earlier.cancel()
             self.segmenter.begin(demo_id, stamp)
             self.matcher.begin(demo_id, stamp)
             self.pending[demo_id] = _Pending(demo_id, source, episode, learn)
             return
         if demo_id not in self.pending:
             raise ValueError(f"end of demonstration {demo_id!r} that never began")
-        asyncio.get_running_loop().create_task(self._publish_when_done(self.pending[demo_id]))
+        demo = self.pending[demo_id]
+        if demo.publishing is not None:  # its end again (a replayed recording, a repeated mark)
+            self.log.info("%s ends again", demo_id)
+            return
+        demo.publishing = asyncio.get_running_loop().create_task(self._publish_when_done(demo))
         if (segment := self.segmenter.end(demo_id, stamp)) is not None:
             self._segmented(segment)
         self._attribute(self.matcher.end(demo_id, stamp))
