@@ -62,6 +62,8 @@ def page_events(path: Path) -> list[DocCommand | DocFile]:
     pending, start, body, save_as, previous = "", 0, [], None, ""
     for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
         fence = FENCE.match(line)
+        if line.startswith("```") and not fence:
+            raise ValueError(f"{name}:{number}: text after a code fence (the block would run on, unseen)")
         if fence and language is None:
             language, start, body = fence.group(1), number + 1, []
             match = SAVE_AS.search(previous)
@@ -88,6 +90,8 @@ def page_events(path: Path) -> list[DocCommand | DocFile]:
         pending = ""
         if split_steps(command):  # not a comment alone
             events.append(DocCommand(f"{name}:{start}", command, split_steps(command)))
+    if language is not None:
+        raise ValueError(f"{name}: the block of line {start - 1} is never closed")
     return events
 
 
