@@ -86,6 +86,11 @@ def cil_words(line: str) -> list[str]:
     return words[words.index("cil") + 1:] if "cil" in words else []
 
 
+def addresses(endpoints) -> set[str]:
+    """Where endpoints listen, whatever their protocol (a TLS and a plain port are one port)."""
+    return {endpoint.partition("/")[2] for endpoint in endpoints}
+
+
 def option(words: list[str] | tuple[str, ...], flag: str) -> list[str]:
     return [words[i + 1] for i, w in enumerate(words[:-1]) if w == flag]
 
@@ -246,6 +251,8 @@ class PageRun:
 
     def run(self, command: DocCommand, argv: list[str], words: list[str], shared: bool) -> None:
         kind = self.kind(words, shared)
+        if words[:1] == ["launch"] and len(words) > 1 and not words[1].startswith("-"):
+            self.end_runs(set(self.listens(words)))  # the page has its reader stop a system on that port first
         started = time.monotonic()
         proc = ChildProcess(argv, cwd=self.cwd, env=self.env(), new_session=kind is not None)
         if kind is not None:
@@ -286,11 +293,13 @@ class PageRun:
                 if bg in self.background:
                     self.end(bg, signal.SIGINT)
 
-    def end_runs(self) -> None:
-        """Stop the systems running without --stay (they were launched without teachers), and wait
-        for what joined them to end with them."""
-        launched = {ep for b in self.background if b.kind == "launch" for ep in b.listens}
-        for bg in [b for b in self.background if b.kind == "launch" and not b.stay]:
+    def end_runs(self, on: set[str] | list[str] | None = None) -> None:
+        """Stop the systems running without --stay (they were launched without teachers), those
+        listening ``on`` these endpoints only if given, and wait for what joined them to end with them."""
+        ending = [b for b in self.background if b.kind == "launch" and not b.stay
+                  and (on is None or addresses(on) & addresses(b.listens))]
+        launched = {ep for b in ending for ep in b.listens}
+        for bg in ending:
             self.end(bg, signal.SIGTERM)
         for bg in [b for b in self.background if b.ends_with_run and set(option(b.words, "--connect")) & launched]:
             self.end(bg)
