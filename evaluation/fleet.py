@@ -3,6 +3,8 @@
 Pure but for the files it writes: given each robot's episode result (``evaluation.folds``), what
 it was taught and imported, write ``fleet.json`` and ``fleet_protosymbols.png`` (the proto-symbol
 space of every robot after the exchange, one panel each, one colour per concept throughout).
+fleet.json names every concept by its name in the concept table (``anger``), never by the effect
+a robot perceives of it (``angry``).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from cil.evaluation.report import protosymbol_panel, pyplot
 
 
 def robot_summary(namespace: str, taught: int, taught_concepts: list[str], imported_from: dict[str, list[str]],
-                  fold: dict) -> dict:
+                  fold: dict, concept_of_effect: dict[str, str]) -> dict:
     """One robot's entry of fleet.json from its episode result."""
     regeneration = fold["regeneration"]
     return {
@@ -30,7 +32,7 @@ def robot_summary(namespace: str, taught: int, taught_concepts: list[str], impor
         "regeneration_success_rate": (sum(r["success"] for r in regeneration.values()) / len(regeneration)
                                       if regeneration else 0.0),
         "regeneration": regeneration,
-        "prototype_effects": fold["prototype_effects"],
+        "prototype_concepts": [concept_of_effect[e] for e in fold["prototype_effects"]],
         "prototype_distances": fold["prototype_distances"],
     }
 
@@ -42,7 +44,8 @@ def write_fleet(robots: list[dict], out_dir: Path, concept_of_effect: dict[str, 
     fig = plt.figure(figsize=(5 * len(robots), 4.5))
     for k, robot in enumerate(robots, 1):
         ax = fig.add_subplot(1, len(robots), k, projection="3d")
-        mds = protosymbol_panel(ax, robot["prototype_effects"], robot["prototype_distances"], concept_of_effect)
+        mds = protosymbol_panel(ax, robot["prototype_concepts"], robot["prototype_distances"],
+                                {c: e for e, c in concept_of_effect.items()})
         robot["mds_fit"] = mds["fit"]
         ax.set_title(f"{robot['namespace']}: {robot['ltm_size']} prototypes, accuracy {robot['accuracy']:.0%}",
                      fontsize=10)

@@ -30,9 +30,10 @@ def fold_result(index: int, labels: dict[str, EvalLabel], scores: list[Recogniti
         (train if label.split == "train" else test).append(correct)
     curve = [1 if correct else -1 for correct in train]
     per_effect = report.prototypes_per_effect
-    regeneration = {table.entry_for_effect(r.effect).name: {"produced": r.produced, "success": r.success,
-                                                            "command_id": r.command_id}
-                    for r in report.regeneration}
+    concept_of = {entry.effect: entry.name for entry in table.concept}
+    regeneration = {concept_of[r.effect]: {  # by concept, and the concept whose effect it produced
+        "produced": concept_of.get(r.produced, r.produced), "success": r.success, "command_id": r.command_id}
+        for r in report.regeneration}
     return {
         "fold": index,
         "episode": report.episode,

@@ -86,7 +86,8 @@ def write_figures(results: dict, out_dir: Path, concept_of_effect: dict[str, str
     last = results["folds"][-1]
     fig = plt.figure(figsize=(6, 5))
     ax = fig.add_subplot(projection="3d")
-    mds = protosymbol_panel(ax, last["prototype_effects"], last["prototype_distances"], concept_of_effect)
+    mds = protosymbol_panel(ax, [concept_of_effect[e] for e in last["prototype_effects"]], last["prototype_distances"],
+                            {c: e for e, c in concept_of_effect.items()})
     ax.set_title(f"Fig. 5: proto-symbol space, fold {last['fold'] + 1} (MDS fit {_fmt(mds['fit'])})")
     fig.tight_layout()
     fig.savefig(out_dir / "fig5_protosymbols.png", dpi=120)
@@ -94,18 +95,17 @@ def write_figures(results: dict, out_dir: Path, concept_of_effect: dict[str, str
     return mds
 
 
-def protosymbol_panel(ax, effects: list[str], distances: list[list[float]], concept_of_effect: dict[str, str]) -> dict:
-    """Classical MDS of one memory's prototype distances on a 3-D axis, one colour per concept
-    (its place in the concept table, so every panel and run agrees); returns the fit."""
+def protosymbol_panel(ax, concepts: list[str], distances: list[list[float]], effect_of: dict[str, str]) -> dict:
+    """Classical MDS of one memory's prototype distances (each prototype's concept in ``concepts``) on
+    a 3-D axis, one colour per concept (its place in the concept table, ``effect_of``'s order, so
+    every panel and run agrees); returns the fit."""
     mds = {"fit": None, "dimensions": 0, "negative_eigenvalues": 0}
-    if len(effects) < 2:
+    if len(concepts) < 2:
         return mds
     embedding = classical_mds(np.array(distances), n_components=3)
-    coords = np.zeros((len(effects), 3))
+    coords = np.zeros((len(concepts), 3))
     coords[:, : embedding.coords.shape[1]] = embedding.coords
-    table = list(concept_of_effect.values())
-    effect_of = {c: e for e, c in concept_of_effect.items()}
-    concepts = [concept_of_effect[e] for e in effects]
+    table = list(effect_of)
     for concept in sorted(set(concepts), key=table.index):
         mask = np.array([c == concept for c in concepts])
         ax.scatter(*coords[mask].T, color=concept_colour(table, concept), label=concept_label(concept, effect_of[concept]),

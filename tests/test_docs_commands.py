@@ -268,7 +268,8 @@ class PageRun:
             code = None
         finally:
             proc.kill()
-        self.log.append(f"{command.source}: exit {code} in {time.monotonic() - started:.0f} s")
+        self.log.append(f"{command.source}: exit {code} in {time.monotonic() - started:.0f} s"
+                        + (f": {proc.lines[-1][:150]}" if proc.lines else ""))
         assert code == 0, f"{command}\n$ {shlex.join(argv)}\n{proc.output}"
         assert not foreign_lines(proc.lines), proc.output
         check_output(words, proc.lines, proc.output)

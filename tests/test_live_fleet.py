@@ -67,6 +67,12 @@ async def test_small_fleet_exchanges_concepts_and_every_robot_knows_all(tmp_path
         assert robot["accuracy"] == 1.0, (ns, seen)
         assert robot["ltm_size"] >= 1, (ns, seen)  # prototypes travelled, not only exemplars
         assert len(robot["regeneration"]) == 5 and robot["regeneration_success_rate"] == 1.0, (ns, seen)
+    concepts = {"anger", "unhappiness", "happiness", "love", "disgust"}  # named as the concept table names them
+    assert all(set(step["added"] + step["merged"]) <= concepts for step in fleet["exchange"]), fleet["exchange"]
+    assert fleet["exchange"][0]["added"] and set(fleet["exchange"][0]["added"]) <= {"happiness", "love", "disgust"}
+    for robot in robots.values():
+        assert set(robot["prototype_concepts"]) <= concepts and robot["prototype_concepts"], robot["prototype_concepts"]
+        assert all(r["produced"] == concept for concept, r in robot["regeneration"].items()), robot["regeneration"]
     assert (run_dir / "fleet_protosymbols.png").stat().st_size > 0
     assert (run_dir / "nao1" / "memory" / "CURRENT").exists()  # each robot's files in its own folder
     assert "fleet: nao3 <- nao2: added [], merged [], " in proc.output  # nao2 had nothing nao3 lacked

@@ -149,28 +149,28 @@ class FleetAgent(Agent):
             reply = await self.bus.request(Keys.MEMORY_IMPORT, ImportRequest(
                 source=step.source, effects=effects, sequences=p.sequences), namespace=step.target,
                 timeout=p.transfer_timeout_s)
-            names = [self.table.entry_for_effect(e).name for e in reply.added + reply.merged]
-            imported[step.target][step.source] = names
-            steps.append({"from": step.source, "to": step.target, "added": list(reply.added),
-                          "merged": list(reply.merged), "duplicates": reply.duplicates,
-                          "ms": 1000 * (time.monotonic() - began)})
-            self._say(f"fleet: {step.target} <- {step.source}: added {list(reply.added)}, merged "
-                      f"{list(reply.merged)}, {reply.duplicates} already known; now LTM {reply.ltm_size}")
+            added, merged = ([self.table.entry_for_effect(e).name for e in effects]
+                             for effects in (reply.added, reply.merged))
+            imported[step.target][step.source] = added + merged
+            steps.append({"from": step.source, "to": step.target, "added": added, "merged": merged,
+                          "duplicates": reply.duplicates, "ms": 1000 * (time.monotonic() - began)})
+            self._say(f"fleet: {step.target} <- {step.source}: added {added}, merged {merged}, {reply.duplicates} "
+                      f"already known; now LTM {reply.ltm_size}")
         self.exchanged = True
         for ns, msg in progress.items():
             await self._resume(ns, msg.episode)
         self._say("fleet: exchange done; every robot is tested on the held-out fold")
         reports = await self._all(self.reports, p.report_timeout_s, "episode report")
+        concept_of_effect = {e.effect: e.name for e in self.table.concept}
         robots = []
         for ns in p.robots:
             fold = fold_result(0, self.labels[ns], list(self.scores[ns].values()), reports[ns], self.table)
             train = [label for label in self.labels[ns].values() if label.split == "train"]
             concepts = sorted({self.table.concept_of(label.action) for label in train})
-            robots.append(robot_summary(ns, len(train), concepts, imported[ns], fold))
+            robots.append(robot_summary(ns, len(train), concepts, imported[ns], fold, concept_of_effect))
             regen = fold["regeneration"]
             self._say(f"fleet: {ns}: accuracy {fold['accuracy']:.1%} on {fold['n_test']} held out, LTM "
                       f"{fold['ltm_size']}, regeneration {sum(r['success'] for r in regen.values())}/{len(regen)}")
-        concept_of_effect = {e.effect: e.name for e in self.table.concept}
         await self.offload(write_fleet, robots, self.out, concept_of_effect,
                            {"exchange": steps, "seconds": time.monotonic() - started})
         self._say(f"fleet: results in {self.out / 'fleet.json'}")
