@@ -91,6 +91,21 @@ def addresses(endpoints) -> set[str]:
     return {endpoint.partition("/")[2] for endpoint in endpoints}
 
 
+def config_at(words: list[str]) -> int | None:
+    """Where the config is in the words of `cil launch ...`, None for another command or none."""
+    if words[:1] != ["launch"]:
+        return None
+    k = 1
+    while k < len(words):
+        if words[k] in ("--out", "--rerun", "--processes", "--listen", "--path"):
+            k += 2
+        elif words[k].startswith("-"):
+            k += 1
+        else:
+            return k
+    return None
+
+
 def option(words: list[str] | tuple[str, ...], flag: str) -> list[str]:
     return [words[i + 1] for i, w in enumerate(words[:-1]) if w == flag]
 
@@ -202,6 +217,10 @@ class PageRun:
                         break
             elif arg.startswith("per_action="):
                 out.append("per_action=1")
+            elif arg == "--out" and program != "cil":  # a checkout's file (sim/nao.urdf), made here
+                path = next(it)
+                (self.cwd / path).parent.mkdir(parents=True, exist_ok=True)
+                out += [arg, path]
             else:
                 out.append(arg)
         if program in ("python", "python3"):
@@ -212,10 +231,10 @@ class PageRun:
             return [sys.executable, "-m", "pytest", *out]
         if program == "rerun":
             return [str(Path(sys.executable).parent / "rerun"), *out]
-        if out[0] == "launch" and len(out) > 1 and not out[1].startswith("-"):
+        if (at := config_at(out)) is not None:
             teachers = "keep" if "--stay" in out or not self.joins(self.listens(out)) else "drop"
-            config = out[1] if out[1] in shipped_configs() else self.cwd / out[1]
-            out[1] = str(small_config(config, self.cwd, self.listens(out), teachers=teachers))
+            config = out[at] if out[at] in shipped_configs() else self.cwd / out[at]
+            out[at] = str(small_config(config, self.cwd, self.listens(out), teachers=teachers))
             out = [w for i, w in enumerate(out) if not (w == "--listen" or (i and out[i - 1] == "--listen"))]
         if out[0] == "experiment" and "--per-action" not in out:
             out += ["--per-action", SMALL["--per-action"]]
@@ -227,9 +246,10 @@ class PageRun:
         """Where `cil launch WORDS` puts its bus: --listen, else its config's [zenoh] listen."""
         if option(words, "--listen"):
             return option(words, "--listen")
-        if words[1] in shipped_configs():
+        config = words[config_at(words)]
+        if config in shipped_configs():
             return ["tcp/127.0.0.1:0"]
-        data = tomllib.loads((self.cwd / words[1]).read_text(encoding="utf-8"))
+        data = tomllib.loads((self.cwd / config).read_text(encoding="utf-8"))
         return data.get("zenoh", {}).get("listen", ["tcp/127.0.0.1:0"])
 
     def joins(self, endpoints: list[str]) -> bool:
@@ -241,7 +261,7 @@ class PageRun:
         (``shared``: it joins the shared system, which outlives the page)."""
         if not words:
             return None
-        if words[0] == "launch" and ("--stay" in words or (len(words) > 1 and self.joins(self.listens(words)))):
+        if config_at(words) is not None and ("--stay" in words or self.joins(self.listens(words))):
             return "launch"
         if words[0] == "router" or words[0] == "record":
             return words[0]
@@ -251,7 +271,7 @@ class PageRun:
 
     def run(self, command: DocCommand, argv: list[str], words: list[str], shared: bool) -> None:
         kind = self.kind(words, shared)
-        if words[:1] == ["launch"] and len(words) > 1 and not words[1].startswith("-"):
+        if config_at(words) is not None and "--check" not in words:
             self.end_runs(set(self.listens(words)))  # the page has its reader stop a system on that port first
         started = time.monotonic()
         proc = ChildProcess(argv, cwd=self.cwd, env=self.env(), new_session=kind is not None)
@@ -276,7 +296,8 @@ class PageRun:
 
     def wait_ready(self, bg: Background, argv: list[str]) -> None:
         if bg.kind == "launch":
-            config = tomllib.loads(Path(argv[argv.index("launch") + 1]).read_text(encoding="utf-8"))
+            words = argv[argv.index("launch"):]
+            config = tomllib.loads(Path(words[config_at(words)]).read_text(encoding="utf-8"))
             bg.proc.wait_for(r"^up: \S+ \(pid \d+\)", STARTUP_S, count=len(config["agents"]))
             if bg.stay:
                 bg.proc.wait_for("its agents stay up until Ctrl-C", TIMEOUT_S)
@@ -334,8 +355,9 @@ def check_output(words: list[str], lines: list[str], output: str) -> None:
                        for line in lines), output
     if "--list" in words:
         assert {"default", "paper"} <= {line.split()[0] for line in lines}, output
-    if words[:1] in (["echo"], ["call"]):  # one JSON per line; notes go to stderr, as `cil ...: ` lines
-        assert [json.loads(line) for line in lines if not line.startswith("cil ")], output
+    if words[:1] in (["echo"], ["call"]):  # one JSON per line (echo: maybe none); notes are `cil ...: ` lines
+        replies = [json.loads(line) for line in lines if not line.startswith("cil ")]
+        assert replies or words[0] == "echo", output
     if words[:1] == ["status"]:
         assert {"body", "memory", "perception", "responder"} <= {line.split()[0] for line in lines}, output
 
