@@ -45,8 +45,10 @@ examples:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="cil", description="Conceptual imitation learning on Zenoh: a simulated NAO learns relational "
-        "concepts from demonstrations and their emotional effects.",
+        prog="cil", description="cil: an event-driven robot-agent runtime on Eclipse Zenoh.\n\n"
+        "Launch a system of agents from a config, attach more over the network, look at a live\n"
+        "system and talk to it, record and replay its bus. The commands that installed packages\n"
+        "add (entry points cil.commands) describe themselves.",
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

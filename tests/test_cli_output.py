@@ -51,6 +51,14 @@ def test_status_against_a_secured_system_says_authentication_was_refused(endpoin
         router.close()
 
 
+def test_the_frameworks_help_describes_the_framework():
+    """`cil --help` opens with the runtime; the paper's application describes itself in its own commands."""
+    opening = run_cil("--help").stdout.split("positional arguments:")[0]
+    assert "robot-agent runtime on Eclipse Zenoh" in opening, opening
+    assert not any(word in opening.lower() for word in ("nao", "imitation", "concept", "paper")), opening
+    assert "paper" in run_cil("experiment", "--help").stdout
+
+
 def test_help_examples_are_commands_a_shell_can_run():
     result = run_cil("--help")
     assert result.returncode == 0

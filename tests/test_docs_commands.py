@@ -368,6 +368,16 @@ def test_the_pages_with_commands_are_all_here():
     assert any(e.line.startswith("cil launch default") for e in PAGES["README.md"] if isinstance(e, DocCommand))
 
 
+def test_ci_runs_the_readmes_test_command_then_the_examples_tests_in_its_folder():
+    """What this test leaves to CI (README's test command) is what .ci/run runs, verbatim, and then
+    the example package is installed and its tests run in its own folder."""
+    (readme,) = [e for e in PAGES["README.md"] if isinstance(e, DocCommand) and "pytest" in e.line]
+    ci = (REPO / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert readme.line in ci, (readme.line, ci)
+    after = ci[ci.index(readme.line) + 1:]
+    assert after[-2:] == ["python3 -m pip install --quiet ./examples/tally", "cd examples/tally && python3 -m pytest -q"]
+
+
 def test_extending_shows_the_examples_files_as_they_are():
     """docs/extending.md's files are examples/tally's, every one of them, verbatim."""
     shown = {e.path: e.text for e in PAGES["docs/extending.md"] if isinstance(e, DocFile)}
