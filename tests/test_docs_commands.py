@@ -27,9 +27,10 @@ from pathlib import Path
 import pytest
 
 from cil.runtime.config_files import shipped_configs
+from cil.testing import free_port
 from tests.support.configs import small_config
 from tests.support.doc_commands import REPO, DocCommand, DocFile, doc_pages, split_steps
-from tests.support.processes import STARTUP_S, ChildProcess, CilProcess, child_env
+from tests.support.processes import STARTUP_S, ChildProcess, CilProcess
 from tests.test_live_system import foreign_lines
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -42,15 +43,6 @@ FIXED = re.compile(r"\b(tcp|tls)/(127\.0\.0\.\d+):(\d{4,5})\b")  # a page's fixe
 #: programs run step by step with small parameters; any other line runs in bash as written
 PROGRAMS = {"cil", "python", "python3", "pytest", "rerun", "cd"}
 TIMEOUT_S = 240
-EXAMPLE = REPO / "examples" / "tally"
-
-
-def free_port(host: str) -> int:
-    import socket
-
-    with socket.socket() as sock:
-        sock.bind((host, 0))
-        return sock.getsockname()[1]
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-import socket
 import sys
 
 import pytest
@@ -22,6 +21,7 @@ from cil.runtime.bus import Bus
 from cil.runtime.config import ZenohSettings
 from cil.messages import ExportRequest, Keys, RecognizeRequest
 from cil.runtime.wire import NDArray
+from cil.testing import free_port
 from tests.support.processes import CilProcess, child_env
 
 pytestmark = [pytest.mark.integration]
@@ -39,12 +39,6 @@ def taught():
     for i in plan.train_order:
         memories[dataset.effect[i] not in FIRST].observe(dataset.sequences[i], dataset.effect[i])
     return dataset, plan, memories
-
-
-def free_port(host: str) -> int:
-    with socket.socket() as sock:
-        sock.bind((host, 0))
-        return sock.getsockname()[1]
 
 
 async def start_memory(agents, namespace: str, settings: ZenohSettings, memory: ConceptMemory | None) -> None:
