@@ -21,6 +21,7 @@ import subprocess
 import sys
 import time
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -131,7 +132,7 @@ class Background:
 class PageRun:
     """One page run as a reader runs it: one folder, its own HOME, the page's endpoints on free ports."""
 
-    def __init__(self, name: str, folder: Path, shared: callable) -> None:
+    def __init__(self, name: str, folder: Path, shared: Callable[[], str]) -> None:
         self.name, self.cwd, self.shared = name, folder, shared
         self.home = folder / ".home"
         self.home.mkdir()
@@ -302,8 +303,8 @@ class PageRun:
         names = {(self.cwd / word).resolve() for word in shlex.split(line, comments=True)}
         for bg in list(self.background):
             if bg.kind == "record" and (self.cwd / option(bg.words, "--out")[0]).resolve() in names:
-                if bg.ends_with_run:
-                    self.end_runs()
+                if bg.ends_with_run:  # the reader waits for the run it records to end
+                    self.end_runs(option(bg.words, "--connect"))
                 if bg in self.background:
                     self.end(bg, signal.SIGINT)
 
