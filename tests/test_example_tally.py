@@ -76,6 +76,8 @@ def test_the_tally_example_attached_to_a_launched_default_system(tmp_path, cil_e
         love = cil("call", "cil/tally/get", '{"concept": "love"}', *connect)
         assert love["concepts"] == {"love": now["concepts"]["love"]}
         assert cil("echo", "cil/tally/state", *connect, "--count", "1", "--timeout", "30") == now
+        refused = run_cil("call", "cil/tally/get", '{"concept": 3}', *connect, timeout=60)  # checked against its schema
+        assert refused.returncode == 2 and "tally.messages.TallyRequest" in refused.stderr, refused.stderr
 
         cil("call", "cil/teacher/resume", json.dumps({"episode": progress["episode"]}), *connect)
         assert system.wait(180) == 0, system.output
