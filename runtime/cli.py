@@ -19,7 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from cil.runtime import logs
-from cil.runtime.config import AgentSpec, ConfigError, ZenohSettings, import_from, load_config, parse_config
+from cil.runtime.config import (AgentSpec, ConfigError, ZenohSettings, add_path_arg, import_from, load_config,
+                                parse_config)
 from cil.runtime.connect import NoLink, add_connection_args, open_tool_session, zenoh_settings
 from cil.runtime.console import EXIT_PIPE_CLOSED, say, stdout_gone
 from cil.runtime.plugins import register_commands
@@ -42,15 +43,12 @@ examples:
 """
 
 
-def _add_path_arg(p: argparse.ArgumentParser, what: str) -> None:
-    p.add_argument("--path", action="append", type=Path, default=[], metavar="DIR",
-                   help=f"a folder to import {what} from (repeatable; default: the current directory)")
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="cil", description="Conceptual imitation learning on Zenoh: a simulated NAO learns relational "
-        "concepts from demonstrations and their emotional effects.",
+        prog="cil", description="cil: an event-driven robot-agent runtime on Eclipse Zenoh.\n\n"
+        "Launch a system of agents from a config, attach more over the network, look at a live\n"
+        "system and talk to it, record and replay its bus. The commands that installed packages\n"
+        "add (entry points cil.commands) describe themselves.",
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -69,7 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "(as [record] enabled = true; see docs/recording.md)")
     p.add_argument("--listen", action="append", metavar="ENDPOINT", help="the bus's endpoint instead of the "
                    "config's zenoh.listen, e.g. tcp/127.0.0.1:7447 (repeatable; port 0: a free one)")
-    _add_path_arg(p, "the agent classes the config names")
+    p.add_argument("--stay", action="store_true", help="once the run has ended, keep the agents that are still up "
+                   "serving until Ctrl-C (as launch.stay = true), e.g. a fleet's memories for cil transfer")
+    add_path_arg(p, "the agent classes the config names")
 
     p = sub.add_parser("attach", help="start one more agent that joins a running system",
                        description="Start one agent in this process and connect it to a running system.")
@@ -82,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--run-dir", type=Path, default=Path.cwd(), help="folder for the agent's files")
     p.add_argument("--stay", action="store_true", help="keep running when the run it joined finishes "
                    "(default: stop with it, when its launcher says so on <ns>/run/state)")
-    _add_path_arg(p, "the class")
+    add_path_arg(p, "the class")
     add_connection_args(p)
 
     p = sub.add_parser("status", help="list the live agents of a running system")
@@ -155,6 +155,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
         overrides["record.enabled"] = True
     if args.listen:
         overrides["zenoh.listen"] = args.listen
+    if args.stay:
+        overrides["launch.stay"] = True
     cfg = load_config(config_path, overrides)  # every agent's own checks too: a ConfigError (exit 2) names each problem
     if args.check:
         print("ok")
