@@ -193,6 +193,13 @@ def start_up_imports(agent_cls: type[Agent], context: AgentContext) -> None:
         importlib.import_module(name)
 
 
+def _declared(agent_cls: type[Agent]) -> Interface:
+    """The class's interface with its declarations (and their JSON Schemas) built."""
+    interface = Interface.of(agent_cls)
+    _ = interface.declarations
+    return interface
+
+
 def open_session(settings: ZenohSettings) -> zenoh.Session:
     return zenoh.open(build_zenoh_config(settings))
 
@@ -211,7 +218,10 @@ async def serve_agent(agent_cls: type[Agent], context: AgentContext, params: Bas
         raise ProblemsFound(f"agent {context.name!r}", problems)
     log = logging.getLogger(f"cil.agent.{context.name}")
     session = await asyncio.to_thread(open_session, context.zenoh)
-    bus = Bus(session, context.namespace, context.name, interface=Interface.of(agent_cls))
+    # what its info announces, JSON Schemas included, is built once and off the loop: built by the
+    # first info query, it held a robot's loop (five agents' schemas) 0.1-0.3 s
+    interface = await asyncio.to_thread(_declared, agent_cls)
+    bus = Bus(session, context.namespace, context.name, interface=interface)
     agent: Agent | None = None
     set_up = False
     try:
