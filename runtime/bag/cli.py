@@ -12,6 +12,10 @@ from typing import Any
 from cil.runtime.bag.mcapio import BagError
 from cil.runtime.connect import add_connection_args
 
+#: how long `cil record --until-finished` waits for its own subscriber to write the state that ended
+#: the run (another subscriber saw it first) before it closes the file
+_LAST_STATE_WAIT_S = 5.0
+
 
 def register_record(sub: Any) -> None:
     """`cil record` (entry point ``record`` of group ``cil.commands``)."""
@@ -78,6 +82,7 @@ def run_record(args: argparse.Namespace) -> int:
     from cil.runtime.config import RecordSettings
     from cil.runtime.connect import open_tool_session
     from cil.runtime.run_state import watch_run_end
+    from cil.runtime.schemas import RunState, RuntimeKeys
 
     settings = RecordSettings(enabled=True, keys=args.keys, compression=args.compression)
     session = open_tool_session(args)
@@ -85,14 +90,23 @@ def run_record(args: argparse.Namespace) -> int:
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     recorder = Recorder(session, args.namespace, args.out, settings, {"connect": ",".join(args.connect)})
-    watch = None
+    watch, ended = None, []
+
+    def end(state: RunState) -> None:
+        ended.append(state)
+        stop.set()
+
     try:
         recorder.start()
         if args.until_finished:  # after the recorder: the run's last messages come before its end
-            watch = watch_run_end(session, args.namespace, lambda _: stop.set())
+            watch = watch_run_end(session, args.namespace, end)
         until = "until the run finishes" if args.until_finished else "Ctrl-C to stop"
         print(f"recording {', '.join(recorder.patterns)} to {args.out} ({until})", flush=True)
         stop.wait()
+        state_key = RuntimeKeys.RUN_STATE.key(args.namespace)
+        if ended and recorder.covers(state_key):  # the state that ended the run is recorded too
+            recorder.wait_written(state_key, lambda payload: RunState.model_validate_json(payload) == ended[0],
+                                  _LAST_STATE_WAIT_S)
     finally:
         if watch is not None:
             watch.undeclare()

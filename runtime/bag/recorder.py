@@ -178,6 +178,9 @@ class Recorder:
         self._stats: RecordStats | None = None
         #: messages written so far (the writer thread's count; a progress figure)
         self.written = 0
+        #: the payload last written on each key, for ``wait_written``
+        self._last: dict[str, bytes] = {}
+        self._progress = threading.Condition()
 
     # ---- lifecycle
     def start(self) -> None:
@@ -207,6 +210,17 @@ class Recorder:
         if self._error is not None:  # said, not raised: the caller is shutting a run down
             return RecordStats(self.path, error=repr(self._error))
         return self._stats
+
+    def covers(self, key: str) -> bool:
+        """Whether the recording takes ``key`` (an absolute key)."""
+        return any(zenoh.KeyExpr(pattern).includes(zenoh.KeyExpr(key)) for pattern in self.patterns)
+
+    def wait_written(self, key: str, matches: Callable[[bytes], bool], timeout: float) -> bool:
+        """Wait until the payload last written on ``key`` ``matches`` (False after ``timeout``): a
+        message another subscriber saw first (the run's end, which stops the recording) is in the
+        file before it closes."""
+        with self._progress:
+            return self._progress.wait_for(lambda: key in self._last and matches(self._last[key]), timeout)
 
     def _declare_durable(self, topics: list[Entry]) -> None:
         """A durable subscriber for each of these durable topics the recording asks for (once each)."""
@@ -257,6 +271,7 @@ class Recorder:
         PUT = zenoh.SampleKind.PUT
         try_recv, time_ns = subscriber.try_recv, time.time_ns
         batch = []
+        last: dict[str, bytes] = {}
         taken = 0
         while taken < _BATCH:
             sample = try_recv()
@@ -287,10 +302,15 @@ class Recorder:
             channel = channels.get(key)
             if channel is None:
                 channel = channels[key] = self._register(writer, info, schemas)
-            batch.append((channel, received, sample.payload.to_bytes(), published))
+            payload = sample.payload.to_bytes()
+            batch.append((channel, received, payload, published))
+            last[key] = payload
         if batch:
             writer.add_batch(batch)
             self.written += len(batch)
+            with self._progress:
+                self._last.update(last)
+                self._progress.notify_all()
         return taken
 
     # ---- the catalog, grown from the agents that appear
