@@ -36,7 +36,9 @@ try:
 except ImportError:  # the async fixtures then say what to install
     pytest_asyncio = None
 
-_RECORDS = pytest.StashKey[list]()
+#: the user property a test's lag figures travel under on its teardown report (so that they reach
+#: the run's summary from pytest-xdist's workers too)
+_PROPERTY = "cil_lag"
 
 
 @pytest.fixture
@@ -62,14 +64,16 @@ def cil_router(cil_endpoint: str) -> Iterator[Router]:
 
 
 @pytest.fixture
-def cil_lag(request: pytest.FixtureRequest) -> LagRecord:
+def cil_lag(request: pytest.FixtureRequest) -> Iterator[LagRecord]:
     """This test's record of its agents' event-loop lag: ``cil_lag.add(figures)`` for agents the
     kit did not start (``cil.testing.LagWatch`` on a launched system); listed at the end of the run."""
     from cil.testing.lag import LagRecord
 
     record = LagRecord(request.node.nodeid)
-    request.config.stash.setdefault(_RECORDS, []).append(record)
-    return record
+    yield record
+    if record.figures:
+        request.node.user_properties.append(
+            (_PROPERTY, {label: figures.model_dump() for label, figures in record.figures.items()}))
 
 
 if pytest_asyncio is not None:
@@ -112,21 +116,40 @@ else:
     cil_agents = _needs_pytest_asyncio("cil_agents")
 
 
+class _LagSummary:
+    """Collects each test's lag figures from its teardown report, in this process or from a worker."""
+
+    def __init__(self) -> None:
+        self.records: list[tuple[str, dict[str, dict]]] = []
+
+    def pytest_runtest_logreport(self, report: pytest.TestReport) -> None:
+        if report.when == "teardown":
+            self.records += [(report.nodeid, value) for name, value in report.user_properties if name == _PROPERTY]
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.pluginmanager.register(_LagSummary(), _PROPERTY)
+
+
 def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Config) -> None:
     """List each test's agents' loop lag (p99), worst first, when any test recorded some."""
-    records = [r for r in config.stash.get(_RECORDS, []) if r.figures]
-    if not records:
+    summary = config.pluginmanager.get_plugin(_PROPERTY)
+    if summary is None or not summary.records:
         return
+    from cil.runtime.schemas import LoopLag
     from cil.testing.lag import lag_lines
 
-    def worst(record: LagRecord) -> float:
-        return max(f.p99_ms for f in record.figures.values())
+    records = [(test, {label: LoopLag.model_validate(f) for label, f in figures.items()})
+               for test, figures in summary.records]
+
+    def worst(record: tuple[str, dict[str, LoopLag]]) -> float:
+        return max(f.p99_ms for f in record[1].values())
 
     terminalreporter.section("cil: event-loop lag of each test's agents (p99 ms)")
-    for record in sorted(records, key=worst, reverse=True):
+    for test, figures in sorted(records, key=worst, reverse=True):
         agents = ", ".join(f"{label} {f.p99_ms:.1f}" if f.samples else f"{label} -"
-                           for label, f in sorted(record.figures.items()))
-        terminalreporter.write_line(f"{record.test}: {agents}")
+                           for label, f in sorted(figures.items()))
+        terminalreporter.write_line(f"{test}: {agents}")
         if config.getoption("verbose") > 0:
-            for line in lag_lines(record.figures):
+            for line in lag_lines(figures):
                 terminalreporter.write_line(f"    {line}")

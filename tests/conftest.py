@@ -18,6 +18,15 @@ REPO = Path(__file__).resolve().parents[1]
 pytest_plugins = ["pytester"]  # tests/test_testing_kit.py runs users' suites
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """With ``-n 2 --dist loadgroup`` (README's command) a module's tests run on one worker, so
+    its module-scoped fixtures (a recorded run, a trained gallery) are made once; the docs pages,
+    each a reader's whole session and the longest tests, spread over both."""
+    for item in items:
+        if item.module is not None and item.module.__name__ != "tests.test_docs_commands":
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+
+
 @pytest.fixture
 def endpoint(cil_endpoint: str) -> str:
     return cil_endpoint
