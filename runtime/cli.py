@@ -22,7 +22,7 @@ from cil.runtime import logs
 from cil.runtime.config import (AgentSpec, ConfigError, ZenohSettings, add_path_arg, import_from, load_config,
                                 parse_config)
 from cil.runtime.connect import NoLink, add_connection_args, open_tool_session, zenoh_settings
-from cil.runtime.console import EXIT_PIPE_CLOSED, say, stdout_gone
+from cil.runtime.console import EXIT_PIPE_CLOSED, exit_at_once, say, stdout_gone
 from cil.runtime.plugins import register_commands
 
 EPILOG = """\
@@ -267,7 +267,10 @@ def main(argv: list[str] | None = None) -> int:
         if argv is None:
             logs.configure([logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)])
         handler = COMMANDS.get(args.command) or args.run
-        return int(handler(args) or 0)
+        code = int(handler(args) or 0)
+        if argv is None and getattr(args, "exit_at_once", False):
+            exit_at_once(code)
+        return code
     except ConfigError as exc:
         print(f"{command}: {exc}", file=sys.stderr)
         return 2

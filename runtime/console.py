@@ -12,9 +12,11 @@ killed by SIGPIPE does: stdout is pointed at /dev/null and the exit status is 12
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import sys
+from typing import NoReturn
 
 #: exit status of a command whose output's reader went away (a shell's for SIGPIPE)
 EXIT_PIPE_CLOSED = 128 + signal.SIGPIPE
@@ -35,3 +37,19 @@ def stdout_gone() -> None:
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, sys.stdout.fileno())
     os.close(devnull)
+
+
+def exit_at_once(code: int) -> NoReturn:
+    """End the process with ``code`` now, its output flushed, without the interpreter's finalization:
+    for a command whose Zenoh session is closed and whose work is done (``exit_at_once`` in its
+    parser's defaults). Zenoh's native threads outlive a closed session and may still touch Python
+    (a callback they drop, a query that times out); one that does while the interpreter finalizes
+    is made to exit by Python and, unwinding through Rust, aborts the process: `cil record` once ended
+    with SIGABRT ("FATAL: exception not rethrown") after writing its file and its summary."""
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (BrokenPipeError, ValueError):
+            pass
+    os._exit(code)

@@ -29,7 +29,7 @@ def register_record(sub: Any) -> None:
                    help="stop when the run being recorded finishes (its launcher says so on <ns>/run/state)")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
     add_connection_args(p)
-    p.set_defaults(run=_guard(run_record))
+    p.set_defaults(run=_guard(run_record), exit_at_once=True)  # runtime.console.exit_at_once
 
 
 def register_replay(sub: Any) -> None:
