@@ -47,6 +47,41 @@ def test_forward_keeps_paths_far_behind_the_best() -> None:
     assert ModelBank.stack([model]).log_likelihood(x)[0] == pytest.approx(_hmmlearn_score(model, x), rel=1e-9)
 
 
+def test_forward_matches_hmmlearn_over_thousands_of_frames_of_other_actions() -> None:
+    """A recovering path: one that falls far behind the best and later overtakes it must be kept.
+
+    A forward pass that rescales all of a model's states by one factor per frame drops such a
+    path once it trails by ~700 nats: hmmlearn's ``implementation="scaling"`` scores this
+    sequence -48,102 where log space (its default, and this bank) gets -40,406.
+    """
+    rng = np.random.default_rng(5)
+    model = fit_hmm([gesture("hit_head", rng)], MemoryParams())
+    x = np.concatenate([gesture(a, rng) for a in sorted(KEYFRAMES) if a != "hit_head"] * 4)
+    assert len(x) > 3000
+    expected = _hmmlearn_score(model, x)
+    assert expected < -10_000
+    assert ModelBank.stack([model]).log_likelihood(x)[0] == pytest.approx(expected, rel=1e-9)
+
+
+def test_bank_mixes_topologies_state_counts_and_missing_self_loops() -> None:
+    """Padding to the largest model, ergodic bands and a state left at once (A[0, 0] = 0) in one bank."""
+    rng = np.random.default_rng(7)
+    models = [
+        fit_hmm([gesture("hit_head", rng)], MemoryParams()),
+        fit_hmm([gesture("strike_left", rng)], MemoryParams(topology="ergodic", n_states=4)),
+        fit_hmm([gesture("cut_through", rng)[:5]], MemoryParams()),
+        GaussianHmm(
+            startprob=[1.0, 0.0, 0.0],
+            transmat=[[0.0, 1.0, 0.0], [0.0, 0.6, 0.4], [0.0, 0.0, 1.0]],
+            means=rng.normal(size=(3, 4)),
+            covars=np.tile(0.5 * np.eye(4), (3, 1, 1)),
+        ),
+    ]
+    x = gesture("strike_left", rng)
+    expected = [_hmmlearn_score(m, x) for m in models]
+    np.testing.assert_allclose(ModelBank.stack(models).log_likelihood(x), expected, rtol=1e-9, atol=1e-6)
+
+
 @pytest.mark.parametrize(
     "sequences",
     [
