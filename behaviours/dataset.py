@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cil.behaviours.concepts import ConceptTable
+from cil.behaviours.lesson import Lesson
 
 FORMAT_VERSION = 1
 REQUIRED_KEYS = ("frames", "lengths", "action", "concept", "effect", "rate_hz", "seed")
@@ -55,7 +55,7 @@ class DemoDataset:
                 )
 
     @classmethod
-    def labelled(cls, sequences: tuple[np.ndarray, ...], actions: tuple[str, ...], table: ConceptTable,
+    def labelled(cls, sequences: tuple[np.ndarray, ...], actions: tuple[str, ...], table: Lesson,
                  rate_hz: float, seed: int, joints: tuple[str, ...] = DEFAULT_JOINTS) -> "DemoDataset":
         """A dataset whose concept and effect labels come from the concept table (Table I)."""
         return cls(sequences=tuple(sequences), action=tuple(actions),

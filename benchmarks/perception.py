@@ -1,13 +1,14 @@
 """Perception and the third agent: speed of the expression pipeline and three accuracies.
 
 - frames_per_s: detect + crop + Eigenfaces on one core, held-out 160x120 frames;
-- expression_accuracy: the full pipeline on held-out frames (a seed the gallery never saw);
+- expression_accuracy: the full pipeline on held-out frames (a seed the gallery never saw), over
+  every expression of the lesson, and per expression (per_expression);
 - action_accuracy: the third agent's DTW recogniser on held-out recorded demonstrations;
 - bus_effects_correct / bus_demos: a run through Zenoh (teacher, body, third agent,
   perception, all launched from one config in this process) in which each demonstration
-  event should carry the effect Table I expects.
+  event should carry the effect the lesson expects.
 
-    python benchmarks/perception.py [--frames 1000] [--per-action 15] [--bus-per-action 3]
+    python benchmarks/perception.py [--lesson FILE] [--frames 1000] [--per-action 15] [--bus-per-action 3]
 
 Last line: one JSON object.
 """
@@ -26,7 +27,7 @@ from cil.experiment.perception import (action_accuracy, expression_accuracy, fra
                                         held_out_demos, held_out_views, recognition_ms)
 from cil.agents.perception.expression import ExpressionRecogniser  # noqa: E402
 from cil.agents.responder.action_recognizer import ActionRecogniser  # noqa: E402
-from cil.behaviours.concepts import default_concept_table  # noqa: E402
+from cil.behaviours.lesson import DEFAULT_LESSON_PATH, Lesson, load_lesson  # noqa: E402
 from cil.runtime.agent import Agent  # noqa: E402
 from cil.runtime.config import parse_config  # noqa: E402
 from cil.runtime.launcher import launch  # noqa: E402
@@ -51,10 +52,10 @@ class BusCollector(Agent):
         SEEN["labels"].append(msg)
 
 
-def bus_run(per_action: int) -> tuple[int, int, float]:
+def bus_run(per_action: int, lesson_path: Path, lesson: Lesson) -> tuple[int, int, float]:
     config = {
         "namespace": "bench", "zenoh": {"listen": ["tcp/127.0.0.1:0"]}, "rerun": {"sink": "off"},
-        "launch": {"processes": "single"},
+        "launch": {"processes": "single"}, "shared": {"lesson": str(lesson_path)},
         "agents": [
             {"name": "collector", "class": "__main__:BusCollector"},
             {"name": "body", "class": "cil.agents.body.agent:BodyAgent"},
@@ -70,43 +71,49 @@ def bus_run(per_action: int) -> tuple[int, int, float]:
     with tempfile.TemporaryDirectory() as run_dir:
         asyncio.run(launch(parse_config(config, "benchmark"), Path(run_dir), out=lambda _: None))
     seconds = time.perf_counter() - started
-    table = default_concept_table()
-    truth = {label.demo_id: table.effect_of(label.action) for label in SEEN["labels"]}
+    truth = {label.demo_id: lesson.effect_of(label.action) for label in SEEN["labels"]}
     correct = sum(e.effect == truth.get(e.demo_id) for e in SEEN["events"])
     return correct, len(truth), seconds
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--lesson", type=Path, default=DEFAULT_LESSON_PATH, help="the lesson whose expressions and actions "
+                    "are measured (default: Table I)")
     ap.add_argument("--frames", type=int, default=1000)
     ap.add_argument("--per-action", type=int, default=15, help="held-out demonstrations per action")
     ap.add_argument("--bus-per-action", type=int, default=3, help="demonstrations per action through the bus")
     args = ap.parse_args()
 
+    lesson = load_lesson(args.lesson)
     t = time.perf_counter()
-    expressions = ExpressionRecogniser()
+    expressions = ExpressionRecogniser(lesson.faces)
     gallery_s = time.perf_counter() - t
-    views = list(held_out_views(args.frames))
+    views = list(held_out_views(lesson.faces, args.frames))
     fps = frames_per_s(expressions, views)
     expr_acc = expression_accuracy(expressions, views)
+    per_expression = {e: expression_accuracy(expressions, [v for v in views if v.expression == e])
+                      for e in lesson.expressions}
     t = time.perf_counter()
-    actions = ActionRecogniser.build()
+    actions = ActionRecogniser.build(lesson.gestures_by_action, ranges=lesson.variation)
     templates_s = time.perf_counter() - t
-    demos = held_out_demos(args.per_action)
+    demos = held_out_demos(args.per_action, lesson=lesson)
     act_acc = action_accuracy(actions, demos)
     dtw_ms = recognition_ms(actions, demos)
-    bus_correct, bus_demos, bus_s = bus_run(args.bus_per_action)
+    bus_correct, bus_demos, bus_s = bus_run(args.bus_per_action, args.lesson, lesson)
 
     rows = [
         ("expression pipeline", f"{fps:,.0f} frames/s", f"gallery built in {gallery_s:.1f} s"),
         ("expression accuracy", f"{100 * expr_acc:.2f} %", f"{len(views)} held-out frames"),
+        *((f"  {name}", f"{100 * acc:.2f} %", "") for name, acc in per_expression.items()),
         ("action accuracy", f"{100 * act_acc:.2f} %", f"{len(demos)} held-out demonstrations, {dtw_ms:.1f} ms each"),
         ("action templates", f"{templates_s:.1f} s", "recorded in the third agent's own simulator"),
         ("effects over the bus", f"{bus_correct}/{bus_demos}", f"teacher->body->third agent->perception, {bus_s:.1f} s"),
     ]
     for name, value, note in rows:
         print(f"{name:<22} {value:>16}   {note}")
-    print(json.dumps({"frames_per_s": round(fps, 1), "expression_accuracy": expr_acc, "action_accuracy": act_acc,
+    print(json.dumps({"frames_per_s": round(fps, 1), "expression_accuracy": expr_acc,
+                      "per_expression": per_expression, "action_accuracy": act_acc,
                       "bus_effects_correct": bus_correct, "bus_demos": bus_demos, "dtw_ms": round(dtw_ms, 2),
                       "bus_seconds": round(bus_s, 1), "held_out_frames": len(views), "held_out_demos": len(demos)}))
 

@@ -19,7 +19,8 @@ import time
 import numpy as np
 
 
-from cil.behaviours.gestures import ACTIONS, draw_variation  # noqa: E402
+from cil.behaviours.gestures import draw_variation  # noqa: E402
+from cil.behaviours.lesson import default_lesson  # noqa: E402
 from cil.sim.nao import NaoSim, SimConfig  # noqa: E402
 from cil.sim.recording import demo_rng, record_dataset, record_demonstration  # noqa: E402
 
@@ -31,12 +32,14 @@ CAMERA_FRAMES = 50
 def fidelity(config: SimConfig) -> tuple[float, float]:
     """Mean and 95th percentile |q - q_reference| (rad) over a few demos of every action."""
     gaps = []
+    lesson = default_lesson()
     with NaoSim(config) as fast, NaoSim(REFERENCE) as reference:
         for k in range(FIDELITY_DEMOS_PER_ACTION):
-            for action in ACTIONS:
-                variation = draw_variation(action, demo_rng(0, action, k))
-                q = record_demonstration(fast, action, variation)
-                gaps.append(np.abs(q - record_demonstration(reference, action, variation)).ravel())
+            for action in lesson.actions:
+                gesture = lesson.gesture_of(action)
+                variation = draw_variation(gesture, demo_rng(0, action, k))
+                q = record_demonstration(fast, gesture, variation)
+                gaps.append(np.abs(q - record_demonstration(reference, gesture, variation)).ravel())
     all_gaps = np.concatenate(gaps)
     return float(all_gaps.mean()), float(np.percentile(all_gaps, 95))
 

@@ -9,7 +9,7 @@ concept, and the per-concept regeneration outcome.
 
 from __future__ import annotations
 
-from cil.behaviours.concepts import ConceptTable
+from cil.behaviours.lesson import Lesson
 from cil.messages import EpisodeReport, EvalLabel, RecognitionScore
 
 
@@ -20,7 +20,7 @@ def convergence_index(scores: list[int]) -> int:
 
 
 def fold_result(index: int, labels: dict[str, EvalLabel], scores: list[RecognitionScore], report: EpisodeReport,
-                table: ConceptTable) -> dict:
+                table: Lesson) -> dict:
     train, test = [], []
     for score in scores:
         label = labels.get(score.demo_id)

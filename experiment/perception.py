@@ -8,7 +8,7 @@ figures measure generalisation to new faces and new demonstrations, not memory.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,9 +16,10 @@ import numpy as np
 from cil.agents.perception.detector import Box, detect_face
 from cil.agents.perception.expression import ExpressionRecogniser
 from cil.agents.responder.action_recognizer import ActionRecogniser
-from cil.sim.faces import DEFAULT_SIZE, Size, render_view
-from cil.behaviours.concepts import EXPRESSIONS
 from cil.behaviours.dataset import DemoDataset
+from cil.behaviours.expressions import ExpressionShape
+from cil.behaviours.lesson import Lesson
+from cil.sim.faces import DEFAULT_SIZE, Size, render_view
 from cil.sim.recording import record_dataset
 
 HELD_OUT_FACE_SEED = 7
@@ -33,12 +34,14 @@ class HeldOutView:
     box: Box
 
 
-def held_out_views(n_frames: int, seed: int = HELD_OUT_FACE_SEED, size: Size = DEFAULT_SIZE) -> Iterator[HeldOutView]:
-    """`n_frames` rendered frames, expressions in turn, with their true labels and boxes."""
+def held_out_views(faces: Mapping[str, ExpressionShape], n_frames: int, seed: int = HELD_OUT_FACE_SEED,
+                   size: Size = DEFAULT_SIZE) -> Iterator[HeldOutView]:
+    """`n_frames` rendered frames, the expressions of ``faces`` (a lesson's) in turn, with their true labels and boxes."""
     rng = np.random.default_rng(seed)
+    names = list(faces)
     for k in range(n_frames):
-        expression = EXPRESSIONS[k % len(EXPRESSIONS)]
-        frame, box = render_view(expression, rng, size)
+        expression = names[k % len(names)]
+        frame, box = render_view(faces[expression], rng, size)
         yield HeldOutView(expression, frame, box)
 
 
@@ -73,9 +76,10 @@ def frames_per_s(recogniser: ExpressionRecogniser, views: list[HeldOutView]) -> 
     return len(views) / (time.perf_counter() - start)
 
 
-def held_out_demos(per_action: int, seed: int = HELD_OUT_DEMO_SEED) -> DemoDataset:
-    """Demonstrations recorded the teacher's way (``sim.recording``), with their true actions."""
-    return record_dataset(per_action=per_action, seed=seed)
+def held_out_demos(per_action: int, seed: int = HELD_OUT_DEMO_SEED, lesson: Lesson | None = None) -> DemoDataset:
+    """Demonstrations of the lesson (default Table I) recorded the teacher's way (``sim.recording``),
+    with their true actions."""
+    return record_dataset(per_action=per_action, seed=seed, lesson=lesson)
 
 
 def action_accuracy(recogniser: ActionRecogniser, demos: DemoDataset) -> float:

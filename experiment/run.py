@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from cil.agents.memory.params import MemoryParams
-from cil.behaviours.concepts import ConceptTable, default_concept_table
+from cil.behaviours.lesson import Lesson, default_lesson
 from cil.behaviours.dataset import DemoDataset
 from cil.behaviours.protocol import fold_plan
 from cil.experiment.baselines import MemoryLearner, evaluate, run_baselines
@@ -73,7 +73,7 @@ def run_experiment(
     params: MemoryParams | None = None,
     progress: Callable[[str], None] | None = None,
     workers: int = 2,
-    table: ConceptTable | None = None,
+    table: Lesson | None = None,
     baselines: Sequence[str] = (),
 ) -> dict:
     """Run the k-fold experiment, write results.json, report.md and the two figures; return results."""
@@ -104,7 +104,7 @@ def run_seeds(
     params: MemoryParams | None = None,
     progress: Callable[[str], None] | None = None,
     workers: int = 2,
-    table: ConceptTable | None = None,
+    table: Lesson | None = None,
     baselines: Sequence[str] = (),
 ) -> dict:
     """The k-fold experiment on each seed's dataset, all folds pooled into one results.json.
@@ -119,7 +119,7 @@ def run_seeds(
     fold_results = _run_all(jobs, workers, progress)
     dataset = next(iter(datasets.values()))
 
-    table = table or default_concept_table()
+    table = table or default_lesson()
     if set(dataset.effect) <= set(table.effects):  # Table I order for the report's columns
         concept_of_effect = {e.effect: e.name for e in table.concept if e.effect in dataset.effect}
     else:

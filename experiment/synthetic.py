@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cil.behaviours.concepts import ConceptTable, default_concept_table
+from cil.behaviours.lesson import Lesson, default_lesson
 from cil.behaviours.dataset import DemoDataset
 
 RATE_HZ = 50.0
@@ -61,9 +61,9 @@ def gesture(action: str, rng: np.random.Generator) -> np.ndarray:
     return path + rng.normal(0.0, OFFSET_STD, 4) + 0.3 * tremor + rng.normal(0.0, TREMOR_STD, (frames, 4))
 
 
-def synthetic_dataset(per_action: int = 15, seed: int = 0, table: ConceptTable | None = None) -> DemoDataset:
+def synthetic_dataset(per_action: int = 15, seed: int = 0, table: Lesson | None = None) -> DemoDataset:
     """``per_action`` demonstrations of each action of the table, round-robin like the recorder."""
-    table = table or default_concept_table()
+    table = table or default_lesson()
     unknown = [a for a in table.actions if a not in KEYFRAMES]
     if unknown:
         raise ValueError(f"synthetic gestures exist for {sorted(KEYFRAMES)}, not for {unknown}")

@@ -207,6 +207,9 @@ class SystemConfig(BaseModel):
     launch: LaunchSettings = Field(default_factory=LaunchSettings)
     security: SecuritySettings = Field(default_factory=SecuritySettings)
     record: RecordSettings = Field(default_factory=RecordSettings)
+    shared: dict[str, Any] = Field(
+        default_factory=dict, description="params given once for the whole system: each goes to every agent whose "
+        "Params has a field of that name and that does not set it itself (e.g. lesson = \"my_lesson.toml\")")
     agents: list[AgentSpec] = Field(default_factory=list)
 
     @model_validator(mode="after")
@@ -371,7 +374,8 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> SystemConfig
             raise ConfigError(f"{source}: security.launcher_user {cfg.security.launcher_user!r} is not in "
                               f"{cfg.security.credentials}")
         _check_identities(cfg, users, source)
-    problems = []
+    problems: list[str] = []
+    taken: set[str] = set()
     for index, spec in enumerate(cfg.agents):
         where = f"agents[{index}] ({spec.name})"
         try:
@@ -381,12 +385,32 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> SystemConfig
         if not (isinstance(agent_cls, type) and issubclass(agent_cls, Agent)):
             raise ConfigError(f"{source}: {where}.class: {spec.cls} is not an agent class (a subclass of "
                               "cil.runtime.agent.Agent)")
+        given, known = _give_shared(cfg.shared, spec, agent_cls)
+        taken |= known
         params = validate_agent_params(spec, source, index)
-        problems += [problem.describe(where) for problem in agent_cls.check(params)]
+        for problem in agent_cls.check(params):
+            # a shared value's problem is the config's, said once, not once per agent that takes it
+            text = (f"shared.{problem.field}: {problem.what}\n    fix: {problem.fix}" if problem.field in given
+                    else problem.describe(where))
+            problems += [] if text in problems else [text]
+    unused = sorted(set(cfg.shared) - taken)
+    if unused:
+        raise ConfigError(f"{source}: shared: {unused} are fields of no agent's params here: remove them, or name "
+                          "the field as the agents' params do")
     if problems:
         raise ConfigError(f"{source}: {len(problems)} problem(s) found before start\n  "
                           + "\n  ".join(problems))
     return cfg
+
+
+def _give_shared(shared: dict[str, Any], spec: AgentSpec, agent_cls: type) -> tuple[set[str], set[str]]:
+    """Put each shared value the agent's Params has a field for and the agent does not set into its
+    params (so the launched process gets it as its own). The names given, and the names it has."""
+    fields = getattr(getattr(agent_cls, "Params", None), "model_fields", {})
+    known = {name for name in shared if name in fields}
+    given = {name for name in known if name not in spec.params}
+    spec.params.update({name: shared[name] for name in given})
+    return given, known
 
 
 def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> SystemConfig:

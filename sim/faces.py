@@ -15,12 +15,12 @@ to check that perception works everywhere the renderer can put a face.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from cil.behaviours.concepts import EXPRESSIONS
+from cil.behaviours.expressions import NEUTRAL_SHAPE, ExpressionShape
 
 #: (width, height) of a frame, pixels.
 Size = tuple[int, int]
@@ -32,56 +32,6 @@ DEFAULT_SIZE: Size = (160, 120)
 #: Features are drawn at this many times the output resolution, then area-averaged down:
 #: thin brows and mouths stay smooth and keep sub-pixel positions at 160x120.
 SUPERSAMPLE = 2
-
-
-@dataclass(frozen=True)
-class ExpressionShape:
-    """How an expression moves the features, in face units (face semi-height = 1).
-
-    Brow angles are positive when the inner (nose-side) end is lower than the outer end.
-    Mouth curve is the rise of the corners above the centre (positive = smile).
-    """
-
-    brow_angle_deg: float
-    brow_arch: float
-    brow_lift: float
-    #: Extra angle on the face's left brow only (disgust raises one side).
-    brow_asymmetry_deg: float
-    eye_opening: float
-    mouth_curve: float
-    mouth_open: float
-    #: Rise of the face's left mouth corner over its right (disgust's sneer).
-    mouth_tilt: float
-    #: Scale of the mouth's half-width relative to the identity's.
-    mouth_stretch: float
-    nose_wrinkle: bool
-
-
-NEUTRAL_SHAPE = ExpressionShape(
-    brow_angle_deg=0.0, brow_arch=0.03, brow_lift=0.0, brow_asymmetry_deg=0.0, eye_opening=1.0,
-    mouth_curve=0.0, mouth_open=0.0, mouth_tilt=0.0, mouth_stretch=1.0, nose_wrinkle=False,
-)
-#: Keyed like `behaviours.concepts.EXPRESSIONS`, in the same order (a test checks it).
-EXPRESSION_SHAPES: dict[str, ExpressionShape] = {
-    "neutral": NEUTRAL_SHAPE,
-    "angry": replace(
-        NEUTRAL_SHAPE, brow_angle_deg=28.0, brow_arch=-0.02, brow_lift=-0.06, eye_opening=0.65,
-        mouth_curve=-0.05, mouth_open=0.07, mouth_stretch=0.85,
-    ),
-    "unhappy": replace(
-        NEUTRAL_SHAPE, brow_angle_deg=-22.0, brow_arch=0.05, brow_lift=0.05, eye_opening=0.9,
-        mouth_curve=-0.17, mouth_stretch=0.9,
-    ),
-    "happy": replace(
-        NEUTRAL_SHAPE, brow_angle_deg=-4.0, brow_arch=0.08, brow_lift=0.06, eye_opening=0.8,
-        mouth_curve=0.17, mouth_open=0.13, mouth_stretch=1.15,
-    ),
-    "disgusted": replace(
-        NEUTRAL_SHAPE, brow_angle_deg=14.0, brow_arch=0.0, brow_lift=-0.04, brow_asymmetry_deg=-28.0,
-        eye_opening=0.55, mouth_curve=-0.03, mouth_open=0.08, mouth_tilt=0.16, mouth_stretch=0.8,
-        nose_wrinkle=True,
-    ),
-}
 
 
 @dataclass(frozen=True)
@@ -206,7 +156,8 @@ class Lighting:
 class FaceScene:
     """Everything one frame shows; `render_scene` turns it into pixels deterministically."""
 
-    expression: str
+    #: the expression shown (a lesson's ``[face.<name>]``), before ``intensity`` scales it
+    shape: ExpressionShape
     intensity: float
     identity: FaceIdentity
     pose: FacePose
@@ -223,14 +174,12 @@ def _uniform(rng: np.random.Generator, bounds: Range) -> float:
 
 
 def draw_scene(
-    expression: str,
+    shape: ExpressionShape,
     rng: np.random.Generator,
     size: Size = DEFAULT_SIZE,
     variation: FaceVariation = DEFAULT_VARIATION,
 ) -> FaceScene:
-    """Draw a random person, pose and lighting showing `expression`."""
-    if expression not in EXPRESSION_SHAPES:
-        raise ValueError(f"unknown expression {expression!r}; known: {list(EXPRESSIONS)}")
+    """Draw a random person, pose and lighting showing the expression ``shape``."""
     v = variation
     identity = FaceIdentity(
         aspect=_uniform(rng, v.aspect),
@@ -260,7 +209,7 @@ def draw_scene(
         background=_uniform(rng, v.background),
     )
     return FaceScene(
-        expression=expression,
+        shape=shape,
         intensity=_uniform(rng, v.expression_intensity),
         identity=identity,
         pose=pose,
@@ -273,13 +222,13 @@ def draw_scene(
 
 
 def render_view(
-    expression: str, rng: np.random.Generator, size: Size = DEFAULT_SIZE
+    shape: ExpressionShape, rng: np.random.Generator, size: Size = DEFAULT_SIZE
 ) -> tuple[np.ndarray, Box]:
     """A camera frame (H, W, 3) uint8 BGR showing the face, and the face's true box.
 
     The box is ground truth for tests and evaluation only; the robot never receives it.
     """
-    return render_scene(draw_scene(expression, rng, size))
+    return render_scene(draw_scene(shape, rng, size))
 
 
 @dataclass(frozen=True)
@@ -400,7 +349,7 @@ def _paint_skin(canvas: np.ndarray, scene: FaceScene, place: _Placement) -> None
 
 def _draw_features(canvas: np.ndarray, scene: FaceScene, place: _Placement) -> None:
     ident = scene.identity
-    shape = _scaled_shape(EXPRESSION_SHAPES[scene.expression], scene.intensity)
+    shape = _scaled_shape(scene.shape, scene.intensity)
     skin = _skin_colour(ident)
     _draw_nose(canvas, ident, shape, place, skin)
     for side in (-1.0, 1.0):  # -1 = the face's right (image left), +1 = its left
@@ -412,11 +361,11 @@ def _draw_features(canvas: np.ndarray, scene: FaceScene, place: _Placement) -> N
 def _scaled_shape(shape: ExpressionShape, intensity: float) -> ExpressionShape:
     """Move an expression's continuous parameters towards or past neutral by `intensity`."""
     scaled = {
-        f.name: getattr(NEUTRAL_SHAPE, f.name) + intensity * (getattr(shape, f.name) - getattr(NEUTRAL_SHAPE, f.name))
-        for f in fields(ExpressionShape)
-        if f.type == "float"
+        name: getattr(NEUTRAL_SHAPE, name) + intensity * (getattr(shape, name) - getattr(NEUTRAL_SHAPE, name))
+        for name, field in ExpressionShape.model_fields.items()
+        if field.annotation is float
     }
-    return replace(shape, **scaled)
+    return shape.model_copy(update=scaled)
 
 
 def _pixels(canvas_points: np.ndarray) -> np.ndarray:

@@ -13,9 +13,10 @@ from collections.abc import Callable, Iterator, Mapping
 
 import numpy as np
 
-from cil.behaviours.concepts import ConceptTable, default_concept_table
 from cil.behaviours.dataset import DemoDataset
-from cil.behaviours.gestures import VARIATION_RANGES, Variation, VariationRanges, draw_variation, hand_path_at, sample_count
+from cil.behaviours.gestures import (VARIATION_RANGES, Gesture, Variation, VariationRanges, draw_variation, hand_path_at,
+                                     sample_count)
+from cil.behaviours.lesson import Lesson, default_lesson
 from cil.sim.nao import REST_POSE, NaoSim, SimConfig
 from cil.sim.nao_model import PERCEIVED_JOINTS
 
@@ -38,7 +39,7 @@ def start_posture(variation: Variation) -> dict[str, float]:
     return {"RElbowYaw": REST_POSE["RElbowYaw"] + variation.elbow_swivel}
 
 
-def guidance_path(action: str, variation: Variation, rate_hz: float, time_step_s: float,
+def guidance_path(gesture: Gesture, variation: Variation, rate_hz: float, time_step_s: float,
                   ranges: VariationRanges = VARIATION_RANGES) -> np.ndarray:
     """The teacher's hand targets of one demonstration, one per physics step, (N, 3) m.
 
@@ -46,8 +47,8 @@ def guidance_path(action: str, variation: Variation, rate_hz: float, time_step_s
     ends at the last, so the demonstration lasts exactly T samples.
     """
     steps = steps_per_sample(rate_hz, time_step_s)
-    samples = sample_count(action, variation, rate_hz)
-    return hand_path_at(action, variation, np.arange((samples - 1) * steps + 1) * time_step_s, ranges)
+    samples = sample_count(gesture, variation, rate_hz)
+    return hand_path_at(gesture, variation, np.arange((samples - 1) * steps + 1) * time_step_s, ranges)
 
 
 def resample_path(points: np.ndarray, rate_hz: float, time_step_s: float) -> np.ndarray:
@@ -110,14 +111,14 @@ def _commanded(sim: NaoSim, q_seq: np.ndarray, steps: int) -> Iterator[np.ndarra
         yield sim.perceived_angles()
 
 
-def record_demonstration(sim: NaoSim, action: str, variation: Variation, rate_hz: float = DEFAULT_RATE_HZ,
+def record_demonstration(sim: NaoSim, gesture: Gesture, variation: Variation, rate_hz: float = DEFAULT_RATE_HZ,
                          ranges: VariationRanges = VARIATION_RANGES) -> np.ndarray:
     """Guide the hand through one demonstration; return the perceived joint angles (T, 4), rad.
 
     ``ranges`` sets the rhythm jitter and tremor (the rest of the variation is in ``variation``).
     """
     steps = steps_per_sample(rate_hz, sim.config.time_step_s)
-    targets = guidance_path(action, variation, rate_hz, sim.config.time_step_s, ranges)
+    targets = guidance_path(gesture, variation, rate_hz, sim.config.time_step_s, ranges)
     return np.array(list(guided_samples(sim, targets, start_posture(variation), steps)))
 
 
@@ -136,29 +137,30 @@ def record_dataset(
     per_action: int = 15,
     seed: int = 0,
     rate_hz: float = DEFAULT_RATE_HZ,
-    table: ConceptTable | None = None,
+    lesson: Lesson | None = None,
     progress: Callable[[str], None] | None = None,
     config: SimConfig = SimConfig(),
     variation_scale: float = 1.0,
 ) -> DemoDataset:
-    """Record ``per_action`` demonstrations of every action of the concept table.
+    """Record ``per_action`` demonstrations of every action of the lesson (default: Table I).
 
     Demonstrations come round-robin (every action once, then again), so any prefix is balanced
-    for incremental learning. Labels come from the table. Same seed, same dataset, bit for bit.
-    ``variation_scale`` widens (or narrows) every range of the teacher's variation
+    for incremental learning. Labels come from the lesson. Same seed, same dataset, bit for bit.
+    ``variation_scale`` widens (or narrows) every range of the lesson's teacher variation
     (``VariationRanges.scaled``); 1 is the teacher of the paper's experiment.
     """
-    table = table or default_concept_table()
-    ranges = VARIATION_RANGES.scaled(variation_scale)
+    lesson = lesson or default_lesson()
+    ranges = lesson.variation.scaled(variation_scale)
     sequences: list[np.ndarray] = []
     actions: list[str] = []
-    total = per_action * len(table.actions)
+    total = per_action * len(lesson.actions)
     with NaoSim(config) as sim:
         for repetition in range(per_action):
-            for action in table.actions:
-                variation = draw_variation(action, demo_rng(seed, action, repetition), ranges)
-                sequences.append(record_demonstration(sim, action, variation, rate_hz, ranges))
+            for action in lesson.actions:
+                gesture = lesson.gesture_of(action)
+                variation = draw_variation(gesture, demo_rng(seed, action, repetition), ranges)
+                sequences.append(record_demonstration(sim, gesture, variation, rate_hz, ranges))
                 actions.append(action)
                 if progress is not None:
                     progress(f"{len(sequences)}/{total} {action} ({len(sequences[-1])} frames)")
-    return DemoDataset.labelled(tuple(sequences), tuple(actions), table, rate_hz, seed, PERCEIVED_JOINTS)
+    return DemoDataset.labelled(tuple(sequences), tuple(actions), lesson, rate_hz, seed, PERCEIVED_JOINTS)

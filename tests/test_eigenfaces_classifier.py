@@ -8,6 +8,9 @@ import pytest
 from cil.signals.confidence import margin_confidence
 from cil.agents.perception.eigenfaces import RULES, EigenfaceClassifier
 from cil.agents.perception.expression import build_gallery
+from cil.behaviours.lesson import default_lesson
+
+FACES = default_lesson().faces
 
 
 def two_blobs(rng: np.random.Generator, n: int = 20) -> tuple[list[np.ndarray], list[str]]:
@@ -66,9 +69,9 @@ def test_training_errors_name_the_problem() -> None:
 
 
 def test_gallery_is_deterministic_balanced_and_seed_dependent() -> None:
-    crops_a, labels_a = build_gallery(seed=3, per_expression=2)
-    crops_b, labels_b = build_gallery(seed=3, per_expression=2)
-    crops_c, _ = build_gallery(seed=4, per_expression=2)
+    crops_a, labels_a = build_gallery(FACES, seed=3, per_expression=2)
+    crops_b, labels_b = build_gallery(FACES, seed=3, per_expression=2)
+    crops_c, _ = build_gallery(FACES, seed=4, per_expression=2)
     assert labels_a == labels_b and sorted(set(labels_a)) == sorted(set(labels_a))
     assert all(labels_a.count(e) == 2 for e in set(labels_a)) and len(set(labels_a)) == 5
     assert all(np.array_equal(a, b) for a, b in zip(crops_a, crops_b))

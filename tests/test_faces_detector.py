@@ -8,9 +8,12 @@ import numpy as np
 import pytest
 
 from cil.agents.perception.detector import FaceLocation, crop_face, detect_face, locate_face
+from cil.behaviours.lesson import default_lesson
 from cil.experiment.perception import MIN_IOU, box_iou, detection_recall, held_out_views
 from cil.sim.faces import DEFAULT_VARIATION, render_scene
 from tests.test_faces_renderer import SIZES, extreme_scenes
+
+FACES = default_lesson().faces
 
 
 @pytest.mark.parametrize("size", SIZES)
@@ -52,7 +55,7 @@ def test_detector_survives_the_harshest_lighting_at_extreme_poses(case: str) -> 
 
 @pytest.mark.parametrize("size", SIZES)
 def test_detector_recall_on_random_frames(size: tuple[int, int]) -> None:
-    views = list(held_out_views(200, seed=11, size=size))
+    views = list(held_out_views(FACES, 200, seed=11, size=size))
     recall = detection_recall(views)
     print(f"{size}: recall at IoU >= {MIN_IOU}: {recall:.3f}")
     assert recall == 1.0
@@ -73,7 +76,7 @@ def test_roll_is_recovered(roll: float) -> None:
 
 
 def test_crop_is_normalised_and_ignores_exposure() -> None:
-    frame = next(iter(held_out_views(1, seed=4))).frame
+    frame = next(iter(held_out_views(FACES, 1, seed=4))).frame
     face = locate_face(frame)
     assert face is not None
     crop = crop_face(frame, face)
@@ -85,7 +88,7 @@ def test_crop_is_normalised_and_ignores_exposure() -> None:
 
 
 def test_crop_from_a_plain_box_and_bad_box() -> None:
-    frame = next(iter(held_out_views(1, seed=4))).frame
+    frame = next(iter(held_out_views(FACES, 1, seed=4))).frame
     box = detect_face(frame)
     assert box is not None
     assert crop_face(frame, box).shape == (48, 48)

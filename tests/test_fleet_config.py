@@ -9,7 +9,7 @@ from pydantic import ValidationError
 
 from cil.agents.fleet.agent import FleetParams
 from cil.agents.teacher.schedule import build_schedule, dataset_labels, only_training_of
-from cil.behaviours.concepts import default_concept_table
+from cil.behaviours.lesson import default_lesson
 from cil.runtime.config import load_config
 
 REPO = Path(__file__).resolve().parents[1]
@@ -30,7 +30,7 @@ def test_fleet_config_gives_each_robot_its_agents_and_one_shared_fold() -> None:
 
 
 def test_teachers_split_the_training_set_by_concept_and_share_the_test() -> None:
-    table = default_concept_table()
+    table = default_lesson()
     labels = dataset_labels(table.actions, 15)
     (episode,) = build_schedule(labels, protocol="folds", folds=5, fold=0, seed=0)
     anger = {a for a in table.actions if table.concept_of(a) in ("anger", "unhappiness")}

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from cil.signals.dtw import dtw_distance, dtw_distances, leave_one_out_nearest
-from cil.behaviours.gestures import ACTIONS, draw_variation
+from cil.behaviours.gestures import draw_variation
+from cil.behaviours.lesson import default_lesson
 from cil.sim.nao import NaoSim
 from cil.sim.recording import demo_rng, record_demonstration
 
@@ -37,9 +38,9 @@ def test_dtw_matches_the_textbook_recursion() -> None:
 def demos() -> tuple[list[np.ndarray], list[str]]:
     sequences, labels = [], []
     with NaoSim() as sim:
-        for action in ACTIONS:
+        for action, gesture in default_lesson().gestures_by_action.items():
             for k in range(VARIANTS):
-                sequences.append(record_demonstration(sim, action, draw_variation(action, demo_rng(11, action, k))))
+                sequences.append(record_demonstration(sim, gesture, draw_variation(gesture, demo_rng(11, action, k))))
                 labels.append(action)
     return sequences, labels
 

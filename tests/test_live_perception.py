@@ -13,7 +13,7 @@ from cil.agents.body.agent import BodyAgent
 from cil.agents.perception.agent import PerceptionAgent
 from cil.agents.responder.agent import ResponderAgent
 from cil.agents.teacher.agent import TeacherAgent
-from cil.behaviours.concepts import default_concept_table
+from cil.behaviours.lesson import default_lesson
 from cil.runtime.agent import Agent
 from cil.messages import DemoMark, DemonstrationEvent, EvalLabel, JointState, Keys, Reaction
 from cil.runtime.schemas import RuntimeKeys
@@ -46,7 +46,7 @@ class Learner(Agent):
 
 
 async def test_demonstration_events_carry_the_expected_effect(agents):
-    table = default_concept_table()
+    table = default_lesson()
     learner = await agents.start(Learner, "learner")
     await agents.start(BodyAgent, "body")
     await agents.start(ResponderAgent, "responder")

@@ -14,7 +14,7 @@ from cil.agents.perception.agent import PerceptionAgent
 from cil.agents.responder.agent import ResponderAgent
 from cil.agents.responder.reactions import ReactionErrors, Reactor
 from cil.agents.teacher.agent import TeacherAgent
-from cil.behaviours.concepts import default_concept_table
+from cil.behaviours.lesson import default_lesson
 from cil.runtime.agent import Agent
 from cil.messages import CameraFrame, DemoMark, DemonstrationEvent, EvalLabel, Keys, TactileEvent
 from tests.conftest import eventually
@@ -60,7 +60,7 @@ class Watcher(Agent):
 
 
 async def test_late_and_missing_reactions_are_unknown_and_on_time_ones_right(agents):
-    table = default_concept_table()
+    table = default_lesson()
     delays = np.random.default_rng(DELAY_SEED).uniform(*DELAY_S, 6)
     reactor = Reactor(table, ERRORS)
     missing = [reactor.react("hit_head") is None for _ in delays]  # which draws miss does not depend on the action

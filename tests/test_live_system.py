@@ -14,7 +14,8 @@ import pytest
 
 from cil.experiment.run import run_fold
 from cil.agents.memory.params import MemoryParams
-from cil.behaviours.concepts import ConceptTable, default_concept_table
+from cil.behaviours.lesson import Lesson, default_lesson
+from tests.support.lessons import subset_lesson
 from cil.behaviours.protocol import fold_plan
 from cil.messages import EvalLabel, Keys, MemoryState, RecognitionScore, SnapshotReply
 from cil.runtime.schemas import Empty
@@ -74,11 +75,8 @@ ends_run = {str(teacher).lower()}
     return path
 
 
-def subset_table() -> ConceptTable:
-    table = default_concept_table()
-    entries = [e.model_copy(update={"actions": tuple(a for a in e.actions if a in ACTIONS)})
-               for e in table.concept if set(e.actions) & set(ACTIONS)]
-    return ConceptTable(concept=tuple(entries))
+def subset_table() -> Lesson:
+    return subset_lesson(ACTIONS)
 
 
 def entity_rows(rrd: Path) -> dict[str, int]:
@@ -151,7 +149,7 @@ def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_pa
     assert fold["accuracy"] == 1.0 and fold["n_test"] == len(ACTIONS) * PER_ACTION // FOLDS
     assert live["regeneration_success_rate"] == 1.0
     assert set(fold["regeneration"]) == {"anger", "unhappiness", "love"}
-    table = default_concept_table()
+    table = default_lesson()
     assert_opaque([r["command_id"] for r in fold["regeneration"].values()],
                   [(c, next(e.effect for e in table.concept if e.name == c)) for c in fold["regeneration"]])
     assert {k: v for k, v in fold["prototypes_per_concept"].items() if v} and fold["ltm_size"] >= 1
@@ -160,7 +158,7 @@ def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_pa
         assert (run_dir / name).stat().st_size > 0, name
 
     # the same demonstrations learned offline, in the same order, give the same memory
-    dataset = record_dataset(per_action=PER_ACTION, seed=0, table=subset_table())
+    dataset = record_dataset(per_action=PER_ACTION, seed=0, lesson=subset_table())
     plan = fold_plan(dataset.action, FOLDS, 0)[0]
     offline = run_fold(0, [(dataset.sequences[i], dataset.effect[i]) for i in plan.train_order],
                        [(dataset.sequences[i], dataset.effect[i]) for i in plan.test],
@@ -247,7 +245,7 @@ async def test_a_second_teacher_waits_for_the_arm_and_every_lesson_keeps_its_eff
             teacher2.kill()
         system.kill()
         await client.close()
-    table = default_concept_table()
+    table = default_lesson()
     assert {i: (labels[i].action, scores[i].effect) for i in labels
             if scores[i].effect != table.effect_of(labels[i].action)} == {}  # each lesson perceived as given
     assert json.loads((run_dir / "results.json").read_text())["folds"][0]["accuracy"] == 1.0

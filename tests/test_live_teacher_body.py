@@ -11,6 +11,7 @@ import pytest
 from cil.agents.body.agent import BodyAgent
 from cil.agents.teacher.agent import TeacherAgent
 from cil.agents.teacher.schedule import build_schedule, dataset_labels
+from cil.behaviours.lesson import default_lesson
 from cil.behaviours.gestures import draw_variation
 from cil.runtime.agent import Agent
 from cil.messages import CameraRequest, DemoMark, EvalLabel, JointState, JointTrajectoryCommand, Keys, TouchRequest
@@ -20,6 +21,9 @@ from cil.sim.nao import NaoSim
 from cil.sim.nao_model import PERCEIVED_JOINTS
 from cil.sim.recording import demo_rng, record_demonstration
 from tests.conftest import eventually
+
+TABLE_I = default_lesson()
+G = TABLE_I.gesture_of  # an action's gesture in Table I
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
@@ -72,8 +76,8 @@ async def test_teacher_guides_body_and_demonstrations_are_exact(agents):
     assert seqs == list(range(len(seqs)))  # nothing lost, in order
     with NaoSim() as sim:  # the same demonstrations recorded offline, bit for bit
         for lesson in lessons.lessons:
-            variation = draw_variation(lesson.action, demo_rng(3, lesson.action, lesson.repetition))
-            expected = record_demonstration(sim, lesson.action, variation)
+            variation = draw_variation(G(lesson.action), demo_rng(3, lesson.action, lesson.repetition))
+            expected = record_demonstration(sim, G(lesson.action), variation)
             live = watcher.demonstration(lesson.demo_id)
             assert live.shape == expected.shape
             assert np.array_equal(live, expected), lesson.demo_id

@@ -7,7 +7,8 @@ import pytest
 
 from cil.agents.memory import ConceptMemory, MemoryParams
 from cil.experiment.synthetic import gesture, synthetic_dataset
-from cil.behaviours.concepts import ConceptTable
+from cil.behaviours.lesson import Lesson
+from tests.support.lessons import subset_lesson
 
 #: One cluster for everything: the cut-off mu + 10 sigma is above every distance.
 ONE_CLUSTER = MemoryParams(k_cutoff=-10.0)
@@ -197,13 +198,8 @@ def test_same_order_gives_an_identical_memory() -> None:
     assert a.recognize(probe) == b.recognize(probe)
 
 
-def _small_table() -> ConceptTable:
-    return ConceptTable.model_validate({
-        "concept": [
-            {"name": "anger", "effect": "angry", "response": "face", "actions": ["strike_right", "strike_left"]},
-            {"name": "happiness", "effect": "happy", "response": "face", "actions": ["fist_up_down"]},
-        ]
-    })
+def _small_table() -> Lesson:
+    return subset_lesson(["strike_right", "strike_left", "fist_up_down"])
 
 
 @pytest.mark.parametrize("order_seed", [1, 2])

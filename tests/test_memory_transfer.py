@@ -13,7 +13,7 @@ import pytest
 
 from cil.agents.memory import ConceptMemory
 from cil.agents.memory.transfer import MAX_DOCUMENT_BYTES, VERSION
-from cil.behaviours.concepts import ConceptTable
+from tests.support.lessons import subset_lesson
 from cil.behaviours.protocol import fold_plan
 from cil.experiment.synthetic import synthetic_dataset
 from cil.runtime.wire import NDArray
@@ -102,8 +102,7 @@ def test_knowledge_that_comes_back_twice_is_kept_once(halves, fold) -> None:
 
 def test_two_copies_of_one_gesture_end_as_one() -> None:
     """Two memories each taught half of one gesture's demonstrations: their prototypes merge."""
-    table = ConceptTable.model_validate({"concept": [
-        {"name": "disgust", "effect": "disgusted", "response": "face", "actions": ["cut_through"]}]})
+    table = subset_lesson(["cut_through"])
     dataset = synthetic_dataset(per_action=12, seed=4, table=table)
     a, b = ConceptMemory(seed=0), ConceptMemory(seed=1)
     for i in range(len(dataset)):

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from cil.agents.teacher.schedule import build_schedule, dataset_labels
-from cil.behaviours.concepts import default_concept_table
+from cil.behaviours.lesson import default_lesson
 from cil.behaviours.ids import ALPHABET, opaque_ids
 from tests.support.ids import assert_opaque
 
 
 @pytest.mark.parametrize("prefix", ["", "t2-"])
 def test_schedule_ids_carry_no_label(prefix):
-    table = default_concept_table()
+    table = default_lesson()
     labels = dataset_labels(table.actions, 15)
     episodes = build_schedule(labels, protocol="folds", folds=5, fold=None, seed=0, id_prefix=prefix)
     lessons = [lesson for episode in episodes for lesson in episode.lessons]
@@ -29,7 +29,7 @@ def test_schedule_ids_carry_no_label(prefix):
 
 
 def test_schedule_ids_follow_the_seed_and_a_fold_alone_keeps_its_ids():
-    labels = dataset_labels(default_concept_table().actions, 5)
+    labels = dataset_labels(default_lesson().actions, 5)
     every = build_schedule(labels, protocol="folds", folds=5, fold=None, seed=3)
     assert every == build_schedule(labels, protocol="folds", folds=5, fold=None, seed=3)
     assert build_schedule(labels, protocol="folds", folds=5, fold=2, seed=3) == (every[2],)

@@ -31,7 +31,7 @@ pytestmark = [pytest.mark.reliability, pytest.mark.integration, pytest.mark.slow
 
 
 def offline_fold() -> dict:
-    dataset = record_dataset(per_action=PER_ACTION, seed=0, table=subset_table())
+    dataset = record_dataset(per_action=PER_ACTION, seed=0, lesson=subset_table())
     plan = fold_plan(dataset.action, FOLDS, 0)[0]
     return run_fold(0, [(dataset.sequences[i], dataset.effect[i]) for i in plan.train_order],
                     [(dataset.sequences[i], dataset.effect[i]) for i in plan.test],

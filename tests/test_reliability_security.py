@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cil.behaviours.concepts import default_concept_table
+from cil.behaviours.lesson import default_lesson
 from cil.runtime.agent import open_session
 from cil.runtime.bus import Bus
 from cil.runtime.catalog import Catalog
@@ -129,7 +129,7 @@ async def test_intruder_changes_nothing_during_a_real_lesson(tmp_path, endpoint)
     assert len(answers) >= 4 and all(len(a) == 1 and a[0] is not None for a in answers), answers
     assert all(RecognizeReply.model_validate_json(a[0]).effect != FORGED_EFFECT for a in answers)
     # the memory learned exactly the teacher's demonstrations, each with its action's effect
-    table = default_concept_table()
+    table = default_lesson()
     n_train = len(ACTIONS) * PER_ACTION - len(ACTIONS) * PER_ACTION // FOLDS
     current = (run_dir / "memory" / "CURRENT").read_text().strip()
     learned = json.loads((run_dir / "memory" / current / "state.json").read_text())

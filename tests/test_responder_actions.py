@@ -8,10 +8,14 @@ import pytest
 from cil.experiment.perception import action_accuracy, held_out_demos, recognition_ms
 from cil.agents.responder.action_recognizer import DEFAULT_ACTION_PARAMS, ActionRecogniser
 from cil.sim.kinematics import hand_positions
-from cil.behaviours.gestures import ACTIONS, nominal_variation
+from cil.behaviours.lesson import default_lesson
+from cil.behaviours.gestures import nominal_variation
 from cil.sim.nao import NaoSim
 from cil.sim.nao_model import PERCEIVED_JOINTS
 from cil.sim.recording import record_demonstration
+
+TABLE_I = default_lesson()
+G = TABLE_I.gesture_of  # an action's gesture in Table I
 
 HELD_OUT_SEED = 5
 assert HELD_OUT_SEED != DEFAULT_ACTION_PARAMS.seed
@@ -19,7 +23,7 @@ assert HELD_OUT_SEED != DEFAULT_ACTION_PARAMS.seed
 
 @pytest.fixture(scope="module")
 def recogniser() -> ActionRecogniser:
-    return ActionRecogniser.build()
+    return ActionRecogniser.build(TABLE_I.gestures_by_action)
 
 
 def test_forward_kinematics_matches_the_simulated_hand() -> None:
@@ -34,8 +38,8 @@ def test_forward_kinematics_matches_the_simulated_hand() -> None:
 
 
 def test_templates_cover_every_action_from_its_own_seed(recogniser: ActionRecogniser) -> None:
-    assert recogniser.actions == ACTIONS
-    assert len(recogniser.labels) == len(ACTIONS) * DEFAULT_ACTION_PARAMS.templates_per_action
+    assert recogniser.actions == TABLE_I.actions
+    assert len(recogniser.labels) == len(TABLE_I.actions) * DEFAULT_ACTION_PARAMS.templates_per_action
 
 
 @pytest.mark.slow
@@ -50,10 +54,10 @@ def test_held_out_demonstrations_are_recognised(recogniser: ActionRecogniser) ->
 
 def test_a_template_is_recognised_as_its_own_action(recogniser: ActionRecogniser) -> None:
     with NaoSim() as sim:
-        seq = record_demonstration(sim, "cut_through", nominal_variation("cut_through"))
+        seq = record_demonstration(sim, G("cut_through"), nominal_variation(G("cut_through")))
     action, confidence = recogniser.recognise(seq)
     assert action == "cut_through" and confidence == pytest.approx(1.0)
-    assert set(recogniser.distances(seq)) == set(ACTIONS)
+    assert set(recogniser.distances(seq)) == set(TABLE_I.actions)
 
 
 def test_bad_inputs_are_named() -> None:

@@ -7,7 +7,7 @@ from collections import Counter
 import pytest
 
 from cil.agents.responder.reactions import ReactionErrors, Reactor, all_reactions, reaction_for
-from cil.behaviours.concepts import default_concept_table
+from cil.behaviours.lesson import default_lesson
 
 TABLE_I = {
     "strike_right": ("face", "angry"),
@@ -24,23 +24,23 @@ TABLE_I = {
 
 @pytest.mark.parametrize("action", TABLE_I)
 def test_reactions_follow_table_i(action: str) -> None:
-    table = default_concept_table()
+    table = default_lesson()
     assert reaction_for(action, table) == TABLE_I[action]
     assert Reactor(table).react(action) == TABLE_I[action]
 
 
 def test_unknown_action_is_named() -> None:
     with pytest.raises(KeyError, match="unknown action 'wave'"):
-        reaction_for("wave", default_concept_table())
+        reaction_for("wave", default_lesson())
 
 
 def test_every_distinct_reaction_is_listed_once() -> None:
-    assert set(all_reactions(default_concept_table())) == set(TABLE_I.values())
-    assert len(all_reactions(default_concept_table())) == 5
+    assert set(all_reactions(default_lesson())) == set(TABLE_I.values())
+    assert len(all_reactions(default_lesson())) == 5
 
 
 def test_error_rate_gives_wrong_and_missing_reactions_at_the_set_rates() -> None:
-    reactor = Reactor(default_concept_table(), ReactionErrors(error_rate=0.2, missing_share=0.5, seed=1))
+    reactor = Reactor(default_lesson(), ReactionErrors(error_rate=0.2, missing_share=0.5, seed=1))
     outcomes = Counter()
     for _ in range(4000):
         reaction = reactor.react("hit_head")
@@ -52,7 +52,7 @@ def test_error_rate_gives_wrong_and_missing_reactions_at_the_set_rates() -> None
 
 def test_errors_are_deterministic_given_the_seed() -> None:
     def run(seed: int) -> list:
-        reactor = Reactor(default_concept_table(), ReactionErrors(error_rate=0.5, seed=seed))
+        reactor = Reactor(default_lesson(), ReactionErrors(error_rate=0.5, seed=seed))
         return [reactor.react(a) for a in TABLE_I for _ in range(5)]
 
     assert run(3) == run(3) and run(3) != run(4)

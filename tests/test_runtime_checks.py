@@ -1,7 +1,7 @@
 """Errors before start: each agent class checks its params (the files they name, what those hold)
 before any agent starts, and an agent whose setup failed ends with that error alone.
 
-Without the checks, a concept table naming an action no gesture performs crashed the teacher at
+Without the checks, a lesson naming an action no gesture performs crashed the teacher at
 its first lesson; three restarts later the run failed (exit 1). `cil launch --check` and every
 launch now refuse it at once, naming the file, the field and the fix (exit 2). Checking a config
 imports every agent class in the launcher's process, so those classes import no robot, vision or
@@ -24,11 +24,13 @@ import pytest
 from cil.agents.responder.agent import ResponderAgent, ResponderParams
 from cil.agents.teacher.agent import TeacherAgent, TeacherParams
 from cil.behaviours.dataset import DEFAULT_JOINTS, DemoDataset
+from cil.behaviours.lesson import DEFAULT_LESSON_PATH
 from cil.runtime.agent import AgentContext, open_session, serve_agent
 from cil.runtime.checks import ProblemsFound
 from cil.runtime.config import ConfigError, ZenohSettings, load_config
 from tests.conftest import free_port
 from tests.support.agents import FailingSetupAgent
+from tests.support.lessons import write_lesson
 from tests.support.processes import REPO, child_env, run_cil
 
 #: What the launcher must not load to check a config (each takes 0.3-1.5 s and tens of MB).
@@ -42,17 +44,30 @@ ANGER = ("anger", "angry", "face", ["strike_right"])
 LOVE = ("love", "love", "caress", ["heart_sign"])
 
 
-def table(path: Path, *concepts: tuple[str, str, str, list[str]]) -> Path:
-    """A concept table file of (name, effect, response, actions) rows."""
-    path.write_text("".join(f'[[concept]]\nname = "{n}"\neffect = "{e}"\nresponse = "{r}"\nactions = {json.dumps(a)}\n\n'
-                            for n, e, r, a in concepts))
-    return path
+table = write_lesson  # a lesson file of (name, effect, response, actions) rows, Table I's gestures and faces
 
 
 def recording(path: Path, actions: list[str], joints: tuple[str, ...] = DEFAULT_JOINTS) -> Path:
     """A replay file (what `cil record-demos` writes) of one short demonstration per action."""
     DemoDataset(sequences=tuple(np.zeros((5, len(joints))) for _ in actions), action=tuple(actions),
                 concept=tuple(actions), effect=tuple(actions), rate_hz=50.0, seed=0, joints=joints).save(path)
+    return path
+
+
+def out_of_reach(path: Path) -> Path:
+    """Table I with strike_right moved 12 cm to the left: its backswing crosses the body, beyond the shoulder roll."""
+    return _edited(path, "[gesture.strike_right]\ncentre = [0.13, -0.13, 0.13]", "[gesture.strike_right]\ncentre = [0.13, -0.01, 0.13]")
+
+
+def bad_times(path: Path) -> Path:
+    """Table I with one time for strike_right's six points."""
+    return _edited(path, "times = [0.5, 0.45, 0.3, 0.2, 0.2, 0.7]", "times = [0.5]")
+
+
+def _edited(path: Path, old: str, new: str) -> Path:
+    text = DEFAULT_LESSON_PATH.read_text(encoding="utf-8")
+    assert old in text
+    path.write_text(text.replace(old, new), encoding="utf-8")
     return path
 
 
@@ -74,28 +89,43 @@ def config(tmp_path: Path, *agents: tuple[str, str, dict]) -> Path:
 
 
 CASES = {
-    "table names an action no gesture performs": (
-        lambda d: [("teacher", TEACHER, {"concept_table": str(table(d / "t.toml", ANGER, ("love", "love", "caress",
+    "lesson names an action it gives no gesture": (
+        lambda d: [("teacher", TEACHER, {"lesson": str(table(d / "t.toml", ANGER, ("love", "love", "caress",
                                                                                           ["heart_sign", "wave"])))})],
-        r"agents\[0\] \(teacher\)\.params\.concept_table: .*t\.toml: actions \['wave'\] have no gesture",
-        r"fix: name known actions, or give each new action a gesture in cil\.behaviours\.gestures"),
-    "table names an effect no face shows": (
-        lambda d: [("responder", RESPONDER, {"concept_table": str(table(d / "t.toml", ("anger", "furious", "face",
+        r"agents\[0\] \(teacher\)\.params\.lesson: .*t\.toml: actions \['wave'\] have no gesture: add a "
+        r"\[gesture\.<action>\] table for each",
+        r"fix: correct the file, or leave lesson out for the paper's Table I"),
+    "lesson shows a face it does not define": (
+        lambda d: [("responder", RESPONDER, {"lesson": str(table(d / "t.toml", ("anger", "furious", "face",
                                                                                        ["strike_right"]), LOVE))})],
-        r"agents\[0\] \(responder\)\.params\.concept_table: .*t\.toml: invalid concept table: concept\.0: .*"
-        r"a 'face' response needs effect in \['angry', 'unhappy', 'happy', 'disgusted'\], got 'furious'",
-        r"fix: correct the file, or leave concept_table out for Table I"),
-    "table missing": (
-        lambda d: [("evaluator", EVALUATOR, {"concept_table": str(d / "none.toml")})],
-        r"agents\[0\] \(evaluator\)\.params\.concept_table: .*none\.toml: cannot read concept table", r"fix: "),
+        r"agents\[0\] \(responder\)\.params\.lesson: .*t\.toml: 'face' concepts show expressions \['furious'\] "
+        r"that the lesson does not define: add a \[face\.<expression>\] table",
+        r"fix: correct the file, or leave lesson out for the paper's Table I"),
+    "lesson gives an effect twice": (
+        lambda d: [("evaluator", EVALUATOR, {"lesson": str(table(d / "t.toml", ANGER, ("rage", "angry", "face",
+                                                                                       ["strike_left"])))})],
+        r"agents\[0\] \(evaluator\)\.params\.lesson: .*t\.toml: concept effects \['angry'\] appear more than once",
+        r"fix: correct the file"),
+    "lesson gesture out of reach": (
+        lambda d: [("teacher", TEACHER, {"lesson": str(out_of_reach(d / "t.toml"))})],
+        r"agents\[0\] \(teacher\)\.params\.lesson: .*t\.toml: gesture\.strike_right: at its widest variation the "
+        r"hand path at \d\.\d\d s is more than 25 mm from anything the arm reaches within its joint limits",
+        r"fix: move its centre or points towards the arm's workspace"),
+    "lesson entry of the wrong shape": (
+        lambda d: [("teacher", TEACHER, {"lesson": str(bad_times(d / "t.toml"))})],
+        r"agents\[0\] \(teacher\)\.params\.lesson: .*t\.toml: gesture\.strike_right: times has 1 entries and "
+        r"points 6: give the time to reach each point", r"fix: correct the file"),
+    "lesson missing": (
+        lambda d: [("evaluator", EVALUATOR, {"lesson": str(d / "none.toml")})],
+        r"agents\[0\] \(evaluator\)\.params\.lesson: .*none\.toml: cannot read the lesson", r"fix: "),
     "teacher's actions not in its table": (
         lambda d: [("teacher", TEACHER, {"actions": ["strike_right", "wave"]})],
-        r"agents\[0\] \(teacher\)\.params\.actions: actions \['wave'\] are not in the concept table",
-        r"fix: name actions of the table: \['strike_right', 'strike_left', "),
+        r"agents\[0\] \(teacher\)\.params\.actions: actions \['wave'\] are not in the lesson",
+        r"fix: name actions of the lesson: \['strike_right', 'strike_left', "),
     "teacher's concepts not in its table": (
         lambda d: [("teacher", TEACHER, {"teach": ["anger", "envy"]})],
-        r"agents\[0\] \(teacher\)\.params\.teach: concepts \['envy'\] are not in the concept table",
-        r"fix: name concepts of the table: \['anger', 'unhappiness', "),
+        r"agents\[0\] \(teacher\)\.params\.teach: concepts \['envy'\] are not in the lesson",
+        r"fix: name concepts of the lesson: \['anger', 'unhappiness', "),
     "replay file of joints the body does not take": (
         lambda d: [("teacher", TEACHER, {"source": "replay", "dataset": str(recording(
             d / "demos.npz", ["strike_right"], ("LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll")))})],
@@ -103,15 +133,15 @@ CASES = {
         r".*\]; the body takes \['RShoulderPitch', 'RShoulderRoll', 'RElbowYaw', 'RElbowRoll'\]",
         r"fix: record one with `cil record-demos --out FILE`"),
     "replay file of actions not in the table": (
-        lambda d: [("teacher", TEACHER, {"source": "replay", "concept_table": str(table(d / "t.toml", ANGER, LOVE)),
+        lambda d: [("teacher", TEACHER, {"source": "replay", "lesson": str(table(d / "t.toml", ANGER, LOVE)),
                                          "dataset": str(recording(d / "demos.npz", ["strike_right", "hit_head"]))})],
-        r"agents\[0\] \(teacher\)\.params\.dataset: .*demos\.npz: actions \['hit_head'\] are not in the concept "
-        r"table .*t\.toml", r"fix: replay a recording of the table's actions"),
+        r"agents\[0\] \(teacher\)\.params\.dataset: .*demos\.npz: actions \['hit_head'\] are not in the lesson "
+        r".*t\.toml", r"fix: replay a recording of the lesson's actions"),
     "fleet exchanges a concept not in its table": (
         lambda d: [("coordinator", FLEET, {"robots": ["a", "b"], "exchange": [{"from": "a", "to": "b"}, {
             "from": "b", "to": "a", "concepts": ["anger", "envy"]}]})],
-        r"agents\[0\] \(coordinator\)\.params\.exchange\.1\.concepts: concepts \['envy'\] are not in the concept "
-        r"table", r"fix: name concepts of the table"),
+        r"agents\[0\] \(coordinator\)\.params\.exchange\.1\.concepts: concepts \['envy'\] are not in the lesson",
+        r"fix: name concepts of the lesson"),
 }
 
 
@@ -128,14 +158,14 @@ def test_a_problem_is_refused_with_file_field_and_fix(tmp_path: Path, case: str)
 
 def test_every_problem_of_every_agent_is_named_at_once(tmp_path: Path) -> None:
     bad = table(tmp_path / "t.toml", ("anger", "angry", "face", ["strike_right", "wave"]), LOVE)
-    path = config(tmp_path, ("responder", RESPONDER, {"concept_table": str(bad)}), ("evaluator", EVALUATOR, {}),
+    path = config(tmp_path, ("responder", RESPONDER, {"lesson": str(bad)}), ("evaluator", EVALUATOR, {}),
                   ("teacher", TEACHER, {"actions": ["wave"], "teach": ["envy"]}))
     with pytest.raises(ConfigError) as info:
         load_config(path)
     first, *lines = str(info.value).splitlines()
     assert first == f"{path}: 3 problem(s) found before start"
     assert [line.split(":")[0].strip() for line in lines[::2]] == [
-        "agents[0] (responder).params.concept_table", "agents[2] (teacher).params.actions",
+        "agents[0] (responder).params.lesson", "agents[2] (teacher).params.actions",
         "agents[2] (teacher).params.teach"]
 
 
@@ -145,7 +175,7 @@ def test_cil_launch_refuses_before_any_agent_starts_and_check_says_ok(tmp_path: 
     assert (checked.returncode, checked.stdout) == (2, ""), checked.stderr
     assert checked.stderr.startswith(f"cil launch: {bad}: 1 problem(s) found before start\n"
                                      "  agents[0] (teacher).params.actions: actions ['wave']"), checked.stderr
-    assert "\n    fix: name actions of the table" in checked.stderr
+    assert "\n    fix: name actions of the lesson" in checked.stderr
     launched = run_cil("launch", str(bad), "--out", str(tmp_path / "run"))
     assert (launched.returncode, launched.stderr, launched.stdout) == (2, checked.stderr, "")  # no bus, no agent
     assert not (tmp_path / "run").exists()
@@ -191,8 +221,8 @@ async def test_an_agent_asked_to_start_with_params_its_check_refuses_does_not_st
 @pytest.mark.integration
 @pytest.mark.parametrize("agent_cls, params, error, match", [
     (FailingSetupAgent, None, OSError, "no camera on this robot"),
-    # one action: the check finds nothing wrong with the table, the recogniser needs two to choose from
-    (ResponderAgent, lambda d: ResponderParams(concept_table=table(d / "one.toml", ANGER), templates_per_action=1),
+    # one action: the check finds nothing wrong with the lesson, the recogniser needs two to choose from
+    (ResponderAgent, lambda d: ResponderParams(lesson=table(d / "one.toml", ANGER), templates_per_action=1),
      ValueError, r"need templates of at least 2 actions"),
 ], ids=["support agent", "responder"])
 async def test_an_agent_whose_setup_failed_ends_with_that_error_only(endpoint, tmp_path, caplog, agent_cls, params,

@@ -6,9 +6,13 @@ import numpy as np
 import pytest
 
 from cil.signals.segmenter import DemoSegmenter, SegmenterParams
+from cil.behaviours.lesson import default_lesson
 from cil.behaviours.gestures import draw_variation
 from cil.sim.nao import NaoSim
 from cil.sim.recording import demo_rng, record_demonstration
+
+TABLE_I = default_lesson()
+G = TABLE_I.gesture_of  # an action's gesture in Table I
 
 RATE_HZ = 50.0
 
@@ -165,7 +169,7 @@ def test_recorded_demonstrations_come_back_frame_for_frame() -> None:
     mark arriving up to 4 frames early or late, are segmented back to the recorded arrays."""
     actions = ("hit_head", "heart_sign", "cut_through")
     with NaoSim() as sim:
-        recorded = [record_demonstration(sim, a, draw_variation(a, demo_rng(9, a, 0))) for a in actions]
+        recorded = [record_demonstration(sim, G(a), draw_variation(G(a), demo_rng(9, a, 0))) for a in actions]
     rows, marks = [], {}  # marks: arrival seq -> [(kind, demo id, stamp)]
     rng = np.random.default_rng(0)
     for demo_id, frames in zip(actions, recorded):

@@ -6,8 +6,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from cil.behaviours.concepts import default_concept_table
-from cil.behaviours.gestures import ACTIONS, draw_variation, nominal_variation, sample_count
+from cil.behaviours.lesson import default_lesson
+from cil.behaviours.gestures import draw_variation, nominal_variation, sample_count
 from cil.sim.nao import NaoSim
 from cil.sim.nao_model import PERCEIVED_JOINTS
 from cil.sim.recording import (
@@ -20,6 +20,9 @@ from cil.sim.recording import (
     steps_per_sample,
 )
 
+TABLE_I = default_lesson()
+G = TABLE_I.gesture_of  # an action's gesture in Table I
+
 RATE_HZ = 50.0
 
 
@@ -29,22 +32,22 @@ def sim() -> NaoSim:
         yield s
 
 
-@pytest.mark.parametrize("action", ACTIONS)
+@pytest.mark.parametrize("action", TABLE_I.actions)
 def test_joints_stay_within_their_limits(sim: NaoSim, action: str) -> None:
     index = [sim.movable_joints.index(n) for n in PERCEIVED_JOINTS]
     lower, upper = sim.lower[index], sim.upper[index]
-    for variation in (nominal_variation(action), draw_variation(action, demo_rng(7, action, 0))):
-        q = record_demonstration(sim, action, variation, RATE_HZ)
-        assert q.shape == (sample_count(action, variation, RATE_HZ), 4)
+    for variation in (nominal_variation(G(action)), draw_variation(G(action), demo_rng(7, action, 0))):
+        q = record_demonstration(sim, G(action), variation, RATE_HZ)
+        assert q.shape == (sample_count(G(action), variation, RATE_HZ), 4)
         assert (q > lower).all() and (q < upper).all(), (q.min(0) - lower, upper - q.max(0))
 
 
 def test_recorded_angles_are_the_measured_joint_states_not_the_commands(sim: NaoSim) -> None:
     action = "strike_right"
-    variation = draw_variation(action, demo_rng(0, action, 0))
-    recorded = record_demonstration(sim, action, variation, RATE_HZ)
+    variation = draw_variation(G(action), demo_rng(0, action, 0))
+    recorded = record_demonstration(sim, G(action), variation, RATE_HZ)
     steps = steps_per_sample(RATE_HZ, sim.config.time_step_s)
-    targets = guidance_path(action, variation, RATE_HZ, sim.config.time_step_s)
+    targets = guidance_path(G(action), variation, RATE_HZ, sim.config.time_step_s)
     joints = [sim._joint[n] for n in PERCEIVED_JOINTS]
     measured, commanded = [], []
     sim.reset_hand_at(targets[0], start_posture(variation))
@@ -68,7 +71,7 @@ def test_same_seed_same_dataset_other_seed_other_dataset() -> None:
 
 
 def test_dataset_labels_follow_the_concept_table() -> None:
-    table = default_concept_table()
+    table = default_lesson()
     messages: list[str] = []
     dataset = record_dataset(per_action=1, seed=0, progress=messages.append)
     assert dataset.action == table.actions
@@ -80,7 +83,7 @@ def test_dataset_labels_follow_the_concept_table() -> None:
 
 def test_replay_follows_a_recorded_demonstration(sim: NaoSim) -> None:
     action = "heart_sign"
-    recorded = record_demonstration(sim, action, draw_variation(action, demo_rng(0, action, 0)), RATE_HZ)
+    recorded = record_demonstration(sim, G(action), draw_variation(G(action), demo_rng(0, action, 0)), RATE_HZ)
     replayed = replay_joint_trajectory(sim, recorded, RATE_HZ)
     assert replayed.shape == recorded.shape
     assert np.abs(replayed - recorded).mean() < 0.03

@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from cil.evaluation.folds import fold_result
 from cil.evaluation.report import pyplot
 from cil.evaluation.summary import summarise
-from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table, table_problems
+from cil.behaviours.lesson import DEFAULT_LESSON_PATH, load_lesson, lesson_problems
 from cil.runtime.agent import Agent
 from cil.runtime.checks import Problem
 from cil.runtime.console import say
@@ -29,7 +29,8 @@ from cil.messages import EpisodeReport, EvalLabel, Keys, RecognitionScore
 class EvaluatorParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    concept_table: Path = DEFAULT_TABLE_PATH
+    lesson: Path = Field(default=DEFAULT_LESSON_PATH, description="the lesson (default Table I; set once in the "
+                         "config's [shared])")
     episodes: int = Field(default=1, ge=1, description="episode reports that complete the run")
     seed: int = Field(default=0, description="the run's seed, recorded in results.json")
     progress_every: int = Field(default=27, ge=1, description="print a progress line every this many scores")
@@ -43,11 +44,11 @@ class EvaluatorAgent(Agent):
 
     @classmethod
     def check(cls, params: EvaluatorParams) -> list[Problem]:
-        return table_problems(params.concept_table)
+        return lesson_problems(params.lesson)
 
     async def setup(self) -> None:
         await self.offload(pyplot)  # matplotlib, for the figures at the end: loaded at start-up, off the loop
-        self.table = load_concept_table(self.params.concept_table)
+        self.lesson = load_lesson(self.params.lesson)
         self.out = self.params.out if self.params.out.is_absolute() else Path(self.context.run_dir) / self.params.out
         self.labels: dict[str, EvalLabel] = {}
         #: per episode, demo id -> its first score, in arrival order (a restarted memory may
@@ -77,7 +78,7 @@ class EvaluatorAgent(Agent):
         if any(f["episode"] == report.episode for f in self.folds):
             return  # recovered again from history: counted once
         fold = fold_result(len(self.folds), self.labels, list(self.scores.pop(report.episode, {}).values()), report,
-                           self.table)
+                           self.lesson)
         self.folds.append(fold)
         regen = fold["regeneration"]
         say(f"{report.episode}: accuracy {fold['accuracy']:.1%} on {fold['n_test']} held out, "
@@ -99,4 +100,4 @@ class EvaluatorAgent(Agent):
             "regeneration_success_rate": sum(r["success"] for r in regen) / len(regen) if regen else 0.0,
             "regeneration": [f["regeneration"] for f in self.folds],
         }
-        return summarise(self.folds, {e.effect: e.name for e in self.table.concept}, extra, self.out)
+        return summarise(self.folds, {e.effect: e.name for e in self.lesson.concept}, extra, self.out)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table, table_problems
+from cil.behaviours.lesson import DEFAULT_LESSON_PATH, load_lesson, lesson_problems
 from cil.evaluation.fleet import robot_summary, write_fleet
 from cil.evaluation.folds import fold_result
 from cil.evaluation.report import pyplot
@@ -46,7 +46,8 @@ class FleetParams(BaseModel):
 
     robots: list[str] = Field(min_length=1, description="namespace of each robot")
     exchange: list[Exchange] = Field(default_factory=list, description="import steps, in order")
-    concept_table: Path = DEFAULT_TABLE_PATH
+    lesson: Path = Field(default=DEFAULT_LESSON_PATH, description="the lesson (default Table I; set once in the "
+                         "config's [shared])")
     sequences: bool = Field(default=False, description="send member sequences with the concepts")
     out: Path = Field(default=Path("."), description="folder of fleet.json; relative: the run folder")
     trained_timeout_s: float = Field(default=1800.0, gt=0, description="wait this long for every training set")
@@ -72,21 +73,21 @@ class FleetAgent(Agent):
 
     @classmethod
     def check(cls, params: FleetParams) -> list[Problem]:
-        """The concept table can be taught, and every concept an exchange step names is in it."""
-        problems = table_problems(params.concept_table)
+        """The lesson can be taught, and every concept an exchange step names is in it."""
+        problems = lesson_problems(params.lesson)
         if problems:
             return problems
-        names = [e.name for e in load_concept_table(params.concept_table).concept]
+        names = [e.name for e in load_lesson(params.lesson).concept]
         for k, step in enumerate(params.exchange):
             unknown = sorted(set(step.concepts or ()) - set(names))
             if unknown:
-                problems.append(Problem(f"exchange.{k}.concepts", f"concepts {unknown} are not in the concept table "
-                                        f"{params.concept_table}", f"name concepts of the table: {names}"))
+                problems.append(Problem(f"exchange.{k}.concepts", f"concepts {unknown} are not in the lesson "
+                                        f"{params.lesson}", f"name concepts of the lesson: {names}"))
         return problems
 
     async def setup(self) -> None:
         await self.offload(pyplot)  # matplotlib, for the figure at the end: loaded at start-up, off the loop
-        self.table = load_concept_table(self.params.concept_table)
+        self.lesson = load_lesson(self.params.lesson)
         self.out = self.params.out if self.params.out.is_absolute() else Path(self.context.run_dir) / self.params.out
         loop = asyncio.get_running_loop()
         self.labels: dict[str, dict[str, EvalLabel]] = {ns: {} for ns in self.params.robots}
@@ -143,13 +144,13 @@ class FleetAgent(Agent):
         imported: dict[str, dict[str, list[str]]] = {ns: {} for ns in p.robots}
         steps = []
         for step in p.exchange:
-            effect_of = {e.name: e.effect for e in self.table.concept}
+            effect_of = {e.name: e.effect for e in self.lesson.concept}
             effects = [effect_of[c] for c in step.concepts] if step.concepts else None
             began = time.monotonic()
             reply = await self.bus.request(Keys.MEMORY_IMPORT, ImportRequest(
                 source=step.source, effects=effects, sequences=p.sequences), namespace=step.target,
                 timeout=p.transfer_timeout_s)
-            added, merged = ([self.table.entry_for_effect(e).name for e in effects]
+            added, merged = ([self.lesson.entry_for_effect(e).name for e in effects]
                              for effects in (reply.added, reply.merged))
             imported[step.target][step.source] = added + merged
             steps.append({"from": step.source, "to": step.target, "added": added, "merged": merged,
@@ -161,12 +162,12 @@ class FleetAgent(Agent):
             await self._resume(ns, msg.episode)
         self._say("fleet: exchange done; every robot is tested on the held-out fold")
         reports = await self._all(self.reports, p.report_timeout_s, "episode report")
-        concept_of_effect = {e.effect: e.name for e in self.table.concept}
+        concept_of_effect = {e.effect: e.name for e in self.lesson.concept}
         robots = []
         for ns in p.robots:
-            fold = fold_result(0, self.labels[ns], list(self.scores[ns].values()), reports[ns], self.table)
+            fold = fold_result(0, self.labels[ns], list(self.scores[ns].values()), reports[ns], self.lesson)
             train = [label for label in self.labels[ns].values() if label.split == "train"]
-            concepts = sorted({self.table.concept_of(label.action) for label in train})
+            concepts = sorted({self.lesson.concept_of(label.action) for label in train})
             robots.append(robot_summary(ns, len(train), concepts, imported[ns], fold, concept_of_effect))
             regen = fold["regeneration"]
             self._say(f"fleet: {ns}: accuracy {fold['accuracy']:.1%} on {fold['n_test']} held out, LTM "

@@ -12,19 +12,20 @@ from __future__ import annotations
 
 import asyncio
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import ModuleType
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from cil.agents.perception.effects import Attribution, EffectMatcher
+from cil.behaviours.expressions import NEUTRAL
+from cil.behaviours.lesson import DEFAULT_LESSON_PATH, lesson_problems, load_lesson
+from cil.runtime.checks import Problem
 from cil.signals.segmenter import DemoSegmenter, Segment, SegmenterParams
 from cil.runtime.agent import Agent
 from cil.messages import CameraFrame, DemoMark, DemonstrationEvent, JointState, Keys, MotionStatus, TactileEvent
 from cil.runtime.schemas import Delivery
 from cil.runtime.wire import NDArray
-
-LOVE = "love"  # the effect a caress on the head means (Table I)
-
 
 class PerceptionParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
@@ -36,7 +37,10 @@ class PerceptionParams(BaseModel):
     gallery_seed: int = Field(default=1000, description="seed of the Eigenfaces training gallery")
     per_expression: int = Field(default=150, ge=5, description="gallery faces per expression")
     n_components: int = Field(default=50, ge=1)
-    tactile_effect: str = LOVE
+    lesson: Path = Field(default=DEFAULT_LESSON_PATH, description="the lesson: the expressions to read and the "
+                         "effect a touch means (default Table I; set once in the config's [shared])")
+    tactile_effect: str | None = Field(default=None, description="the effect a touch on the head means; default: "
+                                       "the lesson's caress concept's (love); none: touches are ignored")
     history_frames: int = Field(default=2000, ge=10, description="joint states kept for late begin marks")
     max_image_pixels: int = Field(default=1280 * 960, ge=1, description="larger frames are refused")
 
@@ -67,6 +71,10 @@ class PerceptionAgent(Agent):
     imports = ("cil.agents.perception.expression",)  # OpenCV: with setup, not with the class
     params: PerceptionParams
 
+    @classmethod
+    def check(cls, params: PerceptionParams) -> list[Problem]:
+        return lesson_problems(params.lesson)
+
     async def setup(self) -> None:
         from cil.agents.perception.expression import ExpressionParams, ExpressionRecogniser
 
@@ -76,7 +84,9 @@ class PerceptionAgent(Agent):
             from cil.agents.perception import viz
 
             self.viz = viz
-        self.expressions = await self.offload(ExpressionRecogniser, ExpressionParams(
+        lesson = load_lesson(p.lesson)
+        self.tactile_effect = p.tactile_effect or lesson.touch_effect
+        self.expressions = await self.offload(ExpressionRecogniser, lesson.faces, ExpressionParams(
             seed=p.gallery_seed, per_expression=p.per_expression, n_components=p.n_components))
         self.segmenter = DemoSegmenter(SegmenterParams(history_frames=p.history_frames))
         self.pending: dict[str, _Pending] = {}
@@ -140,14 +150,14 @@ class PerceptionAgent(Agent):
         expression, confidence = await self.offload(self.expressions.recognise_expression, bgr)
         if self.viz is not None:
             self.observe(self.viz.log_view, self.rerun, frame.stamp, bgr, expression, confidence)
-        if expression in (None, "neutral") or confidence < self.params.min_confidence:
+        if expression in (None, NEUTRAL) or confidence < self.params.min_confidence:
             return
         self._attribute(self.matcher.observe(frame.stamp, expression, confidence))
 
     async def _on_tactile(self, event: TactileEvent) -> None:
-        if event.pressed:
+        if event.pressed and self.tactile_effect is not None:
             # a touch is unambiguous: it decides alone
-            self._attribute(self.matcher.observe(event.stamp, self.params.tactile_effect, 1.0), self.params.votes)
+            self._attribute(self.matcher.observe(event.stamp, self.tactile_effect, 1.0), self.params.votes)
 
     def _attribute(self, attributions: list[Attribution], weight: int = 1) -> None:
         """Tally readings per demonstration; ``votes`` agreeing ones decide its effect."""

@@ -8,6 +8,7 @@ recognition see identically normalised faces.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,8 +22,8 @@ from cil.agents.perception.detector import (
     locate_face,
 )
 from cil.agents.perception.eigenfaces import EigenfaceClassifier
+from cil.behaviours.expressions import ExpressionShape
 from cil.sim.faces import DEFAULT_SIZE, Size, render_view
-from cil.behaviours.concepts import EXPRESSIONS
 
 
 @dataclass(frozen=True)
@@ -42,13 +43,15 @@ DEFAULT_EXPRESSION_PARAMS = ExpressionParams()
 
 
 def build_gallery(
+    faces: Mapping[str, ExpressionShape],
     seed: int,
     per_expression: int,
     size: Size = DEFAULT_SIZE,
     detector: SkinDetectorParams = DEFAULT_DETECTOR,
     crop: CropParams = DEFAULT_CROP,
 ) -> tuple[list[np.ndarray], list[str]]:
-    """`per_expression` labelled crops of each expression, rendered and cut out like live frames.
+    """`per_expression` labelled crops of each expression of ``faces`` (a lesson's, by name),
+    rendered and cut out like live frames.
 
     A frame whose face the detector misses is replaced by a fresh one, so every expression
     gets exactly `per_expression` crops.
@@ -56,10 +59,10 @@ def build_gallery(
     rng = np.random.default_rng(seed)
     crops: list[np.ndarray] = []
     labels: list[str] = []
-    for expression in EXPRESSIONS:
+    for expression, shape in faces.items():
         kept = 0
         while kept < per_expression:
-            frame, _ = render_view(expression, rng, size)
+            frame, _ = render_view(shape, rng, size)
             face = locate_face(frame, detector)
             if face is not None:
                 crops.append(crop_face(frame, face, crop))
@@ -71,10 +74,11 @@ def build_gallery(
 class ExpressionRecogniser:
     """Detect, crop and classify: the whole expression pipeline, trained at construction."""
 
-    def __init__(self, params: ExpressionParams = DEFAULT_EXPRESSION_PARAMS) -> None:
+    def __init__(self, faces: Mapping[str, ExpressionShape], params: ExpressionParams = DEFAULT_EXPRESSION_PARAMS) -> None:
+        """Learn the expressions of ``faces`` (``Lesson.faces``: neutral and the lesson's)."""
         self.params = params
         crops, labels = build_gallery(
-            params.seed, params.per_expression, params.frame_size, params.detector, params.crop
+            faces, params.seed, params.per_expression, params.frame_size, params.detector, params.crop
         )
         self.classifier = EigenfaceClassifier(params.rule).train(crops, labels, params.n_components)
 

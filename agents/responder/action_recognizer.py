@@ -1,4 +1,4 @@
-"""The third agent tells which of the nine actions the teacher just performed.
+"""The third agent tells which of the lesson's actions the teacher just performed.
 
 It watches the robot's arm (the four joint states over the demonstration, (T, 4) at 50 Hz) and
 compares the hand's path with gestures it knows by itself: at start-up it performs every
@@ -9,7 +9,7 @@ template. It never sees the robot's concept memory nor the teacher's labels.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +17,7 @@ import numpy as np
 from cil.signals.confidence import margin_confidence
 from cil.sim.kinematics import hand_positions
 from cil.signals.dtw import dtw_distances
-from cil.behaviours.gestures import ACTIONS, draw_variation, nominal_variation
+from cil.behaviours.gestures import VARIATION_RANGES, Gesture, VariationRanges, draw_variation, nominal_variation
 from cil.sim.nao import NaoSim, SimConfig
 from cil.sim.recording import DEFAULT_RATE_HZ, demo_rng, record_demonstration
 
@@ -56,22 +56,23 @@ class ActionRecogniser:
     @classmethod
     def build(
         cls,
+        gestures: Mapping[str, Gesture],
         params: ActionRecognitionParams = DEFAULT_ACTION_PARAMS,
-        actions: Sequence[str] = ACTIONS,
+        ranges: VariationRanges = VARIATION_RANGES,
         sim_config: SimConfig = SimConfig(),
     ) -> "ActionRecogniser":
-        """Perform every action in a private simulator and keep the recordings as templates."""
+        """Perform every gesture (by action name) in a private simulator and keep the recordings as templates."""
         if params.templates_per_action < 1:
             raise ValueError(f"templates_per_action must be >= 1, got {params.templates_per_action}")
         templates, labels = [], []
         with NaoSim(sim_config) as sim:
-            for action in actions:
-                variations = [nominal_variation(action)] + [
-                    draw_variation(action, demo_rng(params.seed, action, k))
+            for action, gesture in gestures.items():
+                variations = [nominal_variation(gesture)] + [
+                    draw_variation(gesture, demo_rng(params.seed, action, k), ranges)
                     for k in range(params.templates_per_action - 1)
                 ]
                 for variation in variations:
-                    templates.append(record_demonstration(sim, action, variation, params.rate_hz))
+                    templates.append(record_demonstration(sim, gesture, variation, params.rate_hz, ranges))
                     labels.append(action)
         return cls(templates, labels, params.stride)
 

@@ -26,7 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from cil.signals.segmenter import DemoSegmenter, Segment, SegmenterParams
 from cil.agents.responder.action_recognizer import ActionRecogniser, ActionRecognitionParams
 from cil.agents.responder.reactions import ReactionErrors, Reactor
-from cil.behaviours.concepts import DEFAULT_TABLE_PATH, load_concept_table, table_problems
+from cil.behaviours.lesson import DEFAULT_LESSON_PATH, load_lesson, lesson_problems
 from cil.runtime.agent import Agent
 from cil.runtime.checks import Problem
 from cil.messages import CameraFrame, JointState, Keys, MotionStatus, Reaction, TouchRequest
@@ -37,7 +37,8 @@ from cil.runtime.wire import Image
 class ResponderParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    concept_table: Path = DEFAULT_TABLE_PATH
+    lesson: Path = Field(default=DEFAULT_LESSON_PATH, description="the lesson: which effect each action causes, "
+                         "its gestures and the faces (default Table I; set once in the config's [shared])")
     template_seed: int = Field(default=2000, description="seed of its own gesture templates")
     templates_per_action: int = Field(default=3, ge=1)
     error_rate: float = Field(default=0.0, ge=0, le=1, description="probability of a wrong or missing reaction")
@@ -72,18 +73,19 @@ class ResponderAgent(Agent):
 
     @classmethod
     def check(cls, params: ResponderParams) -> list[Problem]:
-        return table_problems(params.concept_table)
+        return lesson_problems(params.lesson)
 
     async def setup(self) -> None:
         from cil.sim.faces import render_view
 
         p = self.params
-        table = load_concept_table(p.concept_table)
+        self.lesson = lesson = load_lesson(p.lesson)
         #: one view of the person showing an expression, drawn from a generator
         self.render_view = functools.partial(render_view, size=(p.view_width, p.view_height))
-        self.recogniser = await self.offload(ActionRecogniser.build, ActionRecognitionParams(
-            seed=p.template_seed, templates_per_action=p.templates_per_action), table.actions)
-        self.reactor = Reactor(table, ReactionErrors(p.error_rate, p.missing_share, p.error_seed))
+        self.recogniser = await self.offload(
+            ActionRecogniser.build, lesson.gestures_by_action,
+            ActionRecognitionParams(seed=p.template_seed, templates_per_action=p.templates_per_action), lesson.variation)
+        self.reactor = Reactor(lesson, ReactionErrors(p.error_rate, p.missing_share, p.error_seed))
         self.segmenter = DemoSegmenter(SegmenterParams(history_frames=p.history_frames))
         self.reactions = 0
         self.delays = np.random.default_rng(p.delay_seed)
@@ -149,4 +151,5 @@ class ResponderAgent(Agent):
         """The frames of one reaction, drawn while the delay runs."""
         p = self.params
         rng = np.random.default_rng([p.face_seed, view])
-        return [self.render_view(expression, rng)[0] for _ in range(p.frames_per_reaction)]
+        shape = self.lesson.face_shape(expression)
+        return [self.render_view(shape, rng)[0] for _ in range(p.frames_per_reaction)]

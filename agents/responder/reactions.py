@@ -1,4 +1,4 @@
-"""How the third agent reacts to an action it recognised: Table I, optionally with mistakes.
+"""How the third agent reacts to an action it recognised: the lesson's, optionally with mistakes.
 
 A face-response concept shows its expression ("face", "angry"); the Love concept caresses the
 robot's head ("caress", None). Real people sometimes react wrongly or not at all; `Reactor`
@@ -12,21 +12,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cil.behaviours.concepts import ConceptTable
+from cil.behaviours.lesson import Lesson
 
 #: ("face", expression) or ("caress", None).
 Reaction = tuple[str, str | None]
 
 
-def reaction_for(action: str, table: ConceptTable) -> Reaction:
-    """The reaction Table I prescribes for `action` (KeyError naming it if unknown)."""
-    entry = table.entry_for_action(action)
+def reaction_for(action: str, lesson: Lesson) -> Reaction:
+    """The reaction the lesson prescribes for `action` (KeyError naming it if unknown)."""
+    entry = lesson.entry_for_action(action)
     return ("face", entry.effect) if entry.response == "face" else ("caress", None)
 
 
-def all_reactions(table: ConceptTable) -> tuple[Reaction, ...]:
-    """Every distinct reaction the table can prescribe, in table order."""
-    return tuple(dict.fromkeys(reaction_for(entry.actions[0], table) for entry in table.concept))
+def all_reactions(lesson: Lesson) -> tuple[Reaction, ...]:
+    """Every distinct reaction the lesson can prescribe, in lesson order."""
+    return tuple(dict.fromkeys(reaction_for(entry.actions[0], lesson) for entry in lesson.concept))
 
 
 @dataclass(frozen=True)
@@ -34,7 +34,7 @@ class ReactionErrors:
     """Unreliable reactions: with probability `error_rate` the reaction is not Table I's.
 
     A faulty reaction is missing (None) with probability `missing_share`, otherwise one of the
-    table's other reactions, uniformly.
+    lesson's other reactions, uniformly.
     """
 
     error_rate: float = 0.0
@@ -51,15 +51,15 @@ class ReactionErrors:
 class Reactor:
     """Table I reactions with optional seeded mistakes; one instance per third agent."""
 
-    def __init__(self, table: ConceptTable, errors: ReactionErrors = ReactionErrors()) -> None:
-        self.table = table
+    def __init__(self, lesson: Lesson, errors: ReactionErrors = ReactionErrors()) -> None:
+        self.lesson = lesson
         self.errors = errors
-        self._choices = all_reactions(table)
+        self._choices = all_reactions(lesson)
         self._rng = np.random.default_rng(errors.seed)
 
     def react(self, action: str) -> Reaction | None:
         """The reaction to `action`; None when the third agent (erroneously) does not react."""
-        correct = reaction_for(action, self.table)
+        correct = reaction_for(action, self.lesson)
         if self.errors.error_rate == 0.0 or self._rng.random() >= self.errors.error_rate:
             return correct
         if self._rng.random() < self.errors.missing_share:

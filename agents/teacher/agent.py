@@ -20,8 +20,8 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from cil.agents.teacher.schedule import Episode, Lesson, build_schedule, dataset_labels, only_training_of
-from cil.behaviours.concepts import DEFAULT_TABLE_PATH, ConceptTable, load_concept_table, table_problems
+from cil.agents.teacher.schedule import Demo, Episode, build_schedule, dataset_labels, only_training_of
+from cil.behaviours.lesson import DEFAULT_LESSON_PATH, Lesson, load_lesson, lesson_problems
 from cil.behaviours.dataset import DemoDataset
 from cil.behaviours.gestures import draw_variation
 from cil.runtime.agent import Agent
@@ -45,8 +45,9 @@ class TeacherParams(BaseModel):
     per_action: int = Field(default=15, ge=1, description="demonstrations of each action")
     seed: int = Field(default=0, description="seed of the demonstrations' variation (as cil record-demos)")
     order_seed: int | None = Field(default=None, description="seed of split and order; default: seed")
-    concept_table: Path = Field(default=DEFAULT_TABLE_PATH, description="actions and concepts (Table I)")
-    actions: list[str] | None = Field(default=None, description="subset of the table's actions; default all")
+    lesson: Path = Field(default=DEFAULT_LESSON_PATH, description="the lesson: concepts, actions and their gestures "
+                         "(default Table I; set it once for the system in the config's [shared])")
+    actions: list[str] | None = Field(default=None, description="subset of the lesson's actions; default all")
     protocol: Literal["folds", "train_all"] = "folds"
     folds: int = Field(default=5, ge=2)
     fold: int | None = Field(default=None, ge=0, description="play only this fold (0-based); default every fold")
@@ -99,37 +100,37 @@ class TeacherAgent(Agent):
 
     @classmethod
     def check(cls, params: TeacherParams) -> list[Problem]:
-        """The concept table can be taught; the actions and concepts named are in it; a replayed
-        recording is of the body's joints and of the table's actions."""
-        problems = table_problems(params.concept_table)
+        """The lesson can be taught; the actions and concepts named are in it; a replayed
+        recording is of the body's joints and of the lesson's actions."""
+        problems = lesson_problems(params.lesson)
         if problems:
             return problems
-        table = load_concept_table(params.concept_table)
-        unknown = [a for a in params.actions or () if a not in table.actions]
+        lesson = load_lesson(params.lesson)
+        unknown = [a for a in params.actions or () if a not in lesson.actions]
         if unknown:
-            problems.append(Problem("actions", f"actions {unknown} are not in the concept table {params.concept_table}",
-                                    f"name actions of the table: {list(table.actions)}"))
-        unknown = sorted(set(params.teach or ()) - {e.name for e in table.concept})
+            problems.append(Problem("actions", f"actions {unknown} are not in the lesson {params.lesson}",
+                                    f"name actions of the lesson: {list(lesson.actions)}"))
+        unknown = sorted(set(params.teach or ()) - {e.name for e in lesson.concept})
         if unknown:
-            problems.append(Problem("teach", f"concepts {unknown} are not in the concept table {params.concept_table}",
-                                    f"name concepts of the table: {[e.name for e in table.concept]}"))
+            problems.append(Problem("teach", f"concepts {unknown} are not in the lesson {params.lesson}",
+                                    f"name concepts of the lesson: {[e.name for e in lesson.concept]}"))
         if params.source == "replay":
-            problems += _recording_problems(params.dataset, table, params.concept_table)
+            problems += _recording_problems(params.dataset, lesson, params.lesson)
         return problems
 
     async def setup(self) -> None:
         p = self.params
-        table = load_concept_table(p.concept_table)
+        self.lesson = lesson = load_lesson(p.lesson)
         if p.source == "replay":
             self.dataset: DemoDataset | None = await self.offload(DemoDataset.load, p.dataset)
             labels = tuple((a, i) for i, a in enumerate(self.dataset.action))
         else:
             self.dataset = None
-            labels = dataset_labels(tuple(p.actions) if p.actions else table.actions, p.per_action)
+            labels = dataset_labels(tuple(p.actions) if p.actions else lesson.actions, p.per_action)
         self.episodes = build_schedule(labels, protocol=p.protocol, folds=p.folds, fold=p.fold,
                                        seed=p.seed if p.order_seed is None else p.order_seed, id_prefix=p.id_prefix)
         if p.teach is not None:
-            self.episodes = only_training_of(self.episodes, {a for a in table.actions if table.concept_of(a) in p.teach})
+            self.episodes = only_training_of(self.episodes, {a for a in lesson.actions if lesson.concept_of(a) in p.teach})
         self._resumed: set[str] = set()
         self._waiters: dict[tuple[str, str], asyncio.Future] = {}
         self.bus.subscribe(Keys.MOTION, self._on_motion)
@@ -225,7 +226,7 @@ class TeacherAgent(Agent):
             except TimeoutError as exc:
                 raise RuntimeError(str(exc)) from exc
 
-    async def _teach(self, episode: str, lesson: Lesson) -> None:
+    async def _teach(self, episode: str, lesson: Demo) -> None:
         """One lesson; when a stage times out (the body, perception or memory restarting), the
         same demonstration is performed again under the same id: consumers keep the first."""
         command = await self.offload(self._command_for, lesson)
@@ -237,7 +238,7 @@ class TeacherAgent(Agent):
                     raise RuntimeError(f"{lesson.demo_id}: {exc} (after {attempt + 1} attempts)") from exc
                 self.log.warning("%s: %s; performing it again", lesson.demo_id, exc)
 
-    async def _attempt(self, episode: str, lesson: Lesson, command: HandPathCommand | JointTrajectoryCommand) -> None:
+    async def _attempt(self, episode: str, lesson: Demo, command: HandPathCommand | JointTrajectoryCommand) -> None:
         p = self.params
         async with self._arm(lesson.demo_id):
             began = self._expect("motion-begin", lesson.demo_id)
@@ -301,21 +302,22 @@ class TeacherAgent(Agent):
                 raise TimeoutError(f"the arm did not come within {patience} s ({why}{detail})")
             await asyncio.sleep(_ARM_POLL_S)
 
-    def _command_for(self, lesson: Lesson) -> HandPathCommand | JointTrajectoryCommand:
+    def _command_for(self, lesson: Demo) -> HandPathCommand | JointTrajectoryCommand:
         p = self.params
         if self.dataset is not None:
             return JointTrajectoryCommand(command_id=lesson.demo_id, rate_hz=self.dataset.rate_hz,
                                           names=self.dataset.joints, by="teacher",
                                           positions=NDArray.from_numpy(self.dataset.sequences[lesson.index]))
-        variation = draw_variation(lesson.action, demo_rng(p.seed, lesson.action, lesson.repetition))
-        points = guidance_path(lesson.action, variation, p.rate_hz, 1.0 / p.path_rate_hz)
+        gesture, ranges = self.lesson.gesture_of(lesson.action), self.lesson.variation
+        variation = draw_variation(gesture, demo_rng(p.seed, lesson.action, lesson.repetition), ranges)
+        points = guidance_path(gesture, variation, p.rate_hz, 1.0 / p.path_rate_hz, ranges)
         return HandPathCommand(command_id=lesson.demo_id, rate_hz=p.path_rate_hz,
                                points=NDArray.from_numpy(np.asarray(points, dtype=np.float64)),
                                start_pose=start_posture(variation))
 
 
-def _recording_problems(path: Path, table: ConceptTable, table_path: Path) -> list[Problem]:
-    """A recording to replay must be readable, of the joints the body takes, and of the table's actions."""
+def _recording_problems(path: Path, lesson: Lesson, lesson_path: Path) -> list[Problem]:
+    """A recording to replay must be readable, of the joints the body takes, and of the lesson's actions."""
     record = "record one with `cil record-demos --out FILE` (sim/recording.py)"
     try:
         dataset = DemoDataset.load(path)
@@ -325,8 +327,8 @@ def _recording_problems(path: Path, table: ConceptTable, table_path: Path) -> li
     if dataset.joints != PERCEIVED_JOINTS:
         problems.append(Problem("dataset", f"{path}: the recording's joints are {list(dataset.joints)}; the body "
                                 f"takes {list(PERCEIVED_JOINTS)}", f"{record}, with the body's joints"))
-    unknown = sorted(set(dataset.action) - set(table.actions))
+    unknown = sorted(set(dataset.action) - set(lesson.actions))
     if unknown:
-        problems.append(Problem("dataset", f"{path}: actions {unknown} are not in the concept table {table_path}",
-                                "replay a recording of the table's actions, or name a table that has them"))
+        problems.append(Problem("dataset", f"{path}: actions {unknown} are not in the lesson {lesson_path}",
+                                "replay a recording of the lesson's actions, or name a lesson that has them"))
     return problems

@@ -23,7 +23,7 @@ _ID_STREAM = 14  # seeds the ids apart from the split and the order drawn from t
 
 
 @dataclass(frozen=True)
-class Lesson:
+class Demo:
     demo_id: str
     index: int  # position in the (virtual) dataset
     action: str
@@ -34,7 +34,7 @@ class Lesson:
 @dataclass(frozen=True)
 class Episode:
     name: str
-    lessons: tuple[Lesson, ...]
+    lessons: tuple[Demo, ...]
 
 
 def dataset_labels(actions: tuple[str, ...], per_action: int) -> tuple[tuple[str, int], ...]:
@@ -42,8 +42,8 @@ def dataset_labels(actions: tuple[str, ...], per_action: int) -> tuple[tuple[str
     return tuple((actions[i % len(actions)], i // len(actions)) for i in range(per_action * len(actions)))
 
 
-def _lessons(ids: Iterator[str], labels: tuple[tuple[str, int], ...], order: list[int], learn: bool) -> list[Lesson]:
-    return [Lesson(next(ids), i, labels[i][0], labels[i][1], learn) for i in order]
+def _lessons(ids: Iterator[str], labels: tuple[tuple[str, int], ...], order: list[int], learn: bool) -> list[Demo]:
+    return [Demo(next(ids), i, labels[i][0], labels[i][1], learn) for i in order]
 
 
 def build_schedule(labels: tuple[tuple[str, int], ...], *, protocol: str, folds: int, fold: int | None,

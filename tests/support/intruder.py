@@ -26,6 +26,7 @@ from cil.messages import (CameraFrame, ConceptState, DemoMark, DemonstrationEven
 from cil.runtime.catalog import Catalog, Entry
 from cil.runtime.schemas import AgentInfo, ErrorReport, Message, RunState, RuntimeKeys
 from cil.runtime.wire import Image, NDArray
+from cil.behaviours.lesson import default_lesson
 from cil.sim.faces import render_view
 from cil.sim.nao_model import PERCEIVED_JOINTS
 
@@ -54,7 +55,7 @@ class Intruder:
         self.rounds = 0
         self.sent = 0
         self.demo_ids: list[str] = []  # real demonstration ids, to forge their scores
-        face = render_view("happy", np.random.default_rng(7))[0]
+        face = render_view(default_lesson().face_shape("happy"), np.random.default_rng(7))[0]
         self.face = Image.from_bgr(face)
         self._declared: list = [self.session.declare_subscriber(
             f"{namespace}/**", self._on_sample, allowed_origin=zenoh.Locality.REMOTE)]  # not its own puts
