@@ -51,7 +51,7 @@ class Lesson(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     concept: tuple[Concept, ...] = Field(min_length=1)
-    gesture: dict[str, Gesture] = Field(description="the teacher's gesture of each action, by action name")
+    gesture: dict[str, Gesture] = Field(default_factory=dict, description="the teacher's gesture of each action, by action name")
     face: dict[str, ExpressionShape] = Field(
         default_factory=dict, description="each expression a 'face' concept shows: what it changes of the neutral face")
     variation: VariationRanges = Field(default_factory=VariationRanges,
@@ -207,9 +207,15 @@ def _read_lesson_data(path: Path, seen: tuple[Path, ...] = ()) -> dict:
     return out
 
 
+def lesson_path(name: str | Path) -> Path:
+    """A lesson file by its path, or a shipped lesson by its name (``table1``)."""
+    return SHIPPED_LESSONS.get(str(name), Path(name))
+
+
 def load_lesson(path: str | Path = DEFAULT_LESSON_PATH) -> Lesson:
-    """Read and validate a lesson file (and the lesson it ``extends``); errors name the file, the entry and the problem."""
-    path = Path(path)
+    """Read and validate a lesson file or shipped lesson (and the lesson it ``extends``); errors name
+    the file, the entry and the problem."""
+    path = lesson_path(path)
     return parse_lesson(_read_lesson_data(path, (path.resolve(),)), str(path))
 
 
@@ -217,7 +223,8 @@ def lesson_problems(path: str | Path, field: str = "lesson") -> list[Problem]:
     """What keeps the lesson at ``path`` from being taught: it cannot be read, it is inconsistent
     (an action in two concepts or without a gesture, an effect twice, a face it does not define),
     or a gesture at its widest drawn variation leaves the arm's reach or joint limits."""
-    fix = f"correct the file, or leave {field} out for the paper's Table I ({DEFAULT_LESSON_PATH})"
+    fix = f"correct the file, or give {field} = \"table1\" for the paper's Table I ({DEFAULT_LESSON_PATH})"
+    path = lesson_path(path)
     try:
         lesson = load_lesson(path)
     except LessonError as exc:

@@ -2,8 +2,10 @@
 
 One command, two requests: it asks robot B's memory what it knows (``<B>/memory/export``, no
 sequences), then asks it to import from robot A (``<B>/memory/import`` with ``source = A``: B's
-memory fetches A's concept document itself), and prints what B knew before and after. Any
-Zenoh client can do the same with the two services (docs/wire.md).
+memory fetches A's concept document itself), and prints what B knew before and after. The
+concepts are named as the lesson the system serves (``lesson``) names them, and ``--concepts``
+takes either names (anger) or effects (angry) of that lesson. Any Zenoh client can do the same
+with the services (docs/wire.md).
 """
 
 from __future__ import annotations
@@ -14,8 +16,10 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
+from cil.behaviours.lesson import Lesson
 from cil.messages import ExportRequest, ImportReply, ImportRequest, Keys
 from cil.runtime.bus import Bus, RequestError
+from cil.runtime.schemas import Empty
 from cil.runtime.config import ConfigError
 from cil.runtime.connect import add_connection_args
 
@@ -29,7 +33,8 @@ def register(sub: Any) -> None:
                        "cil transfer --connect tcp/127.0.0.1:7447 --from nao1 --to nao3")
     p.add_argument("--from", dest="source", required=True, metavar="NS_A", help="namespace of the robot that knows")
     p.add_argument("--to", dest="target", required=True, metavar="NS_B", help="namespace of the robot that learns")
-    p.add_argument("--concepts", nargs="+", metavar="EFFECT", help="only these concepts (effect labels, e.g. angry)")
+    p.add_argument("--concepts", nargs="+", metavar="CONCEPT", help="only these concepts, by name (anger) or effect "
+                   "(angry) in the lesson the system serves")
     p.add_argument("--sequences", action="store_true",
                    help="send member sequences too (larger; otherwise B samples pseudo-members from each HMM)")
     p.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for each answer (default: %(default)s)")
@@ -37,21 +42,51 @@ def register(sub: Any) -> None:
     p.set_defaults(run=run)
 
 
-def describe(prototypes: dict[str, int]) -> str:
-    return ", ".join(f"{effect} ({n} prototype{'s' if n != 1 else ''})" for effect, n in prototypes.items()) or "nothing"
+def describe(prototypes: dict[str, int], lesson: Lesson | None) -> str:
+    def name(effect: str) -> str:
+        concept = next((c.name for c in lesson.concept if c.effect == effect), None) if lesson else None
+        return f"{concept} ({effect}" if concept else f"{effect} ("
+
+    return ", ".join(f"{name(effect)}, {n} prototype{'s' if n != 1 else ''})"
+                     for effect, n in prototypes.items()) or "nothing"
 
 
-async def transfer(bus: Bus, source: str, target: str, effects: list[str] | None, sequences: bool, timeout: float,
+async def served_lesson(bus: Bus, timeout: float) -> Lesson | None:
+    """The lesson the system serves (in any namespace); None if none is. Two different ones are refused."""
+    replies = await bus.request_all(Keys.LESSON, Empty(), Keys.LESSON.key("*"), timeout=min(timeout, 3.0))
+    lessons = {r.lesson.model_dump_json(): r for r in replies}
+    if len(lessons) > 1:
+        sources = ", ".join(r.source for r in lessons.values())
+        raise ConfigError(f"the network serves {len(lessons)} different lessons ({sources}): transfer between robots "
+                          "taught by one lesson")
+    return replies[0].lesson if replies else None
+
+
+def effects_named(concepts: list[str] | None, lesson: Lesson | None) -> list[str] | None:
+    """``--concepts`` as effect labels: names and effects of the lesson; as given when no lesson is served."""
+    if concepts is None or lesson is None:
+        return concepts
+    by_name = {c.name: c.effect for c in lesson.concept}
+    unknown = [c for c in concepts if c not in by_name and c not in lesson.effects]
+    if unknown:
+        raise ConfigError(f"--concepts: {unknown} are not in the system's lesson: name its concepts "
+                          f"{list(by_name)} or their effects {list(lesson.effects)}")
+    return [by_name.get(c, c) for c in concepts]
+
+
+async def transfer(bus: Bus, source: str, target: str, concepts: list[str] | None, sequences: bool, timeout: float,
                    out: Callable[[str], None]) -> ImportReply:
     """Print what ``target`` knows, import ``source``'s concepts into it, print what it knows now."""
+    lesson = await served_lesson(bus, timeout)
+    effects = effects_named(concepts, lesson)
     before = await bus.request(Keys.MEMORY_EXPORT, ExportRequest(), namespace=target, timeout=timeout)
-    out(f"{target} knew: {describe(before.prototypes_per_effect)}")
+    out(f"{target} knew: {describe(before.prototypes_per_effect, lesson)}")
     reply = await bus.request(Keys.MEMORY_IMPORT, ImportRequest(source=source, effects=effects, sequences=sequences),
                               namespace=target, timeout=timeout)
     out(f"{target} imported from {source}: added {', '.join(reply.added) or 'none'}; merged "
         f"{', '.join(reply.merged) or 'none'}; {reply.prototypes_imported} prototypes, {reply.exemplars_imported} "
         f"exemplars, {reply.duplicates} already known")
-    out(f"{target} knows: {describe(reply.prototypes_after)} (WM {reply.wm_size}, LTM {reply.ltm_size})")
+    out(f"{target} knows: {describe(reply.prototypes_after, lesson)} (WM {reply.wm_size}, LTM {reply.ltm_size})")
     return reply
 
 

@@ -6,6 +6,7 @@ Any agent, tool or test imports them from here; the runtime knows none of them.
 from cil.messages.body import (ArmReply, ArmRequest, CameraFrame, CameraRequest, HandPathCommand, JointState,
                                JointTrajectoryCommand, MotionStatus, TactileEvent, TouchRequest)
 from cil.messages.keys import Keys
+from cil.messages.lesson import LessonReply
 from cil.messages.memory import (ConceptState, EpisodeReport, ExportReply, ExportRequest, GenerateReply,
                                  GenerateRequest, ImportReply, ImportRequest, MemoryState, RecognitionScore,
                                  RecognizeReply, RecognizeRequest, RegenerationResult, SnapshotReply)
@@ -16,7 +17,7 @@ from cil.messages.teaching import DemoMark, EpisodeMark, EvalLabel, ResumeReques
 __all__ = [
     "ArmReply", "ArmRequest", "CameraFrame", "CameraRequest", "ConceptState", "DemoMark", "DemonstrationEvent", "EffectLabel", "EpisodeMark",
     "EpisodeReport", "EvalLabel", "ExportReply", "ExportRequest", "GenerateReply", "GenerateRequest",
-    "HandPathCommand", "ImportReply", "ImportRequest", "JointState", "JointTrajectoryCommand", "Keys",
+    "HandPathCommand", "ImportReply", "ImportRequest", "JointState", "JointTrajectoryCommand", "Keys", "LessonReply",
     "MemoryState", "MotionStatus", "Reaction", "RecognitionScore", "RecognizeReply", "RecognizeRequest",
     "RegenerationResult", "ResumeRequest", "SnapshotReply", "TactileEvent", "TeachingProgress", "TouchRequest",
 ]

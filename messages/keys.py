@@ -15,6 +15,7 @@ from cil.messages.body import (ArmReply, ArmRequest, CameraFrame, CameraRequest,
 from cil.messages.memory import (EpisodeReport, ExportReply, ExportRequest, GenerateReply, GenerateRequest,
                                  ImportReply, ImportRequest, MemoryState, RecognitionScore, RecognizeReply,
                                  RecognizeRequest, RegenerationResult, SnapshotReply)
+from cil.messages.lesson import LessonReply
 from cil.messages.perception import DemonstrationEvent
 from cil.messages.reaction import Reaction
 from cil.messages.teaching import DemoMark, EpisodeMark, EvalLabel, ResumeRequest, TeachingProgress
@@ -66,6 +67,8 @@ class Keys:
     MEMORY_STATE: ClassVar = Topic("memory/state", MemoryState, Delivery.LATEST, 4,
                                    "WM/LTM sizes and maps after each change")
 
+    LESSON: ClassVar = Service("lesson", Empty, LessonReply,
+                               "the lesson in force (concepts, gestures, faces), for agents and tools that join")
     CAMERA_SNAPSHOT: ClassVar = Service("body/camera/snap", CameraRequest, CameraFrame,
                                         "one head camera frame on request")
     ARM: ClassVar = Service("body/arm", ArmRequest, ArmReply,

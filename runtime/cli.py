@@ -29,6 +29,7 @@ EPILOG = """\
 examples:
   cil launch --list                            the configs installed packages ship (a TOML file's path works too)
   cil launch default --listen tcp/127.0.0.1:7447    run one, its bus on a port the others can name
+  cil launch default --set shared.lesson=my_lesson.toml    the same system, another value of its config
   cil status --connect tcp/127.0.0.1:7447      which agents are up, their class and uptime
   cil attach mine.agent:MyAgent --path ~/mine --connect tcp/127.0.0.1:7447 \\
       --name mine2 --param rate=2              one more agent, of a class of your own, joins the run
@@ -69,6 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "config's zenoh.listen, e.g. tcp/127.0.0.1:7447 (repeatable; port 0: a free one)")
     p.add_argument("--stay", action="store_true", help="once the run has ended, keep the agents that are still up "
                    "serving until Ctrl-C (as launch.stay = true), e.g. a fleet's memories for cil transfer")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
+                   help="a config value by its dotted name, e.g. shared.lesson=my_lesson.toml (JSON values, else a "
+                   "string; repeatable), checked as the file's own")
     add_path_arg(p, "the agent classes the config names")
 
     p = sub.add_parser("attach", help="start one more agent that joins a running system",
@@ -99,6 +103,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def json_or_text(raw: str) -> Any:
+    """A command-line value: JSON when it parses (1, true, [..]), the text itself otherwise."""
+    try:
+        return json.loads(raw)
+    except json.JSONDecodeError:
+        return raw
+
+
 def parse_params(pairs: list[str]) -> dict[str, Any]:
     """``a.b=1`` -> ``{"a": {"b": 1}}``; values are JSON when they parse, strings otherwise."""
     out: dict[str, Any] = {}
@@ -106,10 +118,7 @@ def parse_params(pairs: list[str]) -> dict[str, Any]:
         key, sep, raw = pair.partition("=")
         if not sep or not key:
             raise ConfigError(f"--param {pair!r}: expected KEY=VALUE")
-        try:
-            value = json.loads(raw)
-        except json.JSONDecodeError:
-            value = raw
+        value = json_or_text(raw)
         node = out
         *parents, leaf = key.split(".")
         for part in parents:
@@ -147,6 +156,11 @@ def cmd_launch(args: argparse.Namespace) -> int:
     config_path = resolve_config(args.config)
     import_from(args.path or [Path.cwd()])
     overrides: dict[str, Any] = {}
+    for setting in args.settings:
+        key, sep, raw = setting.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set {setting!r}: expected KEY=VALUE, e.g. shared.lesson=my_lesson.toml")
+        overrides[key] = json_or_text(raw)
     if args.rerun:
         overrides["rerun.sink"] = args.rerun
     if args.processes:

@@ -94,13 +94,13 @@ CASES = {
                                                                                           ["heart_sign", "wave"])))})],
         r"agents\[0\] \(teacher\)\.params\.lesson: .*t\.toml: actions \['wave'\] have no gesture: add a "
         r"\[gesture\.<action>\] table for each",
-        r"fix: correct the file, or leave lesson out for the paper's Table I"),
+        r"fix: correct the file, or give lesson = \"table1\" for the paper's Table I"),
     "lesson shows a face it does not define": (
         lambda d: [("responder", RESPONDER, {"lesson": str(table(d / "t.toml", ("anger", "furious", "face",
                                                                                        ["strike_right"]), LOVE))})],
         r"agents\[0\] \(responder\)\.params\.lesson: .*t\.toml: 'face' concepts show expressions \['furious'\] "
         r"that the lesson does not define: add a \[face\.<expression>\] table",
-        r"fix: correct the file, or leave lesson out for the paper's Table I"),
+        r"fix: correct the file, or give lesson = \"table1\" for the paper's Table I"),
     "lesson gives an effect twice": (
         lambda d: [("evaluator", EVALUATOR, {"lesson": str(table(d / "t.toml", ANGER, ("rage", "angry", "face",
                                                                                        ["strike_left"])))})],
@@ -119,15 +119,15 @@ CASES = {
         lambda d: [("evaluator", EVALUATOR, {"lesson": str(d / "none.toml")})],
         r"agents\[0\] \(evaluator\)\.params\.lesson: .*none\.toml: cannot read the lesson", r"fix: "),
     "teacher's actions not in its table": (
-        lambda d: [("teacher", TEACHER, {"actions": ["strike_right", "wave"]})],
+        lambda d: [("teacher", TEACHER, {"lesson": "table1", "actions": ["strike_right", "wave"]})],
         r"agents\[0\] \(teacher\)\.params\.actions: actions \['wave'\] are not in the lesson",
         r"fix: name actions of the lesson: \['strike_right', 'strike_left', "),
     "teacher's concepts not in its table": (
-        lambda d: [("teacher", TEACHER, {"teach": ["anger", "envy"]})],
+        lambda d: [("teacher", TEACHER, {"lesson": "table1", "teach": ["anger", "envy"]})],
         r"agents\[0\] \(teacher\)\.params\.teach: concepts \['envy'\] are not in the lesson",
         r"fix: name concepts of the lesson: \['anger', 'unhappiness', "),
     "replay file of joints the body does not take": (
-        lambda d: [("teacher", TEACHER, {"source": "replay", "dataset": str(recording(
+        lambda d: [("teacher", TEACHER, {"lesson": "table1", "source": "replay", "dataset": str(recording(
             d / "demos.npz", ["strike_right"], ("LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll")))})],
         r"agents\[0\] \(teacher\)\.params\.dataset: .*demos\.npz: the recording's joints are \['LShoulderPitch', "
         r".*\]; the body takes \['RShoulderPitch', 'RShoulderRoll', 'RElbowYaw', 'RElbowRoll'\]",
@@ -138,7 +138,7 @@ CASES = {
         r"agents\[0\] \(teacher\)\.params\.dataset: .*demos\.npz: actions \['hit_head'\] are not in the lesson "
         r".*t\.toml", r"fix: replay a recording of the lesson's actions"),
     "fleet exchanges a concept not in its table": (
-        lambda d: [("coordinator", FLEET, {"robots": ["a", "b"], "exchange": [{"from": "a", "to": "b"}, {
+        lambda d: [("coordinator", FLEET, {"lesson": "table1", "robots": ["a", "b"], "exchange": [{"from": "a", "to": "b"}, {
             "from": "b", "to": "a", "concepts": ["anger", "envy"]}]})],
         r"agents\[0\] \(coordinator\)\.params\.exchange\.1\.concepts: concepts \['envy'\] are not in the lesson",
         r"fix: name concepts of the lesson"),
@@ -159,7 +159,7 @@ def test_a_problem_is_refused_with_file_field_and_fix(tmp_path: Path, case: str)
 def test_every_problem_of_every_agent_is_named_at_once(tmp_path: Path) -> None:
     bad = table(tmp_path / "t.toml", ("anger", "angry", "face", ["strike_right", "wave"]), LOVE)
     path = config(tmp_path, ("responder", RESPONDER, {"lesson": str(bad)}), ("evaluator", EVALUATOR, {}),
-                  ("teacher", TEACHER, {"actions": ["wave"], "teach": ["envy"]}))
+                  ("teacher", TEACHER, {"lesson": "table1", "actions": ["wave"], "teach": ["envy"]}))
     with pytest.raises(ConfigError) as info:
         load_config(path)
     first, *lines = str(info.value).splitlines()
@@ -170,7 +170,7 @@ def test_every_problem_of_every_agent_is_named_at_once(tmp_path: Path) -> None:
 
 
 def test_cil_launch_refuses_before_any_agent_starts_and_check_says_ok(tmp_path: Path) -> None:
-    bad = config(tmp_path, ("teacher", TEACHER, {"actions": ["wave"]}))
+    bad = config(tmp_path, ("teacher", TEACHER, {"lesson": "table1", "actions": ["wave"]}))
     checked = run_cil("launch", "--check", str(bad))
     assert (checked.returncode, checked.stdout) == (2, ""), checked.stderr
     assert checked.stderr.startswith(f"cil launch: {bad}: 1 problem(s) found before start\n"
@@ -215,7 +215,7 @@ async def test_an_agent_asked_to_start_with_params_its_check_refuses_does_not_st
     context = AgentContext(name="teacher", cls_path=TEACHER, namespace="test", run_dir=tmp_path,
                            zenoh=ZenohSettings(mode="client", connect=[f"tcp/127.0.0.1:{free_port()}"]))
     with pytest.raises(ProblemsFound, match=r"^agent 'teacher'\.params\.actions: actions \['wave'\] are not in"):
-        await asyncio.wait_for(serve_agent(TeacherAgent, context, TeacherParams(actions=["wave"])), 10)
+        await asyncio.wait_for(serve_agent(TeacherAgent, context, TeacherParams(lesson="table1", actions=["wave"])), 10)
 
 
 @pytest.mark.integration

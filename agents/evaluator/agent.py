@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from cil.evaluation.folds import fold_result
 from cil.evaluation.report import pyplot
 from cil.evaluation.summary import summarise
-from cil.behaviours.lesson import DEFAULT_LESSON_PATH, load_lesson, lesson_problems
+from cil.behaviours.lesson_source import given_lesson_problems, lesson_in_force
 from cil.runtime.agent import Agent
 from cil.runtime.checks import Problem
 from cil.runtime.console import say
@@ -29,8 +29,9 @@ from cil.messages import EpisodeReport, EvalLabel, Keys, RecognitionScore
 class EvaluatorParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    lesson: Path = Field(default=DEFAULT_LESSON_PATH, description="the lesson (default Table I; set once in the "
-                         "config's [shared])")
+    lesson: Path | None = Field(
+        default=None, description="the lesson file, or table1; default: the one the system serves (its lesson "
+        "agent), else Table I. A launched system names it once, in its config's [shared]")
     episodes: int = Field(default=1, ge=1, description="episode reports that complete the run")
     seed: int = Field(default=0, description="the run's seed, recorded in results.json")
     progress_every: int = Field(default=27, ge=1, description="print a progress line every this many scores")
@@ -40,15 +41,16 @@ class EvaluatorParams(BaseModel):
 class EvaluatorAgent(Agent):
     Params = EvaluatorParams
     subscribes = (Keys.EVAL_LABELS, Keys.SCORES, Keys.EPISODE_REPORTS)
+    calls = (Keys.LESSON,)
     params: EvaluatorParams
 
     @classmethod
     def check(cls, params: EvaluatorParams) -> list[Problem]:
-        return lesson_problems(params.lesson)
+        return given_lesson_problems(params.lesson)
 
     async def setup(self) -> None:
         await self.offload(pyplot)  # matplotlib, for the figures at the end: loaded at start-up, off the loop
-        self.lesson = load_lesson(self.params.lesson)
+        self.lesson = await lesson_in_force(self.bus, self.params.lesson, self.log)
         self.out = self.params.out if self.params.out.is_absolute() else Path(self.context.run_dir) / self.params.out
         self.labels: dict[str, EvalLabel] = {}
         #: per episode, demo id -> its first score, in arrival order (a restarted memory may

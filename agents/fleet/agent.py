@@ -20,7 +20,8 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from cil.behaviours.lesson import DEFAULT_LESSON_PATH, load_lesson, lesson_problems
+from cil.behaviours.lesson import load_lesson
+from cil.behaviours.lesson_source import given_lesson_problems, lesson_in_force
 from cil.evaluation.fleet import robot_summary, write_fleet
 from cil.evaluation.folds import fold_result
 from cil.evaluation.report import pyplot
@@ -46,8 +47,9 @@ class FleetParams(BaseModel):
 
     robots: list[str] = Field(min_length=1, description="namespace of each robot")
     exchange: list[Exchange] = Field(default_factory=list, description="import steps, in order")
-    lesson: Path = Field(default=DEFAULT_LESSON_PATH, description="the lesson (default Table I; set once in the "
-                         "config's [shared])")
+    lesson: Path | None = Field(
+        default=None, description="the lesson file, or table1; default: the one the system serves (its lesson "
+        "agent), else Table I. A launched system names it once, in its config's [shared]")
     sequences: bool = Field(default=False, description="send member sequences with the concepts")
     out: Path = Field(default=Path("."), description="folder of fleet.json; relative: the run folder")
     trained_timeout_s: float = Field(default=1800.0, gt=0, description="wait this long for every training set")
@@ -69,13 +71,13 @@ class FleetAgent(Agent):
     Params = FleetParams
     params: FleetParams
     subscribes = (Keys.TEACHING_PROGRESS, Keys.EVAL_LABELS, Keys.SCORES, Keys.EPISODE_REPORTS)
-    calls = (Keys.MEMORY_IMPORT, Keys.TEACHER_RESUME)
+    calls = (Keys.MEMORY_IMPORT, Keys.TEACHER_RESUME, Keys.LESSON)
 
     @classmethod
     def check(cls, params: FleetParams) -> list[Problem]:
         """The lesson can be taught, and every concept an exchange step names is in it."""
-        problems = lesson_problems(params.lesson)
-        if problems:
+        problems = given_lesson_problems(params.lesson)
+        if problems or params.lesson is None:
             return problems
         names = [e.name for e in load_lesson(params.lesson).concept]
         for k, step in enumerate(params.exchange):
@@ -87,7 +89,7 @@ class FleetAgent(Agent):
 
     async def setup(self) -> None:
         await self.offload(pyplot)  # matplotlib, for the figure at the end: loaded at start-up, off the loop
-        self.lesson = load_lesson(self.params.lesson)
+        self.lesson = await lesson_in_force(self.bus, self.params.lesson, self.log)
         self.out = self.params.out if self.params.out.is_absolute() else Path(self.context.run_dir) / self.params.out
         loop = asyncio.get_running_loop()
         self.labels: dict[str, dict[str, EvalLabel]] = {ns: {} for ns in self.params.robots}

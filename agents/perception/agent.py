@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from cil.agents.perception.effects import Attribution, EffectMatcher
 from cil.behaviours.expressions import NEUTRAL
-from cil.behaviours.lesson import DEFAULT_LESSON_PATH, lesson_problems, load_lesson
+from cil.behaviours.lesson_source import given_lesson_problems, lesson_in_force
 from cil.runtime.checks import Problem
 from cil.signals.segmenter import DemoSegmenter, Segment, SegmenterParams
 from cil.runtime.agent import Agent
@@ -37,8 +37,9 @@ class PerceptionParams(BaseModel):
     gallery_seed: int = Field(default=1000, description="seed of the Eigenfaces training gallery")
     per_expression: int = Field(default=150, ge=5, description="gallery faces per expression")
     n_components: int = Field(default=50, ge=1)
-    lesson: Path = Field(default=DEFAULT_LESSON_PATH, description="the lesson: the expressions to read and the "
-                         "effect a touch means (default Table I; set once in the config's [shared])")
+    lesson: Path | None = Field(
+        default=None, description="the lesson file, or table1; default: the one the system serves (its lesson "
+        "agent), else Table I. A launched system names it once, in its config's [shared]")
     tactile_effect: str | None = Field(default=None, description="the effect a touch on the head means; default: "
                                        "the lesson's caress concept's (love); none: touches are ignored")
     history_frames: int = Field(default=2000, ge=10, description="joint states kept for late begin marks")
@@ -68,12 +69,13 @@ class PerceptionAgent(Agent):
     Params = PerceptionParams
     publishes = (Keys.DEMONSTRATIONS,)
     subscribes = (Keys.JOINT_STATES, Keys.DEMO_MARKS, Keys.MOTION, Keys.SCENE_VIEW, Keys.TACTILE)
+    calls = (Keys.LESSON,)
     imports = ("cil.agents.perception.expression",)  # OpenCV: with setup, not with the class
     params: PerceptionParams
 
     @classmethod
     def check(cls, params: PerceptionParams) -> list[Problem]:
-        return lesson_problems(params.lesson)
+        return given_lesson_problems(params.lesson)
 
     async def setup(self) -> None:
         from cil.agents.perception.expression import ExpressionParams, ExpressionRecogniser
@@ -84,7 +86,7 @@ class PerceptionAgent(Agent):
             from cil.agents.perception import viz
 
             self.viz = viz
-        lesson = load_lesson(p.lesson)
+        lesson = await lesson_in_force(self.bus, p.lesson, self.log)
         self.tactile_effect = p.tactile_effect or lesson.touch_effect
         self.expressions = await self.offload(ExpressionRecogniser, lesson.faces, ExpressionParams(
             seed=p.gallery_seed, per_expression=p.per_expression, n_components=p.n_components))

@@ -26,7 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from cil.signals.segmenter import DemoSegmenter, Segment, SegmenterParams
 from cil.agents.responder.action_recognizer import ActionRecogniser, ActionRecognitionParams
 from cil.agents.responder.reactions import ReactionErrors, Reactor
-from cil.behaviours.lesson import DEFAULT_LESSON_PATH, load_lesson, lesson_problems
+from cil.behaviours.lesson_source import given_lesson_problems, lesson_in_force
 from cil.runtime.agent import Agent
 from cil.runtime.checks import Problem
 from cil.messages import CameraFrame, JointState, Keys, MotionStatus, Reaction, TouchRequest
@@ -37,8 +37,9 @@ from cil.runtime.wire import Image
 class ResponderParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    lesson: Path = Field(default=DEFAULT_LESSON_PATH, description="the lesson: which effect each action causes, "
-                         "its gestures and the faces (default Table I; set once in the config's [shared])")
+    lesson: Path | None = Field(
+        default=None, description="the lesson file, or table1; default: the one the system serves (its lesson "
+        "agent), else Table I. A launched system names it once, in its config's [shared]")
     template_seed: int = Field(default=2000, description="seed of its own gesture templates")
     templates_per_action: int = Field(default=3, ge=1)
     error_rate: float = Field(default=0.0, ge=0, le=1, description="probability of a wrong or missing reaction")
@@ -68,18 +69,19 @@ class ResponderAgent(Agent):
     Params = ResponderParams
     publishes = (Keys.TOUCH, Keys.SCENE_VIEW, Keys.REACTIONS)
     subscribes = (Keys.JOINT_STATES, Keys.MOTION)
+    calls = (Keys.LESSON,)
     imports = ("cil.sim.faces",)  # OpenCV: with setup, not with the class
     params: ResponderParams
 
     @classmethod
     def check(cls, params: ResponderParams) -> list[Problem]:
-        return lesson_problems(params.lesson)
+        return given_lesson_problems(params.lesson)
 
     async def setup(self) -> None:
         from cil.sim.faces import render_view
 
         p = self.params
-        self.lesson = lesson = load_lesson(p.lesson)
+        self.lesson = lesson = await lesson_in_force(self.bus, p.lesson, self.log)
         #: one view of the person showing an expression, drawn from a generator
         self.render_view = functools.partial(render_view, size=(p.view_width, p.view_height))
         self.recogniser = await self.offload(

@@ -21,12 +21,13 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from cil.agents.teacher.schedule import Demo, Episode, build_schedule, dataset_labels, only_training_of
-from cil.behaviours.lesson import DEFAULT_LESSON_PATH, Lesson, load_lesson, lesson_problems
+from cil.behaviours.lesson import Lesson, load_lesson
+from cil.behaviours.lesson_source import given_lesson_problems, lesson_in_force
 from cil.behaviours.dataset import DemoDataset
 from cil.behaviours.gestures import draw_variation
 from cil.runtime.agent import Agent
 from cil.runtime.bus import RequestError
-from cil.runtime.checks import Problem
+from cil.runtime.checks import Problem, ProblemsFound
 from cil.messages import (ArmRequest, DemoMark, DemonstrationEvent, EpisodeMark, EpisodeReport, EvalLabel, HandPathCommand,
                           JointTrajectoryCommand, Keys, MotionStatus, RecognitionScore, ResumeRequest, TeachingProgress)
 from cil.runtime.schemas import Empty
@@ -45,8 +46,9 @@ class TeacherParams(BaseModel):
     per_action: int = Field(default=15, ge=1, description="demonstrations of each action")
     seed: int = Field(default=0, description="seed of the demonstrations' variation (as cil record-demos)")
     order_seed: int | None = Field(default=None, description="seed of split and order; default: seed")
-    lesson: Path = Field(default=DEFAULT_LESSON_PATH, description="the lesson: concepts, actions and their gestures "
-                         "(default Table I; set it once for the system in the config's [shared])")
+    lesson: Path | None = Field(
+        default=None, description="the lesson file, or table1; default: the one the system serves (its lesson "
+        "agent), else Table I. A launched system names it once, in its config's [shared]")
     actions: list[str] | None = Field(default=None, description="subset of the lesson's actions; default all")
     protocol: Literal["folds", "train_all"] = "folds"
     folds: int = Field(default=5, ge=2)
@@ -94,33 +96,25 @@ class TeacherAgent(Agent):
     publishes = (Keys.EVAL_LABELS, Keys.HAND_PATH, Keys.JOINT_TRAJECTORY, Keys.DEMO_MARKS, Keys.EPISODES,
                  Keys.TEACHING_PROGRESS)
     serves = (Keys.TEACHER_RESUME,)
-    calls = (Keys.ARM,)
+    calls = (Keys.ARM, Keys.LESSON)
     subscribes = (Keys.MOTION, Keys.SCORES, Keys.DEMONSTRATIONS, Keys.EPISODE_REPORTS)
     params: TeacherParams
 
     @classmethod
     def check(cls, params: TeacherParams) -> list[Problem]:
         """The lesson can be taught; the actions and concepts named are in it; a replayed
-        recording is of the body's joints and of the lesson's actions."""
-        problems = lesson_problems(params.lesson)
-        if problems:
+        recording is of the body's joints and of the lesson's actions (checked at setup instead
+        when the lesson is the one the system serves)."""
+        problems = given_lesson_problems(params.lesson)
+        if problems or params.lesson is None:
             return problems
-        lesson = load_lesson(params.lesson)
-        unknown = [a for a in params.actions or () if a not in lesson.actions]
-        if unknown:
-            problems.append(Problem("actions", f"actions {unknown} are not in the lesson {params.lesson}",
-                                    f"name actions of the lesson: {list(lesson.actions)}"))
-        unknown = sorted(set(params.teach or ()) - {e.name for e in lesson.concept})
-        if unknown:
-            problems.append(Problem("teach", f"concepts {unknown} are not in the lesson {params.lesson}",
-                                    f"name concepts of the lesson: {[e.name for e in lesson.concept]}"))
-        if params.source == "replay":
-            problems += _recording_problems(params.dataset, lesson, params.lesson)
-        return problems
+        return _lesson_use_problems(params, load_lesson(params.lesson), str(params.lesson))
 
     async def setup(self) -> None:
         p = self.params
-        self.lesson = lesson = load_lesson(p.lesson)
+        self.lesson = lesson = await lesson_in_force(self.bus, p.lesson, self.log)
+        if p.lesson is None and (problems := _lesson_use_problems(p, lesson, "the system's")):
+            raise ProblemsFound(f"agent {self.name!r}", problems)
         if p.source == "replay":
             self.dataset: DemoDataset | None = await self.offload(DemoDataset.load, p.dataset)
             labels = tuple((a, i) for i, a in enumerate(self.dataset.action))
@@ -316,7 +310,23 @@ class TeacherAgent(Agent):
                                start_pose=start_posture(variation))
 
 
-def _recording_problems(path: Path, lesson: Lesson, lesson_path: Path) -> list[Problem]:
+def _lesson_use_problems(params: TeacherParams, lesson: Lesson, name: str) -> list[Problem]:
+    """The actions and concepts the teacher is to teach are the lesson's; so are a replayed recording's."""
+    problems = []
+    unknown = [a for a in params.actions or () if a not in lesson.actions]
+    if unknown:
+        problems.append(Problem("actions", f"actions {unknown} are not in the lesson {name}",
+                                f"name actions of the lesson: {list(lesson.actions)}"))
+    unknown = sorted(set(params.teach or ()) - {e.name for e in lesson.concept})
+    if unknown:
+        problems.append(Problem("teach", f"concepts {unknown} are not in the lesson {name}",
+                                f"name concepts of the lesson: {[e.name for e in lesson.concept]}"))
+    if params.source == "replay":
+        problems += _recording_problems(params.dataset, lesson, name)
+    return problems
+
+
+def _recording_problems(path: Path, lesson: Lesson, lesson_name: str) -> list[Problem]:
     """A recording to replay must be readable, of the joints the body takes, and of the lesson's actions."""
     record = "record one with `cil record-demos --out FILE` (sim/recording.py)"
     try:
@@ -329,6 +339,6 @@ def _recording_problems(path: Path, lesson: Lesson, lesson_path: Path) -> list[P
                                 f"takes {list(PERCEIVED_JOINTS)}", f"{record}, with the body's joints"))
     unknown = sorted(set(dataset.action) - set(lesson.actions))
     if unknown:
-        problems.append(Problem("dataset", f"{path}: actions {unknown} are not in the lesson {lesson_path}",
+        problems.append(Problem("dataset", f"{path}: actions {unknown} are not in the lesson {lesson_name}",
                                 "replay a recording of the lesson's actions, or name a lesson that has them"))
     return problems

@@ -1,0 +1,1 @@
+"""The lesson agent: serves the lesson in force on the bus (``lesson``)."""
