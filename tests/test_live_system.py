@@ -33,16 +33,25 @@ FOLDS = 3
 
 
 def small_config(tmp_path: Path, endpoint: str, *, sink: str = "save", teacher: bool = True,
-                 teacher_params: str = "", human_timing: bool = False) -> Path:
+                 teacher_params: str = "", human_timing: bool = False, actions: list[str] = ACTIONS,
+                 lesson: Path | None = None) -> Path:
     """Three actions, nine demonstrations each, one fold of three. The third agent reacts at once
-    unless ``human_timing`` (its default delays; timing itself is tested in test_live_reactions)."""
+    unless ``human_timing`` (its default delays; timing itself is tested in test_live_reactions).
+    With ``lesson``: that lesson, named once in [shared] and served by a lesson agent."""
     responder_params = "" if human_timing else "params = { delay_s = [0, 0] }"
     teacher_block = f"""
 [[agents]]
 name = "teacher"
 class = "cil.agents.teacher.agent:TeacherAgent"
-params = {{ per_action = {PER_ACTION}, seed = 0, protocol = "folds", folds = {FOLDS}, fold = 0, actions = {json.dumps(ACTIONS)} {teacher_params} }}
+params = {{ per_action = {PER_ACTION}, seed = 0, protocol = "folds", folds = {FOLDS}, fold = 0, actions = {json.dumps(actions)} {teacher_params} }}
 """ if teacher else ""
+    lesson_block = f"""
+[shared]
+lesson = "{lesson}"
+[[agents]]
+name = "lesson"
+class = "cil.agents.lesson.agent:LessonAgent"
+""" if lesson else ""
     path = tmp_path / "small.toml"
     path.write_text(f"""
 namespace = "small"
@@ -52,6 +61,7 @@ listen = ["{endpoint}"]
 sink = "{sink}"
 [launch]
 max_run_s = 240
+{lesson_block}
 [[agents]]
 name = "body"
 class = "cil.agents.body.agent:BodyAgent"
