@@ -90,7 +90,7 @@ def config_at(words: list[str]) -> int | None:
         return None
     k = 1
     while k < len(words):
-        if words[k] in ("--out", "--rerun", "--processes", "--listen", "--path"):
+        if words[k] in ("--out", "--rerun", "--processes", "--listen", "--path", "--set"):
             k += 2
         elif words[k].startswith("-"):
             k += 1
