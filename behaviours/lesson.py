@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from cil.behaviours.expressions import NEUTRAL, ExpressionShape
 from cil.behaviours.gestures import Gesture, VariationRanges
+from cil.behaviours.labels import EffectLabel
 from cil.behaviours.reach import unreachable
 from cil.runtime.checks import Problem
 
@@ -38,7 +39,7 @@ class Concept(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     name: str = Field(min_length=1)
-    effect: str = Field(min_length=1, description="label the robot perceives for this concept")
+    effect: EffectLabel = Field(description="label the robot perceives for this concept (lower case, no spaces)")
     response: Literal["face", "caress"] = Field(
         description="face: the third person shows the expression named by effect ([face.<effect>]); "
         "caress: it strokes the robot's head tactile sensor")
@@ -59,6 +60,9 @@ class Lesson(BaseModel):
 
     @model_validator(mode="after")
     def _consistent(self) -> Lesson:
+        if NEUTRAL in (e.effect for e in self.concept):
+            raise ValueError(f"effect {NEUTRAL!r} is the third person's face when it does not react: name the "
+                             "concept's effect otherwise")
         seen: dict[str, str] = {}
         for entry in self.concept:
             for action in entry.actions:

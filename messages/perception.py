@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Literal
 
-from pydantic import Field, StringConstraints
+from pydantic import Field
 
+from cil.behaviours.labels import EffectLabel
 from cil.runtime.schemas import Message
 from cil.runtime.wire import NDArray
 
-#: An effect label (what the robot perceives a reaction as): short, lower case, no spaces.
-EffectLabel = Annotated[str, StringConstraints(pattern=r"^[a-z][a-z0-9_-]{0,31}$")]
+__all__ = ["DemonstrationEvent", "EffectLabel"]
 
 
 class DemonstrationEvent(Message):

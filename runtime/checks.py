@@ -20,7 +20,7 @@ from dataclasses import dataclass
 class Problem:
     """One thing that stops an agent's params from working."""
 
-    field: str  #: where, as a dotted path inside the agent's params (``lesson``, ``exchange.0``)
+    field: str  #: where, as a dotted path inside the agent's params (``seed``, ``exchange.0``)
     what: str  #: what is wrong, naming the file or value at fault
     fix: str  #: what to do about it
 

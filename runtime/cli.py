@@ -29,7 +29,7 @@ EPILOG = """\
 examples:
   cil launch --list                            the configs installed packages ship (a TOML file's path works too)
   cil launch default --listen tcp/127.0.0.1:7447    run one, its bus on a port the others can name
-  cil launch default --set shared.lesson=my_lesson.toml    the same system, another value of its config
+  cil launch default --set launch.max_run_s=600    the same system, another value of its config
   cil status --connect tcp/127.0.0.1:7447      which agents are up, their class and uptime
   cil attach mine.agent:MyAgent --path ~/mine --connect tcp/127.0.0.1:7447 \\
       --name mine2 --param rate=2              one more agent, of a class of your own, joins the run
@@ -71,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stay", action="store_true", help="once the run has ended, keep the agents that are still up "
                    "serving until Ctrl-C (as launch.stay = true), e.g. a fleet's memories for cil transfer")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
-                   help="a config value by its dotted name, e.g. shared.lesson=my_lesson.toml (JSON values, else a "
+                   help="a config value by its dotted name, e.g. launch.max_run_s=600 or shared.seed=3 (JSON values, else a "
                    "string; repeatable), checked as the file's own")
     add_path_arg(p, "the agent classes the config names")
 
@@ -159,7 +159,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     for setting in args.settings:
         key, sep, raw = setting.partition("=")
         if not sep or not key:
-            raise ConfigError(f"--set {setting!r}: expected KEY=VALUE, e.g. shared.lesson=my_lesson.toml")
+            raise ConfigError(f"--set {setting!r}: expected KEY=VALUE, e.g. launch.max_run_s=600")
         overrides[key] = json_or_text(raw)
     if args.rerun:
         overrides["rerun.sink"] = args.rerun

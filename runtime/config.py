@@ -209,7 +209,7 @@ class SystemConfig(BaseModel):
     record: RecordSettings = Field(default_factory=RecordSettings)
     shared: dict[str, Any] = Field(
         default_factory=dict, description="params given once for the whole system: each goes to every agent whose "
-        "Params has a field of that name and that does not set it itself (e.g. lesson = \"my_lesson.toml\")")
+        "Params has a field of that name and that does not set it itself (a file every agent reads, a seed)")
     agents: list[AgentSpec] = Field(default_factory=list)
 
     @model_validator(mode="after")

@@ -72,6 +72,8 @@ def test_a_concept_of_the_same_name_replaces_the_base_ones(tmp_path: Path) -> No
     ('extends = "mine.toml"\n', r"extends: 'mine.toml' extends this lesson again \(a cycle\)"),
     ('extends = 3\n', r"extends: give the lesson it adds to"),
     ('[[concept]\n', r"not valid TOML"),
+    (ANGER.replace('effect = "angry"', 'effect = "Very Angry"'), r"concept\[0\]\.effect: String should match pattern"),
+    (ANGER.replace('effect = "angry"', 'effect = "neutral"'), r"effect 'neutral' is the third person's face when it"),
 ])
 def test_every_mistake_is_named_with_its_entry(tmp_path: Path, text: str, error: str) -> None:
     path = write(tmp_path, text)
