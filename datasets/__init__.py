@@ -9,5 +9,6 @@ ROS 2 bag (``.mcap``, or a bag folder holding one).
 from __future__ import annotations
 
 from cil.datasets.errors import DatasetError
+from cil.datasets.read import read_dataset
 
-__all__ = ["DatasetError"]
+__all__ = ["DatasetError", "read_dataset"]
