@@ -8,7 +8,18 @@ ROS 2 bag (``.mcap``, or a bag folder holding one).
 
 from __future__ import annotations
 
+from typing import Any
+
 from cil.datasets.errors import DatasetError
-from cil.datasets.read import read_dataset
 
 __all__ = ["DatasetError", "read_dataset"]
+
+
+def __getattr__(name: str) -> Any:
+    """``read_dataset`` on first use (PEP 562): the commands that register reader options import
+    this package at every ``cil`` start, and the readers pull in the concept table and numpy."""
+    if name == "read_dataset":
+        from cil.datasets.read import read_dataset
+
+        return read_dataset
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

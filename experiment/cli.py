@@ -8,6 +8,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from cil.datasets.cli import FORMATS_HELP, add_reader_args
+
 
 def register(sub: Any) -> None:
     p = sub.add_parser("experiment", help="the paper's offline k-fold experiment on the concept memory",
@@ -20,8 +22,12 @@ def register(sub: Any) -> None:
     p.add_argument("--seeds", type=int, nargs="+", metavar="SEED",
                    help="several seeds, their folds pooled (the reported figures: --seeds 0 1 2 3 4)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--dataset", help="a file written by cil record-demos, or with several seeds a pattern such as "
+    p.add_argument("--dataset", help=f"the demonstrations: {FORMATS_HELP}; with several seeds a pattern such as "
                    "out/dataset-seed{seed}.npz (default: record one per seed)")
+    p.add_argument("--test", metavar="FILE", help="an archive's own held-out set (e.g. --dataset X_TRAIN.ts --test "
+                   "X_TEST.ts), read as --dataset is, but not a bag: no folds, every --dataset demonstration is "
+                   "learned in an order shuffled by --seed, then these are classified (results.json has one fold)")
+    add_reader_args(p)
     p.add_argument("--per-action", type=int, default=15, help="when recording: demonstrations per action")
     p.add_argument("--preset", default="default",
                    help="base memory parameters: 'paper' (every choice as the paper writes it) or 'default'")
@@ -81,21 +87,46 @@ def _check_names(args: argparse.Namespace) -> None:
         raise ConfigError(f"--seeds: each seed once, got {seeds}")
 
 
-def run(args: argparse.Namespace) -> int:
-    from cil.behaviours.dataset import DemoDataset
+def _read(path: str, args: argparse.Namespace):
+    from cil.datasets.cli import read_from_args
 
+    dataset = read_from_args(path, args)
+    print(f"dataset {path}: {len(dataset)} demonstrations of {len(dataset.joints)} joints at {dataset.rate_hz:g} Hz")
+    return dataset
+
+
+def _run_split(args: argparse.Namespace, params, started: float) -> int:
+    """--test: the archive's own split, one fold."""
+    from cil.datasets.read import is_rosbag
+    from cil.experiment.run import run_split
+    from cil.runtime.config import ConfigError
+
+    if not args.dataset or args.seeds and len(args.seeds) > 1:
+        raise ConfigError("--test goes with --dataset (the training set) and one --seed")
+    if is_rosbag(Path(args.test)):
+        raise ConfigError(f"--test {args.test}: a bag's ranges are --dataset's --labels; cut the held-out "
+                          "demonstrations into a CSV folder or a .ts file, or pass one bag and let the folds split it")
+    train, test = _read(args.dataset, args), _read(args.test, args)
+    if train.joints != test.joints:
+        raise ConfigError(f"--test {args.test}: joints {list(test.joints)}, --dataset's {list(train.joints)}; "
+                          "pass a held-out set of the same joints")
+    results = run_split(train, test, args.seeds[0] if args.seeds else args.seed, out_dir=args.out, params=params,
+                        workers=args.workers, progress=lambda line: print(line, flush=True), baselines=args.baselines)
+    _print_results(args, results, started)
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     _check_names(args)
     seeds = args.seeds or [args.seed]
     if args.conditions:
         return _run_conditions(args, seeds, started)
     params = _load_params(args.params, args.preset)
+    if args.test:
+        return _run_split(args, params, started)
     if args.dataset:
-        datasets = {}
-        for seed in seeds:
-            path = Path(args.dataset.format(seed=seed))
-            datasets[seed] = DemoDataset.load(path)
-            print(f"dataset {path}: {len(datasets[seed])} demonstrations")
+        datasets = {seed: _read(args.dataset.format(seed=seed), args) for seed in seeds}
     else:
         datasets = {}
         for seed in seeds:
@@ -105,6 +136,11 @@ def run(args: argparse.Namespace) -> int:
 
     results = run_seeds(datasets, args.folds, out_dir=args.out, params=params, workers=args.workers,
                         progress=lambda line: print(line, flush=True), baselines=args.baselines)
+    _print_results(args, results, started)
+    return 0
+
+
+def _print_results(args: argparse.Namespace, results: dict, started: float) -> None:
     print(f"{args.preset}: accuracy {100 * results['accuracy_mean']:.1f} +- {100 * results['accuracy_std']:.1f} %, "
           f"WM {results['wm_mean']:.1f} +- {results['wm_std']:.2f}, LTM {results['ltm_mean']:.1f} +- "
           f"{results['ltm_std']:.2f} over {len(results['folds'])} folds")
@@ -112,16 +148,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"{name}: accuracy {100 * stats['accuracy_mean']:.1f} +- {100 * stats['accuracy_std']:.1f} %, "
               f"models kept {stats['models_kept_mean']:.1f}, recognition {stats['recognition_ms_mean']:.1f} ms")
     print(f"total {time.perf_counter() - started:.1f} s -> {args.out}/results.json")
-    return 0
 
 
 def _run_conditions(args: argparse.Namespace, seeds: list[int], started: float) -> int:
     from cil.experiment.conditions import GRID, run_conditions
     from cil.runtime.config import ConfigError
 
-    if args.dataset or args.params:
+    if args.dataset or args.test or args.params:
         raise ConfigError("--conditions records its own datasets (one per seed and variation scale) and runs both "
-                          "presets: drop --dataset and --params")
+                          "presets: drop --dataset, --test and --params")
     scales = sorted({v for c in ("variation", "test_variation") for v in GRID[c]})
     datasets = {seed: {scale: _record(args.per_action, seed, scale) for scale in scales} for seed in seeds}
     summary = run_conditions(datasets, args.folds, out_dir=args.out, baselines=args.baselines, workers=args.workers,

@@ -96,6 +96,17 @@ def fold_jobs(dataset: DemoDataset, folds: int, seed: int, params: MemoryParams,
     ]
 
 
+def split_job(train: DemoDataset, test: DemoDataset, seed: int, params: MemoryParams,
+              baselines: Sequence[str]) -> tuple:
+    """run_fold's arguments for an archive's own split: every ``train`` demonstration learned, in an
+    order shuffled by ``seed`` (an archive's file is often sorted by class, which incremental
+    learning would meet one concept at a time), then ``test`` classified in its file's order."""
+    order = np.random.default_rng([seed, 0]).permutation(len(train))
+    return (0, [(train.sequences[i], train.effect[i]) for i in order],
+            [(test.sequences[i], test.effect[i]) for i in range(len(test))], params.model_dump(mode="json"), seed,
+            tuple(baselines))
+
+
 def run_seeds(
     datasets: Mapping[int, DemoDataset],
     folds: int = 5,
@@ -113,26 +124,57 @@ def run_seeds(
     """
     started = time.perf_counter()
     params = params or MemoryParams()
+    jobs = [job for seed, dataset in datasets.items() for job in fold_jobs(dataset, folds, seed, params, baselines)]
+    first = next(iter(datasets.values()))
+    return _run_and_summarise(jobs, list(datasets.values()), len(first), list(datasets), params, out_dir, progress,
+                              workers, table, started)
+
+
+def run_split(
+    train: DemoDataset,
+    test: DemoDataset,
+    seed: int = 0,
+    *,
+    out_dir: Path,
+    params: MemoryParams | None = None,
+    progress: Callable[[str], None] | None = None,
+    workers: int = 2,
+    table: Lesson | None = None,
+    baselines: Sequence[str] = (),
+) -> dict:
+    """An archive's own train/test split instead of folds (``split_job``): results.json as the
+    k-fold's, with one fold."""
+    started = time.perf_counter()
+    params = params or MemoryParams()
+    jobs = [split_job(train, test, seed, params, baselines)]
+    return _run_and_summarise(jobs, [train, test], len(train) + len(test), [seed], params, out_dir, progress,
+                              workers, table, started)
+
+
+def _run_and_summarise(jobs: list[tuple], datasets: list[DemoDataset], n_demonstrations: int, seeds: list[int],
+                       params: MemoryParams, out_dir: Path, progress: Callable[[str], None] | None, workers: int,
+                       table: Lesson | None, started: float) -> dict:
+    """Run the folds' jobs and write results.json, report.md and the figures for them (``datasets``:
+    where the labels come from; ``n_demonstrations``: what one seed's experiment holds)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    jobs = [job for seed, dataset in datasets.items() for job in fold_jobs(dataset, folds, seed, params, baselines)]
     fold_results = _run_all(jobs, workers, progress)
-    dataset = next(iter(datasets.values()))
 
     table = table or default_lesson()
-    if set(dataset.effect) <= set(table.effects):  # Table I order for the report's columns
-        concept_of_effect = {e.effect: e.name for e in table.concept if e.effect in dataset.effect}
+    effects = [e for dataset in datasets for e in dataset.effect]
+    if set(effects) <= set(table.effects):  # Table I order for the report's columns
+        concept_of_effect = {e.effect: e.name for e in table.concept if e.effect in effects}
     else:
-        concept_of_effect = dict(zip(dataset.effect, dataset.concept))
+        concept_of_effect = {e: c for dataset in datasets for e, c in zip(dataset.effect, dataset.concept)}
     for result in fold_results:
         per_effect = result.pop("prototypes_per_effect")
         result["prototypes_per_concept"] = {c: per_effect.get(e, 0) for e, c in concept_of_effect.items()}
     extra = {
-        "n_actions": len(set(dataset.action)),
-        "n_demonstrations": len(dataset),
+        "n_actions": len({a for dataset in datasets for a in dataset.action}),
+        "n_demonstrations": n_demonstrations,
         "params": params.model_dump(mode="json"),
-        "seed": next(iter(datasets)),
-        "seeds": list(datasets),
+        "seed": seeds[0],
+        "seeds": seeds,
         "workers": workers,
         "seconds": time.perf_counter() - started,
     }

@@ -1,0 +1,51 @@
+"""The command-line face of the readers: the options every command that reads a user's recordings
+takes (``cil experiment --dataset``, ``cil teach``), and their errors as the CLI reports them.
+
+Every ``cil`` command line registers these options, so this module imports no reader (and no
+concept table) until a recording is read.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from cil.behaviours.concepts import ConceptTable
+    from cil.behaviours.dataset import DemoDataset
+    from cil.datasets.assemble import ConceptOfEffect
+
+FORMATS_HELP = ("a .npz written by cil record-demos, a folder of CSV files with labels.csv, a UEA/UCR .ts file, "
+                "or a ROS 2 bag (.mcap or its folder) with --labels (docs/datasets.md)")
+
+
+def add_reader_args(p: argparse.ArgumentParser) -> None:
+    """``--labels``, ``--joints``, ``--topic`` (a bag's) and ``--rate``."""
+    p.add_argument("--labels", type=Path, metavar="CSV", help="a ROS 2 bag's demonstrations: a CSV of "
+                   "start,end,effect[,action] in seconds from the bag's first message (or Unix times)")
+    p.add_argument("--joints", nargs="+", metavar="JOINT", help="a bag's joints to read, in this order (default: "
+                   "the four arm joints cil record-demos records)")
+    p.add_argument("--topic", help="a bag's sensor_msgs/msg/JointState topic (default: /joint_states)")
+    p.add_argument("--rate", type=float, dest="rate_hz", metavar="HZ", help="the recordings' rate when they do "
+                   "not say it (CSV without a t column: 50; .ts: 1; a bag: its messages' median spacing)")
+
+
+def table_concepts(table: "ConceptTable") -> "ConceptOfEffect":
+    """The concept a table gives an effect (KeyError for an effect it does not name)."""
+    return lambda effect: table.entry_for_effect(effect).name
+
+
+def read_from_args(path: str | Path, args: argparse.Namespace, table: "ConceptTable | None" = None) -> "DemoDataset":
+    """``read_dataset`` with ``add_reader_args``' options, concepts from ``table`` (default Table I);
+    a recording that cannot be read is a ``ConfigError``: the CLI prints it (file, line, fix), no traceback."""
+    from cil.behaviours.concepts import default_concept_table
+    from cil.datasets.errors import DatasetError
+    from cil.datasets.read import read_dataset
+    from cil.runtime.config import ConfigError
+
+    try:
+        return read_dataset(path, labels=args.labels, joints=args.joints, rate_hz=args.rate_hz, topic=args.topic,
+                            concept_of_effect=table_concepts(table or default_concept_table()))
+    except DatasetError as exc:
+        raise ConfigError(str(exc)) from exc
