@@ -31,12 +31,12 @@ def add_reader_args(p: argparse.ArgumentParser) -> None:
                    "not say it (CSV without a t column: 50; .ts: 1; a bag: its messages' median spacing)")
 
 
-def table_concepts(table: "ConceptTable") -> "ConceptOfEffect":
+def table_concepts(table: ConceptTable) -> ConceptOfEffect:
     """The concept a table gives an effect (KeyError for an effect it does not name)."""
     return lambda effect: table.entry_for_effect(effect).name
 
 
-def read_from_args(path: str | Path, args: argparse.Namespace, table: "ConceptTable | None" = None) -> "DemoDataset":
+def read_from_args(path: str | Path, args: argparse.Namespace, table: ConceptTable | None = None) -> DemoDataset:
     """``read_dataset`` with ``add_reader_args``' options, concepts from ``table`` (default Table I);
     a recording that cannot be read is a ``ConfigError``: the CLI prints it (file, line, fix), no traceback."""
     from cil.behaviours.concepts import default_concept_table
