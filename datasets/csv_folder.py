@@ -105,7 +105,7 @@ def _steps(path: Path, lines: list[int], times: np.ndarray) -> np.ndarray:
     steps = np.diff(times)
     for k, step in enumerate(steps):
         if step <= 0:
-            raise dataset_error(path, lines[k + 1], f"t = {times[k + 1]!r} does not come after {times[k]!r}",
+            raise dataset_error(path, lines[k + 1], f"t = {float(times[k + 1])!r} does not come after {float(times[k])!r}",
                                 "give each frame a later time than the one before, in seconds")
     if len(steps):
         median = float(np.median(steps))

@@ -28,7 +28,8 @@ class Table:
 
 def read_table(path: Path, required: Sequence[str] = (), optional: Sequence[str] | None = None) -> Table:
     """Read ``path``: a header row naming ``required`` columns (and, when ``optional`` is given, no
-    columns beyond those two lists), then rows of as many cells as the header."""
+    columns beyond those two lists), then rows of as many cells as the header (optional ones at the
+    end may be left off)."""
     try:
         with path.open(newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
@@ -54,11 +55,15 @@ def read_table(path: Path, required: Sequence[str] = (), optional: Sequence[str]
     if duplicated or "" in header:
         raise dataset_error(path, header_line, f"header names columns {duplicated or ['(empty)']} twice or not at all",
                             "give every column one name of its own")
+    padded = []
     for line, row in rows:
+        if len(row) < len(header) and set(header[len(row):]) <= set(optional or ()):
+            row = row + ("",) * (len(header) - len(row))  # optional cells left off the end: empty
         if len(row) != len(header):
             raise dataset_error(path, line, f"{len(row)} cells, the header has {len(header)}",
                                 "give every row one cell per column")
-    return Table(path, header_line, header, tuple(rows))
+        padded.append((line, row))
+    return Table(path, header_line, header, tuple(padded))
 
 
 def number(path: Path, line: int | str, column: str, text: str) -> float:

@@ -3,14 +3,38 @@ with ``repr`` (they read back bit for bit), a ROS 2 bag by rosbags' own writer a
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
 
+from cil.behaviours.concepts import default_concept_table
 from cil.behaviours.dataset import DemoDataset
 
 BAG_START_NS = 1_700_000_000_000_000_000  # a Unix time, as a bag recorded on a robot has
 GAP_S = 1.0  # between two demonstrations in the bag: messages of no demonstration
+
+
+@functools.cache
+def recorded() -> DemoDataset:
+    """The demonstrations every format holds in these tests: 2 per action of Table I, seed 0 (2 s)."""
+    from cil.sim.recording import record_dataset
+
+    return record_dataset(per_action=2, seed=0)
+
+
+def table_concept(effect: str) -> str:
+    """What cil's commands pass as ``concept_of_effect``: Table I's concept of an effect."""
+    return default_concept_table().entry_for_effect(effect).name
+
+
+def assert_same_demonstrations(read: DemoDataset, original: DemoDataset) -> None:
+    """Bit for bit the same frames, in the same order, with the same labels, rate and joints."""
+    assert len(read) == len(original)
+    for k, (x, y) in enumerate(zip(read.sequences, original.sequences)):
+        assert x.dtype == np.float64 and np.array_equal(x, y), f"demonstration {k} differs"
+    assert (read.action, read.effect, read.concept) == (original.action, original.effect, original.concept)
+    assert (read.rate_hz, read.joints) == (original.rate_hz, original.joints)
 
 
 def demo_name(k: int) -> str:
