@@ -84,7 +84,7 @@ def test_a_range_without_messages_is_named(small, tmp_path):
     (("2.0,1.0,angry",), 2, "range 2-1 s ends before it starts"),
     (("0.0,1.0,",), 2, "no effect; write the effect"),
     (("0.0,one,angry",), 2, "column end: 'one' is not a number"),
-    ((f"0.0,1.0,angry", f"{BAG_START_NS / 1e9 + 5},{BAG_START_NS / 1e9 + 6},happy"), 3,
+    (("0.0,1.0,angry", f"{BAG_START_NS / 1e9 + 5},{BAG_START_NS / 1e9 + 6},happy"), 3,
      "mixes Unix times (line 3) with times from the bag's first message (line 2)"),
 ])
 def test_bad_ranges_are_named_with_their_line(small, tmp_path, rows, line, problem):

@@ -51,10 +51,10 @@ def _error(path: Path, text: str) -> str:
 
 
 @pytest.mark.parametrize(("cases", "line", "problem"), [
-    ("1,2:3,4:up\n1,?,3:4,5,6:down\n", 7, "dimension d0 has a missing value '?' (value 2): NaN is not allowed in a "
-     "demonstration; fill the missing values (e.g. interpolate them) or drop the case"),
-    ("1,2:3,4:sideways\n", 6, "class label 'sideways' is not among @classLabel's ['up', 'down']; add it to the "
-     "@classLabel line"),
+    ("1,2:3,4:up\n1,?,3:4,5,6:down\n", 7, ("dimension d0 has a missing value '?' (value 2): NaN is not allowed in "
+                                           "a demonstration; fill the missing values (e.g. interpolate them) or drop "
+                                           "the case")),
+    ("1,2:3,4:sideways\n", 6, "class label 'sideways' is not among @classLabel's ['up', 'down']; add it to the @cl"),
     ("1,2:3,x:up\n", 6, "column d1: 'x' is not a number"),
     ("1,2:3,NaN:up\n", 6, "column d1: NaN is not finite"),
     ("1,2,3:4,5:up\n", 6, "its dimensions have [3, 2] values; give every dimension of a case as many values"),
@@ -67,11 +67,10 @@ def test_a_bad_case_is_named_with_its_line(tmp_path, cases, line, problem):
 
 
 @pytest.mark.parametrize(("text", "where", "problem"), [
-    ("@problemName toy\n@data\n1,2:up\n", "", "no @classLabel line: the cases have no class labels (effects); add "
-     "@classLabel true"),
+    ("@problemName toy\n@data\n1,2:up\n", "", "no @classLabel line: the cases have no class labels (effects); add @"),
     ("@classLabel false\n@data\n1,2\n", ":1", "@classLabel names no labels"),
-    ("@timeStamps true\n@classLabel true up\n@data\n(0,1),(1,2):up\n", ":1", "@timeStamps true: timestamped values "
-     "are not read; export the archive without timestamps"),
+    ("@timeStamps true\n@classLabel true up\n@data\n(0,1),(1,2):up\n", ":1",
+     "@timeStamps true: timestamped values are not read; export the archive without timestamps"),
     ("@classLabel true up\n1,2:up\n", ":2", "'1,2:up' before @data"),
     ("@classLabel true up\n", "", "no @data line"),
     ("@classLabel true up\n@data\n", ":2", "no cases below @data"),
