@@ -16,8 +16,6 @@ if TYPE_CHECKING:
     from cil.behaviours.dataset import DemoDataset
     from cil.datasets.assemble import ConceptOfEffect
 
-FORMATS_HELP = ("a .npz written by cil record-demos, a folder of CSV files with labels.csv, a UEA/UCR .ts file, "
-                "or a ROS 2 bag (.mcap or its folder) with --labels (docs/datasets.md)")
 
 
 def add_reader_args(p: argparse.ArgumentParser) -> None:

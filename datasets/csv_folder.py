@@ -105,7 +105,8 @@ def _steps(path: Path, lines: list[int], times: np.ndarray) -> np.ndarray:
     steps = np.diff(times)
     for k, step in enumerate(steps):
         if step <= 0:
-            raise dataset_error(path, lines[k + 1], f"t = {float(times[k + 1])!r} does not come after {float(times[k])!r}",
+            raise dataset_error(path, lines[k + 1],
+                                f"t = {float(times[k + 1])!r} does not come after {float(times[k])!r}",
                                 "give each frame a later time than the one before, in seconds")
     if len(steps):
         median = float(np.median(steps))
@@ -130,7 +131,8 @@ def _rate(recordings: list[Recording], rate_hz: float | None) -> float:
             raise dataset_error(recording.path, None, f"its t column says {rate:g} Hz, {timed[0].path.name}'s "
                                 f"{reference:g} Hz", "record every demonstration at one rate")
     if rate_hz is not None and abs(rate_hz - reference) > RATE_TOLERANCE * reference:
-        raise dataset_error(timed[0].path, None, f"its t column says {reference:g} Hz, the rate given is {rate_hz:g} Hz",
+        raise dataset_error(timed[0].path, None,
+                            f"its t column says {reference:g} Hz, the rate given is {rate_hz:g} Hz",
                             "drop the rate argument (the t column gives it), or correct it")
     return reference
 

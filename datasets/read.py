@@ -7,13 +7,11 @@ from pathlib import Path
 
 from cil.behaviours.dataset import DEFAULT_JOINTS, DemoDataset
 from cil.datasets.assemble import ConceptOfEffect
-from cil.datasets.csv_folder import LABELS, read_csv_folder
+from cil.datasets.csv_folder import read_csv_folder
 from cil.datasets.errors import dataset_error
+from cil.datasets.formats import FORMATS
 from cil.datasets.rosbag import DEFAULT_TOPIC, read_rosbag
 from cil.datasets.ts import read_ts
-
-FORMATS = (f".npz (cil record-demos), a folder of CSV files with {LABELS}, a .ts file (UEA/UCR), "
-           "a ROS 2 bag (.mcap, or its folder with metadata.yaml)")
 
 
 def is_rosbag(path: Path) -> bool:
@@ -59,4 +57,5 @@ def read_dataset(path: str | Path, *, labels: str | Path | None = None, joints: 
         except ValueError as exc:
             raise dataset_error(path, None, str(exc).removeprefix(f"{path}: "),
                                 "pass a file written by cil record-demos (DemoDataset.save)") from exc
-    raise dataset_error(path, None, f"unknown kind of recording ({path.suffix or 'no suffix'})", f"pass one of: {FORMATS}")
+    raise dataset_error(path, None, f"unknown kind of recording ({path.suffix or 'no suffix'})",
+                        f"pass one of: {FORMATS}")

@@ -16,6 +16,7 @@ import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +24,10 @@ from cil.behaviours.dataset import DEFAULT_JOINTS, DemoDataset
 from cil.datasets.assemble import ConceptOfEffect, assemble, rate_of_steps
 from cil.datasets.errors import dataset_error
 from cil.datasets.tables import number, read_table
+
+if TYPE_CHECKING:
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import Connection
 
 DEFAULT_TOPIC = "/joint_states"
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -60,7 +65,8 @@ def read_ranges(path: Path, bag_start_ns: int) -> list[Range]:
         if len(absolute_at) > 1:
             raise dataset_error(path, line, f"mixes Unix times (line {absolute_at[True]}) with times from the bag's "
                                 f"first message (line {absolute_at[False]})",
-                                f"write every range one way: seconds from the bag's start, or Unix times (>= {ABSOLUTE_AFTER_S:g})")
+                                "write every range one way: seconds from the bag's start, or Unix times "
+                                f"(>= {ABSOLUTE_AFTER_S:g})")
         origin = 0 if absolute else bag_start_ns
         action = row[column["action"]] if column["action"] is not None and row[column["action"]] else effect
         ranges.append(Range(line, origin + round(start * 1e9), origin + round(end * 1e9), effect, action))
@@ -119,7 +125,7 @@ def read_rosbag(path: str | Path, labels: str | Path, *, joints: Sequence[str] =
                     joints, concept_of_effect)
 
 
-def _cut(path: Path, reader, connections, ranges: list[Range], joints: tuple[str, ...],
+def _cut(path: Path, reader: AnyReader, connections: list[Connection], ranges: list[Range], joints: tuple[str, ...],
          start_ns: int) -> tuple[list[list[np.ndarray]], list[list[int]]]:
     """Each range's frames and their record times, from one pass over the topic's messages."""
     ordered = sorted(range(len(ranges)), key=lambda i: ranges[i].start_ns)

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from cil.datasets.errors import dataset_error
+from cil.datasets.errors import dataset_error, unreadable
 
 
 @dataclass(frozen=True)
@@ -35,12 +35,13 @@ def read_table(path: Path, required: Sequence[str] = (), optional: Sequence[str]
             reader = csv.reader(fh)
             lines = [(reader.line_num, row) for row in reader]
     except OSError as exc:
-        raise dataset_error(path, None, f"cannot read it ({exc.strerror})", "check the path and its permissions") from exc
+        raise unreadable(path, exc) from exc
     except (UnicodeDecodeError, csv.Error) as exc:
         raise dataset_error(path, None, f"not a CSV text file ({exc})", "save it as UTF-8 CSV") from exc
     lines = [(n, tuple(cell.strip() for cell in row)) for n, row in lines if any(cell.strip() for cell in row)]
     if not lines:
-        raise dataset_error(path, 1, "empty file, no header row", f"start it with a header row ({','.join(required) or 'column names'})")
+        raise dataset_error(path, 1, "empty file, no header row",
+                            f"start it with a header row ({','.join(required) or 'column names'})")
     (header_line, header), rows = lines[0], lines[1:]
     missing = [c for c in required if c not in header]
     if missing:

@@ -21,7 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from cil.datasets.cli import FORMATS_HELP, add_reader_args
+from cil.datasets.cli import add_reader_args
+from cil.datasets.formats import FORMATS
 from cil.runtime.connect import add_connection_args
 
 if TYPE_CHECKING:
@@ -42,14 +43,15 @@ def register(sub: Any) -> None:
                        "memory of the system at --connect (memory/learn), printing the score each got before it "
                        "was learned. Demonstrations learned before (by an earlier run) are not learned again.",
                        epilog="example (docs/datasets.md): cil teach my-demos/ --connect tcp/127.0.0.1:7447")
-    p.add_argument("recording", metavar="FILE", help=FORMATS_HELP)
+    p.add_argument("recording", metavar="FILE", help=FORMATS)
     add_reader_args(p)
     p.add_argument("--limit", type=int, metavar="N", help="teach only the first N demonstrations (a later run "
                    "teaches the others: the first N are then already learned)")
     p.add_argument("--timeout", type=float, default=60.0, metavar="S",
                    help="seconds to wait for each answer (default: %(default)s)")
     p.add_argument("--attempts", type=int, default=3, metavar="N", help="times to ask before giving up, when no "
-                   "memory answers (asking again is safe: the memory learns a demonstration once) (default: %(default)s)")
+                   "memory answers (asking again is safe: the memory learns a demonstration once) "
+                   "(default: %(default)s)")
     add_connection_args(p)
     p.set_defaults(run=run)
 
@@ -82,7 +84,8 @@ def events(dataset: DemoDataset, path: Path) -> list[DemonstrationEvent]:
         try:
             out.append(DemonstrationEvent(
                 demo_id=demo_id(x, effect, dataset.joints), source="teacher", sequence=NDArray.from_numpy(x),
-                joints=dataset.joints, effect=effect, confidence=1.0, stamp_begin=0.0, stamp_end=len(x) / dataset.rate_hz))
+                joints=dataset.joints, effect=effect, confidence=1.0, stamp_begin=0.0,
+                stamp_end=len(x) / dataset.rate_hz))
         except ValidationError:
             raise ConfigError(f"{path}: demonstration {k + 1}'s effect {effect!r} is not a label the memory takes "
                               "(lower case letters, digits, _ and -, starting with a letter, at most 32); rename it "

@@ -15,7 +15,7 @@ import numpy as np
 
 from cil.behaviours.dataset import DemoDataset
 from cil.datasets.assemble import ConceptOfEffect, assemble
-from cil.datasets.errors import dataset_error
+from cil.datasets.errors import dataset_error, unreadable
 from cil.datasets.tables import number
 
 #: the archive's own rate is not in the file: one sample a second unless the caller knows better
@@ -43,7 +43,8 @@ def _header(path: Path, lines: list[str]) -> tuple[dict[str, tuple[int, list[str
 def _flag(path: Path, tags: dict[str, tuple[int, list[str]]], tag: str) -> bool:
     line, words = tags.get(tag, (None, ["false"]))
     if not words or words[0].lower() not in ("true", "false"):
-        raise dataset_error(path, line, f"{tag} needs true or false, got {' '.join(words)!r}", f"write {tag} true or false")
+        raise dataset_error(path, line, f"{tag} needs true or false, got {' '.join(words)!r}",
+                            f"write {tag} true or false")
     return words[0].lower() == "true"
 
 
@@ -71,8 +72,8 @@ def _case(path: Path, line: int, text: str, labels: list[str]) -> tuple[np.ndarr
     for d, dimension in enumerate(dimensions):
         cells = [cell.strip() for cell in dimension.split(",")]
         if MISSING in cells:
-            raise dataset_error(path, line, f"dimension d{d} has a missing value '?' (value {cells.index(MISSING) + 1}):"
-                                " NaN is not allowed in a demonstration",
+            raise dataset_error(path, line, f"dimension d{d} has a missing value '?' (value "
+                                f"{cells.index(MISSING) + 1}): NaN is not allowed in a demonstration",
                                 "fill the missing values (e.g. interpolate them) or drop the case")
         if cells == [""]:
             raise dataset_error(path, line, f"dimension d{d} has no values", "write at least one value per dimension")
@@ -91,7 +92,7 @@ def read_ts(path: str | Path, *, rate_hz: float | None = None,
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
     except OSError as exc:
-        raise dataset_error(path, None, f"cannot read it ({exc.strerror})", "check the path and its permissions") from exc
+        raise unreadable(path, exc) from exc
     except UnicodeDecodeError as exc:
         raise dataset_error(path, None, f"not a text file ({exc.reason})", "pass a .ts text file") from exc
     tags, data_line = _header(path, lines)

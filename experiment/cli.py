@@ -8,7 +8,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cil.datasets.cli import FORMATS_HELP, add_reader_args
+from cil.datasets.cli import add_reader_args
+from cil.datasets.formats import FORMATS
 
 
 def register(sub: Any) -> None:
@@ -22,7 +23,7 @@ def register(sub: Any) -> None:
     p.add_argument("--seeds", type=int, nargs="+", metavar="SEED",
                    help="several seeds, their folds pooled (the reported figures: --seeds 0 1 2 3 4)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--dataset", help=f"the demonstrations: {FORMATS_HELP}; with several seeds a pattern such as "
+    p.add_argument("--dataset", help=f"the demonstrations: {FORMATS}; with several seeds a pattern such as "
                    "out/dataset-seed{seed}.npz (default: record one per seed)")
     p.add_argument("--test", metavar="FILE", help="an archive's own held-out set (e.g. --dataset X_TRAIN.ts --test "
                    "X_TEST.ts), read as --dataset is, but not a bag: no folds, every --dataset demonstration is "

@@ -35,9 +35,10 @@ def experiment(out: Path, *args: str) -> dict:
 def halves(dataset: DemoDataset) -> tuple[DemoDataset, DemoDataset]:
     """Every action's first demonstration to train on, its second to test on (the round-robin order)."""
     n = len(dataset) // 2
-    return tuple(DemoDataset(dataset.sequences[part], dataset.action[part], dataset.concept[part],  # type: ignore[return-value]
-                             dataset.effect[part], dataset.rate_hz, dataset.seed, dataset.joints)
-                 for part in (slice(0, n), slice(n, None)))
+    train, test = (DemoDataset(dataset.sequences[part], dataset.action[part], dataset.concept[part],
+                               dataset.effect[part], dataset.rate_hz, dataset.seed, dataset.joints)
+                   for part in (slice(0, n), slice(n, None)))
+    return train, test
 
 
 def test_the_same_demonstrations_in_any_format_give_the_same_results(tmp_path):

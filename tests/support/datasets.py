@@ -99,6 +99,7 @@ def write_rosbag(dataset: DemoDataset, bag: Path, labels: Path, extra_joints: tu
             # a message between demonstrations, of other joints: no range holds it, nothing reads it
             between = joint_state(header=header(stamp=stamp(sec=0, nanosec=0), frame_id=""), name=list(extra_joints),
                                   position=np.zeros(len(extra_joints)), velocity=np.zeros(0), effort=np.zeros(0))
-            writer.write(connection, t_ns - round(GAP_S * 1e9) // 2, store.serialize_cdr(between, joint_state.__msgtype__))
+            writer.write(connection, t_ns - round(GAP_S * 1e9) // 2,
+                         store.serialize_cdr(between, joint_state.__msgtype__))
     labels.write_text("\n".join(rows) + "\n", encoding="utf-8")
     return bag, labels
