@@ -5,8 +5,9 @@ it got before learning: recognised right, wrong, or as nothing). The memory is i
 ``demo_id``, so each demonstration's id is derived from the demonstration itself: a second run, or
 a run after one stopped half-way, teaches nothing twice. The memory answers an id it processed
 before with the score recorded then; ``cil teach`` tells those apart by the memory's count of
-learned demonstrations (``memory/snapshot``), which only a new one moves, and says "already
-learned".
+learned demonstrations (``memory/snapshot``, asked after each answer: the memory saves itself
+then, as it has just done after learning), which only a new one moves, and says "already
+learned". Asking again is safe, so a request nothing answers is asked again; an error reply is not.
 """
 
 from __future__ import annotations
@@ -93,24 +94,36 @@ def events(dataset: DemoDataset, path: Path) -> list[DemonstrationEvent]:
     return out
 
 
-class NoMemory(RuntimeError):
-    """No memory answered, or it refused; the message says which request, and what to check."""
+class TeachFailed(RuntimeError):
+    """No memory answered, or it refused a demonstration; the message says which, and what to check."""
+
+
+class Refused(TeachFailed):
+    """The memory answered with an error: asking again would get the same."""
 
 
 async def ask(bus: Bus, service: Any, request: Any, timeout: float, attempts: int) -> Any:
-    """``service``'s answer to ``request``, asked up to ``attempts`` times while nothing answers."""
-    from cil.runtime.bus import RequestError
+    """``service``'s answer to ``request``, asked up to ``attempts`` times while nothing answers
+    (silence, or Zenoh's own timeout); ``Refused`` at once for the memory's error reply."""
+    from pydantic import ValidationError
 
-    failed: RequestError | None = None
+    from cil.runtime.schemas import ErrorReport
+
+    key = service.key(bus.namespace)
     for attempt in range(attempts):
         if attempt:
             await asyncio.sleep(RETRY_PAUSE_S)
-        try:
-            return await bus.request(service, request, timeout=timeout)
-        except RequestError as exc:
-            failed = exc
-    raise NoMemory(f"{failed} (asked {attempts} times; is the memory agent running in namespace {bus.namespace!r}? "
-                   "cil status --connect ENDPOINT lists the agents)") from failed
+        replies = await bus.query(key, request, timeout=timeout)
+        if replies and replies[0].ok is not None:
+            return service.reply.model_validate_json(replies[0].ok.payload.to_bytes())
+        if replies:
+            try:
+                report = ErrorReport.model_validate_json(replies[0].err.payload.to_bytes())
+            except ValidationError:
+                continue  # Zenoh's own "Timeout": no answer in time
+            raise Refused(f"{key} refused it: {report.error.removeprefix('refused: ')}")
+    raise TeachFailed(f"no answer on {key} (asked {attempts} times, {timeout:g} s each): is the memory agent running "
+                      f"in namespace {bus.namespace!r}? cil status --connect ENDPOINT lists the agents")
 
 
 @dataclass
@@ -135,9 +148,12 @@ async def teach(bus: Bus, demos: list[DemonstrationEvent], timeout: float, attem
     taught = Taught()
     count = await learned_count()
     for k, event in enumerate(demos, start=1):
-        score = await ask(bus, Keys.MEMORY_LEARN, event, timeout, attempts)
-        now = await learned_count()
         head = f"{k}/{len(demos)} {event.demo_id} ({event.effect}, {event.sequence.shape[0]} frames)"
+        try:
+            score = await ask(bus, Keys.MEMORY_LEARN, event, timeout, attempts)
+        except Refused as exc:
+            raise Refused(f"demonstration {head}: {exc}") from exc
+        now = await learned_count()
         scored = f"score {score.score:+d}, recognised as {score.predicted or 'nothing'}"
         if now > count:
             taught.learned += 1
@@ -171,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
         bus = Bus(session, args.namespace, "cil-teach")
         try:
             taught = await teach(bus, demos, args.timeout, args.attempts, lambda line: print(line, flush=True))
-        except NoMemory as exc:
+        except TeachFailed as exc:
             print(f"cil teach: {exc}", file=sys.stderr, flush=True)
             return 1
         finally:

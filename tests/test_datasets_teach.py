@@ -60,5 +60,18 @@ async def test_teach_with_no_memory_there_gives_up_clearly(agents, tmp_path):
     code, out = await cil_teach(str(folder), "--connect", agents.endpoint, "--namespace", "nobody",
                                 "--attempts", "2", "--timeout", "2")
     assert code == 1
-    assert re.search(r"cil teach: no reply on nobody/memory/snapshot.*\(asked 2 times; is the memory agent running "
-                     r"in namespace 'nobody'\? cil status --connect ENDPOINT lists the agents\)", out), out
+    assert out.splitlines()[-1] == ("cil teach: no answer on nobody/memory/snapshot (asked 2 times, 2 s each): is the "
+                                    "memory agent running in namespace 'nobody'? cil status --connect ENDPOINT lists "
+                                    "the agents"), out
+
+
+async def test_a_demonstration_the_memory_refuses_is_named(agents, tmp_path):
+    await agents.start(MemoryAgent, "memory", MemoryAgent.Params(regenerate=False, snapshot=tmp_path / "mem"))
+    folder = tmp_path / "demos"
+    folder.mkdir()
+    (folder / "labels.csv").write_text("file,effect\nshort.csv,happy\n")
+    (folder / "short.csv").write_text("RShoulderPitch,RShoulderRoll,RElbowYaw,RElbowRoll\n0,0,0,0\n0,0,0,1\n")
+    code, out = await cil_teach(str(folder), "--connect", agents.endpoint, "--namespace", agents.namespace)
+    assert code == 1
+    assert re.search(r"^cil teach: demonstration 1/1 teach-[a-z]+ \(happy, 2 frames\): test/memory/learn refused it: "
+                     r".*sequence shape \[2, 4\]: need \(T, D\) with 5 <= T", out, re.M), out
