@@ -17,7 +17,7 @@ __all__ = ["DatasetError", "read_dataset"]
 
 def __getattr__(name: str) -> Any:
     """``read_dataset`` on first use (PEP 562): the commands that register reader options import
-    this package at every ``cil`` start, and the readers pull in the concept table and numpy."""
+    this package at every ``cil`` start, and the readers pull in the lesson and numpy."""
     if name == "read_dataset":
         from cil.datasets.read import read_dataset
 

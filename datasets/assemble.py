@@ -9,7 +9,7 @@ import numpy as np
 
 from cil.behaviours.dataset import DemoDataset
 
-#: The concept a demonstration of an effect belongs to (a lesson's or a concept table's), raising
+#: The concept a demonstration of an effect belongs to (a lesson's), raising
 #: KeyError for an effect it does not know.
 ConceptOfEffect = Callable[[str], str]
 

@@ -2,7 +2,7 @@
 takes (``cil experiment --dataset``, ``cil teach``), and their errors as the CLI reports them.
 
 Every ``cil`` command line registers these options, so this module imports no reader (and no
-concept table) until a recording is read.
+lesson) until a recording is read.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from cil.behaviours.concepts import ConceptTable
     from cil.behaviours.dataset import DemoDataset
+    from cil.behaviours.lesson import Lesson
     from cil.datasets.assemble import ConceptOfEffect
 
 
@@ -29,21 +29,21 @@ def add_reader_args(p: argparse.ArgumentParser) -> None:
                    "not say it (CSV without a t column: 50; .ts: 1; a bag: its messages' median spacing)")
 
 
-def table_concepts(table: ConceptTable) -> ConceptOfEffect:
-    """The concept a table gives an effect (KeyError for an effect it does not name)."""
-    return lambda effect: table.entry_for_effect(effect).name
+def lesson_concepts(lesson: Lesson) -> ConceptOfEffect:
+    """The concept a lesson gives an effect (KeyError for an effect it does not name)."""
+    return lambda effect: lesson.entry_for_effect(effect).name
 
 
-def read_from_args(path: str | Path, args: argparse.Namespace, table: ConceptTable | None = None) -> DemoDataset:
-    """``read_dataset`` with ``add_reader_args``' options, concepts from ``table`` (default Table I);
+def read_from_args(path: str | Path, args: argparse.Namespace, lesson: Lesson | None = None) -> DemoDataset:
+    """``read_dataset`` with ``add_reader_args``' options, concepts from ``lesson`` (default Table I);
     a recording that cannot be read is a ``ConfigError``: the CLI prints it (file, line, fix), no traceback."""
-    from cil.behaviours.concepts import default_concept_table
+    from cil.behaviours.lesson import default_lesson
     from cil.datasets.errors import DatasetError
     from cil.datasets.read import read_dataset
     from cil.runtime.config import ConfigError
 
     try:
         return read_dataset(path, labels=args.labels, joints=args.joints, rate_hz=args.rate_hz, topic=args.topic,
-                            concept_of_effect=table_concepts(table or default_concept_table()))
+                            concept_of_effect=lesson_concepts(lesson or default_lesson()))
     except DatasetError as exc:
         raise ConfigError(str(exc)) from exc

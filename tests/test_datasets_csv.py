@@ -11,7 +11,7 @@ import pytest
 from cil.behaviours.dataset import DemoDataset
 from cil.datasets import DatasetError, read_dataset
 from cil.datasets.csv_folder import read_csv_folder
-from tests.support.datasets import assert_same_demonstrations, demo_name, recorded, table_concept, write_csv_folder
+from tests.support.datasets import assert_same_demonstrations, demo_name, lesson_concept, recorded, write_csv_folder
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,7 @@ def test_a_csv_folder_reads_back_as_the_npz(dataset, tmp_path, times):
     folder = write_csv_folder(dataset, tmp_path / "demos", times=times)
     dataset.save(tmp_path / "demos.npz")
     from_npz = read_dataset(tmp_path / "demos.npz")
-    read = read_dataset(folder, concept_of_effect=table_concept)
+    read = read_dataset(folder, concept_of_effect=lesson_concept)
     assert_same_demonstrations(read, from_npz)
     assert_same_demonstrations(read, dataset)
 
@@ -40,7 +40,7 @@ def test_a_csv_folder_reads_back_as_the_npz(dataset, tmp_path, times):
 def test_the_action_defaults_to_the_effect_and_an_unknown_effect_is_its_own_concept(folder):
     (folder / "labels.csv").write_text(f"file,effect\n{demo_name(0)},angry\n{demo_name(1)},angry\n"
                                        f"{demo_name(2)},surprised\n")
-    read = read_dataset(folder, concept_of_effect=table_concept)
+    read = read_dataset(folder, concept_of_effect=lesson_concept)
     assert read.action == ("angry", "angry", "surprised")
     assert read.concept == ("anger", "anger", "surprised")  # Table I knows angry, not surprised
     assert read_dataset(folder).concept == read.effect  # no table: each effect its own concept

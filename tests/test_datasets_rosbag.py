@@ -11,7 +11,7 @@ import pytest
 
 from cil.behaviours.dataset import DemoDataset
 from cil.datasets import DatasetError, read_dataset
-from tests.support.datasets import BAG_START_NS, assert_same_demonstrations, recorded, table_concept, write_rosbag
+from tests.support.datasets import BAG_START_NS, assert_same_demonstrations, lesson_concept, recorded, write_rosbag
 
 
 @pytest.fixture(scope="module")
@@ -29,10 +29,10 @@ def small() -> DemoDataset:
 def test_a_bag_reads_back_as_the_npz(dataset, tmp_path, absolute):
     bag, labels = write_rosbag(dataset, tmp_path / "bag", tmp_path / "ranges.csv", absolute=absolute)
     dataset.save(tmp_path / "demos.npz")
-    read = read_dataset(bag, labels=labels, concept_of_effect=table_concept)
+    read = read_dataset(bag, labels=labels, concept_of_effect=lesson_concept)
     assert_same_demonstrations(read, read_dataset(tmp_path / "demos.npz"))
     # the .mcap alone reads the same
-    assert_same_demonstrations(read_dataset(bag / "bag.mcap", labels=labels, concept_of_effect=table_concept), read)
+    assert_same_demonstrations(read_dataset(bag / "bag.mcap", labels=labels, concept_of_effect=lesson_concept), read)
 
 
 def test_the_joints_are_picked_by_name_in_the_callers_order(small, tmp_path):

@@ -74,4 +74,4 @@ async def test_a_demonstration_the_memory_refuses_is_named(agents, tmp_path):
     code, out = await cil_teach(str(folder), "--connect", agents.endpoint, "--namespace", agents.namespace)
     assert code == 1
     assert re.search(r"^cil teach: demonstration 1/1 teach-[a-z]+ \(happy, 2 frames\): test/memory/learn refused it: "
-                     r".*sequence shape \[2, 4\]: need \(T, D\) with 5 <= T", out, re.M), out
+                     r".*sequence shape \[2, 4\]: need \(T, D\) with 5 <= T", out, re.MULTILINE), out

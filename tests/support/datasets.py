@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cil.behaviours.concepts import default_concept_table
 from cil.behaviours.dataset import DemoDataset
+from cil.behaviours.lesson import default_lesson
 
 BAG_START_NS = 1_700_000_000_000_000_000  # a Unix time, as a bag recorded on a robot has
 GAP_S = 1.0  # between two demonstrations in the bag: messages of no demonstration
@@ -23,9 +23,9 @@ def recorded() -> DemoDataset:
     return record_dataset(per_action=2, seed=0)
 
 
-def table_concept(effect: str) -> str:
-    """What cil's commands pass as ``concept_of_effect``: Table I's concept of an effect."""
-    return default_concept_table().entry_for_effect(effect).name
+def lesson_concept(effect: str) -> str:
+    """What cil's commands pass as ``concept_of_effect``: the default lesson's (Table I) concept of an effect."""
+    return default_lesson().entry_for_effect(effect).name
 
 
 def assert_same_demonstrations(read: DemoDataset, original: DemoDataset) -> None:
