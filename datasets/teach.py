@@ -7,7 +7,8 @@ a run after one stopped half-way, teaches nothing twice. The memory answers an i
 before with the score recorded then; ``cil teach`` tells those apart by the memory's count of
 learned demonstrations (``memory/snapshot``, asked after each answer: the memory saves itself
 then, as it has just done after learning), which only a new one moves, and says "already
-learned". Asking again is safe, so a request nothing answers is asked again; an error reply is not.
+learned" (another teacher teaching the memory at the same moment could make one look new).
+Asking again is safe, so a request nothing answers is asked again; an error reply is not.
 """
 
 from __future__ import annotations
