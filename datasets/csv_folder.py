@@ -53,11 +53,10 @@ def read_labels(folder: Path) -> list[Label]:
         raise dataset_error(folder, None, f"no {LABELS} in the folder",
                             f"add {LABELS} with the header file,effect[,action] and one line per demonstration CSV")
     table = read_table(path, ("file", "effect"), ("action",))
-    action_at = table.column("action")
     labels: list[Label] = []
     first_line: dict[str, int] = {}
     for line, row in table.rows:
-        name, effect = row[table.header.index("file")], row[table.header.index("effect")]
+        name, effect = table.cell(row, "file"), table.cell(row, "effect")
         if not name:
             raise dataset_error(path, line, "no file named", "write the demonstration's CSV file name in column file")
         if not effect:
@@ -70,8 +69,7 @@ def read_labels(folder: Path) -> list[Label]:
             raise dataset_error(path, line, f"{name} is not in {folder}",
                                 f"put {name} in the folder, or delete the line")
         first_line[name] = line
-        action = row[action_at] if action_at is not None and row[action_at] else effect
-        labels.append(Label(line, name, effect, action))
+        labels.append(Label(line, name, effect, table.cell(row, "action") or effect))
     if not labels:
         raise dataset_error(path, table.header_line, "no demonstrations listed",
                             "add one line file,effect per demonstration CSV")

@@ -49,12 +49,11 @@ class Range:
 def read_ranges(path: Path, bag_start_ns: int) -> list[Range]:
     """The labels file's ranges, in its order: each with an effect, none overlapping another."""
     table = read_table(path, ("start", "end", "effect"), ("action",))
-    column = {name: table.column(name) for name in ("start", "end", "effect", "action")}
     ranges: list[Range] = []
     absolute_at: dict[bool, int] = {}
     for line, row in table.rows:
-        start, end = (number(path, line, name, row[column[name]]) for name in ("start", "end"))
-        effect = row[column["effect"]]
+        start, end = (number(path, line, name, table.cell(row, name)) for name in ("start", "end"))
+        effect = table.cell(row, "effect")
         if not effect:
             raise dataset_error(path, line, "no effect", "write the effect the demonstration produced (e.g. happy)")
         if end <= start:
@@ -68,8 +67,8 @@ def read_ranges(path: Path, bag_start_ns: int) -> list[Range]:
                                 "write every range one way: seconds from the bag's start, or Unix times "
                                 f"(>= {ABSOLUTE_AFTER_S:g})")
         origin = 0 if absolute else bag_start_ns
-        action = row[column["action"]] if column["action"] is not None and row[column["action"]] else effect
-        ranges.append(Range(line, origin + round(start * 1e9), origin + round(end * 1e9), effect, action))
+        ranges.append(Range(line, origin + round(start * 1e9), origin + round(end * 1e9), effect,
+                            table.cell(row, "action") or effect))
     if not ranges:
         raise dataset_error(path, table.header_line, "no ranges", "add one line start,end,effect per demonstration")
     ordered = sorted(ranges, key=lambda r: r.start_ns)

@@ -25,6 +25,11 @@ class Table:
         """The index of column ``name``, None when the header has none."""
         return self.header.index(name) if name in self.header else None
 
+    def cell(self, row: tuple[str, ...], name: str) -> str:
+        """``row``'s cell in column ``name``; empty when the header has no such (optional) column."""
+        at = self.column(name)
+        return "" if at is None else row[at]
+
 
 def read_table(path: Path, required: Sequence[str] = (), optional: Sequence[str] | None = None) -> Table:
     """Read ``path``: a header row naming ``required`` columns (and, when ``optional`` is given, no
