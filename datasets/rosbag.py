@@ -89,11 +89,14 @@ def read_rosbag(path: str | Path, labels: str | Path, *, joints: Sequence[str] =
     """The demonstrations the ranges of ``labels`` cut out of the bag at ``path``, in the labels'
     order, each frame the positions of ``joints`` in one message of ``topic``; rate ``rate_hz`` or
     the median spacing of those messages."""
-    from rosbags.highlevel import AnyReader, AnyReaderError
-    from rosbags.rosbag2 import ReaderError
-    from rosbags.typesys import Stores, get_typestore
-
     path, labels, joints = Path(path), Path(labels), tuple(joints)
+    try:
+        from rosbags.highlevel import AnyReader, AnyReaderError
+        from rosbags.rosbag2 import ReaderError
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError as exc:
+        raise dataset_error(path, None, f"reading a ROS 2 bag needs the rosbags library ({exc})",
+                            "python3 -m pip install 'conceptual-imitation[ros2]'") from exc
     try:
         with AnyReader([path], default_typestore=get_typestore(Stores.LATEST)) as reader:
             connections = [c for c in reader.connections if c.topic == topic]
