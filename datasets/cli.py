@@ -34,8 +34,8 @@ def lesson_concepts(lesson: Lesson) -> ConceptOfEffect:
     return lambda effect: lesson.entry_for_effect(effect).name
 
 
-def read_from_args(path: str | Path, args: argparse.Namespace, lesson: Lesson | None = None) -> DemoDataset:
-    """``read_dataset`` with ``add_reader_args``' options, concepts from ``lesson`` (default Table I);
+def read_from_args(path: str | Path, args: argparse.Namespace) -> DemoDataset:
+    """``read_dataset`` with ``add_reader_args``' options, concepts from the default lesson (Table I);
     a recording that cannot be read is a ``ConfigError``: the CLI prints it (file, line, fix), no traceback."""
     from cil.behaviours.lesson import default_lesson
     from cil.datasets.errors import DatasetError
@@ -44,6 +44,6 @@ def read_from_args(path: str | Path, args: argparse.Namespace, lesson: Lesson | 
 
     try:
         return read_dataset(path, labels=args.labels, joints=args.joints, rate_hz=args.rate_hz, topic=args.topic,
-                            concept_of_effect=lesson_concepts(lesson or default_lesson()))
+                            concept_of_effect=lesson_concepts(default_lesson()))
     except DatasetError as exc:
         raise ConfigError(str(exc)) from exc
