@@ -61,12 +61,12 @@ def _load_params(path: Path | None, preset: str):
         raise ConfigError(f"{path}: invalid memory params: {exc}") from exc
 
 
-def _record(per_action: int, seed: int, scale: float = 1.0):
+def _record(per_action: int, seed: int, scale: float = 1.0, lesson=None):
     from cil.sim.recording import record_dataset
 
     started = time.perf_counter()
     print(f"recording {per_action} demonstrations per action (seed {seed}, variation x{scale:g}) ...", flush=True)
-    dataset = record_dataset(per_action=per_action, seed=seed, variation_scale=scale)
+    dataset = record_dataset(per_action=per_action, seed=seed, variation_scale=scale, lesson=lesson)
     print(f"recorded {len(dataset)} demonstrations in {time.perf_counter() - started:.1f} s", flush=True)
     return dataset
 
@@ -98,6 +98,7 @@ def _read(path: str, args: argparse.Namespace):
 
 def _run_split(args: argparse.Namespace, params, started: float) -> int:
     """--test: the archive's own split, one fold."""
+    from cil.datasets.cli import lesson_from_args
     from cil.datasets.read import is_rosbag
     from cil.experiment.run import run_split
     from cil.runtime.config import ConfigError
@@ -112,12 +113,15 @@ def _run_split(args: argparse.Namespace, params, started: float) -> int:
         raise ConfigError(f"--test {args.test}: joints {list(test.joints)}, --dataset's {list(train.joints)}; "
                           "pass a held-out set of the same joints")
     results = run_split(train, test, args.seeds[0] if args.seeds else args.seed, out_dir=args.out, params=params,
-                        workers=args.workers, progress=lambda line: print(line, flush=True), baselines=args.baselines)
+                        workers=args.workers, progress=lambda line: print(line, flush=True), baselines=args.baselines,
+                        table=lesson_from_args(args))
     _print_results(args, results, started)
     return 0
 
 
 def run(args: argparse.Namespace) -> int:
+    from cil.datasets.cli import lesson_from_args
+
     started = time.perf_counter()
     _check_names(args)
     seeds = args.seeds or [args.seed]
@@ -126,17 +130,18 @@ def run(args: argparse.Namespace) -> int:
     params = _load_params(args.params, args.preset)
     if args.test:
         return _run_split(args, params, started)
+    lesson = lesson_from_args(args)
     if args.dataset:
         datasets = {seed: _read(args.dataset.format(seed=seed), args) for seed in seeds}
     else:
         datasets = {}
         for seed in seeds:
-            datasets[seed] = _record(args.per_action, seed)
+            datasets[seed] = _record(args.per_action, seed, lesson=lesson)
             datasets[seed].save(args.out / ("dataset.npz" if len(seeds) == 1 else f"dataset-seed{seed}.npz"))
     from cil.experiment.run import run_seeds
 
     results = run_seeds(datasets, args.folds, out_dir=args.out, params=params, workers=args.workers,
-                        progress=lambda line: print(line, flush=True), baselines=args.baselines)
+                        progress=lambda line: print(line, flush=True), baselines=args.baselines, table=lesson)
     _print_results(args, results, started)
     return 0
 
