@@ -21,7 +21,7 @@ def test_fleet_config_gives_each_robot_its_agents_and_one_shared_fold() -> None:
     by_robot: dict[str, list[str]] = {}
     for spec in cfg.agents:
         by_robot.setdefault(cfg.namespace_of(spec), []).append(spec.name)
-    assert by_robot == {"fleet": ["coordinator"],
+    assert by_robot == {"fleet": ["lesson", "coordinator"],
                         **{ns: ["body", "responder", "perception", "memory", "teacher"] for ns in ("nao1", "nao2", "nao3")}}
     teachers = {cfg.namespace_of(s): s.params for s in cfg.agents if s.name == "teacher"}
     assert {(p["seed"], p["folds"], p["fold"], p["per_action"]) for p in teachers.values()} == {(0, 5, 0, 15)}
