@@ -11,9 +11,12 @@ recognition stays right. Three baselines make that measurable on the same folds:
 - ``dtw_1nn``: the effect of the DTW-nearest training demonstration on the joint angles: no
   model at all.
 
-Every learner is scored by :func:`evaluate`: each training demonstration is recognised before
-it is learned (the +1/-1 score), then the held-out fold is classified. All of it is pure and
-deterministic: the only randomness is the concept memory's own seeded sampling.
+The baselines are fixed references: their HMMs are those of ``REFERENCE_PARAMS``, every field
+pinned, never the run's parameters nor MemoryParams' defaults, so a retuned memory is measured
+against the same learners as before. Every learner is scored by :func:`evaluate`: each training
+demonstration is recognised before it is learned (the +1/-1 score), then the held-out fold is
+classified. All of it is pure and deterministic: the only randomness is the concept memory's
+own seeded sampling.
 """
 
 from __future__ import annotations
@@ -38,6 +41,29 @@ from cil.signals.dtw import dtw_distances
 
 #: Num_th that no concept reaches: the memory never consolidates.
 NEVER = 10**9
+#: The baselines' HMMs and recall, every field pinned: the values docs/results.md's baselines
+#: were measured with (10-state left-to-right diagonal HMMs, floor 0.03, 5 Baum-Welch iterations),
+#: with Num_th out of reach and recall over every exemplar. Fields that only consolidation reads
+#: (K_cutoff, ll_min, eq. 8 sampling, merging) never act here but are pinned all the same.
+REFERENCE_PARAMS = MemoryParams.pinned(
+    n_states=10,
+    k_cutoff=0.5,
+    num_th=NEVER,
+    min_exemplars_with_prototype=1,
+    min_exemplars_alone=3,
+    topology="left_to_right",
+    covariance_type="diag",
+    min_covar=0.03,
+    n_iter=5,
+    tol=1e-2,
+    ll_min_mode="per_frame",
+    max_members=NEVER,
+    distance_samples=3,
+    distance_length=None,
+    merge_tolerance=None,
+    recall_scope="concept",
+    generation_smoothing=0.5,
+)
 
 
 class Learner(Protocol):
@@ -74,16 +100,16 @@ class MemoryLearner:
             return self.memory.save(Path(folder) / "memory.npz").stat().st_size
 
 
-def no_consolidation(params: MemoryParams, seed: int) -> MemoryLearner:
-    """The memory with the run's HMMs, every demonstration an exemplar, recall over all of them."""
-    return MemoryLearner(params.model_copy(update={"num_th": NEVER, "recall_scope": "concept"}), seed)
+def no_consolidation(seed: int) -> MemoryLearner:
+    """The memory with the reference HMMs, every demonstration an exemplar, recall over all of them."""
+    return MemoryLearner(REFERENCE_PARAMS, seed)
 
 
 class HmmPerConcept:
-    """One HMM per effect, retrained on all of its demonstrations whenever one arrives."""
+    """One HMM per effect (the reference HMM), retrained on all of its demonstrations whenever one arrives."""
 
-    def __init__(self, params: MemoryParams, seed: int) -> None:
-        self.params = params.model_copy(update={"max_members": NEVER})
+    def __init__(self, seed: int) -> None:
+        self.params = REFERENCE_PARAMS
         self.seed = seed
         self.members: dict[str, tuple[np.ndarray, ...]] = {}
         self.models: dict[str, object] = {}
@@ -125,7 +151,8 @@ class HmmPerConcept:
 class DtwNearest:
     """The effect of the DTW-nearest stored demonstration (joint angles, tempo-invariant)."""
 
-    def __init__(self, params: MemoryParams, seed: int) -> None:
+    def __init__(self, seed: int) -> None:
+        """``seed`` only for BASELINES' common signature: nearest-neighbour search draws nothing."""
         self.sequences: list[np.ndarray] = []
         self.effects: list[str] = []
 
@@ -152,8 +179,8 @@ class DtwNearest:
         return buffer.getbuffer().nbytes
 
 
-#: Every baseline by its name in results.json: (run's MemoryParams, seed) -> a fresh learner.
-BASELINES: dict[str, Callable[[MemoryParams, int], Learner]] = {
+#: Every baseline by its name in results.json: seed -> a fresh learner.
+BASELINES: dict[str, Callable[[int], Learner]] = {
     "no_consolidation": no_consolidation,
     "hmm_per_concept": HmmPerConcept,
     "dtw_1nn": DtwNearest,
@@ -188,11 +215,10 @@ def evaluate(learner: Learner, train: Sequence[tuple[np.ndarray, str]], test: Se
 
 
 def run_baselines(
-    names: Sequence[str], params: MemoryParams, seed: int,
-    train: Sequence[tuple[np.ndarray, str]], test: Sequence[tuple[np.ndarray, str]],
+    names: Sequence[str], seed: int, train: Sequence[tuple[np.ndarray, str]], test: Sequence[tuple[np.ndarray, str]],
 ) -> dict[str, dict]:
     """Each named baseline on one fold's train/test split, by name."""
     unknown = [n for n in names if n not in BASELINES]
     if unknown:
         raise ValueError(f"unknown baseline(s) {unknown}; known: {sorted(BASELINES)}")
-    return {name: evaluate(BASELINES[name](params, seed), train, test) for name in names}
+    return {name: evaluate(BASELINES[name](seed), train, test) for name in names}

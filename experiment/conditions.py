@@ -116,7 +116,7 @@ def evaluate_cell_fold(train: list, test: list, seed: int, configurations: Seque
     for name in configurations:
         columns = evaluate(MemoryLearner(PRESETS[name](), seed), train, test)
         out[name] = {"accuracy": columns["accuracy"], "models_kept": columns["models_kept"]}
-    for name, columns in run_baselines(baselines, PRESETS["default"](), seed, train, test).items():
+    for name, columns in run_baselines(baselines, seed, train, test).items():
         out[name] = {"accuracy": columns["accuracy"], "models_kept": columns["models_kept"]}
     return out
 

@@ -60,7 +60,7 @@ def run_fold(
         "prototype_distances": distances.distances.tolist(),
     }
     if baselines:
-        result["baselines"] = run_baselines(baselines, params, seed, train, test)
+        result["baselines"] = run_baselines(baselines, seed, train, test)
     return result
 
 

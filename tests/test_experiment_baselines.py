@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 
-from cil.agents.memory.params import MemoryParams
 from cil.behaviours.protocol import fold_plan
 from cil.experiment.baselines import BASELINES, evaluate, run_baselines
 from cil.experiment.run import run_experiment
@@ -30,7 +29,7 @@ def split(dataset):
 
 @pytest.fixture(scope="module")
 def columns(split):
-    return run_baselines(list(BASELINES), MemoryParams(), 0, *split)
+    return run_baselines(list(BASELINES), 0, *split)
 
 
 def test_each_baseline_reports_every_column(columns, split) -> None:
@@ -59,11 +58,11 @@ def test_baselines_recognise_the_synthetic_gestures(columns) -> None:
 
 
 def test_evaluate_is_deterministic_and_refuses_unknown_baselines(split, columns) -> None:
-    again = evaluate(BASELINES["no_consolidation"](MemoryParams(), 0), *split)
+    again = evaluate(BASELINES["no_consolidation"](0), *split)
     assert {k: v for k, v in again.items() if k != "recognition_ms"} == {
         k: v for k, v in columns["no_consolidation"].items() if k != "recognition_ms"}
     with pytest.raises(ValueError, match=r"unknown baseline\(s\) \['knn'\]"):
-        run_baselines(["knn"], MemoryParams(), 0, *split)
+        run_baselines(["knn"], 0, *split)
 
 
 def test_results_json_and_report_carry_the_baselines_of_the_same_folds(dataset, tmp_path: Path) -> None:

@@ -10,22 +10,65 @@ from pydantic import ValidationError
 
 from cil.agents.memory.agent import MemoryAgentParams
 from cil.agents.memory.params import PAPER_MAX_MEMBERS, PRESETS, MemoryParams, preset_params
+from cil.experiment.baselines import BASELINES, NEVER
 from cil.runtime.config import ConfigError, load_config, validate_agent_params
 
 REPO = Path(__file__).resolve().parents[1]
 
 
+#: The paper preset as Table III was reproduced with (docs/results.md), field by field.
+PAPER = {"n_states": 10, "k_cutoff": 0.5, "num_th": 3, "min_exemplars_with_prototype": 1, "min_exemplars_alone": 3,
+         "topology": "left_to_right", "covariance_type": "diag", "min_covar": 0.03, "n_iter": 5, "tol": 1e-2,
+         "ll_min_mode": "raw", "max_members": PAPER_MAX_MEMBERS, "distance_samples": 1, "distance_length": None,
+         "merge_tolerance": None, "recall_scope": "ltm", "generation_smoothing": 0.5}
+#: The baselines' HMMs and recall as docs/results.md's baselines were measured with.
+REFERENCE = {**PAPER, "num_th": NEVER, "ll_min_mode": "per_frame", "max_members": NEVER, "distance_samples": 3,
+             "recall_scope": "concept"}
+#: A valid value other than the default for every MemoryParams field.
+ALTERED = {"n_states": 4, "k_cutoff": 1.5, "num_th": 5, "min_exemplars_with_prototype": 2, "min_exemplars_alone": 4,
+           "topology": "ergodic", "covariance_type": "full", "min_covar": 0.5, "n_iter": 2, "tol": 0.5,
+           "ll_min_mode": "raw", "max_members": 7, "distance_samples": 2, "distance_length": 40,
+           "merge_tolerance": 0.2, "recall_scope": "ltm", "generation_smoothing": 2.0}
+
+
+@pytest.fixture
+def altered_defaults():
+    """MemoryParams with every default changed (ALTERED), restored afterwards; yields the real defaults."""
+    fields = MemoryParams.model_fields
+    saved = {name: field.default for name, field in fields.items()}
+    try:
+        for name, field in fields.items():
+            field.default = ALTERED[name]  # KeyError: a new field needs an altered value here
+        MemoryParams.model_rebuild(force=True)
+        yield saved
+    finally:
+        for name, field in fields.items():
+            field.default = saved[name]
+        MemoryParams.model_rebuild(force=True)
+
+
+def baseline_params() -> dict[str, MemoryParams]:
+    """The MemoryParams each HMM baseline learns with, as BASELINES builds it."""
+    return {"no_consolidation": BASELINES["no_consolidation"](0).memory.params,
+            "hmm_per_concept": BASELINES["hmm_per_concept"](0).params}
+
+
 def test_paper_preset_takes_every_choice_the_paper_writes() -> None:
-    paper, default = MemoryParams.paper(), MemoryParams()
-    literal = {"recall_scope": "ltm", "merge_tolerance": None, "ll_min_mode": "raw", "distance_samples": 1,
-               "max_members": PAPER_MAX_MEMBERS}
-    assert {k: getattr(paper, k) for k in literal} == literal
+    paper = MemoryParams.paper()
+    assert paper.model_dump() == PAPER
     assert (paper.n_states, paper.k_cutoff, paper.num_th) == (10, 0.5, 3)  # section IV-A
-    assert (paper.min_exemplars_with_prototype, paper.min_exemplars_alone) == (1, 3)
-    # what the paper does not say stays at the defaults
-    unsaid = set(MemoryParams.model_fields) - set(literal)
-    assert {k: getattr(paper, k) for k in unsaid} == {k: getattr(default, k) for k in unsaid}
-    assert PRESETS["default"]() == default and PRESETS["paper"]() == paper
+    assert PRESETS["default"]() == MemoryParams() and PRESETS["paper"]() == paper
+
+
+def test_references_pin_every_field_and_stay_when_every_default_changes(altered_defaults) -> None:
+    assert all(ALTERED[name] != default for name, default in altered_defaults.items())
+    assert MemoryParams().model_dump() == ALTERED  # every default really moved
+    assert preset_params("paper").model_dump() == PAPER
+    for name, params in baseline_params().items():
+        assert params.model_fields_set == set(MemoryParams.model_fields), name
+        assert params.model_dump() == REFERENCE, name
+    with pytest.raises(TypeError, match=r"missing \['tol'\]"):
+        MemoryParams.pinned(**{k: v for k, v in PAPER.items() if k != "tol"})
 
 
 def test_preset_params_overrides_and_names_an_unknown_preset() -> None:

@@ -8,7 +8,8 @@ saved file always agree on what produced them.
 Two named presets (``PRESETS``, :func:`preset_params`): ``"default"`` is this class's defaults,
 chosen on the tuning seeds of ``experiment.seeds.TUNING_SEEDS`` (100-104), never on the seeds
 the results are reported on; ``"paper"`` (:meth:`MemoryParams.paper`) takes every choice the
-paper writes down literally.
+paper writes down literally and pins every other field (:meth:`MemoryParams.pinned`), so it does
+not move when a default does.
 """
 
 from __future__ import annotations
@@ -57,22 +58,49 @@ class MemoryParams(BaseModel):
     )
 
     @classmethod
-    def paper(cls) -> "MemoryParams":
-        """Every choice as the paper writes it (docs/memory.md, "The paper preset").
+    def pinned(cls, **fields: Any) -> MemoryParams:
+        """Parameters that name every field: a reference that no change of a default can move.
 
-        Literal readings: recall uses LTM prototypes only (III-B), prototypes are never merged
-        beyond what clustering does (merge_tolerance None), ll_min is the minimum *log
-        likelihood* of the members (raw, not per frame), eq. 8 draws one sequence x^1 from
-        lambda_1, and a prototype is trained on all its cluster's elements (no member cap
-        below the experiment's size). What the paper does not say (topology, covariance,
-        variance floor, Baum-Welch iterations, generation) stays at the defaults.
+        The paper preset and the baselines are what a retuned default is measured against, so
+        they must not inherit the defaults; a field added here later must be given a value by
+        each reference too, so this raises TypeError on any field left out.
         """
-        return cls(
-            recall_scope="ltm",
-            merge_tolerance=None,
+        missing = sorted(set(cls.model_fields) - set(fields))
+        if missing:
+            raise TypeError(f"pinned MemoryParams must name every field; missing {missing}")
+        return cls(**fields)
+
+    @classmethod
+    def paper(cls) -> MemoryParams:
+        """Every choice as the paper writes it (docs/memory.md, "The paper preset"), all pinned.
+
+        Literal readings: 10 states, K_cutoff 0.5, Num_th 3 and the minimum-elements rule
+        (IV-A); recall uses LTM prototypes only (III-B), prototypes are never merged beyond
+        what clustering does (merge_tolerance None), ll_min is the minimum *log likelihood* of
+        the members (raw, not per frame), eq. 8 draws one sequence x^1 from lambda_1, and a
+        prototype is trained on all its cluster's elements (no member cap below the
+        experiment's size). What the paper does not say (topology, covariance, variance
+        floor, Baum-Welch iterations, generation) is pinned to the values Table III was
+        reproduced with, so retuning the defaults leaves this preset where it was.
+        """
+        return cls.pinned(
+            n_states=10,
+            k_cutoff=0.5,
+            num_th=3,
+            min_exemplars_with_prototype=1,
+            min_exemplars_alone=3,
+            topology="left_to_right",
+            covariance_type="diag",
+            min_covar=0.03,
+            n_iter=5,
+            tol=1e-2,
             ll_min_mode="raw",
-            distance_samples=1,
             max_members=PAPER_MAX_MEMBERS,
+            distance_samples=1,
+            distance_length=None,
+            merge_tolerance=None,
+            recall_scope="ltm",
+            generation_smoothing=0.5,
         )
 
 
