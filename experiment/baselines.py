@@ -138,9 +138,9 @@ class HmmPerConcept:
         """Size of the same file format as the memory's: one LTM element per concept."""
         elements = []
         for i, (effect, model) in enumerate(self.models.items()):
-            bank = ModelBank.stack([model])
             members = self.members[effect]
-            ll_min = min(float(bank.log_likelihood(m)[0]) / len(m) for m in members)
+            lls = ModelBank.stack([model]).log_likelihoods(members)[:, 0]
+            ll_min = min(float(ll) / len(m) for ll, m in zip(lls, members))
             elements.append(Element(i, effect, model, members, ll_min, len(members)))
         dims = next(iter(self.members.values()))[0].shape[1] if self.members else None
         state = MemoryState(self.params, self.seed, tuple(self.models), (), tuple(elements), len(elements), dims)

@@ -82,6 +82,24 @@ def test_bank_mixes_topologies_state_counts_and_missing_self_loops() -> None:
     np.testing.assert_allclose(ModelBank.stack(models).log_likelihood(x), expected, rtol=1e-9, atol=1e-6)
 
 
+def test_many_sequences_in_one_pass_equal_one_pass_each(monkeypatch) -> None:
+    """log_likelihoods: sequences of different lengths (one frame too), in chunks or not, exactly as alone."""
+    import cil.agents.memory._forward as forward
+
+    rng = np.random.default_rng(8)
+    models = [fit_hmm([gesture(a, rng)], MemoryParams()) for a in sorted(KEYFRAMES)[:4]]
+    models.append(fit_hmm([gesture("hit_head", rng)], MemoryParams(topology="ergodic", n_states=4)))
+    bank = ModelBank.stack(models)
+    xs = [gesture(a, rng) for a in sorted(KEYFRAMES)] + [gesture("hit_head", rng)[:1], rng.normal(size=(7, 4))]
+    alone = np.array([[_hmmlearn_score(m, x) for m in models] for x in xs])
+    together = bank.log_likelihoods(xs)
+    np.testing.assert_allclose(together, alone, rtol=1e-9, atol=1e-6)
+    assert np.array_equal(together, np.array([bank.log_likelihood(x) for x in xs]))
+    monkeypatch.setattr(forward, "EMISSION_BUDGET", 1)  # one sequence per chunk
+    assert np.array_equal(bank.log_likelihoods(xs), together)
+    assert bank.log_likelihoods([]).shape == (0, len(models))
+
+
 @pytest.mark.parametrize(
     "sequences",
     [

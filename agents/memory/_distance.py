@@ -1,8 +1,8 @@
 """Pseudo-distances between HMMs: eq. 8 (Juang & Rabiner 1985) and its symmetric form, eq. 9.
 
 D(l1, l2) = (1/T) [log P(x1 | l1) - log P(x1 | l2)] with x1 sampled from l1. Every sample is
-scored against all models at once by the batched forward pass, so a concept of N models
-costs N * n_samples forward passes, each over all N models.
+scored against all models by the batched forward pass, all N * n_samples samples in one pass
+(``ModelBank.log_likelihoods``).
 """
 
 from __future__ import annotations
@@ -27,11 +27,11 @@ def pseudo_distances(
     """
     if len(models) != len(lengths):
         raise ValueError(f"lengths has {len(lengths)} entries, expected one per model ({len(models)})")
-    bank = ModelBank.stack(models)
+    samples = [model.sample(int(length), rng) for model, length in zip(models, lengths) for _ in range(n_samples)]
+    lls = ModelBank.stack(models).log_likelihoods(samples).reshape(len(models), n_samples, len(models))
     out = np.zeros((len(models), len(models)))
-    for i, (model, length) in enumerate(zip(models, lengths)):
-        for _ in range(n_samples):
-            ll = bank.log_likelihood(model.sample(int(length), rng))
+    for i, length in enumerate(lengths):
+        for ll in lls[i]:
             out[i] += (ll[i] - ll) / length
     return out / n_samples
 

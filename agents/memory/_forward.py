@@ -19,6 +19,9 @@ import numpy as np
 
 from cil.agents.memory._model import GaussianHmm
 
+#: Emission log-probabilities held at once by one pass over several sequences (32 MB of float64).
+EMISSION_BUDGET = 2**22
+
 @dataclass(frozen=True, eq=False)
 class ModelBank:
     """M models stacked to S = max states; padded states have zero start and transition mass."""
@@ -103,18 +106,54 @@ class ModelBank:
 
     def log_likelihood(self, x: np.ndarray) -> np.ndarray:
         """log P(x | lambda_m) for each of the M models, as an (M,) array."""
-        log_b = self.emission_log_prob(x)
-        s = self.log_start.shape[1]
-        steps = [(_destination(k, s), _source(k, s), band) for k, band in zip(self.offsets, self.bands)]
+        return self.log_likelihoods([x])[0]
+
+    def log_likelihoods(self, xs: Sequence[np.ndarray]) -> np.ndarray:
+        """log P(x_n | lambda_m) for N sequences and the M models, as an (N, M) array, in one pass.
+
+        The per-frame recursion costs a few numpy calls whatever the bank's size, so scoring a
+        model's members for ll_min, or eq. 8's samples, one sequence at a time paid those calls
+        once per sequence and frame. Here each (sequence, model) pair is a row of one
+        recursion; rows are sorted longest first and drop out as their sequence ends, so the
+        active rows stay a contiguous prefix. Each row's arithmetic is exactly that of a pass
+        on its sequence alone, so the results are bit for bit the same.
+        """
+        n, m, s = len(xs), self.n_models, self.log_start.shape[1]
+        if n == 0:
+            return np.zeros((0, m))
+        lengths = np.array([len(x) for x in xs])
+        per_chunk = max(1, EMISSION_BUDGET // (int(lengths.max()) * m * s))
+        if n > per_chunk:
+            return np.concatenate([self.log_likelihoods(xs[i : i + per_chunk]) for i in range(0, n, per_chunk)])
+        order = np.argsort(-lengths, kind="stable")
+        remaining = [int(n) for n in lengths[order]]  # frames of each row's sequence, longest first
+        log_b = np.zeros((int(lengths.max()), n, m, s))  # frames past a sequence's end are never read
+        for row, i in enumerate(order):
+            log_b[: lengths[i], row] = self.emission_log_prob(np.asarray(xs[i], dtype=float))
+        log_b = log_b.reshape(len(log_b), n * m, s)
         self_loops = bool(self.offsets) and self.offsets[0] == 0
-        alpha = self.log_start + log_b[0]
-        for t in range(1, len(x)):
-            new = alpha + steps[0][2] if self_loops else np.full_like(alpha, -np.inf)
-            for dst, src, band in steps[1:] if self_loops else steps:
-                np.logaddexp(new[:, dst], alpha[:, src] + band, out=new[:, dst])
-            new += log_b[t]
-            alpha = new
-        return np.logaddexp.reduce(alpha, axis=1)
+        bands = [np.tile(band, (n, 1)) for band in self.bands]
+        moves = [(_destination(k, s), _source(k, s)) for k in self.offsets]
+        out = np.empty((n, m))
+        alpha = np.tile(self.log_start, (n, 1)) + log_b[0]
+        active = n
+        for t in range(len(log_b)):
+            if t:
+                new = alpha + bands[0] if self_loops else np.full_like(alpha, -np.inf)
+                for (dst, src), band in zip(moves[1:], bands[1:]) if self_loops else zip(moves, bands):
+                    np.logaddexp(new[:, dst], alpha[:, src] + band, out=new[:, dst])
+                new += log_b[t, : active * m]
+                alpha = new
+            still = active
+            while still and remaining[still - 1] == t + 1:
+                still -= 1
+            if still < active:  # sequences ending at frame t: their likelihoods are read now
+                ended = np.logaddexp.reduce(alpha[still * m :].reshape(active - still, m, s), axis=2)
+                out[order[still:active]] = ended
+                active = still
+                alpha = alpha[: active * m]
+                bands = [band[: active * m] for band in bands]
+        return out
 
 
 def _destination(offset: int, n_states: int) -> slice:

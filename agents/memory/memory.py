@@ -294,8 +294,8 @@ class ConceptMemory:
         """Train an HMM on (the newest max_members of) ``members`` and set its ll_min."""
         members = members[-self._state.params.max_members :]
         model = fit_hmm(members, self._state.params)
-        bank = ModelBank.stack([model])
-        ll_min = min(self._in_ll_min_units(float(bank.log_likelihood(m)[0]), len(m)) for m in members)
+        lls = ModelBank.stack([model]).log_likelihoods(members)[:, 0]
+        ll_min = min(self._in_ll_min_units(float(ll), len(m)) for ll, m in zip(lls, members))
         return Element(id=element_id, effect=effect, model=model, members=members, ll_min=ll_min, n_seen=n_seen)
 
 
