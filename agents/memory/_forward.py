@@ -78,12 +78,14 @@ class ModelBank:
     def n_dims(self) -> int:
         return self.means.shape[2]
 
-    def emission_log_prob(self, x: np.ndarray) -> np.ndarray:
-        """log N(x_t; mu_ms, C_ms) as a (T, M, S) array.
+    def emission_log_prob(self, x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """log N(x_t; mu_ms, C_ms) as a (T, M, S) array, written into ``out`` ((T, M * S)) if given.
 
         The Gaussian log-density is linear in the features [vec(x x'), x, 1], so all models
         and states are scored by one matrix product. x and the means are first shifted by the
         mean of x: that changes no density and keeps the expansion's cancellation error tiny.
+        ``out`` lets a pass over several sequences take the product straight into its slab: a
+        fresh megabyte-sized array costs its page faults again on this VM (3 ms of a 7 ms pass).
         """
         n, s, d = self.means.shape
         centre = x.mean(axis=0)
@@ -102,7 +104,7 @@ class ModelBank:
         features = np.concatenate(
             [np.einsum("ti,tj->tij", xc, xc).reshape(len(x), d * d), xc, np.ones((len(x), 1))], axis=1
         )
-        return (features @ weights.T).reshape(len(x), n, s)
+        return np.matmul(features, weights.T, out=out).reshape(len(x), n, s)
 
     def log_likelihood(self, x: np.ndarray) -> np.ndarray:
         """log P(x | lambda_m) for each of the M models, as an (M,) array."""
@@ -126,33 +128,35 @@ class ModelBank:
         if n > per_chunk:
             return np.concatenate([self.log_likelihoods(xs[i : i + per_chunk]) for i in range(0, n, per_chunk)])
         order = np.argsort(-lengths, kind="stable")
-        remaining = [int(n) for n in lengths[order]]  # frames of each row's sequence, longest first
-        log_b = np.zeros((int(lengths.max()), n, m, s))  # frames past a sequence's end are never read
+        remaining = [int(length) for length in lengths[order]]  # frames of each row's sequence, longest first
+        log_b = np.empty((int(lengths.max()), n, m * s))  # frames past a row's end are never read
         for row, i in enumerate(order):
-            log_b[: lengths[i], row] = self.emission_log_prob(np.asarray(xs[i], dtype=float))
+            self.emission_log_prob(np.asarray(xs[i], dtype=float), out=log_b[: lengths[i], row])
         log_b = log_b.reshape(len(log_b), n * m, s)
         self_loops = bool(self.offsets) and self.offsets[0] == 0
-        bands = [np.tile(band, (n, 1)) for band in self.bands]
-        moves = [(_destination(k, s), _source(k, s)) for k in self.offsets]
+        steps = [(_destination(k, s), _source(k, s), np.tile(band, (n, 1))) for k, band in zip(self.offsets, self.bands)]
+        rest = steps[1:] if self_loops else steps
         out = np.empty((n, m))
         alpha = np.tile(self.log_start, (n, 1)) + log_b[0]
         active = n
         for t in range(len(log_b)):
             if t:
-                new = alpha + bands[0] if self_loops else np.full_like(alpha, -np.inf)
-                for (dst, src), band in zip(moves[1:], bands[1:]) if self_loops else zip(moves, bands):
+                new = alpha + steps[0][2] if self_loops else np.full_like(alpha, -np.inf)
+                for dst, src, band in rest:
                     np.logaddexp(new[:, dst], alpha[:, src] + band, out=new[:, dst])
-                new += log_b[t, : active * m]
+                new += log_b[t]
                 alpha = new
-            still = active
-            while still and remaining[still - 1] == t + 1:
-                still -= 1
-            if still < active:  # sequences ending at frame t: their likelihoods are read now
-                ended = np.logaddexp.reduce(alpha[still * m :].reshape(active - still, m, s), axis=2)
-                out[order[still:active]] = ended
+            if remaining[active - 1] == t + 1:  # rows whose sequence ends at frame t: read them now
+                still = active - 1
+                while still and remaining[still - 1] == t + 1:
+                    still -= 1
+                out[order[still:active]] = np.logaddexp.reduce(alpha[still * m :].reshape(active - still, m, s), axis=2)
                 active = still
-                alpha = alpha[: active * m]
-                bands = [band[: active * m] for band in bands]
+                if not active:
+                    break
+                alpha, log_b = alpha[: active * m], log_b[:, : active * m]
+                steps = [(dst, src, band[: active * m]) for dst, src, band in steps]
+                rest = steps[1:] if self_loops else steps
         return out
 
 
