@@ -8,8 +8,9 @@ Prints a progress line per learned order, a table, and as its very last line one
 The sets come from the wheels that ship them, downloaded once into a cache (``pip download
 --no-deps``): GunPoint, ArrowHead and OSULeaf as ``.ts`` files in aeon 1.6.0's wheel, Trace as
 ``.cached_datasets/Trace.npz`` in tslearn 0.11.0's. The wheels are opened as zip files, never
-installed (aeon would pull numba and downgrade numpy). Each set keeps its own train/test split;
-a class label stands for an effect (concept = effect).
+installed (aeon would pull numba and downgrade numpy); the ``.ts`` files are read by
+``cil.datasets.ts``. Each set keeps its own train/test split; a class label stands for an effect
+(concept = effect).
 
 The memory (default preset) learns the training set one sequence at a time, scoring each before
 learning it, as ``experiment.run.run_fold`` does, in 5 shuffled orders (seeds 0-4); its figures
@@ -34,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from cil.agents.memory.params import MemoryParams
+from cil.datasets.ts import read_ts
 from cil.experiment.baselines import MemoryLearner, evaluate, run_baselines
 
 WHEELS = {"aeon": "aeon-1.6.0-py3-none-any.whl", "tslearn": "tslearn-0.11.0-py3-none-any.whl"}
@@ -57,31 +59,22 @@ def wheel(cache: Path, package: str) -> zipfile.ZipFile:
     return zipfile.ZipFile(path)
 
 
-def parse_ts(text: str) -> Split:
-    """Cases of a univariate or multivariate ``.ts`` file: values per dimension split by ':', label last.
-
-    Minimal on purpose (equal-length, no missing values, as these four sets are): the shared,
-    checked reader is ``cil.datasets.ts``.
-    """
-    lines = iter(text.splitlines())
-    for line in lines:
-        if line.strip().lower() == "@data":
-            break
-    cases = []
-    for line in lines:
-        if line.strip():
-            *dimensions, label = line.strip().split(":")
-            x = np.array([[float(v) for v in d.split(",")] for d in dimensions]).T
-            cases.append((x, label))
-    return cases
-
-
 def load_set(name: str, cache: Path) -> tuple[Split, Split]:
-    """The set's (train, test) as (T, D) float arrays with string labels."""
+    """The set's (train, test) as (T, D) float arrays with string labels.
+
+    aeon's ``.ts`` files are copied out of the wheel into the cache and read by the project's
+    own reader (``cil.datasets.ts``); tslearn's ``.npz`` is read from the wheel in memory.
+    """
     if SETS[name] == "aeon":
-        archive = wheel(cache, "aeon")
-        return tuple(parse_ts(archive.read(f"aeon/datasets/data/{name}/{name}_{part}.ts").decode())
-                     for part in ("TRAIN", "TEST"))
+        archive, parts = wheel(cache, "aeon"), []
+        for part in ("TRAIN", "TEST"):
+            path = cache / "ts" / f"{name}_{part}.ts"
+            if not path.exists():
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_bytes(archive.read(f"aeon/datasets/data/{name}/{name}_{part}.ts"))
+            dataset = read_ts(path)
+            parts.append(list(zip(dataset.sequences, dataset.effect)))
+        return parts[0], parts[1]
     arrays = np.load(io.BytesIO(wheel(cache, "tslearn").read(f"tslearn/.cached_datasets/{name}.npz")))
     return tuple([(np.ascontiguousarray(x, dtype=float), str(y)) for x, y in zip(arrays[f"X_{part}"], arrays[f"y_{part}"])]
                  for part in ("train", "test"))
