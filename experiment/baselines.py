@@ -37,6 +37,7 @@ from cil.agents.memory._train import fit_hmm
 from cil.agents.memory.memory import ConceptMemory
 from cil.agents.memory.params import MemoryParams
 from cil.evaluation.folds import convergence_index
+from cil.experiment import BASELINE_NAMES
 from cil.signals.dtw import dtw_distances
 
 #: Num_th that no concept reaches: the memory never consolidates.
@@ -180,11 +181,7 @@ class DtwNearest:
 
 
 #: Every baseline by its name in results.json: seed -> a fresh learner.
-BASELINES: dict[str, Callable[[int], Learner]] = {
-    "no_consolidation": no_consolidation,
-    "hmm_per_concept": HmmPerConcept,
-    "dtw_1nn": DtwNearest,
-}
+BASELINES: dict[str, Callable[[int], Learner]] = dict(zip(BASELINE_NAMES, (no_consolidation, HmmPerConcept, DtwNearest)))
 
 
 def evaluate(learner: Learner, train: Sequence[tuple[np.ndarray, str]], test: Sequence[tuple[np.ndarray, str]]) -> dict:

@@ -74,15 +74,15 @@ def _record(per_action: int, seed: int, scale: float = 1.0, lesson=None):
 def _check_names(args: argparse.Namespace) -> None:
     """--preset and --baselines name known things (checked here: importing them at start-up is slow)."""
     from cil.agents.memory.params import PRESETS
-    from cil.experiment.baselines import BASELINES
+    from cil.experiment import BASELINE_NAMES
     from cil.runtime.config import ConfigError
 
     if args.preset not in PRESETS:
         raise ConfigError(f"--preset: unknown preset {args.preset!r}; use one of {sorted(PRESETS)}")
-    args.baselines = list(BASELINES) if args.baselines is None else args.baselines
-    unknown = [n for n in args.baselines if n not in BASELINES]
+    args.baselines = list(BASELINE_NAMES) if args.baselines is None else args.baselines
+    unknown = [n for n in args.baselines if n not in BASELINE_NAMES]
     if unknown:
-        raise ConfigError(f"--baselines: unknown {unknown}; use any of {list(BASELINES)}")
+        raise ConfigError(f"--baselines: unknown {unknown}; use any of {list(BASELINE_NAMES)}")
     seeds = args.seeds or [args.seed]
     if len(set(seeds)) != len(seeds):
         raise ConfigError(f"--seeds: each seed once, got {seeds}")

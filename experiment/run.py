@@ -24,7 +24,6 @@ from cil.agents.memory.params import MemoryParams
 from cil.behaviours.lesson import Lesson, default_lesson
 from cil.behaviours.dataset import DemoDataset
 from cil.behaviours.protocol import fold_plan
-from cil.experiment.baselines import MemoryLearner, evaluate, run_baselines
 from cil.evaluation.summary import summarise
 
 
@@ -41,6 +40,10 @@ def run_fold(
     ``baselines`` (names of ``experiment.baselines.BASELINES``) learn the same split too;
     their columns land under the fold's ``"baselines"``.
     """
+    # Imported here, where folds are learned: a parent that hands folds to worker processes then
+    # loads no hmmlearn, sklearn and scipy (2 s here) before its workers, which import them anyway.
+    from cil.experiment.baselines import MemoryLearner, evaluate, run_baselines
+
     started = time.perf_counter()
     params = MemoryParams.model_validate(params_json)
     learner = MemoryLearner(params, seed)

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 from cil.behaviours.protocol import fold_plan
+from cil.experiment import BASELINE_NAMES
 from cil.experiment.baselines import BASELINES, evaluate, run_baselines
 from cil.experiment.run import run_experiment
 from cil.evaluation.summary import COLUMNS
@@ -81,3 +84,12 @@ def test_results_json_and_report_carry_the_baselines_of_the_same_folds(dataset, 
     assert on_disk["baselines"]["no_consolidation"]["models_kept_mean"] == 18  # 27 demonstrations, 2/3 learned
     report = (tmp_path / "report.md").read_text()
     assert "## Baselines" in report and "| no_consolidation | " in report and "| this configuration | " in report
+
+
+def test_the_experiments_parent_process_loads_no_hmmlearn() -> None:
+    """The command and the fold scheduler import no memory core: the workers that learn do (2 s each)."""
+    assert tuple(BASELINES) == BASELINE_NAMES
+    probe = ("import sys, cil.experiment.cli, cil.experiment.run; "
+             "print([m for m in ('hmmlearn', 'sklearn', 'scipy') if m in sys.modules])")
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, check=True)
+    assert result.stdout.strip() == "[]"
