@@ -24,6 +24,7 @@ from cil.agents.memory.params import MemoryParams
 from cil.behaviours.lesson import Lesson, default_lesson
 from cil.behaviours.dataset import DemoDataset
 from cil.behaviours.protocol import fold_plan
+from cil.evaluation.report import pyplot
 from cil.evaluation.summary import summarise
 
 
@@ -207,6 +208,7 @@ def _run_all(jobs: list[tuple], workers: int, progress: Callable[[str], None] | 
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
             futures = [pool.submit(run_fold, *job) for job in jobs]
+            pyplot()  # the figures' library loads while the workers learn, not after them (1 s here)
             for future in futures:
                 results.append(future.result())
                 report(results[-1])
