@@ -104,7 +104,7 @@ def run_set(name: str, cache: Path, params: MemoryParams) -> dict:
     return {
         "accuracy": statistics.mean(c["accuracy"] for c in memory),
         "accuracy_std": statistics.pstdev(c["accuracy"] for c in memory),
-        "models": statistics.mean(c["models_kept"] for c in memory),
+        "models": float(statistics.mean(c["models_kept"] for c in memory)),
         "hmm_per_class": baselines["hmm_per_concept"]["accuracy"],
         "dtw_1nn": baselines["dtw_1nn"]["accuracy"],
         "no_consolidation": baselines["no_consolidation"]["accuracy"],
