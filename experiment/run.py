@@ -24,7 +24,7 @@ from cil.agents.memory.params import MemoryParams
 from cil.behaviours.lesson import Lesson, default_lesson
 from cil.behaviours.dataset import DemoDataset
 from cil.behaviours.protocol import fold_plan
-from cil.experiment.baselines import MemoryLearner, evaluate, run_baselines
+from cil.evaluation.report import pyplot
 from cil.evaluation.summary import summarise
 
 
@@ -41,6 +41,10 @@ def run_fold(
     ``baselines`` (names of ``experiment.baselines.BASELINES``) learn the same split too;
     their columns land under the fold's ``"baselines"``.
     """
+    # Imported here, where folds are learned: a parent that hands folds to worker processes then
+    # loads no hmmlearn, sklearn and scipy (2 s here) before its workers, which import them anyway.
+    from cil.experiment.baselines import MemoryLearner, evaluate, run_baselines
+
     started = time.perf_counter()
     params = MemoryParams.model_validate(params_json)
     learner = MemoryLearner(params, seed)
@@ -60,7 +64,7 @@ def run_fold(
         "prototype_distances": distances.distances.tolist(),
     }
     if baselines:
-        result["baselines"] = run_baselines(baselines, params, seed, train, test)
+        result["baselines"] = run_baselines(baselines, seed, train, test)
     return result
 
 
@@ -204,6 +208,7 @@ def _run_all(jobs: list[tuple], workers: int, progress: Callable[[str], None] | 
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
             futures = [pool.submit(run_fold, *job) for job in jobs]
+            pyplot()  # the figures' library loads while the workers learn, not after them (1 s here)
             for future in futures:
                 results.append(future.result())
                 report(results[-1])

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
-from cil.agents.memory.params import MemoryParams
 from cil.behaviours.protocol import fold_plan
+from cil.experiment import BASELINE_NAMES
 from cil.experiment.baselines import BASELINES, evaluate, run_baselines
 from cil.experiment.run import run_experiment
 from cil.evaluation.summary import COLUMNS
@@ -30,7 +32,7 @@ def split(dataset):
 
 @pytest.fixture(scope="module")
 def columns(split):
-    return run_baselines(list(BASELINES), MemoryParams(), 0, *split)
+    return run_baselines(list(BASELINES), 0, *split)
 
 
 def test_each_baseline_reports_every_column(columns, split) -> None:
@@ -59,11 +61,11 @@ def test_baselines_recognise_the_synthetic_gestures(columns) -> None:
 
 
 def test_evaluate_is_deterministic_and_refuses_unknown_baselines(split, columns) -> None:
-    again = evaluate(BASELINES["no_consolidation"](MemoryParams(), 0), *split)
+    again = evaluate(BASELINES["no_consolidation"](0), *split)
     assert {k: v for k, v in again.items() if k != "recognition_ms"} == {
         k: v for k, v in columns["no_consolidation"].items() if k != "recognition_ms"}
     with pytest.raises(ValueError, match=r"unknown baseline\(s\) \['knn'\]"):
-        run_baselines(["knn"], MemoryParams(), 0, *split)
+        run_baselines(["knn"], 0, *split)
 
 
 def test_results_json_and_report_carry_the_baselines_of_the_same_folds(dataset, tmp_path: Path) -> None:
@@ -82,3 +84,12 @@ def test_results_json_and_report_carry_the_baselines_of_the_same_folds(dataset, 
     assert on_disk["baselines"]["no_consolidation"]["models_kept_mean"] == 18  # 27 demonstrations, 2/3 learned
     report = (tmp_path / "report.md").read_text()
     assert "## Baselines" in report and "| no_consolidation | " in report and "| this configuration | " in report
+
+
+def test_the_experiments_parent_process_loads_no_hmmlearn() -> None:
+    """The command and the fold scheduler import no memory core: the workers that learn do (2 s each)."""
+    assert tuple(BASELINES) == BASELINE_NAMES
+    probe = ("import sys, cil.experiment.cli, cil.experiment.run; "
+             "print([m for m in ('hmmlearn', 'sklearn', 'scipy') if m in sys.modules])")
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, check=True)
+    assert result.stdout.strip() == "[]"
