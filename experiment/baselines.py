@@ -93,8 +93,7 @@ class MemoryLearner:
         return self.memory.wm_size + self.memory.ltm_size
 
     def models_consulted(self) -> int:
-        recall_wm = self.memory.params.recall_scope == "concept"
-        return self.memory.ltm_size + (self.memory.wm_size if recall_wm else 0)
+        return len(self.memory.recall_candidates)
 
     def saved_bytes(self) -> int:
         with tempfile.TemporaryDirectory() as folder:

@@ -132,6 +132,23 @@ def test_ltm_only_recall_ignores_exemplars() -> None:
     assert rec.effect is None and rec.log_likelihood == float("-inf")
 
 
+def test_undisputed_recall_leaves_out_an_exemplar_another_concept_would_absorb() -> None:
+    """A sine filed under 'angry' (a wrong reaction) stops winning recall once 'happy' has a sine prototype."""
+    def learned(scope: str) -> ConceptMemory:
+        memory = _memory_with_prototype(ONE_CLUSTER.model_copy(update={"recall_scope": scope}))
+        memory.observe(_wave("sine", noise=0.05, seed=9), "angry")  # the mislabelled one
+        memory.observe(_wave("ramp", noise=0.05, seed=10), "love")  # a young concept: no prototype
+        assert memory.wm_size == 2 and memory.ltm_size == 1
+        return memory
+
+    probe = _wave("sine", noise=0.05, seed=9)  # the wrongly labelled motion itself, shown again
+    assert learned("concept").recognize(probe).effect == "angry"
+    undisputed = learned("undisputed")
+    assert undisputed.recognize(probe).effect == "happy"
+    assert [e.effect for e in undisputed.recall_candidates] == ["happy", "love"]
+    assert undisputed.recognize(_wave("ramp", noise=0.05, seed=11)).effect == "love"
+
+
 def test_empty_memory_recognises_nothing() -> None:
     rec = ConceptMemory(seed=0).recognize(np.zeros((10, 3)))
     assert rec.effect is None and rec.log_likelihood == float("-inf") and rec.scores == {}

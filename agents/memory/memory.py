@@ -47,7 +47,7 @@ class ConceptMemory:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative int, got {seed!r}")
         self._state = MemoryState(params=params or MemoryParams(), seed=int(seed))
-        self._bank: tuple[MemoryState, ModelBank, tuple[Element, ...]] | None = None
+        self._bank: tuple[MemoryState, ModelBank | None, tuple[Element, ...]] | None = None
 
     @classmethod
     def _from_state(cls, state: MemoryState) -> "ConceptMemory":
@@ -177,18 +177,30 @@ class ConceptMemory:
         """The effect of the most probable HMM for ``x``; effect None and -inf on an empty memory."""
         s = self._state
         x = as_sequence(x, s.n_dims)
-        candidates = s.ltm + (s.wm if s.params.recall_scope == "concept" else ())
-        if not candidates:
+        candidates, bank = self._recall()
+        if bank is None:
             return Recognition(None, float("-inf"), None, False, {})
-        if self._bank is None or self._bank[0] is not s:
-            self._bank = (s, ModelBank.stack([e.model for e in candidates]), candidates)
-        lls = self._bank[1].log_likelihood(x)
+        lls = bank.log_likelihood(x)
         best = int(np.argmax(lls))
         scores: dict[str, float] = {}
         for element, ll in zip(candidates, lls):
             scores[element.effect] = max(scores.get(element.effect, float("-inf")), float(ll))
         winner = candidates[best]
         return Recognition(winner.effect, float(lls[best]), winner.id, best < len(s.ltm), scores)
+
+    @property
+    def recall_candidates(self) -> tuple[Element, ...]:
+        """The HMMs recall consults, LTM first, as ``recall_scope`` picks them."""
+        return self._recall()[0]
+
+    def _recall(self) -> tuple[tuple[Element, ...], ModelBank | None]:
+        """Recall's candidates and their bank (None: no HMM), built once per state."""
+        s = self._state
+        if self._bank is None or self._bank[0] is not s:
+            candidates = s.ltm + _recalled_exemplars(s, self._in_ll_min_units)
+            bank = ModelBank.stack([e.model for e in candidates]) if candidates else None
+            self._bank = (s, bank, candidates)
+        return self._bank[2], self._bank[1]
 
     @single_blas_thread
     def generate(self, effect: str, prototype: int | None = None) -> np.ndarray:
@@ -297,6 +309,35 @@ class ConceptMemory:
         lls = ModelBank.stack([model]).log_likelihoods(members)[:, 0]
         ll_min = min(self._in_ll_min_units(float(ll), len(m)) for ll, m in zip(lls, members))
         return Element(id=element_id, effect=effect, model=model, members=members, ll_min=ll_min, n_seen=n_seen)
+
+
+def _recalled_exemplars(state: MemoryState, in_units: Callable[[float, int], float]) -> tuple[Element, ...]:
+    """The exemplars recall consults besides LTM.
+
+    ``"undisputed"`` leaves out an exemplar that a prototype of *another* concept would absorb
+    (every member scores above that prototype's ll_min): the motion is one the memory already
+    files elsewhere, so its own label is most likely a wrong reaction, and as a lone exemplar it
+    would win recall for every repeat of that motion. Exemplars no prototype explains (a concept
+    still too young to consolidate, a variant of its own) stay, so recall before consolidation
+    works as with ``"concept"``.
+    """
+    scope = state.params.recall_scope
+    if scope == "ltm":
+        return ()
+    if scope == "concept" or not state.ltm:
+        return state.wm
+    bank = ModelBank.stack([p.model for p in state.ltm])
+    kept = []
+    for exemplar in state.wm:
+        lls = bank.log_likelihoods(exemplar.members)
+        absorbed_elsewhere = [
+            all(in_units(float(lls[i, j]), len(m)) > prototype.ll_min for i, m in enumerate(exemplar.members))
+            for j, prototype in enumerate(state.ltm)
+            if prototype.effect != exemplar.effect
+        ]
+        if not any(absorbed_elsewhere):
+            kept.append(exemplar)
+    return tuple(kept)
 
 
 def _distance_matrix(state: MemoryState, elements: Sequence[Element]) -> np.ndarray:

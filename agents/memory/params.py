@@ -52,7 +52,11 @@ class MemoryParams(BaseModel):
         description="merge two prototypes of a concept when one HMM of both loses at most this much ll_min, "
         "in nats per frame and dimension; None: never (the paper's algorithm as written)",
     )
-    recall_scope: Literal["concept", "ltm"] = "concept"
+    recall_scope: Literal["concept", "undisputed", "ltm"] = Field(
+        "concept",
+        description="recall over LTM and WM (concept), over LTM and the exemplars no other concept's "
+        "prototype would absorb (undisputed), or over LTM only (ltm)",
+    )
     generation_smoothing: float = Field(
         0.5, ge=0, description="Gaussian smoothing of a generated motion, in mean state durations"
     )
