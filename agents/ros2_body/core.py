@@ -1,0 +1,125 @@
+"""The ROS 2 body's pure core: the NAO driver's joint messages to the body's, and back.
+
+The robot's side (naoqi_driver2) publishes every joint of the robot in one ``sensor_msgs/JointState``
+and takes targets as ``naoqi_bridge_msgs/JointAnglesWithSpeed`` (angles and one speed, a fraction of
+each joint's maximum speed). The body's side speaks ``messages.body.JointState`` of the right arm
+(the paper's four joints, in perception's column order) and ``JointTrajectoryCommand`` rows at a
+rate. This module maps one to the other on plain values: no Zenoh, no rosbags, no pydantic, so the
+mapping is tested without a robot and the agent's shell stays thin.
+
+What the robot sends is checked, not trusted: a joint state lacking one of the arm's joints, or
+with a non-finite angle for one, is a ``RobotInputError`` (the shell reports it on the error key and
+publishes nothing for that sample). What we send is made safe: angles clamped to the NAO's joint
+limits (``sim.nao_model``, the one place the project keeps them) and the speed capped.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from cil.messages.body import JointState, JointTrajectoryCommand
+from cil.sim.nao_model import PERCEIVED_JOINTS, RIGHT_ARM_LIMITS, Limit
+
+#: The joints the body publishes, in the order perception reads them.
+ARM_JOINTS: tuple[str, ...] = PERCEIVED_JOINTS
+
+
+class RobotInputError(ValueError):
+    """A message from the robot's side that the body cannot turn into its own (names what is wrong)."""
+
+
+def ros_stamp(sec: int, nanosec: int) -> float:
+    """A ROS ``builtin_interfaces/Time`` as seconds (the body's messages stamp in float seconds)."""
+    return sec + nanosec * 1e-9
+
+
+def arm_joint_state(names: Sequence[str], positions: Sequence[float] | np.ndarray, stamp: float, seq: int,
+                    joints: Sequence[str] = ARM_JOINTS) -> JointState:
+    """The body's ``JointState`` of ``joints`` from a driver's joint state of the whole robot.
+
+    The driver's order and its other joints (head, legs, left arm) do not matter; a missing arm
+    joint, a NaN or infinite angle for one, or a names/positions length mismatch raise
+    ``RobotInputError``.
+    """
+    if len(names) != len(positions):
+        raise RobotInputError(f"joint state has {len(positions)} positions for {len(names)} names")
+    index = {name: i for i, name in enumerate(names)}
+    missing = [j for j in joints if j not in index]
+    if missing:
+        raise RobotInputError(f"joint state lacks {', '.join(missing)} (has {len(names)} joints: "
+                              f"{', '.join(names[:8])}{'...' if len(names) > 8 else ''})")
+    values = np.asarray([positions[index[j]] for j in joints], dtype=np.float64)
+    bad = [f"{j}={v}" for j, v in zip(joints, values, strict=True) if not np.isfinite(v)]
+    if bad:
+        raise RobotInputError(f"joint state has non-finite angles: {', '.join(bad)}")
+    return JointState(stamp=stamp, seq=seq, names=tuple(joints), positions=tuple(values.tolist()))
+
+
+@dataclass(frozen=True)
+class JointTarget:
+    """One ``JointAnglesWithSpeed``'s content: absolute angles (rad, float32 as the message) and speed."""
+
+    names: tuple[str, ...]
+    angles: np.ndarray
+    speed: float
+
+
+@dataclass(frozen=True)
+class TargetPlan:
+    """A trajectory as the targets to send, one per row at ``rate_hz``, and how many angles were clamped."""
+
+    targets: tuple[JointTarget, ...]
+    rate_hz: float
+    clamped: int
+
+
+def _limits(names: Sequence[str], limits: Mapping[str, Limit]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    unknown = [n for n in names if n not in limits]
+    if unknown:
+        raise ValueError(f"no joint limits for {', '.join(unknown)}: the body commands {', '.join(limits)}")
+    rows = [limits[n] for n in names]
+    return (np.array([r.lower for r in rows]), np.array([r.upper for r in rows]),
+            np.array([r.velocity for r in rows]))
+
+
+def joint_targets(command: JointTrajectoryCommand, max_speed: float, min_speed: float,
+                  start: Mapping[str, float] | None = None,
+                  limits: Mapping[str, Limit] = RIGHT_ARM_LIMITS) -> TargetPlan:
+    """The ``JointAnglesWithSpeed`` targets that perform ``command``, one per row.
+
+    Each row is clamped into ``limits``. Its speed is what reaching it from the previous row in one
+    period (1/rate_hz) asks of the most-pressed joint, as a fraction of that joint's maximum
+    velocity, kept within [min_speed, max_speed]: the cap holds however fast the trajectory is (the
+    arm then lags it), the floor keeps a still row from asking for speed 0. The first row is
+    reached from ``start`` (the measured angles) when given, else at ``max_speed``.
+    Raises ValueError for a joint without limits, a shape that is not (T, len(names)) or a non-finite angle.
+    """
+    if not 0 < min_speed <= max_speed <= 1:
+        raise ValueError(f"speeds must satisfy 0 < min_speed ({min_speed}) <= max_speed ({max_speed}) <= 1")
+    names = tuple(command.names)
+    lower, upper, velocity = _limits(names, limits)
+    rows = command.positions.to_numpy().astype(np.float64)
+    if rows.ndim != 2 or rows.shape[1] != len(names) or rows.shape[0] < 1:
+        raise ValueError(f"command {command.command_id}: positions of shape {list(rows.shape)}, "
+                         f"not (T >= 1, {len(names)})")
+    if not np.isfinite(rows).all():
+        raise ValueError(f"command {command.command_id}: non-finite joint angles")
+    clipped = np.clip(rows, lower, upper)
+    clamped = int(np.count_nonzero(clipped != rows))
+    if start is not None:
+        missing = [n for n in names if n not in start]
+        if missing:
+            raise ValueError(f"start angles lack {', '.join(missing)}")
+        previous = np.clip([start[n] for n in names], lower, upper)
+        steps = np.abs(np.diff(np.vstack([previous, clipped]), axis=0))
+        needed = (steps * command.rate_hz / velocity).max(axis=1)
+    else:
+        steps = np.abs(np.diff(clipped, axis=0))
+        needed = np.concatenate([[max_speed], (steps * command.rate_hz / velocity).max(axis=1)])
+    speeds = np.clip(needed, min_speed, max_speed)
+    targets = tuple(JointTarget(names, row.astype(np.float32), float(speed))
+                    for row, speed in zip(clipped, speeds, strict=True))
+    return TargetPlan(targets, command.rate_hz, clamped)

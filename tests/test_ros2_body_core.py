@@ -1,0 +1,102 @@
+"""The ROS 2 body's core: the driver's whole-robot JointState to the body's right arm, and the body's
+joint trajectories to JointAnglesWithSpeed targets clamped to the NAO's limits with a capped speed."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cil.agents.ros2_body.core import ARM_JOINTS, RobotInputError, arm_joint_state, joint_targets, ros_stamp
+from cil.messages.body import JointTrajectoryCommand
+from cil.runtime.wire import NDArray
+from cil.sim.nao_model import RIGHT_ARM_LIMITS
+
+#: what naoqi_driver2 publishes first: head, then the left arm, then the right (order is the driver's)
+DRIVER_NAMES = ["HeadYaw", "HeadPitch", "LShoulderPitch", "LShoulderRoll", "RElbowRoll", "RShoulderPitch",
+                "RWristYaw", "RElbowYaw", "RShoulderRoll"]
+
+
+def driver_positions(**arm: float) -> list[float]:
+    values = dict.fromkeys(DRIVER_NAMES, 0.01) | arm
+    return [values[n] for n in DRIVER_NAMES]
+
+
+def test_the_arm_is_taken_out_of_the_whole_robot_in_perceptions_order() -> None:
+    positions = driver_positions(RShoulderPitch=0.5, RShoulderRoll=-0.3, RElbowYaw=1.2, RElbowRoll=0.8)
+    state = arm_joint_state(DRIVER_NAMES, positions, stamp=ros_stamp(12, 500_000_000), seq=3)
+    assert state.names == ARM_JOINTS == ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")
+    assert state.positions == (0.5, -0.3, 1.2, 0.8)
+    assert (state.stamp, state.seq) == (12.5, 3)
+    state.check()
+
+
+def test_a_non_finite_angle_outside_the_arm_is_no_concern() -> None:
+    positions = driver_positions(HeadYaw=math.nan)
+    assert len(arm_joint_state(DRIVER_NAMES, positions, 0.0, 0).positions) == 4
+
+
+@pytest.mark.parametrize(("names", "positions", "match"), [
+    (DRIVER_NAMES[:4], [0.0] * 4, "lacks RShoulderPitch, RShoulderRoll, RElbowYaw, RElbowRoll"),
+    ([n for n in DRIVER_NAMES if n != "RElbowRoll"], [0.0] * 8, r"lacks RElbowRoll \(has 8 joints"),
+    (DRIVER_NAMES, driver_positions(RElbowYaw=math.nan), "non-finite angles: RElbowYaw=nan"),
+    (DRIVER_NAMES, driver_positions(RShoulderPitch=math.inf, RElbowRoll=-math.inf),
+     "non-finite angles: RShoulderPitch=inf, RElbowRoll=-inf"),
+    (DRIVER_NAMES, [0.0] * 3, "3 positions for 9 names"),
+])
+def test_bad_joint_states_are_refused_by_name(names: list[str], positions: list[float], match: str) -> None:
+    with pytest.raises(RobotInputError, match=match):
+        arm_joint_state(names, positions, 0.0, 0)
+
+
+def command(rows: list[list[float]], rate_hz: float = 50.0, names=ARM_JOINTS) -> JointTrajectoryCommand:
+    return JointTrajectoryCommand(command_id="c1", rate_hz=rate_hz, names=names,
+                                  positions=NDArray.from_numpy(np.array(rows, dtype=np.float64)))
+
+
+def test_targets_are_clamped_to_the_naos_limits() -> None:
+    limits = [RIGHT_ARM_LIMITS[n] for n in ARM_JOINTS]
+    inside = [0.5, -0.3, 1.0, 0.8]
+    beyond = [3.0, 1.0, -3.0, 0.0]  # every joint past one of its limits
+    plan = joint_targets(command([inside, beyond]), max_speed=0.3, min_speed=0.01)
+    assert plan.clamped == 4 and plan.rate_hz == 50.0
+    first, second = plan.targets
+    assert first.names == ARM_JOINTS and first.angles.dtype == np.float32
+    assert first.angles.tolist() == pytest.approx(inside)
+    assert second.angles.tolist() == pytest.approx([limits[0].upper, limits[1].upper, limits[2].lower,
+                                                    limits[3].lower])
+
+
+def test_speed_is_what_the_step_needs_within_the_cap_and_the_floor() -> None:
+    pitch = RIGHT_ARM_LIMITS["RShoulderPitch"].velocity
+    rate = 10.0
+    slow = 0.05 * pitch / rate  # a pitch step that needs 5 % of its maximum speed
+    rows = [[0.0, 0.0, 0.0, 0.5], [slow, 0.0, 0.0, 0.5], [slow, 0.0, 0.0, 0.5], [slow + 1.5, 0.0, 0.0, 0.5]]
+    plan = joint_targets(command(rows, rate_hz=rate), max_speed=0.3, min_speed=0.02)
+    assert [t.speed for t in plan.targets] == pytest.approx([0.3, 0.05, 0.02, 0.3])
+    assert plan.clamped == 0
+
+
+def test_the_first_row_is_reached_from_the_measured_start() -> None:
+    elbow = RIGHT_ARM_LIMITS["RElbowRoll"].velocity
+    start = dict(zip(ARM_JOINTS, [0.0, 0.0, 0.0, 0.5], strict=True))
+    step = 0.1 * elbow / 50.0
+    plan = joint_targets(command([[0.0, 0.0, 0.0, 0.5 + step]]), max_speed=0.5, min_speed=0.01, start=start)
+    assert plan.targets[0].speed == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize(("make", "match"), [
+    (lambda: joint_targets(command([[0.0] * 2], names=("RShoulderPitch", "HeadYaw")), 0.3, 0.01),
+     "no joint limits for HeadYaw"),
+    (lambda: joint_targets(command([[0.0, math.nan, 0.0, 0.5]]), 0.3, 0.01), "non-finite joint angles"),
+    (lambda: joint_targets(command([[0.0] * 3]), 0.3, 0.01),
+     r"shape \[1, 3\], not \(T >= 1, 4\)"),
+    (lambda: joint_targets(command([[0.0] * 4]), 0.3, 0.5), "min_speed"),
+    (lambda: joint_targets(command([[0.0] * 4]), 1.5, 0.1), "<= 1"),
+    (lambda: joint_targets(command([[0.0] * 4]), 0.3, 0.01, start={"RShoulderPitch": 0.0}),
+     "start angles lack RShoulderRoll"),
+])
+def test_bad_commands_are_refused(make, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        make()
