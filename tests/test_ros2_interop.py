@@ -11,36 +11,31 @@ multicast scouting off.
 
 from __future__ import annotations
 
-import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
-from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber, message_registry, session
+from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber
 
 from cil.runtime.agent import open_session
 from cil.runtime.ros2.endpoints import Fault, Received, Ros2Node, graph_tokens
-from cil.runtime.ros2.interfaces import SHIPPED, Interfaces
+from cil.runtime.ros2.interfaces import Interfaces
 from cil.runtime.ros2.names import NodeIdentity, Qos, endpoint_token, node_token
 from cil.testing import Router, eventually
+from tests.support.ros2 import sdk_messages, sdk_on
 
 pytestmark = [pytest.mark.integration]
 
 REPO = Path(__file__).resolve().parents[1]
-STANDARD_MSGS = Path(__file__).with_name("data") / "ros2_msgs"
 JOINT_STATE = "sensor_msgs/msg/JointState"
 JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
 ARM = ["RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll"]
 
 
 @pytest.fixture(scope="module")
-def sdk_messages(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One folder of ``<package>/msg/<Name>.msg``: the standard types and the package's naoqi ones."""
-    folder = tmp_path_factory.mktemp("ros2_msgs")
-    for source in (STANDARD_MSGS, SHIPPED):
-        shutil.copytree(source, folder, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.md"))
-    return folder
+def messages(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return sdk_messages(tmp_path_factory.mktemp("ros2_msgs"))
 
 
 @pytest.fixture(scope="module")
@@ -49,21 +44,10 @@ def jazzy() -> Interfaces:
 
 
 @pytest.fixture
-def sdk_port(sdk_messages: Path, cil_router: Router, monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
+def sdk_port(messages: Path, cil_router: Router, monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
     """The router's port for the sdk, with the sdk's process-wide registry and session made fresh."""
-    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
-    monkeypatch.delenv("ZENOH_SESSION_CONFIG_URI", raising=False)
-    monkeypatch.setenv("ZENOH_CONFIG_OVERRIDE", "scouting/multicast/enabled=false")
-    # the sdk keeps one message registry and one Zenoh session per process (module globals)
-    message_registry._registry = None
-    message_registry.get_registry(str(sdk_messages))
-    try:
-        yield int(cil_router.endpoint.rsplit(":", 1)[1])
-    finally:
-        if session.ZenohSession._instance is not None:
-            session.ZenohSession._instance.close()
-            session.ZenohSession._instance = None
-        message_registry._registry = None
+    with sdk_on(cil_router.endpoint, messages, monkeypatch) as port:
+        yield port
 
 
 @pytest.fixture

@@ -1,0 +1,147 @@
+"""ROS 2 body agent: a real NAO (naoqi_driver2 on rmw_zenoh) where the simulated body stands.
+
+It is a ROS 2 node on the agent's own Zenoh session (``cil.runtime.ros2``: rmw_zenoh's keys,
+attachments and liveliness tokens, so the robot's ``ros2 node list`` shows it): it subscribes to
+the driver's ``/joint_states`` and publishes the right arm's ``body/joint_states``, and performs the
+body's ``body/cmd/joints`` trajectories as ``/joint_angles`` targets, one per row at the command's
+rate, bracketed by ``body/motion`` begin/end. The mapping is the pure ``core``; this shell only
+moves messages. Whatever the robot's side sends wrong (no attachment, bad CDR, a joint state
+without the arm's joints or with NaN angles) is reported on the agent's error key; nothing else stops.
+
+Not yet here (issue 23): the head touch, the camera, ``/speech``, stopping the arm when asked or
+when the commander goes quiet mid-motion, and the human-teacher mode.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from typing import TYPE_CHECKING, Any
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from cil.messages import JointState, JointTrajectoryCommand, Keys, MotionStatus
+from cil.runtime.agent import Agent
+from cil.runtime.ros2.interfaces import Distribution
+
+if TYPE_CHECKING:  # imported by setup (rosbags is the ros2 extra)
+    from cil.agents.ros2_body.core import JointTarget
+    from cil.runtime.ros2.endpoints import Fault, Received, Ros2Node, Ros2Publisher
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
+
+
+class Ros2BodyParams(BaseModel):
+    """Where the robot is on the ROS 2 graph and how hard the body may drive its arm."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    distribution: Distribution = Field(default="jazzy",
+                                       description="the robot's ROS 2 distribution: Humble puts no type hash in keys")
+    domain_id: int = Field(default=0, ge=0, le=232, description="ROS_DOMAIN_ID of the robot's graph")
+    namespace: str = Field(default="/", description="ROS namespace of this node (relative topics resolve in it)")
+    node_name: str = Field(default="cil_body", pattern="^[A-Za-z_][A-Za-z0-9_]*$",
+                           description="this node's name in `ros2 node list`")
+    joint_states_topic: str = Field(default="/joint_states", description="naoqi_driver2's joint states")
+    joint_angles_topic: str = Field(default="/joint_angles", description="naoqi_driver2's joint targets")
+    max_speed: float = Field(default=0.3, gt=0, le=1,
+                             description="cap on JointAnglesWithSpeed.speed (fraction of each joint's maximum speed)")
+    min_speed: float = Field(default=0.02, gt=0, le=1,
+                             description="floor on the speed of a target, so that a still row never asks for 0")
+
+    @model_validator(mode="after")
+    def _floor_below_cap(self) -> Ros2BodyParams:
+        if self.min_speed > self.max_speed:
+            raise ValueError(f"min_speed {self.min_speed} is above max_speed {self.max_speed}")
+        return self
+
+
+class Ros2BodyAgent(Agent):
+    Params = Ros2BodyParams
+    publishes = (Keys.JOINT_STATES, Keys.MOTION)
+    subscribes = (Keys.JOINT_TRAJECTORY,)
+    imports = ("cil.runtime.ros2.endpoints", "cil.agents.ros2_body.core", "rosbags.typesys")
+    params: Ros2BodyParams
+
+    async def setup(self) -> None:
+        from cil.runtime.ros2.endpoints import Ros2Node
+        from cil.runtime.ros2.interfaces import Interfaces
+
+        p = self.params
+        self.interfaces = await self.offload(Interfaces, p.distribution)
+        self.node: Ros2Node = Ros2Node(self.bus.session, self.interfaces, p.node_name, namespace=p.namespace,
+                                       domain=p.domain_id)
+        self.seq = 0
+        self.latest: JointState | None = None
+        self.commands: asyncio.Queue[JointTrajectoryCommand] = asyncio.Queue()
+        self.angles: Ros2Publisher = self.node.publisher(p.joint_angles_topic, JOINT_ANGLES)
+        self.node.subscription(p.joint_states_topic, JOINT_STATE, self._on_joint_state, self._on_fault,
+                               loop=asyncio.get_running_loop())
+        self.bus.subscribe(Keys.JOINT_TRAJECTORY, self.commands.put)
+
+    async def teardown(self) -> None:
+        self.node.close()
+
+    # ---- the robot's side -> the body's keys
+    def _on_fault(self, fault: Fault) -> None:
+        self.bus.report_error(fault.key, f"{fault.kind}: {fault.detail}")
+
+    def _on_joint_state(self, received: Received) -> None:
+        from cil.agents.ros2_body.core import RobotInputError, arm_joint_state, ros_stamp
+
+        message = received.message
+        try:
+            state = arm_joint_state(message.name, message.position,
+                                    ros_stamp(message.header.stamp.sec, message.header.stamp.nanosec), self.seq)
+        except RobotInputError as exc:
+            self.bus.report_error(received.key, f"refused: {exc}")
+            return
+        self.seq += 1
+        self.latest = state
+        self.bus.publish(Keys.JOINT_STATES, state)
+
+    # ---- the body's commands -> the robot's side
+    @property
+    def stamp(self) -> float:
+        """The robot's clock as last seen (its joint states' stamps), the wall clock before any."""
+        return self.latest.stamp if self.latest is not None else time.time()
+
+    async def run(self) -> None:
+        while True:
+            command = await self.commands.get()
+            try:
+                await self._perform(command)
+            except ValueError as exc:
+                self.bus.report_error(Keys.JOINT_TRAJECTORY.key(self.bus.namespace), f"refused: {exc}")
+
+    async def _perform(self, command: JointTrajectoryCommand) -> None:
+        from cil.agents.ros2_body.core import joint_targets
+
+        p = self.params
+        start = dict(zip(self.latest.names, self.latest.positions, strict=True)) if self.latest else None
+        plan = joint_targets(command, p.max_speed, p.min_speed, start=start)
+        if plan.clamped:
+            self.log.info("command %s: %d angles clamped to the NAO's limits", command.command_id, plan.clamped)
+        first_seq = self.seq
+        self._mark(command, "begin", 0)
+        period = 1.0 / plan.rate_hz
+        loop = asyncio.get_running_loop()
+        due = loop.time()
+        for target in plan.targets:
+            self.angles.publish(self._joint_angles(target))
+            due += period
+            await asyncio.sleep(max(0.0, due - loop.time()))
+        self._mark(command, "end", self.seq - first_seq)
+
+    def _mark(self, command: JointTrajectoryCommand, phase: str, frames: int) -> None:
+        self.bus.publish(Keys.MOTION, MotionStatus(command_id=command.command_id, phase=phase, stamp=self.stamp,
+                                                   kind="commanded", by=command.by, frames=frames))
+
+    def _joint_angles(self, target: JointTarget) -> Any:
+        now = time.time_ns()
+        stamp = self.interfaces.new("builtin_interfaces/msg/Time", sec=now // 1_000_000_000,
+                                    nanosec=now % 1_000_000_000)
+        header = self.interfaces.new("std_msgs/msg/Header", stamp=stamp, frame_id="")
+        return self.interfaces.new(JOINT_ANGLES, header=header, joint_names=list(target.names),
+                                   joint_angles=target.angles, speed=target.speed, relative=0)

@@ -1,0 +1,46 @@
+"""zenoh-ros2-sdk (ROBOTIS's pure-Python rmw_zenoh client) as the other side of ROS 2 tests.
+
+The sdk keeps one message registry and one Zenoh session per process (module globals): ``sdk_on``
+makes both fresh for one test, with its .msg files from a local folder (``sdk_messages``) so that
+it never reaches for the network, and closes its session after.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+from zenoh_ros2_sdk import message_registry, session
+
+from cil.runtime.ros2.interfaces import SHIPPED
+
+#: the standard interfaces the sdk needs (JointState, Header, Time), as .msg files
+STANDARD_MSGS = Path(__file__).resolve().parents[1] / "data" / "ros2_msgs"
+
+
+def sdk_messages(folder: Path) -> Path:
+    """``folder`` filled with ``<package>/msg/<Name>.msg``: the standard types and the package's naoqi ones."""
+    for source in (STANDARD_MSGS, SHIPPED):
+        shutil.copytree(source, folder, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.md"))
+    return folder
+
+
+@contextmanager
+def sdk_on(router_endpoint: str, messages: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
+    """The sdk set up for the router at ``router_endpoint`` (tcp/127.0.0.1:PORT): yields PORT, the
+    ``router_port`` its publishers and subscribers take. Multicast scouting off, domain 0."""
+    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    monkeypatch.delenv("ZENOH_SESSION_CONFIG_URI", raising=False)
+    monkeypatch.setenv("ZENOH_CONFIG_OVERRIDE", "scouting/multicast/enabled=false")
+    message_registry._registry = None
+    message_registry.get_registry(str(messages))
+    try:
+        yield int(router_endpoint.rsplit(":", 1)[1])
+    finally:
+        if session.ZenohSession._instance is not None:
+            session.ZenohSession._instance.close()
+            session.ZenohSession._instance = None
+        message_registry._registry = None

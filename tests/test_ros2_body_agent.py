@@ -1,0 +1,129 @@
+"""The ROS 2 body agent live, with zenoh-ros2-sdk standing in for the NAO's driver (naoqi_driver2).
+
+The sdk is an independent rmw_zenoh client, so what the agent takes and sends is checked against
+a second reading of the wire format, not against our own code: its ``/joint_states`` become the
+body's right-arm joint states, what it sends wrong is reported on the agent's error key while the
+agent keeps serving, and the body's joint trajectories reach it as clamped ``/joint_angles``.
+Real Zenoh sessions on loopback through the test's router, multicast scouting off.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber
+
+from cil.agents.ros2_body.agent import Ros2BodyAgent
+from cil.messages import JointTrajectoryCommand, Keys
+from cil.runtime.ros2.attachment import Attachment
+from cil.runtime.schemas import RuntimeKeys
+from cil.runtime.wire import NDArray
+from cil.sim.nao_model import RIGHT_ARM_LIMITS
+from cil.testing import Agents, Router, eventually
+from tests.support.ros2 import sdk_messages, sdk_on
+
+pytestmark = [pytest.mark.integration]
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
+ARM = ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")
+#: a whole robot's joints in the driver's order, the arm's among them
+ROBOT = ("HeadYaw", "HeadPitch", "LShoulderPitch", "RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll",
+         "RWristYaw")
+
+
+@pytest.fixture(scope="module")
+def messages(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return sdk_messages(tmp_path_factory.mktemp("ros2_msgs"))
+
+
+@pytest.fixture
+def sdk_port(messages: Path, cil_router: Router, monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
+    with sdk_on(cil_router.endpoint, messages, monkeypatch) as port:
+        yield port
+
+
+def publish_state(driver: ROS2Publisher, names: tuple[str, ...], positions: list[float], sec: int) -> None:
+    types = driver.session_mgr.store.types
+    header = types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=sec, nanosec=250_000_000),
+                                          frame_id="")
+    empty = np.array([], dtype=np.float64)
+    driver.publish(header=header, name=list(names), position=np.array(positions), velocity=empty, effort=empty)
+
+
+async def test_the_robots_joint_states_become_the_bodys_and_bad_ones_are_reported(agents: Agents,
+                                                                                  sdk_port: int) -> None:
+    states = agents.client.subscribe(Keys.JOINT_STATES)
+    errors = agents.client.subscribe(RuntimeKeys.ERRORS)
+    await agents.start(Ros2BodyAgent, "body")
+    # the sdk opens its session as it makes its first endpoint: off the loop the agent serves on
+    driver = await asyncio.to_thread(ROS2Publisher, "/joint_states", JOINT_STATE, node_name="naoqi_driver",
+                                     router_port=sdk_port)
+    try:
+        await eventually(lambda: driver.pub.matching_status.matching, what="the body's subscription")
+        publish_state(driver, ROBOT, [0.0, 0.1, 0.2, 0.5, -0.3, 1.2, 0.8, 0.0], sec=100)
+        first = await states.next()
+        assert (first.names, first.positions, first.seq) == (ARM, (0.5, -0.3, 1.2, 0.8), 0)
+        assert first.stamp == pytest.approx(100.25)
+
+        publish_state(driver, ROBOT[:-2], [0.0] * 6, sec=101)  # no RElbowRoll
+        await errors.until(lambda e: "lacks RElbowRoll" in e.error, what="the missing joint reported")
+        publish_state(driver, ROBOT, [0.0, 0.0, 0.0, math.nan, 0.0, 0.0, 0.5, 0.0], sec=102)
+        await errors.until(lambda e: "RShoulderPitch=nan" in e.error, what="the NaN reported")
+        good = bytes(driver.session_mgr.store.serialize_cdr(
+            driver.msg_class(header=driver.session_mgr.store.types["std_msgs/msg/Header"](
+                stamp=driver.session_mgr.store.types["builtin_interfaces/msg/Time"](sec=103, nanosec=0),
+                frame_id=""), name=list(ARM), position=np.zeros(4), velocity=np.zeros(0), effort=np.zeros(0)),
+            JOINT_STATE))
+        driver.session_mgr.session.put(driver.keyexpr, good)  # without the attachment
+        await errors.until(lambda e: e.error.startswith("attachment: the sample has no attachment"),
+                           what="the missing attachment reported")
+        driver.session_mgr.session.put(driver.keyexpr, good[:17], attachment=Attachment(1, 0, bytes(16)).encode())
+        await errors.until(lambda e: e.error.startswith("payload: payload of 17 bytes is not a CDR"),
+                           what="the truncated payload reported")
+
+        publish_state(driver, ROBOT, [0.0, 0.0, 0.0, 0.4, -0.2, 1.0, 0.6, 0.0], sec=104)
+        after = await states.next()
+        assert (after.positions, after.seq) == ((0.4, -0.2, 1.0, 0.6), 1)  # the bad ones published nothing
+        assert {e.agent for e in errors.messages} == {"body"}
+        assert all(e.key == driver.keyexpr for e in errors.messages)
+    finally:
+        driver.close()
+
+
+async def test_the_bodys_trajectories_reach_the_robot_clamped_and_capped(agents: Agents, sdk_port: int) -> None:
+    received: list[object] = []
+    driver = await asyncio.to_thread(ROS2Subscriber, "/joint_angles", JOINT_ANGLES, received.append,
+                                     node_name="naoqi_driver", router_port=sdk_port)
+    motion = agents.client.subscribe(Keys.MOTION)
+    errors = agents.client.subscribe(RuntimeKeys.ERRORS)
+    try:
+        body = await agents.start(Ros2BodyAgent, "body", {"max_speed": 0.25, "min_speed": 0.05})
+        await eventually(lambda: body.angles._publisher.matching_status.matching, what="the driver's subscription")
+        await agents.client.subscribed(Keys.JOINT_TRAJECTORY)
+        agents.client.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
+            command_id="bad", rate_hz=20.0, names=("RShoulderPitch", "HeadYaw"),
+            positions=NDArray.from_numpy(np.zeros((2, 2)))))
+        rows = np.array([[0.5, -0.3, 1.0, 0.8], [0.5, -0.3, 1.0, 0.8], [3.0, 1.0, -3.0, 0.0]])
+        agents.client.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
+            command_id="c1", rate_hz=20.0, names=ARM, positions=NDArray.from_numpy(rows)))
+        begin = await motion.next()
+        end = await motion.next()
+        await eventually(lambda: len(received) == 3, what="three joint targets")
+    finally:
+        driver.close()
+    assert [(m.command_id, m.phase, m.kind) for m in (begin, end)] == [("c1", "begin", "commanded"),
+                                                                       ("c1", "end", "commanded")]
+    assert any("no joint limits for HeadYaw" in e.error for e in errors.messages)
+    assert [list(m.joint_names) for m in received] == [list(ARM)] * 3
+    limits = [RIGHT_ARM_LIMITS[n] for n in ARM]
+    assert received[0].joint_angles.tolist() == pytest.approx([0.5, -0.3, 1.0, 0.8])
+    assert received[2].joint_angles.tolist() == pytest.approx(
+        [limits[0].upper, limits[1].upper, limits[2].lower, limits[3].lower])
+    assert [m.speed for m in received] == pytest.approx([0.25, 0.05, 0.25])
+    assert {m.relative for m in received} == {0}
