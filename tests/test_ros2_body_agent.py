@@ -127,3 +127,30 @@ async def test_the_bodys_trajectories_reach_the_robot_clamped_and_capped(agents:
         [limits[0].upper, limits[1].upper, limits[2].lower, limits[3].lower])
     assert [m.speed for m in received] == pytest.approx([0.25, 0.05, 0.25])
     assert {m.relative for m in received} == {0}
+
+
+async def test_head_touches_become_tactile_events_on_the_robots_clock(agents: Agents, sdk_port: int) -> None:
+    tactile = agents.client.subscribe(Keys.TACTILE)
+    states = agents.client.subscribe(Keys.JOINT_STATES)
+    errors = agents.client.subscribe(RuntimeKeys.ERRORS)
+    await agents.start(Ros2BodyAgent, "body")
+    driver = await asyncio.to_thread(ROS2Publisher, "/joint_states", JOINT_STATE, node_name="naoqi_driver",
+                                     router_port=sdk_port)
+    touch = await asyncio.to_thread(ROS2Publisher, "/head_touch", "naoqi_bridge_msgs/msg/HeadTouch",
+                                    node_name="naoqi_driver_touch", router_port=sdk_port)
+    try:
+        await eventually(lambda: driver.pub.matching_status.matching and touch.pub.matching_status.matching,
+                         what="the body's subscriptions")
+        publish_state(driver, ROBOT, [0.0, 0.0, 0.0, 0.5, -0.3, 1.2, 0.8, 0.0], sec=500)  # the robot's clock
+        await states.next()
+        touch.publish(button=7, state=1)
+        await errors.until(lambda e: "button 7 is none of" in e.error, what="the unknown button reported")
+        touch.publish(button=3, state=1)
+        touch.publish(button=3, state=0)
+        pressed = await tactile.next()
+        released = await tactile.next()
+    finally:
+        touch.close()
+        driver.close()
+    assert [(e.sensor, e.pressed) for e in (pressed, released)] == [("rear", True), ("rear", False)]
+    assert 500.25 <= pressed.stamp <= released.stamp < 500.25 + 10  # the robot's time, not the wall clock

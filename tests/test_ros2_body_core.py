@@ -8,7 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from cil.agents.ros2_body.core import ARM_JOINTS, RobotInputError, arm_joint_state, joint_targets, ros_stamp
+from cil.agents.ros2_body.core import (
+    ARM_JOINTS,
+    RobotInputError,
+    arm_joint_state,
+    joint_targets,
+    ros_stamp,
+    tactile_event,
+)
 from cil.messages.body import JointTrajectoryCommand
 from cil.runtime.wire import NDArray
 from cil.sim.nao_model import RIGHT_ARM_LIMITS
@@ -48,6 +55,21 @@ def test_a_non_finite_angle_outside_the_arm_is_no_concern() -> None:
 def test_bad_joint_states_are_refused_by_name(names: list[str], positions: list[float], match: str) -> None:
     with pytest.raises(RobotInputError, match=match):
         arm_joint_state(names, positions, 0.0, 0)
+
+
+@pytest.mark.parametrize(("button", "state", "sensor", "pressed"), [
+    (1, 1, "front", True), (2, 0, "middle", False), (3, 1, "rear", True),
+])
+def test_head_touches_become_tactile_events(button: int, state: int, sensor: str, pressed: bool) -> None:
+    event = tactile_event(button, state, stamp=7.5)
+    assert (event.sensor, event.pressed, event.stamp) == (sensor, pressed, 7.5)
+
+
+@pytest.mark.parametrize(("button", "state", "match"), [(0, 1, "button 0 is none of"), (4, 1, "button 4"),
+                                                        (1, 2, "state 2 is neither")])
+def test_unknown_head_touches_are_refused(button: int, state: int, match: str) -> None:
+    with pytest.raises(RobotInputError, match=match):
+        tactile_event(button, state, 0.0)
 
 
 def command(rows: list[list[float]], rate_hz: float = 50.0, names=ARM_JOINTS) -> JointTrajectoryCommand:

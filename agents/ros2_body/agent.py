@@ -1,15 +1,16 @@
 """ROS 2 body agent: a real NAO (naoqi_driver2 on rmw_zenoh) where the simulated body stands.
 
 It is a ROS 2 node on the agent's own Zenoh session (``cil.runtime.ros2``: rmw_zenoh's keys,
-attachments and liveliness tokens, so the robot's ``ros2 node list`` shows it): it subscribes to
-the driver's ``/joint_states`` and publishes the right arm's ``body/joint_states``, and performs the
-body's ``body/cmd/joints`` trajectories as ``/joint_angles`` targets, one per row at the command's
-rate, bracketed by ``body/motion`` begin/end. The mapping is the pure ``core``; this shell only
-moves messages. Whatever the robot's side sends wrong (no attachment, bad CDR, a joint state
-without the arm's joints or with NaN angles) is reported on the agent's error key; nothing else stops.
+attachments and liveliness tokens, so the robot's ``ros2 node list`` shows it): the driver's
+``/joint_states`` become the right arm's ``body/joint_states`` and its ``/head_touch`` the
+``body/tactile`` events, and the body's ``body/cmd/joints`` trajectories are sent as
+``/joint_angles`` targets, one per row at the command's rate, bracketed by ``body/motion``
+begin/end. The mapping is the pure ``core``; this shell only moves messages. Whatever the robot's
+side sends wrong (no attachment, bad CDR, a joint state without the arm's joints or with NaN
+angles, an unknown button) is reported on the agent's error key; nothing else stops.
 
-Not yet here (issue 23): the head touch, the camera, ``/speech``, stopping the arm when asked or
-when the commander goes quiet mid-motion, and the human-teacher mode.
+Not yet here (issue 23): the camera, ``/speech``, stopping the arm when asked or when the
+commander goes quiet mid-motion, and the human-teacher mode.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ if TYPE_CHECKING:  # imported by setup (rosbags is the ros2 extra)
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
+HEAD_TOUCH = "naoqi_bridge_msgs/msg/HeadTouch"
 
 
 class Ros2BodyParams(BaseModel):
@@ -45,6 +47,7 @@ class Ros2BodyParams(BaseModel):
                            description="this node's name in `ros2 node list`")
     joint_states_topic: str = Field(default="/joint_states", description="naoqi_driver2's joint states")
     joint_angles_topic: str = Field(default="/joint_angles", description="naoqi_driver2's joint targets")
+    head_touch_topic: str = Field(default="/head_touch", description="naoqi_driver2's head tactile buttons")
     max_speed: float = Field(default=0.3, gt=0, le=1,
                              description="cap on JointAnglesWithSpeed.speed (fraction of each joint's maximum speed)")
     min_speed: float = Field(default=0.02, gt=0, le=1,
@@ -59,7 +62,7 @@ class Ros2BodyParams(BaseModel):
 
 class Ros2BodyAgent(Agent):
     Params = Ros2BodyParams
-    publishes = (Keys.JOINT_STATES, Keys.MOTION)
+    publishes = (Keys.JOINT_STATES, Keys.MOTION, Keys.TACTILE)
     subscribes = (Keys.JOINT_TRAJECTORY,)
     imports = ("cil.runtime.ros2.endpoints", "cil.agents.ros2_body.core", "rosbags.typesys")
     params: Ros2BodyParams
@@ -74,10 +77,12 @@ class Ros2BodyAgent(Agent):
                                        domain=p.domain_id)
         self.seq = 0
         self.latest: JointState | None = None
+        self.latest_at = 0.0  # monotonic time the latest joint state arrived
         self.commands: asyncio.Queue[JointTrajectoryCommand] = asyncio.Queue()
         self.angles: Ros2Publisher = self.node.publisher(p.joint_angles_topic, JOINT_ANGLES)
-        self.node.subscription(p.joint_states_topic, JOINT_STATE, self._on_joint_state, self._on_fault,
-                               loop=asyncio.get_running_loop())
+        loop = asyncio.get_running_loop()
+        self.node.subscription(p.joint_states_topic, JOINT_STATE, self._on_joint_state, self._on_fault, loop=loop)
+        self.node.subscription(p.head_touch_topic, HEAD_TOUCH, self._on_head_touch, self._on_fault, loop=loop)
         self.bus.subscribe(Keys.JOINT_TRAJECTORY, self.commands.put)
 
     async def teardown(self) -> None:
@@ -98,14 +103,28 @@ class Ros2BodyAgent(Agent):
             self.bus.report_error(received.key, f"refused: {exc}")
             return
         self.seq += 1
-        self.latest = state
+        self.latest, self.latest_at = state, time.monotonic()
         self.bus.publish(Keys.JOINT_STATES, state)
+
+    def _on_head_touch(self, received: Received) -> None:
+        from cil.agents.ros2_body.core import RobotInputError, tactile_event
+
+        try:
+            event = tactile_event(received.message.button, received.message.state, self.stamp)
+        except RobotInputError as exc:
+            self.bus.report_error(received.key, f"refused: {exc}")
+            return
+        self.bus.publish(Keys.TACTILE, event)
 
     # ---- the body's commands -> the robot's side
     @property
     def stamp(self) -> float:
-        """The robot's clock as last seen (its joint states' stamps), the wall clock before any."""
-        return self.latest.stamp if self.latest is not None else time.time()
+        """The robot's clock now: its latest joint state's stamp plus the time since it arrived (the
+        wall clock before any). Touches and motion marks carry it, so that perception matches them
+        to the joint stream by the stream's own time."""
+        if self.latest is None:
+            return time.time()
+        return self.latest.stamp + (time.monotonic() - self.latest_at)
 
     async def run(self) -> None:
         while True:

@@ -20,11 +20,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cil.messages.body import JointState, JointTrajectoryCommand
+from cil.messages.body import JointState, JointTrajectoryCommand, TactileEvent
 from cil.sim.nao_model import PERCEIVED_JOINTS, RIGHT_ARM_LIMITS, Limit
 
 #: The joints the body publishes, in the order perception reads them.
 ARM_JOINTS: tuple[str, ...] = PERCEIVED_JOINTS
+#: naoqi_bridge_msgs/HeadTouch's button constants (BUTTON_FRONT=1, ...) as the body's sensor names.
+HEAD_BUTTONS: dict[int, str] = {1: "front", 2: "middle", 3: "rear"}
+#: naoqi_bridge_msgs/HeadTouch's state constants: STATE_RELEASED=0, STATE_PRESSED=1.
+HEAD_STATES: dict[int, bool] = {0: False, 1: True}
 
 
 class RobotInputError(ValueError):
@@ -56,6 +60,16 @@ def arm_joint_state(names: Sequence[str], positions: Sequence[float] | np.ndarra
     if bad:
         raise RobotInputError(f"joint state has non-finite angles: {', '.join(bad)}")
     return JointState(stamp=stamp, seq=seq, names=tuple(joints), positions=tuple(values.tolist()))
+
+
+def tactile_event(button: int, state: int, stamp: float) -> TactileEvent:
+    """The body's ``TactileEvent`` for a driver's ``HeadTouch`` (which carries no stamp: the caller
+    gives the robot's time). An unknown button or state is a ``RobotInputError``."""
+    if button not in HEAD_BUTTONS:
+        raise RobotInputError(f"head touch button {button} is none of {HEAD_BUTTONS} (naoqi_bridge_msgs/HeadTouch)")
+    if state not in HEAD_STATES:
+        raise RobotInputError(f"head touch state {state} is neither 0 (released) nor 1 (pressed)")
+    return TactileEvent(stamp=stamp, pressed=HEAD_STATES[state], sensor=HEAD_BUTTONS[button])
 
 
 @dataclass(frozen=True)
