@@ -154,3 +154,34 @@ async def test_head_touches_become_tactile_events_on_the_robots_clock(agents: Ag
         driver.close()
     assert [(e.sensor, e.pressed) for e in (pressed, released)] == [("rear", True), ("rear", False)]
     assert 500.25 <= pressed.stamp <= released.stamp < 500.25 + 10  # the robot's time, not the wall clock
+
+
+async def test_the_robots_camera_is_the_scene_view_thinned_to_its_rate(agents: Agents, sdk_port: int) -> None:
+    views = agents.client.subscribe(Keys.SCENE_VIEW)
+    errors = agents.client.subscribe(RuntimeKeys.ERRORS)
+    await agents.start(Ros2BodyAgent, "body", {"view_rate_hz": 5.0, "view_width": 32, "view_height": 24})
+    camera = await asyncio.to_thread(ROS2Publisher, "/camera/front/image_raw", "sensor_msgs/msg/Image",
+                                     node_name="naoqi_driver", router_port=sdk_port)
+    types = camera.session_mgr.store.types
+    red = np.zeros((48, 64, 3), dtype=np.uint8)
+    red[:, :, 0] = 255  # red in rgb8
+
+    def frame(k: int, encoding: str = "rgb8") -> None:
+        stamp = types["builtin_interfaces/msg/Time"](sec=20 + k // 30, nanosec=(k % 30) * 1_000_000_000 // 30)
+        camera.publish(header=types["std_msgs/msg/Header"](stamp=stamp, frame_id="CameraTop_optical_frame"),
+                       height=48, width=64, encoding=encoding, is_bigendian=0, step=64 * 3, data=red.reshape(-1))
+
+    try:
+        await eventually(lambda: camera.pub.matching_status.matching, what="the body's camera subscription")
+        for k in range(30):  # one second of a 30 Hz camera
+            frame(k)
+            await asyncio.sleep(0.005)
+        frame(45, encoding="yuv422")  # 21.5 s: due, but undecodable
+        await errors.until(lambda e: "encoding 'yuv422'" in e.error, what="the unknown encoding reported")
+        await eventually(lambda: len(views.messages) == 5, what="five views")
+    finally:
+        camera.close()
+    assert [v.stamp for v in views.messages] == pytest.approx([20.0, 20.2, 20.4, 20.6, 20.8], abs=1e-6)
+    first = views.messages[0]
+    assert (first.image.width, first.image.height, first.source) == (32, 24, "ros2:/camera/front/image_raw")
+    assert first.image.to_bgr()[0, 0].tolist() == [0, 0, 255]  # red, in BGR

@@ -10,8 +10,10 @@ import pytest
 
 from cil.agents.ros2_body.core import (
     ARM_JOINTS,
+    RateGate,
     RobotInputError,
     arm_joint_state,
+    image_bgr,
     joint_targets,
     ros_stamp,
     tactile_event,
@@ -122,3 +124,38 @@ def test_the_first_row_is_reached_from_the_measured_start() -> None:
 def test_bad_commands_are_refused(make, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         make()
+
+
+def test_images_become_bgr_whatever_the_encoding_and_row_padding() -> None:
+    bgr = np.arange(4 * 6 * 3, dtype=np.uint8).reshape(4, 6, 3)
+    padded = np.zeros((4, 6 * 3 + 2), dtype=np.uint8)
+    padded[:, :18] = bgr.reshape(4, 18)
+    assert np.array_equal(image_bgr("bgr8", 6, 4, 20, padded.tobytes()), bgr)
+    assert np.array_equal(image_bgr("rgb8", 6, 4, 18, bgr[:, :, ::-1].tobytes()), bgr)
+    grey = image_bgr("mono8", 6, 4, 6, bytes(range(24)))
+    assert grey.shape == (4, 6, 3) and np.array_equal(grey[:, :, 0], grey[:, :, 2])
+    assert image_bgr("bgr8", 6, 4, 18, bgr.tobytes(), size=(3, 2)).shape == (2, 3, 3)
+
+
+@pytest.mark.parametrize(("args", "match"), [
+    (("yuv422", 6, 4, 12, bytes(48)), "encoding 'yuv422' is none of bgr8, rgb8, mono8"),
+    (("bgr8", 6, 4, 10, bytes(40)), "row step 10 is not a valid layout"),
+    (("bgr8", 6, 4, 18, bytes(71)), "needs 72 bytes, has 71"),
+])
+def test_bad_images_are_refused(args: tuple, match: str) -> None:
+    with pytest.raises(RobotInputError, match=match):
+        image_bgr(*args)
+
+
+def test_the_gate_thins_frames_to_its_rate_by_their_stamps() -> None:
+    gate = RateGate(5.0)  # one frame per 0.2 s
+    stamps = [k / 30 for k in range(31)]  # a 30 Hz camera for one second
+    passed = [s for s in stamps if gate.passes(s)]
+    assert passed == pytest.approx([0.0, 0.2, 0.4, 0.6, 0.8, 1.0])
+    assert gate.passes(1.5) and not gate.passes(1.6) and gate.passes(1.7)  # a gap: the grid starts anew
+    assert gate.passes(0.1)  # the clock went back (the robot restarted): start over
+
+
+def test_a_slow_camera_passes_every_frame() -> None:
+    gate = RateGate(5.0)
+    assert all(gate.passes(k * 0.5) for k in range(5))

@@ -2,15 +2,17 @@
 
 It is a ROS 2 node on the agent's own Zenoh session (``cil.runtime.ros2``: rmw_zenoh's keys,
 attachments and liveliness tokens, so the robot's ``ros2 node list`` shows it): the driver's
-``/joint_states`` become the right arm's ``body/joint_states`` and its ``/head_touch`` the
-``body/tactile`` events, and the body's ``body/cmd/joints`` trajectories are sent as
+``/joint_states`` become the right arm's ``body/joint_states``, its ``/head_touch`` the
+``body/tactile`` events and its camera the ``scene/view`` (thinned to ``view_rate_hz`` by the
+frames' stamps and resized), and the body's ``body/cmd/joints`` trajectories are sent as
 ``/joint_angles`` targets, one per row at the command's rate, bracketed by ``body/motion``
 begin/end. The mapping is the pure ``core``; this shell only moves messages. Whatever the robot's
 side sends wrong (no attachment, bad CDR, a joint state without the arm's joints or with NaN
-angles, an unknown button) is reported on the agent's error key; nothing else stops.
+angles, an unknown button, an image of an unknown encoding or the wrong size) is reported on the
+agent's error key; nothing else stops.
 
-Not yet here (issue 23): the camera, ``/speech``, stopping the arm when asked or when the
-commander goes quiet mid-motion, and the human-teacher mode.
+Not yet here (issue 23): ``/speech``, stopping the arm when asked or when the commander goes quiet
+mid-motion, and the human-teacher mode.
 """
 
 from __future__ import annotations
@@ -21,9 +23,10 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from cil.messages import JointState, JointTrajectoryCommand, Keys, MotionStatus
+from cil.messages import CameraFrame, JointState, JointTrajectoryCommand, Keys, MotionStatus
 from cil.runtime.agent import Agent
 from cil.runtime.ros2.interfaces import Distribution
+from cil.runtime.wire import Image
 
 if TYPE_CHECKING:  # imported by setup (rosbags is the ros2 extra)
     from cil.agents.ros2_body.core import JointTarget
@@ -32,6 +35,7 @@ if TYPE_CHECKING:  # imported by setup (rosbags is the ros2 extra)
 JOINT_STATE = "sensor_msgs/msg/JointState"
 JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
 HEAD_TOUCH = "naoqi_bridge_msgs/msg/HeadTouch"
+IMAGE = "sensor_msgs/msg/Image"
 
 
 class Ros2BodyParams(BaseModel):
@@ -48,6 +52,11 @@ class Ros2BodyParams(BaseModel):
     joint_states_topic: str = Field(default="/joint_states", description="naoqi_driver2's joint states")
     joint_angles_topic: str = Field(default="/joint_angles", description="naoqi_driver2's joint targets")
     head_touch_topic: str = Field(default="/head_touch", description="naoqi_driver2's head tactile buttons")
+    camera_topic: str = Field(default="/camera/front/image_raw", description="naoqi_driver2's top camera")
+    view_rate_hz: float = Field(default=5.0, gt=0, le=60,
+                                description="camera frames per second of the robot's clock passed on as the scene view")
+    view_width: int = Field(default=320, ge=16, le=1280, description="scene view width, px (frames are resized)")
+    view_height: int = Field(default=240, ge=16, le=960, description="scene view height, px")
     max_speed: float = Field(default=0.3, gt=0, le=1,
                              description="cap on JointAnglesWithSpeed.speed (fraction of each joint's maximum speed)")
     min_speed: float = Field(default=0.02, gt=0, le=1,
@@ -62,12 +71,13 @@ class Ros2BodyParams(BaseModel):
 
 class Ros2BodyAgent(Agent):
     Params = Ros2BodyParams
-    publishes = (Keys.JOINT_STATES, Keys.MOTION, Keys.TACTILE)
+    publishes = (Keys.JOINT_STATES, Keys.MOTION, Keys.TACTILE, Keys.SCENE_VIEW)
     subscribes = (Keys.JOINT_TRAJECTORY,)
     imports = ("cil.runtime.ros2.endpoints", "cil.agents.ros2_body.core", "rosbags.typesys")
     params: Ros2BodyParams
 
     async def setup(self) -> None:
+        from cil.agents.ros2_body.core import RateGate
         from cil.runtime.ros2.endpoints import Ros2Node
         from cil.runtime.ros2.interfaces import Interfaces
 
@@ -83,6 +93,8 @@ class Ros2BodyAgent(Agent):
         loop = asyncio.get_running_loop()
         self.node.subscription(p.joint_states_topic, JOINT_STATE, self._on_joint_state, self._on_fault, loop=loop)
         self.node.subscription(p.head_touch_topic, HEAD_TOUCH, self._on_head_touch, self._on_fault, loop=loop)
+        self.view_gate = RateGate(p.view_rate_hz)
+        self.node.subscription(p.camera_topic, IMAGE, self._on_image, self._on_fault, loop=loop)
         self.bus.subscribe(Keys.JOINT_TRAJECTORY, self.commands.put)
 
     async def teardown(self) -> None:
@@ -115,6 +127,22 @@ class Ros2BodyAgent(Agent):
             self.bus.report_error(received.key, f"refused: {exc}")
             return
         self.bus.publish(Keys.TACTILE, event)
+
+    def _on_image(self, received: Received) -> None:
+        from cil.agents.ros2_body.core import RobotInputError, image_bgr, ros_stamp
+
+        message, p = received.message, self.params
+        stamp = ros_stamp(message.header.stamp.sec, message.header.stamp.nanosec)
+        if not self.view_gate.passes(stamp):
+            return
+        try:
+            bgr = image_bgr(message.encoding, message.width, message.height, message.step, message.data,
+                            size=(p.view_width, p.view_height))
+        except RobotInputError as exc:
+            self.bus.report_error(received.key, f"refused: {exc}")
+            return
+        self.bus.publish(Keys.SCENE_VIEW, CameraFrame(stamp=stamp, source=f"ros2:{p.camera_topic}",
+                                                      image=Image.from_bgr(bgr)))
 
     # ---- the body's commands -> the robot's side
     @property

@@ -18,6 +18,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from cil.messages.body import JointState, JointTrajectoryCommand, TactileEvent
@@ -70,6 +71,67 @@ def tactile_event(button: int, state: int, stamp: float) -> TactileEvent:
     if state not in HEAD_STATES:
         raise RobotInputError(f"head touch state {state} is neither 0 (released) nor 1 (pressed)")
     return TactileEvent(stamp=stamp, pressed=HEAD_STATES[state], sensor=HEAD_BUTTONS[button])
+
+
+#: sensor_msgs/Image encodings the body takes, with their channel count and the conversion to BGR
+#: (None: none needed). naoqi_driver2's cameras publish bgr8 (rgb8 and mono8 for other sources).
+IMAGE_ENCODINGS: dict[str, tuple[int, int | None]] = {"bgr8": (3, None), "rgb8": (3, cv2.COLOR_RGB2BGR),
+                                                      "mono8": (1, cv2.COLOR_GRAY2BGR)}
+
+
+def image_bgr(encoding: str, width: int, height: int, step: int, data: bytes | np.ndarray,
+              size: tuple[int, int] | None = None) -> np.ndarray:
+    """A ``sensor_msgs/Image``'s pixels as an HxWx3 BGR uint8 array, resized to ``size`` (w, h) if given.
+
+    Rows may be padded (``step`` bytes each, at least width x channels). An encoding other than
+    ``IMAGE_ENCODINGS`` or data that does not fill height x step is a ``RobotInputError``.
+    """
+    if encoding not in IMAGE_ENCODINGS:
+        raise RobotInputError(f"image encoding {encoding!r} is none of {', '.join(IMAGE_ENCODINGS)}")
+    channels, conversion = IMAGE_ENCODINGS[encoding]
+    if width <= 0 or height <= 0 or step < width * channels:
+        raise RobotInputError(f"image {width}x{height} {encoding} with row step {step} is not a valid layout")
+    raw = np.frombuffer(data, dtype=np.uint8) if isinstance(data, (bytes, bytearray)) else np.asarray(data, np.uint8)
+    if raw.size != height * step:
+        raise RobotInputError(f"image {width}x{height} {encoding} (step {step}) needs {height * step} bytes, "
+                              f"has {raw.size}")
+    pixels = raw.reshape(height, step)[:, : width * channels].reshape(height, width, channels)
+    bgr = pixels if conversion is None else cv2.cvtColor(pixels, conversion)
+    if size is not None and (width, height) != size:
+        bgr = cv2.resize(bgr, size, interpolation=cv2.INTER_AREA)
+    return np.ascontiguousarray(bgr)
+
+
+#: ROS stamps are whole nanoseconds: stamps closer than this are the same time (float sums of periods are not exact).
+_STAMP_RESOLUTION_S = 1e-9
+
+
+class RateGate:
+    """Passes at most one frame per ``1 / rate_hz`` of the frames' own stamps, whatever rate they come at.
+
+    Perception reads each view it gets; a camera at 30 Hz would have it read six times what it
+    needs. Stamps, not arrival times, decide, so a burst delayed by the network is thinned as it was
+    taken. A stamp before the last one passed (the robot's clock restarted) starts over.
+    """
+
+    def __init__(self, rate_hz: float) -> None:
+        if rate_hz <= 0:
+            raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+        self.period = 1.0 / rate_hz
+        self._next: float | None = None
+        self._last: float | None = None
+
+    def passes(self, stamp: float) -> bool:
+        """Whether the frame stamped ``stamp`` goes on (then the next one is due a period later)."""
+        if self._last is not None and stamp < self._last:  # the robot's clock restarted
+            self._next = None
+        if self._next is not None and stamp < self._next - _STAMP_RESOLUTION_S:
+            return False
+        # frames keep to the first one's grid (no drift from jitter) unless one came a period late
+        late = self._next is None or stamp >= self._next + self.period
+        self._next = stamp + self.period if late else self._next + self.period
+        self._last = stamp
+        return True
 
 
 @dataclass(frozen=True)

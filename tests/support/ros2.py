@@ -17,7 +17,7 @@ from zenoh_ros2_sdk import message_registry, session
 
 from cil.runtime.ros2.interfaces import SHIPPED
 
-#: the standard interfaces the sdk needs (JointState, Header, Time), as .msg files
+#: the standard interfaces the sdk needs (JointState, Image, Header, Time), as .msg files
 STANDARD_MSGS = Path(__file__).resolve().parents[1] / "data" / "ros2_msgs"
 
 
