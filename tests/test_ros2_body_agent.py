@@ -185,3 +185,26 @@ async def test_the_robots_camera_is_the_scene_view_thinned_to_its_rate(agents: A
     first = views.messages[0]
     assert (first.image.width, first.image.height, first.source) == (32, 24, "ros2:/camera/front/image_raw")
     assert first.image.to_bgr()[0, 0].tolist() == [0, 0, 255]  # red, in BGR
+
+
+async def test_a_humble_robot_is_met_on_the_unhashed_keys(agents: Agents, sdk_port: int) -> None:
+    """Humble's rmw_zenoh writes TypeHashNotSupported where later ones write the RIHS01 hash: with
+    distribution = humble the body subscribes there, and a Jazzy-keyed sample does not reach it."""
+    states = agents.client.subscribe(Keys.JOINT_STATES)
+    await agents.start(Ros2BodyAgent, "body", {"distribution": "humble"})
+    humble = await asyncio.to_thread(ROS2Publisher, "/joint_states", JOINT_STATE, node_name="humble_driver",
+                                     router_port=sdk_port, type_hash="TypeHashNotSupported")
+    jazzy = await asyncio.to_thread(ROS2Publisher, "/joint_states", JOINT_STATE, node_name="jazzy_driver",
+                                    router_port=sdk_port)
+    try:
+        assert humble.keyexpr == "0/joint_states/sensor_msgs::msg::dds_::JointState_/TypeHashNotSupported"
+        await eventually(lambda: humble.pub.matching_status.matching, what="the body's Humble subscription")
+        assert not jazzy.pub.matching_status.matching
+        publish_state(jazzy, ROBOT, [0.0, 0.0, 0.0, 0.9, -0.9, 0.9, 0.9, 0.0], sec=1)
+        publish_state(humble, ROBOT, [0.0, 0.0, 0.0, 0.1, -0.1, 0.1, 0.1, 0.0], sec=2)
+        state = await states.next()
+        await asyncio.sleep(0.2)
+    finally:
+        jazzy.close()
+        humble.close()
+    assert state.positions == (0.1, -0.1, 0.1, 0.1) and len(states.messages) == 1
