@@ -208,3 +208,37 @@ async def test_a_humble_robot_is_met_on_the_unhashed_keys(agents: Agents, sdk_po
         jazzy.close()
         humble.close()
     assert state.positions == (0.1, -0.1, 0.1, 0.1) and len(states.messages) == 1
+
+
+async def test_a_motion_stops_with_the_arm_held_when_the_robot_goes_quiet(agents: Agents, sdk_port: int) -> None:
+    received: list[object] = []
+    motion = agents.client.subscribe(Keys.MOTION)
+    errors = agents.client.subscribe(RuntimeKeys.ERRORS)
+    states = agents.client.subscribe(Keys.JOINT_STATES)
+    driver = await asyncio.to_thread(ROS2Subscriber, "/joint_angles", JOINT_ANGLES, received.append,
+                                     node_name="naoqi_driver", router_port=sdk_port)
+    joints = await asyncio.to_thread(ROS2Publisher, "/joint_states", JOINT_STATE, node_name="naoqi_driver_js",
+                                     router_port=sdk_port)
+    try:
+        body = await agents.start(Ros2BodyAgent, "body", {"robot_quiet_s": 0.3})
+        await eventually(lambda: body.angles._publisher.matching_status.matching and
+                         joints.pub.matching_status.matching, what="both sides matched")
+        await agents.client.subscribed(Keys.JOINT_TRAJECTORY)
+        last_seen = [0.0, 0.0, 0.0, 0.4, -0.2, 0.6, 0.7, 0.0]
+        publish_state(joints, ROBOT, last_seen, sec=30)  # heard once, then silent
+        await states.next()
+        rows = np.tile([0.5, -0.3, 1.0, 0.8], (40, 1))  # 2 s at 20 Hz
+        agents.client.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
+            command_id="long", rate_hz=20.0, names=ARM, positions=NDArray.from_numpy(rows)))
+        begin = await motion.next()
+        end = await motion.next(timeout=5.0)
+        stopped = await errors.until(lambda e: "stopped after" in e.error, what="the stop reported")
+        await eventually(lambda: received and received[-1].joint_angles.tolist() == pytest.approx(
+            [0.4, -0.2, 0.6, 0.7]), what="the hold target")
+    finally:
+        joints.close()
+        driver.close()
+    assert (begin.phase, end.phase, end.command_id) == ("begin", "end", "long")
+    assert "command long stopped after" in stopped.error and "of 40 targets, arm held" in stopped.error
+    assert len(received) - 1 < 40  # the rows before the robot was found quiet (how many: the machine's load), not all
+    assert end.stamp - begin.stamp < 2.0  # ended early, on the robot's clock as last seen

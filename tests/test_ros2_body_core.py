@@ -13,6 +13,7 @@ from cil.agents.ros2_body.core import (
     RateGate,
     RobotInputError,
     arm_joint_state,
+    hold_target,
     image_bgr,
     joint_targets,
     ros_stamp,
@@ -159,3 +160,10 @@ def test_the_gate_thins_frames_to_its_rate_by_their_stamps() -> None:
 def test_a_slow_camera_passes_every_frame() -> None:
     gate = RateGate(5.0)
     assert all(gate.passes(k * 0.5) for k in range(5))
+
+
+def test_the_hold_target_is_the_last_measured_pose_within_the_limits() -> None:
+    state = arm_joint_state(ARM_JOINTS, [0.5, -0.3, 1.0, 0.0], stamp=0.0, seq=0)  # RElbowRoll below its limit
+    hold = hold_target(state, speed=0.2)
+    assert hold.names == ARM_JOINTS and hold.speed == 0.2 and hold.angles.dtype == np.float32
+    assert hold.angles.tolist() == pytest.approx([0.5, -0.3, 1.0, RIGHT_ARM_LIMITS["RElbowRoll"].lower])

@@ -11,8 +11,9 @@ side sends wrong (no attachment, bad CDR, a joint state without the arm's joints
 angles, an unknown button, an image of an unknown encoding or the wrong size) is reported on the
 agent's error key; nothing else stops.
 
-Not yet here (issue 23): ``/speech``, stopping the arm when asked or when the commander goes quiet
-mid-motion, and the human-teacher mode.
+A motion stops, the arm held where it was last measured, when the robot's joint states stop coming
+in the middle of it (``robot_quiet_s``). Not yet here (issue 23): ``/speech``, stopping the arm
+when asked or when the commanding agent goes quiet mid-motion, and the human-teacher mode.
 """
 
 from __future__ import annotations
@@ -61,6 +62,10 @@ class Ros2BodyParams(BaseModel):
                              description="cap on JointAnglesWithSpeed.speed (fraction of each joint's maximum speed)")
     min_speed: float = Field(default=0.02, gt=0, le=1,
                              description="floor on the speed of a target, so that a still row never asks for 0")
+
+    robot_quiet_s: float = Field(default=0.5, gt=0, le=10,
+                                 description="a motion stops (the arm held where last measured) when the robot's "
+                                 "joint states have not come for this long")
 
     @model_validator(mode="after")
     def _floor_below_cap(self) -> Ros2BodyParams:
@@ -175,11 +180,28 @@ class Ros2BodyAgent(Agent):
         period = 1.0 / plan.rate_hz
         loop = asyncio.get_running_loop()
         due = loop.time()
-        for target in plan.targets:
+        for sent, target in enumerate(plan.targets):
+            if self._robot_quiet():
+                self._hold(command, sent, len(plan.targets))
+                break
             self.angles.publish(self._joint_angles(target))
             due += period
             await asyncio.sleep(max(0.0, due - loop.time()))
         self._mark(command, "end", self.seq - first_seq)
+
+    def _robot_quiet(self) -> bool:
+        """The robot was heard, and its joint states have stopped for ``robot_quiet_s``: it may not be
+        following, so the motion must not go on blind. (Never heard: nothing to go by yet.)"""
+        return self.latest is not None and time.monotonic() - self.latest_at > self.params.robot_quiet_s
+
+    def _hold(self, command: JointTrajectoryCommand, sent: int, total: int) -> None:
+        from cil.agents.ros2_body.core import hold_target
+
+        if self.latest is not None:  # always, after _robot_quiet
+            self.angles.publish(self._joint_angles(hold_target(self.latest, self.params.max_speed)))
+        self.bus.report_error(self.node.key(self.params.joint_states_topic, JOINT_STATE),
+                              f"the robot's joint states stopped {time.monotonic() - self.latest_at:.2f} s ago: "
+                              f"command {command.command_id} stopped after {sent} of {total} targets, arm held")
 
     def _mark(self, command: JointTrajectoryCommand, phase: str, frames: int) -> None:
         self.bus.publish(Keys.MOTION, MotionStatus(command_id=command.command_id, phase=phase, stamp=self.stamp,

@@ -152,6 +152,14 @@ class TargetPlan:
     clamped: int
 
 
+def hold_target(state: JointState, speed: float, limits: Mapping[str, Limit] = RIGHT_ARM_LIMITS) -> JointTarget:
+    """The target that stops the arm where it was last measured (within ``limits``): what the body
+    sends when a motion must end before its last row."""
+    lower, upper, _ = _limits(state.names, limits)
+    angles = np.clip(np.asarray(state.positions, dtype=np.float64), lower, upper)
+    return JointTarget(tuple(state.names), angles.astype(np.float32), speed)
+
+
 def _limits(names: Sequence[str], limits: Mapping[str, Limit]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     unknown = [n for n in names if n not in limits]
     if unknown:
