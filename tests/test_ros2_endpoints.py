@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import threading
+import time
 from collections.abc import Iterator
 
 import numpy as np
@@ -183,3 +184,22 @@ async def test_the_graph_lists_the_nodes_tokens_until_they_close(sessions, jazzy
     assert graph_tokens(b, domain=0, timeout_s=0.5) == []
     robot.close()
     await eventually(lambda: graph_tokens(b, domain=5, timeout_s=0.5) == [], what="the tokens to go")
+
+
+async def test_a_busy_loop_keeps_the_newest_samples_its_qos_depth_allows(sessions, jazzy: Interfaces) -> None:
+    """KEEP_LAST 2 on a loop that is busy while ten samples come: the two newest are delivered, in
+    order, and eight are counted dropped (what a ROS 2 subscription with that QoS would keep)."""
+    a, b = sessions
+    taken = Taken()
+    with Ros2Node(a, jazzy, "robot") as robot, Ros2Node(b, jazzy, "cil_body") as body:
+        sub = body.subscription("/joint_states", JOINT_STATE, taken.messages.append, taken.faults.append,
+                                qos=Qos(depth=2), loop=asyncio.get_running_loop())
+        pub = robot.publisher("/joint_states", JOINT_STATE)
+        await matched(pub)
+        for k in range(10):
+            pub.publish(joint_state(jazzy, [float(k)]))
+        time.sleep(0.5)  # noqa: ASYNC251  (the point: the loop is busy while Zenoh's thread hands them over)
+        await eventually(lambda: len(taken.messages) == 2, what="the two newest")
+        await asyncio.sleep(0.1)
+    assert [m.message.position.tolist() for m in taken.messages] == [[8.0], [9.0]]
+    assert sub.dropped == 8 and taken.faults == []

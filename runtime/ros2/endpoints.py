@@ -7,8 +7,10 @@ thread for what the other side sends: a sample without the attachment, with a ma
 whose payload is not CDR of the topic's type is handed to ``on_fault`` as a ``Fault`` and the
 subscription keeps serving.
 
-Callbacks run on a thread of zenoh-python's unless a ``loop`` is given, in which case they are
-scheduled on that asyncio loop (``call_soon_threadsafe``), the bridge the runtime's agents need.
+Callbacks run on a thread of zenoh-python's unless a ``loop`` is given, in which case samples
+cross to that asyncio loop through a ``runtime.bridge.Bridge`` whose policy is the subscription's
+QoS history: KEEP_LAST n keeps the newest n samples the loop has not taken yet (a camera faster
+than its reader loses old frames, never the loop's time), KEEP_ALL makes Zenoh's thread wait.
 """
 
 from __future__ import annotations
@@ -24,11 +26,13 @@ from typing import Any, Literal, Self
 
 import zenoh
 
+from cil.runtime.bridge import Bridge
 from cil.runtime.ros2.attachment import GID_SIZE, Attachment, AttachmentError, decode_attachment
 from cil.runtime.ros2.interfaces import CdrError, Interfaces
 from cil.runtime.ros2.names import (
     LIVELINESS_ROOT,
     Durability,
+    History,
     NodeIdentity,
     Qos,
     Reliability,
@@ -36,6 +40,7 @@ from cil.runtime.ros2.names import (
     node_token,
     topic_key,
 )
+from cil.runtime.schemas import Delivery
 
 log = logging.getLogger(__name__)
 
@@ -101,7 +106,8 @@ class Ros2Node:
                      on_fault: Callable[[Fault], None], qos: Qos | None = None,
                      loop: asyncio.AbstractEventLoop | None = None) -> Ros2Subscription:
         """A subscription to ``topic``: ``on_message`` for each decoded sample, ``on_fault`` for each
-        sample it could not take (see ``Fault``); both on ``loop`` when given."""
+        sample it could not take (see ``Fault``); both on ``loop`` when given (the caller's running
+        loop), through a bridge that keeps what ``qos`` keeps."""
         subscription = Ros2Subscription(self, topic, typename, on_message, on_fault, qos or Qos(), loop)
         self._endpoints.append(subscription)
         return subscription
@@ -163,7 +169,12 @@ class Ros2Subscription:
         self._interfaces = node.interfaces
         self._on_message = on_message
         self._on_fault = on_fault
-        self._loop = loop
+        self._bridge: Bridge[Received | Fault] | None = None
+        self._pump: asyncio.Task | None = None
+        if loop is not None:
+            delivery = Delivery.LOSSLESS if qos.history == History.KEEP_ALL else Delivery.LATEST
+            self._bridge = Bridge(loop, delivery, max(qos.depth, 1))
+            self._pump = loop.create_task(self._bridge.pump(self._deliver), name=f"ros2-{self.key}")
         self._subscriber = node.session.declare_subscriber(self.key, self._on_sample)
         self._token = node.session.liveliness().declare_token(self.token_key)
 
@@ -183,10 +194,15 @@ class Ros2Subscription:
         # Zenoh's thread: decode here (cheap), never raise, hand the result on
         attachment = sample.attachment.to_bytes() if sample.attachment is not None else None
         taken = self.take(str(sample.key_expr), sample.payload.to_bytes(), attachment)
-        if self._loop is not None:
-            self._loop.call_soon_threadsafe(self._deliver, taken)
+        if self._bridge is not None:
+            self._bridge.push(taken)
         else:
             self._deliver(taken)
+
+    @property
+    def dropped(self) -> int:
+        """Samples the loop did not take in time and the QoS depth let go (0 without a loop)."""
+        return self._bridge.dropped if self._bridge is not None else 0
 
     def _deliver(self, taken: Received | Fault) -> None:
         if isinstance(taken, Fault):
@@ -207,6 +223,8 @@ class Ros2Subscription:
     def close(self) -> None:
         self._token.undeclare()
         self._subscriber.undeclare()
+        if self._bridge is not None:
+            self._bridge.close()  # the pump then returns
 
 
 def graph_tokens(session: zenoh.Session, domain: int | None = None, timeout_s: float = 2.0) -> list[str]:
