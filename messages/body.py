@@ -65,6 +65,12 @@ class JointTrajectoryCommand(Message):
         default="robot", description="robot: its own motion (regeneration); teacher: replay of a recording")
 
 
+class StopRequest(Message):
+    """Stop the arm where it is now and drop the joint commands queued behind the current one."""
+
+    reason: str = Field(default="", max_length=200, description="why, for the logs and the error key")
+
+
 class MotionStatus(Message):
     """The body started or finished executing a command: spans the robot's own motions."""
 

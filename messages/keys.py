@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import ClassVar
 
 from cil.messages.body import (ArmReply, ArmRequest, CameraFrame, CameraRequest, HandPathCommand, JointState,
-                               JointTrajectoryCommand, MotionStatus, TactileEvent, TouchRequest)
+                               JointTrajectoryCommand, MotionStatus, StopRequest, TactileEvent, TouchRequest)
 from cil.messages.memory import (EpisodeReport, ExportReply, ExportRequest, GenerateReply, GenerateRequest,
                                  ImportReply, ImportRequest, MemoryState, RecognitionScore, RecognizeReply,
                                  RecognizeRequest, RegenerationResult, SnapshotReply)
@@ -36,6 +36,8 @@ class Keys:
                                 "kinesthetic guidance of the hand (teacher)")
     JOINT_TRAJECTORY: ClassVar = Topic("body/cmd/joints", JointTrajectoryCommand, Delivery.LOSSLESS, 256,
                                        "joint trajectory to perform (regeneration, replay)")
+    STOP_ARM: ClassVar = Topic("body/cmd/stop", StopRequest, Delivery.LOSSLESS, 64,
+                               "stop the arm where it is, drop the queued joint commands (the ROS 2 body)")
     TOUCH: ClassVar = Topic("body/cmd/touch", TouchRequest, Delivery.LOSSLESS, 64,
                             "a caress on the head tactile sensor (third agent)")
 

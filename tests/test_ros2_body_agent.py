@@ -19,7 +19,7 @@ import pytest
 from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber
 
 from cil.agents.ros2_body.agent import Ros2BodyAgent
-from cil.messages import JointTrajectoryCommand, Keys
+from cil.messages import JointTrajectoryCommand, Keys, StopRequest
 from cil.runtime.ros2.attachment import Attachment
 from cil.runtime.schemas import RuntimeKeys
 from cil.runtime.wire import NDArray
@@ -242,3 +242,36 @@ async def test_a_motion_stops_with_the_arm_held_when_the_robot_goes_quiet(agents
     assert "command long stopped after" in stopped.error and "of 40 targets, arm held" in stopped.error
     assert len(received) - 1 < 40  # the rows before the robot was found quiet (how many: the machine's load), not all
     assert end.stamp - begin.stamp < 2.0  # ended early, on the robot's clock as last seen
+
+
+async def test_the_arm_stops_where_it_is_when_asked_and_the_queue_is_dropped(agents: Agents, sdk_port: int) -> None:
+    received: list[object] = []
+    motion = agents.client.subscribe(Keys.MOTION)
+    states = agents.client.subscribe(Keys.JOINT_STATES)
+    driver = await asyncio.to_thread(ROS2Subscriber, "/joint_angles", JOINT_ANGLES, received.append,
+                                     node_name="naoqi_driver", router_port=sdk_port)
+    joints = await asyncio.to_thread(ROS2Publisher, "/joint_states", JOINT_STATE, node_name="naoqi_driver_js",
+                                     router_port=sdk_port)
+    try:
+        body = await agents.start(Ros2BodyAgent, "body", {"robot_quiet_s": 10.0})
+        await eventually(lambda: body.angles._publisher.matching_status.matching and
+                         joints.pub.matching_status.matching, what="both sides matched")
+        await agents.client.subscribed(Keys.STOP_ARM)
+        publish_state(joints, ROBOT, [0.0, 0.0, 0.0, 0.3, -0.1, 0.2, 0.9, 0.0], sec=40)
+        await states.next()
+        rows = np.tile([0.5, -0.3, 1.0, 0.8], (100, 1))  # 5 s at 20 Hz, and a second one queued behind it
+        for command_id in ("first", "second"):
+            agents.client.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
+                command_id=command_id, rate_hz=20.0, names=ARM, positions=NDArray.from_numpy(rows)))
+        begin = await motion.next()
+        await eventually(lambda: len(received) >= 3, what="the motion under way")
+        agents.client.publish(Keys.STOP_ARM, StopRequest(reason="test"))
+        end = await motion.next(timeout=3.0)
+        await eventually(lambda: received[-1].joint_angles.tolist() == pytest.approx([0.3, -0.1, 0.2, 0.9]),
+                         what="the hold target")
+        await asyncio.sleep(0.5)  # the second command would have begun by now
+    finally:
+        joints.close()
+        driver.close()
+    assert [(m.command_id, m.phase) for m in motion.messages] == [("first", "begin"), ("first", "end")]
+    assert end.stamp - begin.stamp < 5.0 and len(received) < 100

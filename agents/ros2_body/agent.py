@@ -11,9 +11,10 @@ side sends wrong (no attachment, bad CDR, a joint state without the arm's joints
 angles, an unknown button, an image of an unknown encoding or the wrong size) is reported on the
 agent's error key; nothing else stops.
 
-A motion stops, the arm held where it was last measured, when the robot's joint states stop coming
-in the middle of it (``robot_quiet_s``). Not yet here (issue 23): ``/speech``, stopping the arm
-when asked or when the commanding agent goes quiet mid-motion, and the human-teacher mode.
+The arm is stopped, held where it was last measured, when asked (``body/cmd/stop``, which also drops
+the queued commands) and when the robot's joint states stop coming in the middle of a motion
+(``robot_quiet_s``). Not yet here (issue 23): ``/speech``, stopping when the commanding agent goes
+quiet mid-motion, and the human-teacher mode.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from cil.messages import CameraFrame, JointState, JointTrajectoryCommand, Keys, MotionStatus
+from cil.messages import CameraFrame, JointState, JointTrajectoryCommand, Keys, MotionStatus, StopRequest
 from cil.runtime.agent import Agent
 from cil.runtime.ros2.interfaces import Distribution
 from cil.runtime.wire import Image
@@ -77,7 +78,7 @@ class Ros2BodyParams(BaseModel):
 class Ros2BodyAgent(Agent):
     Params = Ros2BodyParams
     publishes = (Keys.JOINT_STATES, Keys.MOTION, Keys.TACTILE, Keys.SCENE_VIEW)
-    subscribes = (Keys.JOINT_TRAJECTORY,)
+    subscribes = (Keys.JOINT_TRAJECTORY, Keys.STOP_ARM)
     imports = ("cil.runtime.ros2.endpoints", "cil.agents.ros2_body.core", "rosbags.typesys")
     params: Ros2BodyParams
 
@@ -100,7 +101,10 @@ class Ros2BodyAgent(Agent):
         self.node.subscription(p.head_touch_topic, HEAD_TOUCH, self._on_head_touch, self._on_fault, loop=loop)
         self.view_gate = RateGate(p.view_rate_hz)
         self.node.subscription(p.camera_topic, IMAGE, self._on_image, self._on_fault, loop=loop)
+        self.performing: str | None = None  # the command being performed
+        self.stop_asked = False
         self.bus.subscribe(Keys.JOINT_TRAJECTORY, self.commands.put)
+        self.bus.subscribe(Keys.STOP_ARM, self._on_stop)
 
     async def teardown(self) -> None:
         self.node.close()
@@ -167,6 +171,17 @@ class Ros2BodyAgent(Agent):
             except ValueError as exc:
                 self.bus.report_error(Keys.JOINT_TRAJECTORY.key(self.bus.namespace), f"refused: {exc}")
 
+    async def _on_stop(self, request: StopRequest) -> None:
+        dropped = 0
+        while not self.commands.empty():
+            self.commands.get_nowait()
+            dropped += 1
+        self.log.info("stop asked (%s): %d queued commands dropped", request.reason or "no reason given", dropped)
+        if self.performing is not None:
+            self.stop_asked = True  # the motion holds the arm and ends at its next target
+        else:
+            self._send_hold()  # the arm may still be on its way to the last target sent
+
     async def _perform(self, command: JointTrajectoryCommand) -> None:
         from cil.agents.ros2_body.core import joint_targets
 
@@ -176,17 +191,30 @@ class Ros2BodyAgent(Agent):
         if plan.clamped:
             self.log.info("command %s: %d angles clamped to the NAO's limits", command.command_id, plan.clamped)
         first_seq = self.seq
+        self.performing, self.stop_asked = command.command_id, False
         self._mark(command, "begin", 0)
         period = 1.0 / plan.rate_hz
         loop = asyncio.get_running_loop()
         due = loop.time()
-        for sent, target in enumerate(plan.targets):
-            if self._robot_quiet():
-                self._hold(command, sent, len(plan.targets))
-                break
-            self.angles.publish(self._joint_angles(target))
-            due += period
-            await asyncio.sleep(max(0.0, due - loop.time()))
+        try:
+            for sent, target in enumerate(plan.targets):
+                if self.stop_asked:
+                    self._send_hold()
+                    self.log.info("command %s stopped as asked after %d of %d targets", command.command_id, sent,
+                                  len(plan.targets))
+                    break
+                if self._robot_quiet():
+                    self._send_hold()
+                    self.bus.report_error(
+                        self.node.key(p.joint_states_topic, JOINT_STATE),
+                        f"the robot's joint states stopped {time.monotonic() - self.latest_at:.2f} s ago: command "
+                        f"{command.command_id} stopped after {sent} of {len(plan.targets)} targets, arm held")
+                    break
+                self.angles.publish(self._joint_angles(target))
+                due += period
+                await asyncio.sleep(max(0.0, due - loop.time()))
+        finally:
+            self.performing, self.stop_asked = None, False
         self._mark(command, "end", self.seq - first_seq)
 
     def _robot_quiet(self) -> bool:
@@ -194,14 +222,12 @@ class Ros2BodyAgent(Agent):
         following, so the motion must not go on blind. (Never heard: nothing to go by yet.)"""
         return self.latest is not None and time.monotonic() - self.latest_at > self.params.robot_quiet_s
 
-    def _hold(self, command: JointTrajectoryCommand, sent: int, total: int) -> None:
+    def _send_hold(self) -> None:
+        """Stop the arm where it was last measured (nothing to send before the robot was heard)."""
         from cil.agents.ros2_body.core import hold_target
 
-        if self.latest is not None:  # always, after _robot_quiet
+        if self.latest is not None:
             self.angles.publish(self._joint_angles(hold_target(self.latest, self.params.max_speed)))
-        self.bus.report_error(self.node.key(self.params.joint_states_topic, JOINT_STATE),
-                              f"the robot's joint states stopped {time.monotonic() - self.latest_at:.2f} s ago: "
-                              f"command {command.command_id} stopped after {sent} of {total} targets, arm held")
 
     def _mark(self, command: JointTrajectoryCommand, phase: str, frames: int) -> None:
         self.bus.publish(Keys.MOTION, MotionStatus(command_id=command.command_id, phase=phase, stamp=self.stamp,
