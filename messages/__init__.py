@@ -4,7 +4,8 @@ Any agent, tool or test imports them from here; the runtime knows none of them.
 """
 
 from cil.messages.body import (ArmReply, ArmRequest, CameraFrame, CameraRequest, HandPathCommand, JointState,
-                               JointTrajectoryCommand, MotionStatus, StopRequest, TactileEvent, TouchRequest)
+                               JointTrajectoryCommand, MotionStatus, SayRequest, StopRequest, TactileEvent,
+                               TouchRequest)
 from cil.messages.keys import Keys
 from cil.messages.lesson import LessonReply
 from cil.messages.memory import (ConceptState, EpisodeReport, ExportReply, ExportRequest, GenerateReply,
@@ -19,5 +20,5 @@ __all__ = [
     "EpisodeReport", "EvalLabel", "ExportReply", "ExportRequest", "GenerateReply", "GenerateRequest",
     "HandPathCommand", "ImportReply", "ImportRequest", "JointState", "JointTrajectoryCommand", "Keys", "LessonReply",
     "MemoryState", "MotionStatus", "Reaction", "RecognitionScore", "RecognizeReply", "RecognizeRequest",
-    "RegenerationResult", "ResumeRequest", "SnapshotReply", "StopRequest", "TactileEvent", "TeachingProgress", "TouchRequest",
+    "RegenerationResult", "ResumeRequest", "SayRequest", "SnapshotReply", "StopRequest", "TactileEvent", "TeachingProgress", "TouchRequest",
 ]

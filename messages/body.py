@@ -71,6 +71,12 @@ class StopRequest(Message):
     reason: str = Field(default="", max_length=200, description="why, for the logs and the error key")
 
 
+class SayRequest(Message):
+    """Words for the robot to say: what it learned, for one (the ROS 2 body puts them on ``/speech``)."""
+
+    text: str = Field(min_length=1, max_length=500)
+
+
 class MotionStatus(Message):
     """The body started or finished executing a command: spans the robot's own motions."""
 

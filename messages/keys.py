@@ -11,7 +11,8 @@ from __future__ import annotations
 from typing import ClassVar
 
 from cil.messages.body import (ArmReply, ArmRequest, CameraFrame, CameraRequest, HandPathCommand, JointState,
-                               JointTrajectoryCommand, MotionStatus, StopRequest, TactileEvent, TouchRequest)
+                               JointTrajectoryCommand, MotionStatus, SayRequest, StopRequest, TactileEvent,
+                               TouchRequest)
 from cil.messages.memory import (EpisodeReport, ExportReply, ExportRequest, GenerateReply, GenerateRequest,
                                  ImportReply, ImportRequest, MemoryState, RecognitionScore, RecognizeReply,
                                  RecognizeRequest, RegenerationResult, SnapshotReply)
@@ -38,6 +39,8 @@ class Keys:
                                        "joint trajectory to perform (regeneration, replay)")
     STOP_ARM: ClassVar = Topic("body/cmd/stop", StopRequest, Delivery.LOSSLESS, 64,
                                "stop the arm where it is, drop the queued joint commands (the ROS 2 body)")
+    SAY: ClassVar = Topic("body/cmd/say", SayRequest, Delivery.LOSSLESS, 64,
+                          "words for the robot to say, e.g. what it learned (the ROS 2 body: /speech)")
     TOUCH: ClassVar = Topic("body/cmd/touch", TouchRequest, Delivery.LOSSLESS, 64,
                             "a caress on the head tactile sensor (third agent)")
 

@@ -19,7 +19,7 @@ import pytest
 from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber
 
 from cil.agents.ros2_body.agent import Ros2BodyAgent
-from cil.messages import JointTrajectoryCommand, Keys, StopRequest
+from cil.messages import JointTrajectoryCommand, Keys, SayRequest, StopRequest
 from cil.runtime.ros2.attachment import Attachment
 from cil.runtime.schemas import RuntimeKeys
 from cil.runtime.wire import NDArray
@@ -275,3 +275,18 @@ async def test_the_arm_stops_where_it_is_when_asked_and_the_queue_is_dropped(age
         driver.close()
     assert [(m.command_id, m.phase) for m in motion.messages] == [("first", "begin"), ("first", "end")]
     assert end.stamp - begin.stamp < 5.0 and len(received) < 100
+
+
+async def test_what_the_body_is_asked_to_say_goes_out_on_speech(agents: Agents, sdk_port: int) -> None:
+    heard: list[object] = []
+    speech = await asyncio.to_thread(ROS2Subscriber, "/speech", "std_msgs/msg/String", heard.append,
+                                     node_name="naoqi_driver", router_port=sdk_port)
+    try:
+        body = await agents.start(Ros2BodyAgent, "body")
+        await eventually(lambda: body.speech._publisher.matching_status.matching, what="the driver's /speech")
+        await agents.client.subscribed(Keys.SAY)
+        agents.client.publish(Keys.SAY, SayRequest(text="I learned that this one makes you happy"))
+        await eventually(lambda: heard, what="the words")
+    finally:
+        speech.close()
+    assert [m.data for m in heard] == ["I learned that this one makes you happy"]

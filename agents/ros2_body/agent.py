@@ -13,8 +13,9 @@ agent's error key; nothing else stops.
 
 The arm is stopped, held where it was last measured, when asked (``body/cmd/stop``, which also drops
 the queued commands) and when the robot's joint states stop coming in the middle of a motion
-(``robot_quiet_s``). Not yet here (issue 23): ``/speech``, stopping when the commanding agent goes
-quiet mid-motion, and the human-teacher mode.
+(``robot_quiet_s``). What ``body/cmd/say`` asks it to say goes out on ``/speech``. Not yet here
+(issue 23): stopping when the commanding agent goes quiet mid-motion, deciding what to say, and the
+human-teacher mode.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from cil.messages import CameraFrame, JointState, JointTrajectoryCommand, Keys, MotionStatus, StopRequest
+from cil.messages import CameraFrame, JointState, JointTrajectoryCommand, Keys, MotionStatus, SayRequest, StopRequest
 from cil.runtime.agent import Agent
 from cil.runtime.ros2.interfaces import Distribution
 from cil.runtime.wire import Image
@@ -38,6 +39,7 @@ JOINT_STATE = "sensor_msgs/msg/JointState"
 JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
 HEAD_TOUCH = "naoqi_bridge_msgs/msg/HeadTouch"
 IMAGE = "sensor_msgs/msg/Image"
+STRING = "std_msgs/msg/String"
 
 
 class Ros2BodyParams(BaseModel):
@@ -54,6 +56,7 @@ class Ros2BodyParams(BaseModel):
     joint_states_topic: str = Field(default="/joint_states", description="naoqi_driver2's joint states")
     joint_angles_topic: str = Field(default="/joint_angles", description="naoqi_driver2's joint targets")
     head_touch_topic: str = Field(default="/head_touch", description="naoqi_driver2's head tactile buttons")
+    speech_topic: str = Field(default="/speech", description="naoqi_driver2's text to speech (std_msgs/String)")
     camera_topic: str = Field(default="/camera/front/image_raw", description="naoqi_driver2's top camera")
     view_rate_hz: float = Field(default=5.0, gt=0, le=60,
                                 description="camera frames per second of the robot's clock passed on as the scene view")
@@ -78,7 +81,7 @@ class Ros2BodyParams(BaseModel):
 class Ros2BodyAgent(Agent):
     Params = Ros2BodyParams
     publishes = (Keys.JOINT_STATES, Keys.MOTION, Keys.TACTILE, Keys.SCENE_VIEW)
-    subscribes = (Keys.JOINT_TRAJECTORY, Keys.STOP_ARM)
+    subscribes = (Keys.JOINT_TRAJECTORY, Keys.STOP_ARM, Keys.SAY)
     imports = ("cil.runtime.ros2.endpoints", "cil.agents.ros2_body.core", "rosbags.typesys")
     params: Ros2BodyParams
 
@@ -105,6 +108,8 @@ class Ros2BodyAgent(Agent):
         self.stop_asked = False
         self.bus.subscribe(Keys.JOINT_TRAJECTORY, self.commands.put)
         self.bus.subscribe(Keys.STOP_ARM, self._on_stop)
+        self.speech: Ros2Publisher = self.node.publisher(p.speech_topic, STRING)
+        self.bus.subscribe(Keys.SAY, self._say)
 
     async def teardown(self) -> None:
         self.node.close()
@@ -170,6 +175,10 @@ class Ros2BodyAgent(Agent):
                 await self._perform(command)
             except ValueError as exc:
                 self.bus.report_error(Keys.JOINT_TRAJECTORY.key(self.bus.namespace), f"refused: {exc}")
+
+    async def _say(self, request: SayRequest) -> None:
+        self.log.info("saying: %s", request.text)
+        self.speech.publish(self.interfaces.new(STRING, data=request.text))
 
     async def _on_stop(self, request: StopRequest) -> None:
         dropped = 0
