@@ -3,7 +3,7 @@
 Nothing here is hand-written serialization: rosbags' typestores hold the standard interfaces of
 each distribution (``sensor_msgs``, ``std_msgs``, ...) and compute CDR and RIHS01 hashes (REP 2011)
 for them. Interface packages that are not in rosbags' stores (``naoqi_bridge_msgs``, the NAO
-driver's) are registered from the ``.msg`` files shipped in ``interfaces/`` (one
+driver's) are registered from the ``.msg`` files shipped in ``definitions/`` (one
 ``<package>/msg/<Name>.msg`` each, verbatim from the package's repository) and from any folders a
 caller adds in the same layout. rosbags is the ``ros2`` extra: it is imported when an
 ``Interfaces`` is made, never with this module.
@@ -28,7 +28,7 @@ _STORES: dict[str, str] = {"humble": "ROS2_HUMBLE", "iron": "ROS2_IRON", "jazzy"
 #: Distributions whose rmw_zenoh puts no type hash in keys and tokens.
 _NO_HASH = frozenset({"humble"})
 #: The interface packages shipped with this module (those rosbags' stores lack).
-SHIPPED = Path(__file__).with_name("interfaces")
+SHIPPED = Path(__file__).with_name("definitions")
 
 
 class CdrError(ValueError):
