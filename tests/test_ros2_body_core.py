@@ -167,3 +167,28 @@ def test_the_hold_target_is_the_last_measured_pose_within_the_limits() -> None:
     hold = hold_target(state, speed=0.2)
     assert hold.names == ARM_JOINTS and hold.speed == 0.2 and hold.angles.dtype == np.float32
     assert hold.angles.tolist() == pytest.approx([0.5, -0.3, 1.0, RIGHT_ARM_LIMITS["RElbowRoll"].lower])
+
+
+def test_the_agents_params_refuse_what_ros_2_would_not_take() -> None:
+    from pydantic import ValidationError
+
+    from cil.agents.ros2_body.agent import Ros2BodyParams
+
+    assert Ros2BodyParams(namespace="nao/").namespace == "/nao"
+    for bad, match in [({"camera_topic": "camera front"}, "not a ROS 2 name"), ({"namespace": "a b"}, "namespace"),
+                       ({"distribution": "foxy"}, "distribution"), ({"min_speed": 0.5, "max_speed": 0.3}, "above"),
+                       ({"max_speed": 1.5}, "max_speed")]:
+        with pytest.raises(ValidationError, match=match):
+            Ros2BodyParams(**bad)
+
+
+def test_the_agents_check_names_the_missing_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib.util
+
+    from cil.agents.ros2_body.agent import Ros2BodyAgent, Ros2BodyParams
+
+    assert Ros2BodyAgent.check(Ros2BodyParams()) == []
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "rosbags" else real(name, *a))
+    (problem,) = Ros2BodyAgent.check(Ros2BodyParams())
+    assert "rosbags" in problem.what and problem.fix == "pip install 'conceptual-imitation[ros2]'"

@@ -21,14 +21,17 @@ human-teacher mode.
 from __future__ import annotations
 
 import asyncio
+import importlib.util
 import time
 from typing import TYPE_CHECKING, Any
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from cil.messages import CameraFrame, JointState, JointTrajectoryCommand, Keys, MotionStatus, SayRequest, StopRequest
 from cil.runtime.agent import Agent
+from cil.runtime.checks import Problem
 from cil.runtime.ros2.interfaces import Distribution
+from cil.runtime.ros2.names import fully_qualified, normalized_namespace
 from cil.runtime.wire import Image
 
 if TYPE_CHECKING:  # imported by setup (rosbags is the ros2 extra)
@@ -71,6 +74,17 @@ class Ros2BodyParams(BaseModel):
                                  description="a motion stops (the arm held where last measured) when the robot's "
                                  "joint states have not come for this long")
 
+    @field_validator("namespace")
+    @classmethod
+    def _a_namespace(cls, namespace: str) -> str:
+        return normalized_namespace(namespace)
+
+    @field_validator("joint_states_topic", "joint_angles_topic", "head_touch_topic", "speech_topic", "camera_topic")
+    @classmethod
+    def _a_topic(cls, topic: str) -> str:
+        fully_qualified(topic)  # a ROS 2 name, or the error saying why not
+        return topic
+
     @model_validator(mode="after")
     def _floor_below_cap(self) -> Ros2BodyParams:
         if self.min_speed > self.max_speed:
@@ -84,6 +98,14 @@ class Ros2BodyAgent(Agent):
     subscribes = (Keys.JOINT_TRAJECTORY, Keys.STOP_ARM, Keys.SAY)
     imports = ("cil.runtime.ros2.endpoints", "cil.agents.ros2_body.core", "rosbags.typesys")
     params: Ros2BodyParams
+
+    @classmethod
+    def check(cls, params: BaseModel) -> list[Problem]:
+        """rosbags (CDR and type hashes) is the ``ros2`` extra: without it nothing can be decoded."""
+        if importlib.util.find_spec("rosbags") is None:
+            return [Problem("distribution", "the ROS 2 body needs rosbags for CDR and type hashes, and it is "
+                            "not installed", "pip install 'conceptual-imitation[ros2]'")]
+        return []
 
     async def setup(self) -> None:
         from cil.agents.ros2_body.core import RateGate
