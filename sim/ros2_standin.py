@@ -1,0 +1,109 @@
+"""A stand-in NAO for tests: the pybullet NAO behind a ROS 2 face made with zenoh-ros2-sdk.
+
+It presents what naoqi_driver2 does, not written by us on the wire: zenoh-ros2-sdk (ROBOTIS's
+pure-Python rmw_zenoh client, an independent implementation of the protocol) publishes
+``/joint_states`` with the NAO's joint names and takes ``/joint_angles``. A target moves each
+named joint towards its angle at ``speed`` x that joint's maximum velocity, as NAOqi's
+``setAngles`` does; the physics runs ``speedup`` times faster than real time and the joint states
+are stamped with the simulated clock.
+
+zenoh-ros2-sdk is a test extra (it installs top-level ``messages`` and ``scripts`` packages), so it
+is imported when a stand-in is made, and its message registry must have been given a local folder
+of ``.msg`` files first (``zenoh_ros2_sdk.message_registry.get_registry(folder)``).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from cil.sim.nao_model import Limit, joint_limits
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
+
+
+def approach(current: np.ndarray, target: np.ndarray, speed: float, max_velocity: np.ndarray,
+             dt: float) -> np.ndarray:
+    """One step of ``dt`` towards ``target``, each joint at most ``speed`` x its maximum velocity."""
+    reach = np.clip(speed, 0.0, 1.0) * max_velocity * dt
+    return current + np.clip(target - current, -reach, reach)
+
+
+class StandInNao:
+    """The simulated NAO as a ROS 2 robot on the router at ``router_port`` (see the module doc).
+
+    ``run(stop)`` serves on the calling thread (pybullet stays on it) until ``stop`` is set; the
+    sdk's endpoints are made here and closed by ``close``.
+    """
+
+    def __init__(self, router_port: int, *, rate_hz: float = 50.0, speedup: float = 1.0,
+                 node_name: str = "naoqi_driver", limits: Mapping[str, Limit] | None = None) -> None:
+        from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber
+
+        from cil.sim.nao import NaoSim, SimConfig
+
+        if rate_hz <= 0 or speedup <= 0:
+            raise ValueError(f"rate_hz ({rate_hz}) and speedup ({speedup}) must be > 0")
+        self.rate_hz, self.speedup = rate_hz, speedup
+        self.sim = NaoSim(SimConfig())
+        self.names: tuple[str, ...] = self.sim.movable_joints
+        limits = limits or joint_limits()
+        self._velocity = np.array([limits[n].velocity for n in self.names])
+        self._command = self.sim.joint_angles(self.names)
+        self._target = self._command.copy()
+        self._speed = 0.0
+        self._lock = threading.Lock()
+        self.targets_taken = 0
+        self._steps = max(1, round(1.0 / (rate_hz * self.sim.config.time_step_s)))
+        self._joint_states = ROS2Publisher("/joint_states", JOINT_STATE, node_name=node_name,
+                                           router_port=router_port)
+        self._angles = ROS2Subscriber("/joint_angles", JOINT_ANGLES, self._on_angles, node_name=f"{node_name}_cmd",
+                                      router_port=router_port)
+        types = self._joint_states.session_mgr.store.types
+        self._header, self._time = types["std_msgs/msg/Header"], types["builtin_interfaces/msg/Time"]
+
+    def _on_angles(self, message) -> None:  # the sdk's thread
+        index = {n: i for i, n in enumerate(self.names)}
+        with self._lock:
+            for name, angle in zip(message.joint_names, message.joint_angles, strict=False):
+                if name in index:
+                    relative = self._command[index[name]] if message.relative else 0.0
+                    self._target[index[name]] = relative + float(angle)
+            self._speed = float(message.speed)
+            self.targets_taken += 1
+
+    def angles(self, names: Sequence[str]) -> np.ndarray:
+        """The measured angles of ``names`` now (rad)."""
+        return self.sim.joint_angles(names)
+
+    def run(self, stop: threading.Event) -> None:
+        """Step the physics and publish joint states at ``rate_hz`` of simulated time until ``stop``."""
+        dt = self.sim.config.time_step_s
+        period_wall = 1.0 / (self.rate_hz * self.speedup)
+        due = time.monotonic()
+        while not stop.is_set():
+            for _ in range(self._steps):
+                with self._lock:
+                    self._command = approach(self._command, self._target, self._speed, self._velocity, dt)
+                    command = dict(zip(self.names, self._command, strict=True))
+                self.sim.command_joints(command)
+            self._publish()
+            due += period_wall
+            time.sleep(max(0.0, due - time.monotonic()))
+
+    def _publish(self) -> None:
+        ns = round(self.sim.time_s * 1e9)
+        header = self._header(stamp=self._time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id="")
+        positions = self.sim.joint_angles(self.names)
+        empty = np.array([], dtype=np.float64)
+        self._joint_states.publish(header=header, name=list(self.names), position=positions, velocity=empty,
+                                   effort=empty)
+
+    def close(self) -> None:
+        self._angles.close()
+        self._joint_states.close()
+        self.sim.close()

@@ -1,0 +1,68 @@
+"""The ROS 2 body closing the loop with the stand-in NAO (sim/ros2_standin.py): pybullet behind
+zenoh-ros2-sdk, so neither side's wire is checked only against itself. A trajectory the body is
+commanded goes out as /joint_angles, moves the simulated arm, and comes back as the body's joint
+states. Real Zenoh on loopback, multicast scouting off."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cil.agents.ros2_body.agent import Ros2BodyAgent
+from cil.messages import JointTrajectoryCommand, Keys
+from cil.runtime.wire import NDArray
+from cil.sim.nao import REST_POSE
+from cil.sim.nao_model import PERCEIVED_JOINTS
+from cil.sim.ros2_standin import StandInNao, approach
+from cil.testing import Agents, Router, eventually
+from tests.support.ros2 import sdk_messages, sdk_on
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+
+@pytest.fixture(scope="module")
+def messages(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return sdk_messages(tmp_path_factory.mktemp("ros2_msgs"))
+
+
+@pytest.fixture
+def sdk_port(messages: Path, cil_router: Router, monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
+    with sdk_on(cil_router.endpoint, messages, monkeypatch) as port:
+        yield port
+
+
+def test_a_target_is_approached_at_the_speed_fraction_of_each_joints_maximum() -> None:
+    step = approach(np.array([0.0, 0.0]), np.array([1.0, -0.001]), speed=0.5, max_velocity=np.array([2.0, 2.0]),
+                    dt=0.1)
+    assert step.tolist() == pytest.approx([0.1, -0.001])  # 0.5 x 2 rad/s x 0.1 s, and the short one reached
+
+
+async def test_a_commanded_trajectory_moves_the_stand_ins_arm(agents: Agents, sdk_port: int) -> None:
+    states = agents.client.subscribe(Keys.JOINT_STATES)
+    motion = agents.client.subscribe(Keys.MOTION)
+    body = await agents.start(Ros2BodyAgent, "body", {"max_speed": 0.5, "robot_quiet_s": 2.0})
+    robot = await asyncio.to_thread(StandInNao, sdk_port, rate_hz=50.0, speedup=2.0)
+    stop = threading.Event()
+    served = asyncio.get_running_loop().run_in_executor(None, robot.run, stop)
+    try:
+        rest = await states.next(timeout=20.0)
+        assert rest.positions == pytest.approx([REST_POSE[n] for n in PERCEIVED_JOINTS], abs=0.05)
+        await eventually(lambda: body.angles._publisher.matching_status.matching, what="the stand-in's /joint_angles")
+        await agents.client.subscribed(Keys.JOINT_TRAJECTORY)
+        goal = np.array([0.6, -0.6, 1.0, 0.6])
+        rows = np.linspace(np.array(rest.positions), goal, 21)  # 1 s at 20 Hz
+        agents.client.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
+            command_id="reach", rate_hz=20.0, names=PERCEIVED_JOINTS, positions=NDArray.from_numpy(rows)))
+        await motion.until(lambda m: m.phase == "end", timeout=10.0, what="the motion's end")
+        await states.until(lambda s: np.allclose(s.positions, goal, atol=0.05), timeout=10.0,
+                           what="the arm at the goal")
+    finally:
+        stop.set()
+        await served
+        await asyncio.to_thread(robot.close)
+    assert robot.targets_taken == 21
