@@ -5,7 +5,9 @@ pure-Python rmw_zenoh client, an independent implementation of the protocol) pub
 ``/joint_states`` with the NAO's joint names and takes ``/joint_angles``. A target moves each
 named joint towards its angle at ``speed`` x that joint's maximum velocity, as NAOqi's
 ``setAngles`` does; the physics runs ``speedup`` times faster than real time and the joint states
-are stamped with the simulated clock.
+are stamped with the simulated clock. A caress (``touch``) is reported on ``/head_touch`` as the
+pad's contact begins and ends, and the head camera's view on ``/camera/front/image_raw`` (rgb8)
+at ``camera_rate_hz`` of simulated time (0: no camera).
 
 zenoh-ros2-sdk is a test extra (it installs top-level ``messages`` and ``scripts`` packages), so it
 is imported when a stand-in is made, and its message registry must have been given a local folder
@@ -24,6 +26,10 @@ from cil.sim.nao_model import Limit, joint_limits
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
+HEAD_TOUCH = "naoqi_bridge_msgs/msg/HeadTouch"
+IMAGE = "sensor_msgs/msg/Image"
+#: naoqi_bridge_msgs/HeadTouch's BUTTON_MIDDLE: the simulated pad is one sensor, the middle one
+MIDDLE_BUTTON = 2
 
 
 def approach(current: np.ndarray, target: np.ndarray, speed: float, max_velocity: np.ndarray,
@@ -41,13 +47,15 @@ class StandInNao:
     """
 
     def __init__(self, router_port: int, *, rate_hz: float = 50.0, speedup: float = 1.0,
+                 camera_rate_hz: float = 0.0, camera_size: tuple[int, int] = (160, 120),
                  node_name: str = "naoqi_driver", limits: Mapping[str, Limit] | None = None) -> None:
         from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber
 
         from cil.sim.nao import NaoSim, SimConfig
 
-        if rate_hz <= 0 or speedup <= 0:
-            raise ValueError(f"rate_hz ({rate_hz}) and speedup ({speedup}) must be > 0")
+        if rate_hz <= 0 or speedup <= 0 or camera_rate_hz < 0:
+            raise ValueError(f"rate_hz ({rate_hz}) and speedup ({speedup}) must be > 0, camera_rate_hz "
+                             f"({camera_rate_hz}) >= 0")
         self.rate_hz, self.speedup = rate_hz, speedup
         self.sim = NaoSim(SimConfig())
         self.names: tuple[str, ...] = self.sim.movable_joints
@@ -63,6 +71,14 @@ class StandInNao:
                                            router_port=router_port)
         self._angles = ROS2Subscriber("/joint_angles", JOINT_ANGLES, self._on_angles, node_name=f"{node_name}_cmd",
                                       router_port=router_port)
+        self._touch = ROS2Publisher("/head_touch", HEAD_TOUCH, node_name=f"{node_name}_touch", router_port=router_port)
+        self._camera = (ROS2Publisher("/camera/front/image_raw", IMAGE, node_name=f"{node_name}_camera",
+                                      router_port=router_port) if camera_rate_hz > 0 else None)
+        self.camera_size = camera_size
+        self._camera_period = 1.0 / camera_rate_hz if camera_rate_hz > 0 else 0.0
+        self._next_frame_s = 0.0
+        self._pressed = False
+        self._caress_asked = 0  # strokes asked from another thread, started by run's thread
         types = self._joint_states.session_mgr.store.types
         self._header, self._time = types["std_msgs/msg/Header"], types["builtin_interfaces/msg/Time"]
 
@@ -75,6 +91,11 @@ class StandInNao:
                     self._target[index[name]] = relative + float(angle)
             self._speed = float(message.speed)
             self.targets_taken += 1
+
+    def touch(self, strokes: int = 1) -> None:
+        """Someone caresses the head (any thread): the run loop starts it on pybullet's thread."""
+        with self._lock:
+            self._caress_asked = strokes
 
     def angles(self, names: Sequence[str]) -> np.ndarray:
         """The measured angles of ``names`` now (rad)."""
@@ -90,14 +111,34 @@ class StandInNao:
                 with self._lock:
                     self._command = approach(self._command, self._target, self._speed, self._velocity, dt)
                     command = dict(zip(self.names, self._command, strict=True))
+                    strokes, self._caress_asked = self._caress_asked, 0
+                if strokes:
+                    self.sim.touch_head(strokes)
                 self.sim.command_joints(command)
+                self._sense()
             self._publish()
             due += period_wall
             time.sleep(max(0.0, due - time.monotonic()))
 
-    def _publish(self) -> None:
+    def _stamped(self, frame_id: str = "") -> object:
         ns = round(self.sim.time_s * 1e9)
-        header = self._header(stamp=self._time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id="")
+        return self._header(stamp=self._time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id=frame_id)
+
+    def _sense(self) -> None:
+        """After a physics step: the pad's contact as HeadTouch edges, the camera when a frame is due."""
+        pressed = self.sim.tactile_pressed
+        if pressed != self._pressed:
+            self._pressed = pressed
+            self._touch.publish(button=MIDDLE_BUTTON, state=int(pressed))
+        if self._camera is not None and self.sim.time_s >= self._next_frame_s:
+            self._next_frame_s = self.sim.time_s + self._camera_period
+            width, height = self.camera_size
+            rgb = self.sim.camera_image(width, height)
+            self._camera.publish(header=self._stamped("CameraTop_optical_frame"), height=height, width=width,
+                                 encoding="rgb8", is_bigendian=0, step=width * 3, data=rgb.reshape(-1))
+
+    def _publish(self) -> None:
+        header = self._stamped()
         positions = self.sim.joint_angles(self.names)
         empty = np.array([], dtype=np.float64)
         self._joint_states.publish(header=header, name=list(self.names), position=positions, velocity=empty,
@@ -105,5 +146,8 @@ class StandInNao:
 
     def close(self) -> None:
         self._angles.close()
+        if self._camera is not None:
+            self._camera.close()
+        self._touch.close()
         self._joint_states.close()
         self.sim.close()

@@ -6,10 +6,12 @@ states. Real Zenoh on loopback, multicast scouting off."""
 from __future__ import annotations
 
 import asyncio
+import itertools
 import threading
 from collections.abc import Iterator
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -66,3 +68,35 @@ async def test_a_commanded_trajectory_moves_the_stand_ins_arm(agents: Agents, sd
         await served
         await asyncio.to_thread(robot.close)
     assert robot.targets_taken == 21
+
+
+async def test_the_stand_ins_caress_and_camera_reach_the_body(agents: Agents, sdk_port: int) -> None:
+    tactile = agents.client.subscribe(Keys.TACTILE)
+    views = agents.client.subscribe(Keys.SCENE_VIEW)
+    await agents.start(Ros2BodyAgent, "body", {"view_rate_hz": 5.0, "view_width": 80, "view_height": 60})
+    robot = await asyncio.to_thread(StandInNao, sdk_port, rate_hz=50.0, speedup=2.0, camera_rate_hz=10.0)
+    stop = threading.Event()
+    served = asyncio.get_running_loop().run_in_executor(None, robot.run, stop)
+    try:
+        await views.until(lambda v: True, timeout=20.0, what="a view from the stand-in's camera")
+        robot.touch(strokes=1)
+        pressed = await tactile.until(lambda e: e.pressed, timeout=10.0, what="the caress")
+        released = await tactile.until(lambda e: not e.pressed, timeout=10.0, what="its end")
+        await views.until(lambda v: v.stamp >= released.stamp, timeout=10.0, what="views after the caress")
+        stop.set()
+        await served
+        # what the head camera renders now (the head has not moved), as the body resizes it: the
+        # pybullet world has nothing before the head, so this is its background; the colour order is
+        # held by test_ros2_body_agent's camera test (a red rgb8 frame)
+        seen = await asyncio.to_thread(robot.sim.camera_image, *robot.camera_size)
+    finally:
+        stop.set()
+        await served
+        await asyncio.to_thread(robot.close)
+    assert (pressed.sensor, released.sensor) == ("middle", "middle") and pressed.stamp < released.stamp
+    stamps = [v.stamp for v in views.messages]
+    assert all(b - a >= 0.2 - 1e-6 for a, b in itertools.pairwise(stamps))  # 10 Hz thinned to 5
+    frame = views.messages[0]
+    assert (frame.image.width, frame.image.height) == (80, 60)
+    expected = cv2.resize(seen[:, :, ::-1], (80, 60), interpolation=cv2.INTER_AREA)
+    assert np.abs(frame.image.to_bgr().astype(int) - expected).max() <= 1
