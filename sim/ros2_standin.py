@@ -7,7 +7,8 @@ named joint towards its angle at ``speed`` x that joint's maximum velocity, as N
 ``setAngles`` does; the physics runs ``speedup`` times faster than real time and the joint states
 are stamped with the simulated clock. A caress (``touch``) is reported on ``/head_touch`` as the
 pad's contact begins and ends, and the head camera's view on ``/camera/front/image_raw`` (rgb8)
-at ``camera_rate_hz`` of simulated time (0: no camera).
+at ``camera_rate_hz`` of simulated time (0: no camera). What it is told on ``/speech`` is kept in
+``said`` (the stand-in has no voice).
 
 zenoh-ros2-sdk is a test extra (it installs top-level ``messages`` and ``scripts`` packages), so it
 is imported when a stand-in is made, and its message registry must have been given a local folder
@@ -28,6 +29,7 @@ JOINT_STATE = "sensor_msgs/msg/JointState"
 JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
 HEAD_TOUCH = "naoqi_bridge_msgs/msg/HeadTouch"
 IMAGE = "sensor_msgs/msg/Image"
+STRING = "std_msgs/msg/String"
 #: naoqi_bridge_msgs/HeadTouch's BUTTON_MIDDLE: the simulated pad is one sensor, the middle one
 MIDDLE_BUTTON = 2
 
@@ -71,6 +73,9 @@ class StandInNao:
                                            router_port=router_port)
         self._angles = ROS2Subscriber("/joint_angles", JOINT_ANGLES, self._on_angles, node_name=f"{node_name}_cmd",
                                       router_port=router_port)
+        self.said: list[str] = []
+        self._speech = ROS2Subscriber("/speech", STRING, lambda m: self.said.append(m.data),
+                                      node_name=f"{node_name}_speech", router_port=router_port)
         self._touch = ROS2Publisher("/head_touch", HEAD_TOUCH, node_name=f"{node_name}_touch", router_port=router_port)
         self._camera = (ROS2Publisher("/camera/front/image_raw", IMAGE, node_name=f"{node_name}_camera",
                                       router_port=router_port) if camera_rate_hz > 0 else None)
@@ -145,6 +150,7 @@ class StandInNao:
                                    effort=empty)
 
     def close(self) -> None:
+        self._speech.close()
         self._angles.close()
         if self._camera is not None:
             self._camera.close()

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from cil.agents.ros2_body.agent import Ros2BodyAgent
-from cil.messages import JointTrajectoryCommand, Keys
+from cil.messages import JointTrajectoryCommand, Keys, SayRequest
 from cil.runtime.wire import NDArray
 from cil.sim.nao import REST_POSE
 from cil.sim.nao_model import PERCEIVED_JOINTS
@@ -70,7 +70,7 @@ async def test_a_commanded_trajectory_moves_the_stand_ins_arm(agents: Agents, sd
     assert robot.targets_taken == 21
 
 
-async def test_the_stand_ins_caress_and_camera_reach_the_body(agents: Agents, sdk_port: int) -> None:
+async def test_the_stand_ins_caress_camera_and_speech_meet_the_body(agents: Agents, sdk_port: int) -> None:
     tactile = agents.client.subscribe(Keys.TACTILE)
     views = agents.client.subscribe(Keys.SCENE_VIEW)
     await agents.start(Ros2BodyAgent, "body", {"view_rate_hz": 5.0, "view_width": 80, "view_height": 60})
@@ -79,10 +79,13 @@ async def test_the_stand_ins_caress_and_camera_reach_the_body(agents: Agents, sd
     served = asyncio.get_running_loop().run_in_executor(None, robot.run, stop)
     try:
         await views.until(lambda v: True, timeout=20.0, what="a view from the stand-in's camera")
+        await agents.client.subscribed(Keys.SAY)
+        agents.client.publish(Keys.SAY, SayRequest(text="that one makes you happy"))
         robot.touch(strokes=1)
         pressed = await tactile.until(lambda e: e.pressed, timeout=10.0, what="the caress")
         released = await tactile.until(lambda e: not e.pressed, timeout=10.0, what="its end")
         await views.until(lambda v: v.stamp >= released.stamp, timeout=10.0, what="views after the caress")
+        await eventually(lambda: robot.said, what="the words on the stand-in's /speech")
         stop.set()
         await served
         # what the head camera renders now (the head has not moved), as the body resizes it: the
@@ -93,6 +96,7 @@ async def test_the_stand_ins_caress_and_camera_reach_the_body(agents: Agents, sd
         stop.set()
         await served
         await asyncio.to_thread(robot.close)
+    assert robot.said == ["that one makes you happy"]
     assert (pressed.sensor, released.sensor) == ("middle", "middle") and pressed.stamp < released.stamp
     stamps = [v.stamp for v in views.messages]
     assert all(b - a >= 0.2 - 1e-6 for a, b in itertools.pairwise(stamps))  # 10 Hz thinned to 5
