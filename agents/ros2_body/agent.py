@@ -43,6 +43,9 @@ JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
 HEAD_TOUCH = "naoqi_bridge_msgs/msg/HeadTouch"
 IMAGE = "sensor_msgs/msg/Image"
 STRING = "std_msgs/msg/String"
+#: the thread that puts on the robot's topics: a reliable put blocks under congestion, as the bus's
+#: lossless puts do on its writer thread, never on the event loop
+_ROS_LANE = "ros2"
 
 
 class Ros2BodyParams(BaseModel):
@@ -96,6 +99,7 @@ class Ros2BodyAgent(Agent):
     Params = Ros2BodyParams
     publishes = (Keys.JOINT_STATES, Keys.MOTION, Keys.TACTILE, Keys.SCENE_VIEW)
     subscribes = (Keys.JOINT_TRAJECTORY, Keys.STOP_ARM, Keys.SAY)
+    lanes = ("work", _ROS_LANE)
     imports = ("cil.runtime.ros2.endpoints", "cil.agents.ros2_body.core", "rosbags.typesys")
     params: Ros2BodyParams
 
@@ -200,7 +204,7 @@ class Ros2BodyAgent(Agent):
 
     async def _say(self, request: SayRequest) -> None:
         self.log.info("saying: %s", request.text)
-        self.speech.publish(self.interfaces.new(STRING, data=request.text))
+        await self.offload(self.speech.publish, self.interfaces.new(STRING, data=request.text), lane=_ROS_LANE)
 
     async def _on_stop(self, request: StopRequest) -> None:
         dropped = 0
@@ -211,7 +215,7 @@ class Ros2BodyAgent(Agent):
         if self.performing is not None:
             self.stop_asked = True  # the motion holds the arm and ends at its next target
         else:
-            self._send_hold()  # the arm may still be on its way to the last target sent
+            await self._send_hold()  # the arm may still be on its way to the last target sent
 
     async def _perform(self, command: JointTrajectoryCommand) -> None:
         from cil.agents.ros2_body.core import joint_targets
@@ -230,18 +234,18 @@ class Ros2BodyAgent(Agent):
         try:
             for sent, target in enumerate(plan.targets):
                 if self.stop_asked:
-                    self._send_hold()
+                    await self._send_hold()
                     self.log.info("command %s stopped as asked after %d of %d targets", command.command_id, sent,
                                   len(plan.targets))
                     break
                 if self._robot_quiet():
-                    self._send_hold()
+                    await self._send_hold()
                     self.bus.report_error(
                         self.node.key(p.joint_states_topic, JOINT_STATE),
                         f"the robot's joint states stopped {time.monotonic() - self.latest_at:.2f} s ago: command "
                         f"{command.command_id} stopped after {sent} of {len(plan.targets)} targets, arm held")
                     break
-                self.angles.publish(self._joint_angles(target))
+                await self.offload(self.angles.publish, self._joint_angles(target), lane=_ROS_LANE)
                 due += period
                 await asyncio.sleep(max(0.0, due - loop.time()))
         finally:
@@ -253,12 +257,13 @@ class Ros2BodyAgent(Agent):
         following, so the motion must not go on blind. (Never heard: nothing to go by yet.)"""
         return self.latest is not None and time.monotonic() - self.latest_at > self.params.robot_quiet_s
 
-    def _send_hold(self) -> None:
+    async def _send_hold(self) -> None:
         """Stop the arm where it was last measured (nothing to send before the robot was heard)."""
         from cil.agents.ros2_body.core import hold_target
 
         if self.latest is not None:
-            self.angles.publish(self._joint_angles(hold_target(self.latest, self.params.max_speed)))
+            target = hold_target(self.latest, self.params.max_speed)
+            await self.offload(self.angles.publish, self._joint_angles(target), lane=_ROS_LANE)
 
     def _mark(self, command: JointTrajectoryCommand, phase: str, frames: int) -> None:
         self.bus.publish(Keys.MOTION, MotionStatus(command_id=command.command_id, phase=phase, stamp=self.stamp,
