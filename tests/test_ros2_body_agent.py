@@ -21,6 +21,7 @@ from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber
 from cil.agents.ros2_body.agent import Ros2BodyAgent
 from cil.messages import JointTrajectoryCommand, Keys, SayRequest, StopRequest
 from cil.runtime.ros2.attachment import Attachment
+from cil.runtime.ros2.names import parse_token
 from cil.runtime.schemas import RuntimeKeys
 from cil.runtime.wire import NDArray
 from cil.sim.nao_model import RIGHT_ARM_LIMITS
@@ -290,3 +291,22 @@ async def test_what_the_body_is_asked_to_say_goes_out_on_speech(agents: Agents, 
     finally:
         speech.close()
     assert [m.data for m in heard] == ["I learned that this one makes you happy"]
+
+
+async def test_the_robots_side_lists_the_body_as_a_node_with_its_topics(agents: Agents, sdk_port: int) -> None:
+    """What `ros2 node list` / `ros2 topic list -v` are made of, read from the robot's (the sdk's) session."""
+    await agents.start(Ros2BodyAgent, "body", {"node_name": "cil_body", "namespace": "/nao"})
+    driver = await asyncio.to_thread(ROS2Publisher, "/joint_states", JOINT_STATE, node_name="naoqi_driver",
+                                     router_port=sdk_port)
+    try:
+        def listed() -> set[tuple[str, str, str | None]]:
+            replies = driver.session_mgr.session.liveliness().get("@ros2_lv/0/**", timeout=1.0)
+            entities = [parse_token(str(r.ok.key_expr)) for r in replies if r.ok is not None]
+            return {(e.kind, e.namespace, e.topic) for e in entities if e.node == "cil_body"}
+
+        expected = {("NN", "/nao", None), ("MP", "/nao", "/joint_angles"), ("MP", "/nao", "/speech"),
+                    ("MS", "/nao", "/joint_states"), ("MS", "/nao", "/head_touch"),
+                    ("MS", "/nao", "/camera/front/image_raw")}
+        await eventually(lambda: listed() == expected, what="the body's node and endpoints")
+    finally:
+        driver.close()

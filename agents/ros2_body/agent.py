@@ -72,7 +72,6 @@ class Ros2BodyParams(BaseModel):
                              description="cap on JointAnglesWithSpeed.speed (fraction of each joint's maximum speed)")
     min_speed: float = Field(default=0.02, gt=0, le=1,
                              description="floor on the speed of a target, so that a still row never asks for 0")
-
     robot_quiet_s: float = Field(default=0.5, gt=0, le=10,
                                  description="a motion stops (the arm held where last measured) when the robot's "
                                  "joint states have not come for this long")
@@ -118,23 +117,28 @@ class Ros2BodyAgent(Agent):
 
         p = self.params
         self.interfaces = await self.offload(Interfaces, p.distribution)
-        self.node: Ros2Node = Ros2Node(self.bus.session, self.interfaces, p.node_name, namespace=p.namespace,
-                                       domain=p.domain_id)
         self.seq = 0
         self.latest: JointState | None = None
         self.latest_at = 0.0  # monotonic time the latest joint state arrived
-        self.commands: asyncio.Queue[JointTrajectoryCommand] = asyncio.Queue()
-        self.angles: Ros2Publisher = self.node.publisher(p.joint_angles_topic, JOINT_ANGLES)
-        loop = asyncio.get_running_loop()
-        self.node.subscription(p.joint_states_topic, JOINT_STATE, self._on_joint_state, self._on_fault, loop=loop)
-        self.node.subscription(p.head_touch_topic, HEAD_TOUCH, self._on_head_touch, self._on_fault, loop=loop)
         self.view_gate = RateGate(p.view_rate_hz)
-        self.node.subscription(p.camera_topic, IMAGE, self._on_image, self._on_fault, loop=loop)
+        self.commands: asyncio.Queue[JointTrajectoryCommand] = asyncio.Queue()
         self.performing: str | None = None  # the command being performed
         self.stop_asked = False
+        self.node: Ros2Node = Ros2Node(self.bus.session, self.interfaces, p.node_name, namespace=p.namespace,
+                                       domain=p.domain_id)
+        try:  # the node's declarations are the agent's own (the bus undeclares only its own)
+            self.angles: Ros2Publisher = self.node.publisher(p.joint_angles_topic, JOINT_ANGLES)
+            self.speech: Ros2Publisher = self.node.publisher(p.speech_topic, STRING)
+            loop = asyncio.get_running_loop()
+            self.node.subscription(p.joint_states_topic, JOINT_STATE, self._on_joint_state, self._on_fault,
+                                   loop=loop)
+            self.node.subscription(p.head_touch_topic, HEAD_TOUCH, self._on_head_touch, self._on_fault, loop=loop)
+            self.node.subscription(p.camera_topic, IMAGE, self._on_image, self._on_fault, loop=loop)
+        except BaseException:
+            self.node.close()  # a setup that fails half-way releases what it took
+            raise
         self.bus.subscribe(Keys.JOINT_TRAJECTORY, self.commands.put)
         self.bus.subscribe(Keys.STOP_ARM, self._on_stop)
-        self.speech: Ros2Publisher = self.node.publisher(p.speech_topic, STRING)
         self.bus.subscribe(Keys.SAY, self._say)
 
     async def teardown(self) -> None:
