@@ -8,7 +8,9 @@ named joint towards its angle at ``speed`` x that joint's maximum velocity, as N
 are stamped with the simulated clock. A caress (``touch``) is reported on ``/head_touch`` as the
 pad's contact begins and ends, and the head camera's view on ``/camera/front/image_raw`` (rgb8)
 at ``camera_rate_hz`` of simulated time (0: no camera). What it is told on ``/speech`` is kept in
-``said`` (the stand-in has no voice).
+``said`` (the stand-in has no voice). ``guide`` moves the arm as a person's hand would, its
+stiffness off (kinesthetic teaching, ``NaoSim.guide_hand``): ``/joint_angles`` are not followed
+meanwhile, and the motors hold wherever the hand leaves the arm.
 
 zenoh-ros2-sdk is a test extra (it installs top-level ``messages`` and ``scripts`` packages), so it
 is imported when a stand-in is made, and its message registry must have been given a local folder
@@ -84,6 +86,8 @@ class StandInNao:
         self._next_frame_s = 0.0
         self._pressed = False
         self._caress_asked = 0  # strokes asked from another thread, started by run's thread
+        self._guide: tuple[np.ndarray, Mapping[str, float]] | None = None  # asked, not yet begun
+        self._hand_path: list[np.ndarray] = []  # the hand's targets still to come, one per physics step
         types = self._joint_states.session_mgr.store.types
         self._header, self._time = types["std_msgs/msg/Header"], types["builtin_interfaces/msg/Time"]
 
@@ -102,6 +106,21 @@ class StandInNao:
         with self._lock:
             self._caress_asked = strokes
 
+    def guide(self, targets: np.ndarray, posture: Mapping[str, float] | None = None) -> None:
+        """A person takes the hand at ``targets[0]`` (the arm in ``posture`` otherwise) and moves it
+        through ``targets``, one (x, y, z) per physics step in the torso frame (any thread)."""
+        targets = np.asarray(targets, dtype=float)
+        if targets.ndim != 2 or targets.shape[1] != 3 or len(targets) < 1 or not np.isfinite(targets).all():
+            raise ValueError(f"hand targets must be finite, of shape (N>=1, 3), got {targets.shape}")
+        with self._lock:
+            self._guide = (targets, dict(posture or {}))
+
+    @property
+    def guiding(self) -> bool:
+        """A hand is moving the arm, or about to."""
+        with self._lock:
+            return self._guide is not None or bool(self._hand_path)
+
     def angles(self, names: Sequence[str]) -> np.ndarray:
         """The measured angles of ``names`` now (rad)."""
         return self.sim.joint_angles(names)
@@ -117,13 +136,28 @@ class StandInNao:
                     self._command = approach(self._command, self._target, self._speed, self._velocity, dt)
                     command = dict(zip(self.names, self._command, strict=True))
                     strokes, self._caress_asked = self._caress_asked, 0
+                    guide, self._guide = self._guide, None
                 if strokes:
                     self.sim.touch_head(strokes)
-                self.sim.command_joints(command)
+                if guide is not None:
+                    self.sim.reset_hand_at(guide[0][0], guide[1])
+                    self._hand_path = list(guide[0][1:])
+                if self._hand_path:
+                    self.sim.guide_hand(self._hand_path.pop(0))
+                    if not self._hand_path:
+                        self._hold_here()
+                else:
+                    self.sim.command_joints(command)
                 self._sense()
             self._publish()
             due += period_wall
             time.sleep(max(0.0, due - time.monotonic()))
+
+    def _hold_here(self) -> None:
+        """The hand let go: the motors take over where the arm is (later targets start from here)."""
+        measured = self.sim.joint_angles(self.names)
+        with self._lock:
+            self._command, self._target = measured.copy(), measured.copy()
 
     def _stamped(self, frame_id: str = "") -> object:
         ns = round(self.sim.time_s * 1e9)

@@ -104,3 +104,32 @@ async def test_the_stand_ins_caress_camera_and_speech_meet_the_body(agents: Agen
     assert (frame.image.width, frame.image.height) == (80, 60)
     expected = cv2.resize(seen[:, :, ::-1], (80, 60), interpolation=cv2.INTER_AREA)
     assert np.abs(frame.image.to_bgr().astype(int) - expected).max() <= 1
+
+
+async def test_a_hand_guiding_the_stand_ins_arm_is_what_the_body_publishes(agents: Agents, sdk_port: int) -> None:
+    """Kinesthetic teaching on the robot's side: the joint stream the body publishes is the guided arm's."""
+    states = agents.client.subscribe(Keys.JOINT_STATES)
+    await agents.start(Ros2BodyAgent, "body")
+    robot = await asyncio.to_thread(StandInNao, sdk_port, rate_hz=50.0, speedup=2.0)
+    start = await asyncio.to_thread(robot.sim.hand_position)
+    goal = start + np.array([0.08, 0.0, 0.10])  # forward and up, within reach
+    stop = threading.Event()
+    served = asyncio.get_running_loop().run_in_executor(None, robot.run, stop)
+    try:
+        await states.next(timeout=20.0)
+        robot.guide(np.linspace(start, goal, 100))  # 1 s of physics steps
+        await eventually(lambda: not robot.guiding, timeout=10.0, what="the guidance to end")
+        await asyncio.sleep(0.3)
+        stop.set()
+        await served
+        hand = await asyncio.to_thread(robot.sim.hand_position)
+        final = await asyncio.to_thread(robot.angles, PERCEIVED_JOINTS)
+        await states.until(lambda s: np.allclose(s.positions, final, atol=1e-3), timeout=5.0,
+                           what="the guided arm's last pose")
+    finally:
+        stop.set()
+        await served
+        await asyncio.to_thread(robot.close)
+    assert np.linalg.norm(hand - goal) < 0.02  # the arm followed the hand
+    moved = [s.positions for s in states.messages]
+    assert np.abs(np.array(moved[-1]) - np.array(moved[0])).max() > 0.1  # and the body saw it move
