@@ -73,13 +73,15 @@ async def test_a_commanded_trajectory_moves_the_stand_ins_arm(agents: Agents, sd
 async def test_the_stand_ins_caress_camera_and_speech_meet_the_body(agents: Agents, sdk_port: int) -> None:
     tactile = agents.client.subscribe(Keys.TACTILE)
     views = agents.client.subscribe(Keys.SCENE_VIEW)
-    await agents.start(Ros2BodyAgent, "body", {"view_rate_hz": 5.0, "view_width": 80, "view_height": 60})
+    body = await agents.start(Ros2BodyAgent, "body", {"view_rate_hz": 5.0, "view_width": 80, "view_height": 60})
     robot = await asyncio.to_thread(StandInNao, sdk_port, rate_hz=50.0, speedup=2.0, camera_rate_hz=10.0)
     stop = threading.Event()
     served = asyncio.get_running_loop().run_in_executor(None, robot.run, stop)
     try:
         await views.until(lambda v: True, timeout=20.0, what="a view from the stand-in's camera")
         await agents.client.subscribed(Keys.SAY)
+        # a put before the body's /speech publisher knows the stand-in's subscriber reaches nobody
+        await eventually(lambda: body.speech._publisher.matching_status.matching, what="the stand-in's /speech")
         agents.client.publish(Keys.SAY, SayRequest(text="that one makes you happy"))
         robot.touch(strokes=1)
         pressed = await tactile.until(lambda e: e.pressed, timeout=10.0, what="the caress")
