@@ -4,6 +4,7 @@ rmw_zenoh (ROS 2's Zenoh middleware) puts CDR samples with a 33-byte attachment 
 that carry the type's hash, and announces nodes and endpoints by liveliness tokens (its
 ``docs/design.md``). ``names`` writes those keys and tokens, ``attachment`` the attachment,
 ``interfaces`` the CDR and type hashes (from rosbags, the ``ros2`` extra), and ``endpoints`` a
-publisher and a subscriber on a plain Zenoh session. Nothing here knows which robot is on the
-other side; docs/ros2.md says what was checked and how.
+publisher and a subscriber on a plain Zenoh session. Nothing here knows the paper; the one thing
+of a particular robot is the NAO driver's message definitions it ships (``definitions/``), which
+rosbags' stores lack. docs/ros2.md says what was checked and how.
 """
