@@ -21,6 +21,7 @@ from cil.agents.ros2_body.core import (
 )
 from cil.messages.body import JointTrajectoryCommand
 from cil.runtime.wire import NDArray
+from cil.sim.kinematics import hand_positions
 from cil.sim.nao_model import RIGHT_ARM_LIMITS
 
 #: what naoqi_driver2 publishes first: head, then the left arm, then the right (order is the driver's)
@@ -39,6 +40,7 @@ def test_the_arm_is_taken_out_of_the_whole_robot_in_perceptions_order() -> None:
     assert state.names == ARM_JOINTS == ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll")
     assert state.positions == (0.5, -0.3, 1.2, 0.8)
     assert (state.stamp, state.seq) == (12.5, 3)
+    assert state.hand == pytest.approx(hand_positions(np.array([[0.5, -0.3, 1.2, 0.8]]))[0].tolist())
     state.check()
 
 

@@ -126,12 +126,13 @@ async def test_a_hand_guiding_the_stand_ins_arm_is_what_the_body_publishes(agent
         await served
         hand = await asyncio.to_thread(robot.sim.hand_position)
         final = await asyncio.to_thread(robot.angles, PERCEIVED_JOINTS)
-        await states.until(lambda s: np.allclose(s.positions, final, atol=1e-3), timeout=5.0,
-                           what="the guided arm's last pose")
+        last = await states.until(lambda s: np.allclose(s.positions, final, atol=1e-3), timeout=5.0,
+                                  what="the guided arm's last pose")
     finally:
         stop.set()
         await served
         await asyncio.to_thread(robot.close)
     assert np.linalg.norm(hand - goal) < 0.02  # the arm followed the hand
+    assert np.linalg.norm(np.array(last.hand) - hand) < 0.015  # the body's FK hand is the physics' (wrist aside)
     moved = [s.positions for s in states.messages]
     assert np.abs(np.array(moved[-1]) - np.array(moved[0])).max() > 0.1  # and the body saw it move

@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from cil.messages.body import JointState, JointTrajectoryCommand, TactileEvent
+from cil.sim.kinematics import hand_positions
 from cil.sim.nao_model import PERCEIVED_JOINTS, RIGHT_ARM_LIMITS, Limit
 
 #: The joints the body publishes, in the order perception reads them.
@@ -47,7 +48,8 @@ def arm_joint_state(names: Sequence[str], positions: Sequence[float] | np.ndarra
 
     The driver's order and its other joints (head, legs, left arm) do not matter; a missing arm
     joint, a NaN or infinite angle for one, or a names/positions length mismatch raise
-    ``RobotInputError``.
+    ``RobotInputError``. With the paper's four joints the hand's position is filled in by forward
+    kinematics (``sim.kinematics``), as the simulated body fills it from its physics.
     """
     if len(names) != len(positions):
         raise RobotInputError(f"joint state has {len(positions)} positions for {len(names)} names")
@@ -60,7 +62,8 @@ def arm_joint_state(names: Sequence[str], positions: Sequence[float] | np.ndarra
     bad = [f"{j}={v}" for j, v in zip(joints, values, strict=True) if not np.isfinite(v)]
     if bad:
         raise RobotInputError(f"joint state has non-finite angles: {', '.join(bad)}")
-    return JointState(stamp=stamp, seq=seq, names=tuple(joints), positions=tuple(values.tolist()))
+    hand = tuple(hand_positions(values[None, :])[0].tolist()) if tuple(joints) == PERCEIVED_JOINTS else None
+    return JointState(stamp=stamp, seq=seq, names=tuple(joints), positions=tuple(values.tolist()), hand=hand)
 
 
 def tactile_event(button: int, state: int, stamp: float) -> TactileEvent:
