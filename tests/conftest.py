@@ -15,7 +15,7 @@ import pytest
 from cil.testing import Agents, eventually, free_port  # noqa: F401  (imported from here by tests)
 
 REPO = Path(__file__).resolve().parents[1]
-pytest_plugins = ["pytester"]  # tests/test_testing_kit.py runs users' suites
+pytest_plugins = ["pytester", "tests.support.ros2"]  # users' suites (test_testing_kit); the ROS 2 sdk's sdk_port
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

@@ -10,9 +10,9 @@ Real Zenoh sessions on loopback through the test's router, multicast scouting of
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
-from collections.abc import Iterator
-from pathlib import Path
+from collections.abc import AsyncIterator
 
 import numpy as np
 import pytest
@@ -25,8 +25,7 @@ from cil.runtime.ros2.names import parse_token
 from cil.runtime.schemas import RuntimeKeys
 from cil.runtime.wire import NDArray
 from cil.sim.nao_model import RIGHT_ARM_LIMITS
-from cil.testing import Agents, Router, eventually
-from tests.support.ros2 import sdk_messages, sdk_on
+from cil.testing import Agents, eventually
 
 pytestmark = [pytest.mark.integration]
 
@@ -38,23 +37,27 @@ ROBOT = ("HeadYaw", "HeadPitch", "LShoulderPitch", "RShoulderPitch", "RShoulderR
          "RWristYaw")
 
 
-@pytest.fixture(scope="module")
-def messages(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return sdk_messages(tmp_path_factory.mktemp("ros2_msgs"))
-
-
-@pytest.fixture
-def sdk_port(messages: Path, cil_router: Router, monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
-    with sdk_on(cil_router.endpoint, messages, monkeypatch) as port:
-        yield port
-
-
 def publish_state(driver: ROS2Publisher, names: tuple[str, ...], positions: list[float], sec: int) -> None:
     types = driver.session_mgr.store.types
     header = types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=sec, nanosec=250_000_000),
                                           frame_id="")
     empty = np.array([], dtype=np.float64)
     driver.publish(header=header, name=list(names), position=np.array(positions), velocity=empty, effort=empty)
+
+
+@contextlib.asynccontextmanager
+async def driver_both_ways(sdk_port: int, received: list[object]) -> AsyncIterator[ROS2Publisher]:
+    """The robot's driver both ways: its /joint_angles subscriber appending to ``received``, and
+    its /joint_states publisher (yielded), closed after."""
+    driver = await asyncio.to_thread(ROS2Subscriber, "/joint_angles", JOINT_ANGLES, received.append,
+                                     node_name="naoqi_driver", router_port=sdk_port)
+    joints = await asyncio.to_thread(ROS2Publisher, "/joint_states", JOINT_STATE, node_name="naoqi_driver_js",
+                                     router_port=sdk_port)
+    try:
+        yield joints
+    finally:
+        joints.close()
+        driver.close()
 
 
 async def test_the_robots_joint_states_become_the_bodys_and_bad_ones_are_reported(agents: Agents,
@@ -216,11 +219,7 @@ async def test_a_motion_stops_with_the_arm_held_when_the_robot_goes_quiet(agents
     motion = agents.client.subscribe(Keys.MOTION)
     errors = agents.client.subscribe(RuntimeKeys.ERRORS)
     states = agents.client.subscribe(Keys.JOINT_STATES)
-    driver = await asyncio.to_thread(ROS2Subscriber, "/joint_angles", JOINT_ANGLES, received.append,
-                                     node_name="naoqi_driver", router_port=sdk_port)
-    joints = await asyncio.to_thread(ROS2Publisher, "/joint_states", JOINT_STATE, node_name="naoqi_driver_js",
-                                     router_port=sdk_port)
-    try:
+    async with driver_both_ways(sdk_port, received) as joints:
         body = await agents.start(Ros2BodyAgent, "body", {"robot_quiet_s": 0.3})
         await eventually(lambda: body.angles._publisher.matching_status.matching and
                          joints.pub.matching_status.matching, what="both sides matched")
@@ -236,9 +235,6 @@ async def test_a_motion_stops_with_the_arm_held_when_the_robot_goes_quiet(agents
         stopped = await errors.until(lambda e: "stopped after" in e.error, what="the stop reported")
         await eventually(lambda: received and received[-1].joint_angles.tolist() == pytest.approx(
             [0.4, -0.2, 0.6, 0.7]), what="the hold target")
-    finally:
-        joints.close()
-        driver.close()
     assert (begin.phase, end.phase, end.command_id) == ("begin", "end", "long")
     assert "command long stopped after" in stopped.error and "of 40 targets, arm held" in stopped.error
     assert len(received) - 1 < 40  # the rows before the robot was found quiet (how many: the machine's load), not all
@@ -249,11 +245,7 @@ async def test_the_arm_stops_where_it_is_when_asked_and_the_queue_is_dropped(age
     received: list[object] = []
     motion = agents.client.subscribe(Keys.MOTION)
     states = agents.client.subscribe(Keys.JOINT_STATES)
-    driver = await asyncio.to_thread(ROS2Subscriber, "/joint_angles", JOINT_ANGLES, received.append,
-                                     node_name="naoqi_driver", router_port=sdk_port)
-    joints = await asyncio.to_thread(ROS2Publisher, "/joint_states", JOINT_STATE, node_name="naoqi_driver_js",
-                                     router_port=sdk_port)
-    try:
+    async with driver_both_ways(sdk_port, received) as joints:
         body = await agents.start(Ros2BodyAgent, "body", {"robot_quiet_s": 10.0})
         await eventually(lambda: body.angles._publisher.matching_status.matching and
                          joints.pub.matching_status.matching, what="both sides matched")
@@ -271,9 +263,6 @@ async def test_the_arm_stops_where_it_is_when_asked_and_the_queue_is_dropped(age
         await eventually(lambda: received[-1].joint_angles.tolist() == pytest.approx([0.3, -0.1, 0.2, 0.9]),
                          what="the hold target")
         await asyncio.sleep(0.5)  # the second command would have begun by now
-    finally:
-        joints.close()
-        driver.close()
     assert [(m.command_id, m.phase) for m in motion.messages] == [("first", "begin"), ("first", "end")]
     assert end.stamp - begin.stamp < 5.0 and len(received) < 100
 

@@ -11,7 +11,6 @@ multicast scouting off.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +22,6 @@ from cil.runtime.ros2.endpoints import Fault, Received, Ros2Node, graph_tokens
 from cil.runtime.ros2.interfaces import Interfaces
 from cil.runtime.ros2.names import NodeIdentity, Qos, endpoint_token, node_token
 from cil.testing import Router, eventually
-from tests.support.ros2 import sdk_messages, sdk_on
 
 pytestmark = [pytest.mark.integration]
 
@@ -34,20 +32,8 @@ ARM = ["RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll"]
 
 
 @pytest.fixture(scope="module")
-def messages(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return sdk_messages(tmp_path_factory.mktemp("ros2_msgs"))
-
-
-@pytest.fixture(scope="module")
 def jazzy() -> Interfaces:
     return Interfaces("jazzy")
-
-
-@pytest.fixture
-def sdk_port(messages: Path, cil_router: Router, monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
-    """The router's port for the sdk, with the sdk's process-wide registry and session made fresh."""
-    with sdk_on(cil_router.endpoint, messages, monkeypatch) as port:
-        yield port
 
 
 @pytest.fixture

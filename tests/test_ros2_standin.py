@@ -8,8 +8,6 @@ from __future__ import annotations
 import asyncio
 import itertools
 import threading
-from collections.abc import Iterator
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -21,21 +19,9 @@ from cil.runtime.wire import NDArray
 from cil.sim.nao import REST_POSE
 from cil.sim.nao_model import PERCEIVED_JOINTS
 from cil.sim.ros2_standin import StandInNao, approach
-from cil.testing import Agents, Router, eventually
-from tests.support.ros2 import sdk_messages, sdk_on
+from cil.testing import Agents, eventually
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
-
-
-@pytest.fixture(scope="module")
-def messages(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return sdk_messages(tmp_path_factory.mktemp("ros2_msgs"))
-
-
-@pytest.fixture
-def sdk_port(messages: Path, cil_router: Router, monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
-    with sdk_on(cil_router.endpoint, messages, monkeypatch) as port:
-        yield port
 
 
 def test_a_target_is_approached_at_the_speed_fraction_of_each_joints_maximum() -> None:

@@ -2,7 +2,8 @@
 
 The sdk keeps one message registry and one Zenoh session per process (module globals): ``sdk_on``
 makes both fresh for one test, with its .msg files from a local folder (``sdk_messages``) so that
-it never reaches for the network, and closes its session after.
+it never reaches for the network, and closes its session after. The fixture ``sdk_port`` (this module
+is a plugin of tests/conftest.py) does that around a test.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import pytest
 from zenoh_ros2_sdk import message_registry, session
 
 from cil.runtime.ros2.interfaces import SHIPPED
+from cil.testing import Router
 
 #: the standard interfaces the sdk needs (JointState, Image, Header, Time), as .msg files
 STANDARD_MSGS = Path(__file__).resolve().parents[1] / "data" / "ros2_msgs"
@@ -44,3 +46,16 @@ def sdk_on(router_endpoint: str, messages: Path, monkeypatch: pytest.MonkeyPatch
             session.ZenohSession._instance.close()
             session.ZenohSession._instance = None
         message_registry._registry = None
+
+
+@pytest.fixture(scope="session")
+def sdk_messages_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The sdk's .msg folder, made once per test process."""
+    return sdk_messages(tmp_path_factory.mktemp("ros2_msgs"))
+
+
+@pytest.fixture
+def sdk_port(sdk_messages_folder: Path, cil_router: Router, monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
+    """The router's port for the sdk, with the sdk's process-wide registry and session made fresh."""
+    with sdk_on(cil_router.endpoint, sdk_messages_folder, monkeypatch) as port:
+        yield port
