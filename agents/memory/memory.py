@@ -314,28 +314,32 @@ class ConceptMemory:
 def _recalled_exemplars(state: MemoryState, in_units: Callable[[float, int], float]) -> tuple[Element, ...]:
     """The exemplars recall consults besides LTM.
 
-    ``"undisputed"`` leaves out an exemplar that a prototype of *another* concept would absorb
-    (every member scores above that prototype's ll_min): the motion is one the memory already
-    files elsewhere, so its own label is most likely a wrong reaction, and as a lone exemplar it
-    would win recall for every repeat of that motion. Exemplars no prototype explains (a concept
-    still too young to consolidate, a variant of its own) stay, so recall before consolidation
-    works as with ``"concept"``.
+    ``"undisputed"`` leaves out an exemplar that a prototype of *another* concept explains: its
+    members score, on the mean, no more than ``dispute_tolerance`` (nats per frame and dimension)
+    below that prototype's ll_min. The motion is one the memory already files elsewhere, so its
+    own label is most likely a wrong reaction, and as a lone exemplar it would win recall for
+    every repeat of that motion. Exemplars no other prototype explains (a concept too young to
+    consolidate, a variant of its own) stay, so recall before consolidation works as with
+    ``"concept"``. The tolerance is relative to each prototype's own ll_min, so it does not
+    depend on the data's units.
     """
-    scope = state.params.recall_scope
-    if scope == "ltm":
+    params = state.params
+    if params.recall_scope == "ltm":
         return ()
-    if scope == "concept" or not state.ltm:
+    if params.recall_scope == "concept" or not state.ltm:
         return state.wm
     bank = ModelBank.stack([p.model for p in state.ltm])
     kept = []
     for exemplar in state.wm:
         lls = bank.log_likelihoods(exemplar.members)
-        absorbed_elsewhere = [
-            all(in_units(float(lls[i, j]), len(m)) > prototype.ll_min for i, m in enumerate(exemplar.members))
+        scales = [state.n_dims * (1 if params.ll_min_mode == "per_frame" else len(m)) for m in exemplar.members]
+        disputed = any(
+            np.mean([(prototype.ll_min - in_units(float(lls[i, j]), len(m))) / scale
+                     for i, (m, scale) in enumerate(zip(exemplar.members, scales))]) <= params.dispute_tolerance
             for j, prototype in enumerate(state.ltm)
             if prototype.effect != exemplar.effect
-        ]
-        if not any(absorbed_elsewhere):
+        )
+        if not disputed:
             kept.append(exemplar)
     return tuple(kept)
 

@@ -55,7 +55,13 @@ class MemoryParams(BaseModel):
     recall_scope: Literal["concept", "undisputed", "ltm"] = Field(
         "concept",
         description="recall over LTM and WM (concept), over LTM and the exemplars no other concept's "
-        "prototype would absorb (undisputed), or over LTM only (ltm)",
+        "prototype explains (undisputed), or over LTM only (ltm)",
+    )
+    dispute_tolerance: float = Field(
+        0.125,
+        ge=0,
+        description="with recall_scope undisputed: an exemplar another concept's prototype scores at most "
+        "this far below that prototype's ll_min (mean over its members, nats per frame and dimension) is left out",
     )
     generation_smoothing: float = Field(
         0.5, ge=0, description="Gaussian smoothing of a generated motion, in mean state durations"
@@ -104,6 +110,7 @@ class MemoryParams(BaseModel):
             distance_length=None,
             merge_tolerance=None,
             recall_scope="ltm",
+            dispute_tolerance=0.125,  # unused: recall is over LTM only
             generation_smoothing=0.5,
         )
 
