@@ -63,6 +63,9 @@ class JointTrajectoryCommand(Message):
     positions: NDArray = Field(description="(T, len(names)) float, rad")
     by: Literal["robot", "teacher"] = Field(
         default="robot", description="robot: its own motion (regeneration); teacher: replay of a recording")
+    sender: str | None = Field(
+        default=None, min_length=1, description="the agent name of who commands it: a body on a real robot stops "
+        "the motion when that agent's liveliness goes mid-motion (None: nobody to watch)")
 
 
 class StopRequest(Message):

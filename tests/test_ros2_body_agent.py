@@ -25,7 +25,8 @@ from cil.runtime.ros2.names import parse_token
 from cil.runtime.schemas import RuntimeKeys
 from cil.runtime.wire import NDArray
 from cil.sim.nao_model import RIGHT_ARM_LIMITS
-from cil.testing import Agents, eventually
+from cil.testing import Agents, Router, eventually
+from tests.support.agents import Commander
 
 pytestmark = [pytest.mark.integration]
 
@@ -265,6 +266,62 @@ async def test_the_arm_stops_where_it_is_when_asked_and_the_queue_is_dropped(age
         await asyncio.sleep(0.5)  # the second command would have begun by now
     assert [(m.command_id, m.phase) for m in motion.messages] == [("first", "begin"), ("first", "end")]
     assert end.stamp - begin.stamp < 5.0 and len(received) < 100
+
+
+HELD = [0.3, -0.1, 0.2, 0.9]  #: the arm as the robot last said it was, in the commander tests
+
+
+@pytest.mark.parametrize("goes", ["stops", "is killed", "loses the bus"])
+async def test_a_motion_stops_with_the_arm_held_when_its_commander_goes(agents: Agents, sdk_port: int,
+                                                                        goes: str) -> None:
+    """A real agent commands two 5 s motions and goes away in the middle of the first: it closes its
+    session, is killed with no goodbye (in a process of its own), or the bus it and the body share
+    goes down (its router closed) while the robot's stays. The body holds the arm where it was last
+    measured and drops the queued motion."""
+    received: list[object] = []
+    motion = agents.client.subscribe(Keys.MOTION)
+    errors = agents.client.subscribe(RuntimeKeys.ERRORS)
+    states = agents.client.subscribe(Keys.JOINT_STATES)
+    params = {"rows": 100, "rate_hz": 20.0, "count": 2}
+    # "loses the bus": the commander a client of a bus router of its own (a client reaches the others
+    # only through its router; a peer would link to the body directly), the body linked to that router
+    # and to the robot's (the test's, where the sdk and the test's client are)
+    bus = Router(namespace=agents.namespace) if goes == "loses the bus" else None
+    try:
+        async with driver_both_ways(sdk_port, received) as joints:
+            body_zenoh = agents.settings().model_copy(update={"connect": [agents.endpoint, bus.endpoint]}) \
+                if bus else None
+            body = await agents.start(Ros2BodyAgent, "body", {"robot_quiet_s": 10.0}, zenoh=body_zenoh)
+            await eventually(lambda: body.angles._publisher.matching_status.matching and
+                             joints.pub.matching_status.matching, what="both sides matched")
+            publish_state(joints, ROBOT, [0.0, 0.0, 0.0, *HELD, 0.0], sec=50)
+            await states.next()
+            if bus:
+                await agents.start(Commander, "commander", params, zenoh=bus.settings(mode="client"))
+            else:
+                commander = await agents.spawn(Commander, "commander", params)
+            begin = await motion.next(timeout=15.0)
+            await eventually(lambda: len(received) >= 3, what="the motion under way")
+            if bus:
+                bus.close()
+            elif goes == "stops":
+                await commander.stop()
+            else:
+                commander.kill()
+            end = await motion.next(timeout=5.0)
+            stopped = await errors.until(lambda e: "its sender commander is gone" in e.error,
+                                         what="the stop reported")
+            dropped = await errors.until(lambda e: "commander-1 dropped" in e.error, what="the queued one dropped")
+            await eventually(lambda: received[-1].joint_angles.tolist() == pytest.approx(HELD),
+                             what="the hold target")
+            await asyncio.sleep(0.3)  # the second motion would have begun by now
+    finally:
+        if bus:
+            bus.close()
+    assert [(m.command_id, m.phase) for m in motion.messages] == [("commander-0", "begin"), ("commander-0", "end")]
+    assert stopped.key == dropped.key == Keys.JOINT_TRAJECTORY.key(agents.namespace)
+    assert "arm held" in stopped.error
+    assert len(received) - 1 < 100 and end.stamp - begin.stamp < 5.0  # not the whole motion
 
 
 async def test_what_the_body_is_asked_to_say_goes_out_on_speech(agents: Agents, sdk_port: int) -> None:

@@ -402,7 +402,7 @@ class MemoryAgent(Agent):
         seen = asyncio.get_running_loop().create_future()
         self._self_motions[command_id] = seen
         self.bus.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
-            command_id=command_id, rate_hz=self.params.rate_hz, names=self.joints, by="robot",
+            command_id=command_id, rate_hz=self.params.rate_hz, names=self.joints, by="robot", sender=self.name,
             positions=NDArray.from_numpy(np.asarray(motion, dtype=np.float64))))
         try:
             event = await asyncio.wait_for(seen, self.params.regeneration_timeout_s)

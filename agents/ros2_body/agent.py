@@ -12,10 +12,13 @@ angles, an unknown button, an image of an unknown encoding or the wrong size) is
 agent's error key; nothing else stops.
 
 The arm is stopped, held where it was last measured, when asked (``body/cmd/stop``, which also drops
-the queued commands) and when the robot's joint states stop coming in the middle of a motion
-(``robot_quiet_s``). What ``body/cmd/say`` asks it to say goes out on ``/speech``. Not yet here
-(issue 23): stopping when the commanding agent goes quiet mid-motion, deciding what to say, and the
-human-teacher mode.
+the queued commands), when the robot's joint states stop coming in the middle of a motion
+(``robot_quiet_s``), and when the agent that commands the motion (the command's ``sender``) goes
+away: its liveliness token is deleted when it closes or dies, and when this body's session loses
+the bus it was heard on (Zenoh deletes the tokens of a lost link), so a real arm never goes on
+with a motion nobody is there to follow up or stop. The commands it queued are dropped too. What
+``body/cmd/say`` asks it to say goes out on ``/speech``. Not yet here (issue 23): deciding what to
+say, and the human-teacher mode.
 """
 
 from __future__ import annotations
@@ -124,6 +127,8 @@ class Ros2BodyAgent(Agent):
         self.commands: asyncio.Queue[JointTrajectoryCommand] = asyncio.Queue()
         self.performing: str | None = None  # the command being performed
         self.stop_asked = False
+        #: agents whose liveliness token went (and has not come back): their commands are not followed
+        self.departed: set[str] = set()
         self.node: Ros2Node = Ros2Node(self.bus.session, self.interfaces, p.node_name, namespace=p.namespace,
                                        domain=p.domain_id)
         try:  # the node's declarations are the agent's own (the bus undeclares only its own)
@@ -140,6 +145,7 @@ class Ros2BodyAgent(Agent):
         self.bus.subscribe(Keys.JOINT_TRAJECTORY, self.commands.put)
         self.bus.subscribe(Keys.STOP_ARM, self._on_stop)
         self.bus.subscribe(Keys.SAY, self._say)
+        self.bus.watch_agents(self._on_presence)
 
     async def teardown(self) -> None:
         self.node.close()
@@ -198,9 +204,20 @@ class Ros2BodyAgent(Agent):
             return time.time()
         return self.latest.stamp + (time.monotonic() - self.latest_at)
 
+    async def _on_presence(self, name: str, alive: bool) -> None:
+        """Who is there to command the arm (the simulated body lends its arm by the same tokens)."""
+        if alive:
+            self.departed.discard(name)
+        else:
+            self.departed.add(name)  # a motion it commands stops at its next target (``_why_stop``)
+
     async def run(self) -> None:
         while True:
             command = await self.commands.get()
+            if command.sender in self.departed:
+                self.bus.report_error(Keys.JOINT_TRAJECTORY.key(self.bus.namespace),
+                                      f"command {command.command_id} dropped: its sender {command.sender} is gone")
+                continue
             try:
                 await self._perform(command)
             except ValueError as exc:
@@ -237,17 +254,14 @@ class Ros2BodyAgent(Agent):
         due = loop.time()
         try:
             for sent, target in enumerate(plan.targets):
-                if self.stop_asked:
+                if (why := self._why_stop(command)) is not None:
                     await self._send_hold()
-                    self.log.info("command %s stopped as asked after %d of %d targets", command.command_id, sent,
-                                  len(plan.targets))
-                    break
-                if self._robot_quiet():
-                    await self._send_hold()
-                    self.bus.report_error(
-                        self.node.key(p.joint_states_topic, JOINT_STATE),
-                        f"the robot's joint states stopped {time.monotonic() - self.latest_at:.2f} s ago: command "
-                        f"{command.command_id} stopped after {sent} of {len(plan.targets)} targets, arm held")
+                    stopped = f"command {command.command_id} stopped after {sent} of {len(plan.targets)} targets"
+                    if why == "asked":
+                        self.log.info("%s, as asked", stopped)
+                    else:
+                        key, reason = why
+                        self.bus.report_error(key, f"{reason}: {stopped}, arm held")
                     break
                 await self.offload(self.angles.publish, self._joint_angles(target), lane=_ROS_LANE)
                 due += period
@@ -256,10 +270,21 @@ class Ros2BodyAgent(Agent):
             self.performing, self.stop_asked = None, False
         self._mark(command, "end", self.seq - first_seq)
 
-    def _robot_quiet(self) -> bool:
-        """The robot was heard, and its joint states have stopped for ``robot_quiet_s``: it may not be
-        following, so the motion must not go on blind. (Never heard: nothing to go by yet.)"""
-        return self.latest is not None and time.monotonic() - self.latest_at > self.params.robot_quiet_s
+    def _why_stop(self, command: JointTrajectoryCommand) -> str | tuple[str, str] | None:
+        """Whether the motion must stop before its next target: ``"asked"``, or the key and reason
+        to report, or None to go on.
+
+        The robot quiet: it was heard, and its joint states have stopped for ``robot_quiet_s``, so
+        it may not be following and the motion must not go on blind (never heard: nothing to go by
+        yet). The sender gone: nobody is there to follow the motion up, or to stop it."""
+        if self.stop_asked:
+            return "asked"
+        if self.latest is not None and time.monotonic() - self.latest_at > self.params.robot_quiet_s:
+            return (self.node.key(self.params.joint_states_topic, JOINT_STATE),
+                    f"the robot's joint states stopped {time.monotonic() - self.latest_at:.2f} s ago")
+        if command.sender in self.departed:
+            return Keys.JOINT_TRAJECTORY.key(self.bus.namespace), f"its sender {command.sender} is gone"
+        return None
 
     async def _send_hold(self) -> None:
         """Stop the arm where it was last measured (nothing to send before the robot was heard)."""

@@ -300,7 +300,7 @@ class TeacherAgent(Agent):
         p = self.params
         if self.dataset is not None:
             return JointTrajectoryCommand(command_id=lesson.demo_id, rate_hz=self.dataset.rate_hz,
-                                          names=self.dataset.joints, by="teacher",
+                                          names=self.dataset.joints, by="teacher", sender=self.name,
                                           positions=NDArray.from_numpy(self.dataset.sequences[lesson.index]))
         gesture, ranges = self.lesson.gesture_of(lesson.action), self.lesson.variation
         variation = draw_variation(gesture, demo_rng(p.seed, lesson.action, lesson.repetition), ranges)

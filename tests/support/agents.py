@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import asyncio
+import time
 from pathlib import Path
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from cil.runtime.agent import Agent
-from cil.messages import Keys
+from cil.messages import JointTrajectoryCommand, Keys
+from cil.runtime.bus import await_subscribers
+from cil.runtime.wire import NDArray
+from cil.sim.nao_model import PERCEIVED_JOINTS
 from cil.runtime.schemas import Delivery, Message, Service, Topic
 
 
@@ -112,3 +117,32 @@ class FailingSetupAgent(Agent):
 
     async def teardown(self) -> None:
         self.camera.close()  # what setup would have opened
+
+
+class CommanderParams(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    pose: tuple[float, float, float, float] = Field(default=(0.5, -0.3, 1.0, 0.8),
+                                                    description="the right arm's target, held for every row")
+    rows: int = Field(default=100, ge=1, description="rows of each trajectory")
+    count: int = Field(default=1, ge=1, description="trajectories commanded one after the other (queued)")
+    rate_hz: float = Field(default=20.0, gt=0, description="its rate (100 rows at 20 Hz: 5 s)")
+    match_s: float = Field(default=10.0, gt=0, description="how long to wait for a body's subscription")
+
+
+class Commander(Agent):
+    """Commands ``count`` long arm motions as itself (the commands' ``sender``) once a body listens,
+    then stays until stopped or killed: what a test watches a body do when a commander goes away."""
+
+    Params = CommanderParams
+    publishes = (Keys.JOINT_TRAJECTORY,)
+
+    async def run(self) -> None:
+        p = self.params
+        key = Keys.JOINT_TRAJECTORY.key(self.bus.namespace)
+        if not await self.offload(await_subscribers, self.bus.session, key, time.monotonic() + p.match_s):
+            raise RuntimeError(f"nothing subscribes to {key} after {p.match_s} s")
+        for n in range(p.count):
+            self.bus.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
+                command_id=f"{self.name}-{n}", rate_hz=p.rate_hz, names=PERCEIVED_JOINTS, sender=self.name,
+                positions=NDArray.from_numpy(np.tile(p.pose, (p.rows, 1)))))
+        await asyncio.Event().wait()
