@@ -14,14 +14,18 @@ meanwhile, and the motors hold wherever the hand leaves the arm.
 
 zenoh-ros2-sdk is a test extra (it installs top-level ``messages`` and ``scripts`` packages), so it
 is imported when a stand-in is made, and its message registry must have been given a local folder
-of ``.msg`` files first (``zenoh_ros2_sdk.message_registry.get_registry(folder)``).
+of ``.msg`` files first (``zenoh_ros2_sdk.message_registry.get_registry(folder)``): ``sdk_messages``
+fills one with the standard types shipped beside this module (``ros2_msgs/``) and the NAO driver's,
+so that the sdk never clones them from GitHub.
 """
 
 from __future__ import annotations
 
+import shutil
 import threading
 import time
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -34,6 +38,18 @@ IMAGE = "sensor_msgs/msg/Image"
 STRING = "std_msgs/msg/String"
 #: naoqi_bridge_msgs/HeadTouch's BUTTON_MIDDLE: the simulated pad is one sensor, the middle one
 MIDDLE_BUTTON = 2
+#: the standard interfaces the sdk needs (JointState, Image, Header, Time, String), as .msg files
+STANDARD_MSGS = Path(__file__).resolve().with_name("ros2_msgs")
+
+
+def sdk_messages(folder: Path) -> Path:
+    """``folder`` filled with ``<package>/msg/<Name>.msg``: the standard types and the package's naoqi
+    ones (``cil.runtime.ros2``'s), for the sdk's registry to read instead of the network."""
+    from cil.runtime.ros2.interfaces import SHIPPED
+
+    for source in (STANDARD_MSGS, SHIPPED):
+        shutil.copytree(source, folder, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.md"))
+    return folder
 
 
 def approach(current: np.ndarray, target: np.ndarray, speed: float, max_velocity: np.ndarray,

@@ -182,13 +182,13 @@ def shipped_catalog() -> Catalog:
 
 
 def test_wire_md_is_the_catalog_of_the_shipped_configs():
-    """docs/wire.md's tables are `cil keys default fleet paper replay secure`: regenerate them with it."""
+    """docs/wire.md's tables are `cil keys <every shipped config>`: regenerate them with it."""
     text = (REPO / "docs" / "wire.md").read_text()
+    command = "cil keys " + " ".join(shipped_configs())
     match = re.search(r"<!-- cil keys: start -->\n(.*?)\n<!-- cil keys: end -->", text, re.S)
     assert match, "docs/wire.md lost its generated section's markers"
-    assert match.group(1) == render(shipped_catalog()), "docs/wire.md is stale: paste `cil keys default fleet " \
-                                                        "paper replay secure` between its markers"
-    assert "cil keys " + " ".join(shipped_configs()) in text
+    assert match.group(1) == render(shipped_catalog()), f"docs/wire.md is stale: paste `{command}` between its markers"
+    assert command in text
 
 
 def test_rendered_types_are_read_from_the_json_schemas():

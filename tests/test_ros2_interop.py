@@ -4,7 +4,7 @@ The sdk computes type hashes with its own code (not rosbags' ``hash_rihs01``) an
 keys, attachments and tokens, so agreeing with it checks our wire format against a second reading of
 rmw_zenoh's design document: its subscriber decodes our ``/joint_angles``, our subscription decodes
 its ``/joint_states``, and the liveliness tokens of both sides are listed as ``names`` writes them.
-The sdk reads its .msg files from a local folder (tests/data/ros2_msgs and the package's own
+The sdk reads its .msg files from a local folder (sim/ros2_msgs and the package's own
 naoqi_bridge_msgs), never from the network. Everything runs on loopback through a test router,
 multicast scouting off.
 """

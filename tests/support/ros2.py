@@ -8,7 +8,6 @@ is a plugin of tests/conftest.py) does that around a test.
 
 from __future__ import annotations
 
-import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -16,18 +15,8 @@ from pathlib import Path
 import pytest
 from zenoh_ros2_sdk import message_registry, session
 
-from cil.runtime.ros2.interfaces import SHIPPED
+from cil.sim.ros2_standin import sdk_messages
 from cil.testing import Router
-
-#: the standard interfaces the sdk needs (JointState, Image, Header, Time), as .msg files
-STANDARD_MSGS = Path(__file__).resolve().parents[1] / "data" / "ros2_msgs"
-
-
-def sdk_messages(folder: Path) -> Path:
-    """``folder`` filled with ``<package>/msg/<Name>.msg``: the standard types and the package's naoqi ones."""
-    for source in (STANDARD_MSGS, SHIPPED):
-        shutil.copytree(source, folder, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.md"))
-    return folder
 
 
 @contextmanager
