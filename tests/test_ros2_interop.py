@@ -133,10 +133,13 @@ async def test_both_sides_tokens_are_listed_as_the_design_gives_them(sdk_port: i
             # what our side lists is exactly both sides' tokens, the sdk's written by our functions
             await eventually(lambda: graph_tokens(ours, domain=0, timeout_s=0.5) == sorted(mine + theirs),
                              what="both sides' tokens, from our session")
-            # and the sdk's session lists ours
-            replies = sdk_session.liveliness().get("@ros2_lv/**", timeout=2.0)
-            listed = {str(r.ok.key_expr) for r in replies if r.ok is not None}
-            assert set(mine) <= listed
+            # and the sdk's session lists ours (once the router has told it: one get right after our
+            # side's listing missed them about once in ten runs here)
+            def sdk_lists() -> set[str]:
+                replies = sdk_session.liveliness().get("@ros2_lv/**", timeout=0.5)
+                return {str(r.ok.key_expr) for r in replies if r.ok is not None}
+
+            await eventually(lambda: set(mine) <= sdk_lists(), what="our tokens, from the sdk's session")
     finally:
         sdk_sub.close()
         sdk_pub.close()
