@@ -14,11 +14,11 @@ import pytest
 
 from cil.messages import JointTrajectoryCommand, Keys
 from cil.runtime.ros2.endpoints import graph_tokens
-from cil.runtime.ros2.names import parse_token
+from cil.runtime.ros2.names import GraphEntity, parse_token
 from cil.runtime.settings import ZenohSettings
 from cil.runtime.wire import NDArray
 from cil.sim.nao_model import PERCEIVED_JOINTS
-from cil.testing import Client
+from cil.testing import Client, eventually
 from tests.support.processes import STARTUP_S, CilProcess
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -42,15 +42,19 @@ async def test_cil_launch_nao_ros2_closes_the_loop_with_the_stand_in(tmp_path: P
             command_id="reach", rate_hz=20.0, names=PERCEIVED_JOINTS, positions=NDArray.from_numpy(rows)))
         reached = await states.until(lambda s: np.allclose(s.positions, goal, atol=0.05), timeout=20.0,
                                      what="the stand-in's arm at the goal")
-        graph = [parse_token(key) for key in await asyncio.to_thread(graph_tokens, client.session, 0)]
+        graph: list[GraphEntity] = []
+
+        def both_nodes_listed() -> bool:  # the graph as `ros2 node list` reads it, once the router has it all
+            graph[:] = [parse_token(key) for key in graph_tokens(client.session, 0, timeout_s=0.5)]
+            return {"cil_body", "naoqi_driver"} <= {entity.node for entity in graph if entity.kind == "NN"}
+
+        await eventually(both_nodes_listed, what="the body's and the stand-in's nodes in the ROS 2 graph")
     finally:
         if client is not None:
             await client.close()
         system.signal(signal.SIGTERM)
         code = await asyncio.to_thread(system.wait, 60.0)
     assert reached.stamp > rest.stamp
-    nodes = {entity.node for entity in graph if entity.kind == "NN"}
-    assert {"cil_body", "naoqi_driver"} <= nodes, nodes
     assert ("MP", "cil_body", "/joint_angles") in {(e.kind, e.node, e.topic) for e in graph}
     assert ("MP", "naoqi_driver", "/joint_states") in {(e.kind, e.node, e.topic) for e in graph}
     assert "down: robot" in system.output and code == 0, system.output
