@@ -8,7 +8,8 @@ named joint towards its angle at ``speed`` x that joint's maximum velocity, as N
 are stamped with the simulated clock. A caress (``touch``) is reported on ``/head_touch`` as the
 pad's contact begins and ends, and the head camera's view on ``/camera/front/image_raw`` (rgb8)
 at ``camera_rate_hz`` of simulated time (0: no camera). What it is told on ``/speech`` is kept in
-``said`` (the stand-in has no voice). ``guide`` moves the arm as a person's hand would, its
+``said`` (the stand-in has no voice). ``show`` puts an image before the head camera for a while of
+simulated time (a person's face: the frames carry it instead of the rendered world). ``guide`` moves the arm as a person's hand would, its
 stiffness off (kinesthetic teaching, ``NaoSim.guide_hand``): ``/joint_angles`` are not followed
 meanwhile, and the motors hold wherever the hand leaves the arm.
 
@@ -100,6 +101,7 @@ class StandInNao:
         self.camera_size = camera_size
         self._camera_period = 1.0 / camera_rate_hz if camera_rate_hz > 0 else 0.0
         self._next_frame_s = 0.0
+        self._shown: tuple[np.ndarray, float] | None = None  # an image before the camera, until a sim time
         self._pressed = False
         self._caress_asked = 0  # strokes asked from another thread, started by run's thread
         self._guide: tuple[np.ndarray, Mapping[str, float]] | None = None  # asked, not yet begun
@@ -130,6 +132,19 @@ class StandInNao:
             raise ValueError(f"hand targets must be finite, of shape (N>=1, 3), got {targets.shape}")
         with self._lock:
             self._guide = (targets, dict(posture or {}))
+
+    def show(self, rgb: np.ndarray, duration_s: float) -> None:
+        """Hold ``rgb`` (H, W, 3 uint8, the camera's size) before the head camera for ``duration_s``
+        of simulated time from now (any thread): what a person's face in front of the robot is."""
+        rgb = np.asarray(rgb)
+        width, height = self.camera_size
+        if self._camera is None:
+            raise ValueError("the stand-in has no camera (camera_rate_hz = 0): nothing would see the image")
+        if rgb.shape != (height, width, 3) or rgb.dtype != np.uint8 or duration_s <= 0:
+            raise ValueError(f"shown image must be uint8 of shape {(height, width, 3)} for a duration > 0, got "
+                             f"{rgb.dtype} {rgb.shape} for {duration_s} s")
+        with self._lock:
+            self._shown = (rgb.copy(), self.sim.time_s + duration_s)
 
     @property
     def guiding(self) -> bool:
@@ -188,7 +203,9 @@ class StandInNao:
         if self._camera is not None and self.sim.time_s >= self._next_frame_s:
             self._next_frame_s = self.sim.time_s + self._camera_period
             width, height = self.camera_size
-            rgb = self.sim.camera_image(width, height)
+            with self._lock:
+                shown = self._shown
+            rgb = shown[0] if shown is not None and self.sim.time_s < shown[1] else self.sim.camera_image(width, height)
             self._camera.publish(header=self._stamped("CameraTop_optical_frame"), height=height, width=width,
                                  encoding="rgb8", is_bigendian=0, step=width * 3, data=rgb.reshape(-1))
 

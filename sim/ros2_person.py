@@ -1,0 +1,133 @@
+"""A scripted person beside the stand-in NAO: the teacher's hand and the third person's reactions.
+
+On a real robot nobody sends the body hand paths on the bus: a person takes the arm and moves it,
+and another (or the same) reacts with a face in front of the camera or a caress on the head. This
+person does that to the stand-in (``sim.ros2_standin.StandInNao``) from outside its ROS 2 face:
+each demonstration is the hand path the teacher agent would send (the same seeded variation of
+the lesson's gesture, ``sim.recording``), played through ``guide`` as a hand would; each reaction
+is the lesson's response to the action, the face rendered as ``sim.faces`` renders it for the
+third agent and held before the camera (``show``), or a caress of the pad (``touch``). So what the
+ROS 2 body perceives comes only from the robot's topics.
+
+What the person did is the ground truth (``Shown``: demonstration id, action, effect, split) that
+the teacher agent publishes on the evaluation key: ``play`` yields it, demonstration by
+demonstration, for whoever evaluates. The fold's order is the paper's protocol
+(``behaviours.protocol``), as the teacher's.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from cil.behaviours.gestures import draw_variation
+from cil.behaviours.ids import opaque_ids
+from cil.behaviours.lesson import Lesson
+from cil.behaviours.protocol import fold_plan
+from cil.sim.faces import render_view
+from cil.sim.recording import demo_rng, guidance_path, start_posture
+
+if TYPE_CHECKING:
+    from cil.sim.ros2_standin import StandInNao
+
+Split = Literal["train", "test"]
+
+
+@dataclass(frozen=True)
+class Demonstration:
+    """One demonstration to give: its opaque id, the action and which repetition of it (its seed)."""
+
+    demo_id: str
+    action: str
+    repetition: int
+    split: Split
+
+
+@dataclass(frozen=True)
+class Shown:
+    """What the person did for one demonstration: the ground truth of it."""
+
+    demo_id: str
+    action: str
+    effect: str
+    split: Split
+
+
+def fold_demonstrations(lesson: Lesson, per_action: int, folds: int, fold: int, seed: int) -> list[Demonstration]:
+    """Fold ``fold``'s training demonstrations in their learning order, then its held-out ones:
+    the split and order the teacher agent and ``cil experiment`` use for the same seed."""
+    labels = [(action, k) for action in lesson.actions for k in range(per_action)]
+    plan = fold_plan(tuple(a for a, _ in labels), folds, seed)[fold]
+    ids = opaque_ids(np.random.default_rng([seed, fold]), len(labels), prefix="p-")
+    return [Demonstration(ids[i], *labels[i], split) for split, order in (("train", plan.train_order),
+                                                                         ("test", plan.test)) for i in order]
+
+
+class ScriptedPerson:
+    """Teaches the stand-in ``nao`` by hand and reacts as the lesson says (see the module doc).
+
+    ``seed`` draws each demonstration's variation (as the teacher's ``seed``), ``face_seed`` each
+    face shown; ``face_s`` is how long a face stays before the camera and ``pause_s`` the wait
+    after each reaction (both in the stand-in's simulated seconds, so a faster stand-in is taught
+    faster), ``rate_hz`` the robot's perception rate the hand path is drawn for.
+    """
+
+    def __init__(self, nao: StandInNao, lesson: Lesson, *, seed: int = 0, face_seed: int = 0,
+                 face_s: float = 1.0, pause_s: float = 0.5, caress_strokes: int = 1, rate_hz: float = 50.0,
+                 poll_s: float = 0.01, timeout_s: float = 60.0) -> None:
+        if face_s <= 0 or pause_s < 0 or caress_strokes < 1 or rate_hz <= 0 or poll_s <= 0 or timeout_s <= 0:
+            raise ValueError(f"face_s ({face_s}), rate_hz ({rate_hz}), poll_s ({poll_s}) and timeout_s "
+                             f"({timeout_s}) must be > 0, pause_s ({pause_s}) >= 0, caress_strokes "
+                             f"({caress_strokes}) >= 1")
+        self.nao, self.lesson = nao, lesson
+        self.seed, self.face_seed = seed, face_seed
+        self.face_s, self.pause_s, self.caress_strokes = face_s, pause_s, caress_strokes
+        self.rate_hz, self.poll_s, self.timeout_s = rate_hz, poll_s, timeout_s
+        self.views = 0  # faces shown so far: each a new view of the person (its own seed)
+
+    def demonstrate(self, action: str, repetition: int) -> None:
+        """Guide the arm through ``action``'s gesture (its ``repetition``-th variation) and let go;
+        returns when the hand has left the arm."""
+        gesture = self.lesson.gesture_of(action)
+        variation = draw_variation(gesture, demo_rng(self.seed, action, repetition), self.lesson.variation)
+        targets = guidance_path(gesture, variation, self.rate_hz, self.nao.sim.config.time_step_s,
+                                self.lesson.variation)
+        self.nao.guide(targets, start_posture(variation))
+        self._wait(lambda: not self.nao.guiding, f"the hand through {action}")
+
+    def react(self, action: str) -> str:
+        """The lesson's response to ``action``: its face before the camera, or a caress; the effect."""
+        entry = self.lesson.entry_for_action(action)
+        if entry.response == "caress":
+            self.nao.touch(self.caress_strokes)
+        else:
+            self.views += 1
+            width, height = self.nao.camera_size
+            bgr, _ = render_view(self.lesson.face_shape(entry.effect), np.random.default_rng([self.face_seed,
+                                                                                             self.views]),
+                                 size=(width, height))
+            self.nao.show(np.ascontiguousarray(bgr[:, :, ::-1]), self.face_s)
+        self._sleep_sim(self.face_s + self.pause_s)
+        return entry.effect
+
+    def play(self, demonstrations: Iterable[Demonstration]) -> Iterator[Shown]:
+        """Give each demonstration and react to it; yield its ground truth once the reaction is over."""
+        for demo in demonstrations:
+            self.demonstrate(demo.action, demo.repetition)
+            yield Shown(demo.demo_id, demo.action, self.react(demo.action), demo.split)
+
+    def _sleep_sim(self, seconds: float) -> None:
+        """Wait ``seconds`` of the stand-in's simulated time (its clock runs on its own thread)."""
+        until = self.nao.sim.time_s + seconds
+        self._wait(lambda: self.nao.sim.time_s >= until, f"{seconds} s of the robot's time")
+
+    def _wait(self, done: Callable[[], bool], what: str) -> None:
+        deadline = time.monotonic() + self.timeout_s
+        while not done():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{what} did not finish within {self.timeout_s} s (is the stand-in running?)")
+            time.sleep(self.poll_s)
