@@ -17,8 +17,9 @@ demonstration, for whoever evaluates. The fold's order is the paper's protocol
 
 from __future__ import annotations
 
+import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -57,10 +58,15 @@ class Shown:
     split: Split
 
 
-def fold_demonstrations(lesson: Lesson, per_action: int, folds: int, fold: int, seed: int) -> list[Demonstration]:
+def fold_demonstrations(lesson: Lesson, per_action: int, folds: int, fold: int, seed: int,
+                        actions: Sequence[str] | None = None) -> list[Demonstration]:
     """Fold ``fold``'s training demonstrations in their learning order, then its held-out ones:
-    the split and order the teacher agent and ``cil experiment`` use for the same seed."""
-    labels = [(action, k) for action in lesson.actions for k in range(per_action)]
+    the split and order the teacher agent and ``cil experiment`` use for the same seed, of the
+    lesson's ``actions`` (default all)."""
+    unknown = [a for a in actions or () if a not in lesson.actions]
+    if unknown:
+        raise ValueError(f"actions {unknown} are not in the lesson; its actions: {list(lesson.actions)}")
+    labels = [(action, k) for action in (actions or lesson.actions) for k in range(per_action)]
     plan = fold_plan(tuple(a for a, _ in labels), folds, seed)[fold]
     ids = opaque_ids(np.random.default_rng([seed, fold]), len(labels), prefix="p-")
     return [Demonstration(ids[i], *labels[i], split) for split, order in (("train", plan.train_order),
@@ -73,12 +79,14 @@ class ScriptedPerson:
     ``seed`` draws each demonstration's variation (as the teacher's ``seed``), ``face_seed`` each
     face shown; ``face_s`` is how long a face stays before the camera and ``pause_s`` the wait
     after each reaction (both in the stand-in's simulated seconds, so a faster stand-in is taught
-    faster), ``rate_hz`` the robot's perception rate the hand path is drawn for.
+    faster), ``rate_hz`` the robot's perception rate the hand path is drawn for. Once ``stop`` is
+    set (the stand-in's own), a wait ends at once with ``InterruptedError``: a stopped robot's clock
+    no longer runs, and the person must not wait ``timeout_s`` for it.
     """
 
     def __init__(self, nao: StandInNao, lesson: Lesson, *, seed: int = 0, face_seed: int = 0,
                  face_s: float = 1.0, pause_s: float = 0.5, caress_strokes: int = 1, rate_hz: float = 50.0,
-                 poll_s: float = 0.01, timeout_s: float = 60.0) -> None:
+                 poll_s: float = 0.01, timeout_s: float = 60.0, stop: threading.Event | None = None) -> None:
         if face_s <= 0 or pause_s < 0 or caress_strokes < 1 or rate_hz <= 0 or poll_s <= 0 or timeout_s <= 0:
             raise ValueError(f"face_s ({face_s}), rate_hz ({rate_hz}), poll_s ({poll_s}) and timeout_s "
                              f"({timeout_s}) must be > 0, pause_s ({pause_s}) >= 0, caress_strokes "
@@ -87,6 +95,7 @@ class ScriptedPerson:
         self.seed, self.face_seed = seed, face_seed
         self.face_s, self.pause_s, self.caress_strokes = face_s, pause_s, caress_strokes
         self.rate_hz, self.poll_s, self.timeout_s = rate_hz, poll_s, timeout_s
+        self.stop = stop or threading.Event()
         self.views = 0  # faces shown so far: each a new view of the person (its own seed)
 
     def demonstrate(self, action: str, repetition: int) -> None:
@@ -111,7 +120,7 @@ class ScriptedPerson:
                                                                                              self.views]),
                                  size=(width, height))
             self.nao.show(np.ascontiguousarray(bgr[:, :, ::-1]), self.face_s)
-        self._sleep_sim(self.face_s + self.pause_s)
+        self.wait_robot_time(self.face_s + self.pause_s)
         return entry.effect
 
     def play(self, demonstrations: Iterable[Demonstration]) -> Iterator[Shown]:
@@ -120,7 +129,7 @@ class ScriptedPerson:
             self.demonstrate(demo.action, demo.repetition)
             yield Shown(demo.demo_id, demo.action, self.react(demo.action), demo.split)
 
-    def _sleep_sim(self, seconds: float) -> None:
+    def wait_robot_time(self, seconds: float) -> None:
         """Wait ``seconds`` of the stand-in's simulated time (its clock runs on its own thread)."""
         until = self.nao.sim.time_s + seconds
         self._wait(lambda: self.nao.sim.time_s >= until, f"{seconds} s of the robot's time")
@@ -128,6 +137,8 @@ class ScriptedPerson:
     def _wait(self, done: Callable[[], bool], what: str) -> None:
         deadline = time.monotonic() + self.timeout_s
         while not done():
+            if self.stop.is_set():
+                raise InterruptedError(f"stopped while waiting for {what}")
             if time.monotonic() > deadline:
                 raise TimeoutError(f"{what} did not finish within {self.timeout_s} s (is the stand-in running?)")
             time.sleep(self.poll_s)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from cil.agents.ros2_body.agent import Ros2BodyAgent
+from cil.agents.ros2_standin.agent import StandInAgent
 from cil.behaviours.lesson import load_lesson
 from cil.behaviours.protocol import fold_plan
 from cil.messages import Keys
@@ -65,3 +66,32 @@ async def test_the_person_teaches_the_stand_in_and_the_body_perceives_it_from_ro
     distance = [np.abs(v.image.to_bgr().astype(int) - expected).max() for v in views.messages]
     assert min(distance) <= 1  # the face the person showed reached the scene view as the camera saw it
     assert distance[0] > 50  # and the first view, before it, was the world, not the face
+
+
+async def test_the_stand_in_agents_person_puts_each_demonstrations_ground_truth_on_the_evaluation_key(
+        agents: Agents, sdk_port: int) -> None:
+    """As launched: the stand-in agent's person teaches its fold; eval/labels carries what it did."""
+    labels = agents.client.subscribe(Keys.EVAL_LABELS)
+    tactile = agents.client.subscribe(Keys.TACTILE)
+    states = agents.client.subscribe(Keys.JOINT_STATES)
+    person = {"per_action": 2, "actions": ["fist_up_down", "heart_sign"], "folds": 2, "fold": 1, "seed": 5,
+              "face_s": 0.5, "pause_s": 0.2, "start_after_s": 0.5}
+    await agents.start(Ros2BodyAgent, "body")
+    await agents.start(StandInAgent, "robot", {"speedup": 2.0, "camera_rate_hz": 5.0, "person": person})
+    expected = fold_demonstrations(LESSON, 2, 2, 1, 5, ["fist_up_down", "heart_sign"])
+    for _ in expected:
+        await labels.next(timeout=30.0)
+    pressed = await tactile.until(lambda e: e.pressed, timeout=5.0, what="the caress of heart_sign")
+    assert [(m.demo_id, m.action, m.split) for m in labels.messages] == [(d.demo_id, d.action, d.split)
+                                                                         for d in expected]
+    assert [d.split for d in expected] == ["train", "train", "test", "test"]
+    assert pressed.sensor == "middle"
+    moved = np.array([s.positions for s in states.messages])
+    assert np.ptp(moved, axis=0).max() > 0.3
+
+
+def test_a_fold_outside_the_folds_or_an_unknown_action_is_refused() -> None:
+    with pytest.raises(ValueError, match="fold 5 is not among the 5 folds"):
+        StandInAgent.Params.model_validate({"person": {"fold": 5}})
+    with pytest.raises(ValueError, match=r"actions \['juggle'\] are not in the lesson"):
+        fold_demonstrations(LESSON, 1, 2, 0, 0, ["juggle"])

@@ -7,18 +7,27 @@ nothing on the cil bus (no topic of its own); its ROS 2 face goes through the sd
 the launcher's router, where the ROS 2 body meets it as it would meet naoqi_driver2 on the robot's
 network. The sdk is a test extra and a process-wide singleton (one session, one message registry),
 so run this agent in a process of its own (``processes = "separate"``).
+
+With ``person`` set, a scripted person (``sim.ros2_person``) teaches the stand-in a fold once it
+is up: the teacher's hand paths through its hand, the lesson's faces before its camera, love as a
+caress; the ground truth of each demonstration goes to the evaluation key (``eval/labels``) as the
+teacher agent puts it there. That is the one thing this agent says on the cil bus: the learning
+side never reads it.
 """
 
 from __future__ import annotations
 
+import asyncio
 import importlib.util
 import os
 import threading
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from cil.behaviours.lesson_source import given_lesson_problems, lesson_in_force
+from cil.messages import EvalLabel, Keys
 from cil.runtime.agent import Agent
 from cil.runtime.checks import Problem
 from cil.runtime.config import ZenohSettings
@@ -32,6 +41,32 @@ _ROBOT_LANE = "robot"
 #: from there): no multicast scouting, as every session of a run
 _SDK_OVERRIDE = "scouting/multicast/enabled=false"
 _LOOPBACK = "tcp/127.0.0.1:"
+#: the thread the scripted person waits on (the robot's thread keeps the physics going meanwhile)
+_PERSON_LANE = "person"
+
+
+class PersonParams(BaseModel):
+    """Which fold the scripted person teaches, and at what pace (``sim.ros2_person.ScriptedPerson``)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    per_action: int = Field(default=15, ge=1, description="demonstrations of each action")
+    actions: list[str] | None = Field(default=None, min_length=1,
+                                      description="subset of the lesson's actions; default all")
+    folds: int = Field(default=5, ge=2, description="folds of the paper's protocol")
+    fold: int = Field(default=0, ge=0, description="the fold taught (0-based): its training set, then its test set")
+    seed: int = Field(default=0, description="seed of the demonstrations' variation, split and order (as the teacher's)")
+    face_seed: int = Field(default=0, description="seed of the faces shown")
+    face_s: float = Field(default=1.0, gt=0, le=10, description="how long a face stays before the camera (robot s)")
+    pause_s: float = Field(default=1.0, ge=0, le=60, description="wait after each reaction (robot s)")
+    start_after_s: float = Field(default=2.0, ge=0, le=600,
+                                 description="wait before the first demonstration (robot s): the body joining")
+
+    @model_validator(mode="after")
+    def _fold_in_range(self) -> PersonParams:
+        if self.fold >= self.folds:
+            raise ValueError(f"fold {self.fold} is not among the {self.folds} folds (0-based)")
+        return self
 
 
 class StandInParams(BaseModel):
@@ -47,6 +82,11 @@ class StandInParams(BaseModel):
     camera_height: int = Field(default=240, ge=16, le=960, description="camera frame height, px")
     node_name: str = Field(default="naoqi_driver", pattern="^[A-Za-z_][A-Za-z0-9_]*$",
                            description="its nodes' name (as naoqi_driver2's), suffixed per endpoint")
+    person: PersonParams | None = Field(default=None, description="a scripted person teaching it a fold; "
+                                        "none: nobody (a person of flesh, or a test, guides it)")
+    lesson: Path | None = Field(
+        default=None, description="the person's lesson file, or table1; default: the one the system serves (its "
+        "lesson agent), else Table I. A launched system names it once, in its config's [shared]")
 
 
 def router_port(zenoh: ZenohSettings) -> int:
@@ -60,17 +100,19 @@ def router_port(zenoh: ZenohSettings) -> int:
 
 class StandInAgent(Agent):
     Params = StandInParams
-    lanes = (_ROBOT_LANE,)
+    publishes = (Keys.EVAL_LABELS,)
+    calls = (Keys.LESSON,)
+    lanes = (_ROBOT_LANE, _PERSON_LANE)
     imports = ("zenoh_ros2_sdk", "cil.sim.ros2_standin", "cil.sim.nao")
     params: StandInParams
 
     @classmethod
-    def check(cls, params: BaseModel) -> list[Problem]:
+    def check(cls, params: StandInParams) -> list[Problem]:
         """zenoh-ros2-sdk gives the stand-in its ROS 2 face, and it is the test extra."""
         if importlib.util.find_spec("zenoh_ros2_sdk") is None:
             return [Problem("node_name", "the stand-in NAO needs zenoh-ros2-sdk, which is not installed",
                             "pip install 'conceptual-imitation[test]'")]
-        return []
+        return given_lesson_problems(params.lesson) if params.person is not None else []
 
     async def setup(self) -> None:
         port = router_port(self.context.zenoh)
@@ -91,10 +133,30 @@ class StandInAgent(Agent):
                           camera_size=(p.camera_width, p.camera_height), node_name=p.node_name)
 
     async def run(self) -> None:
+        robot = asyncio.ensure_future(self.offload(self.nao.run, self.stop, lane=_ROBOT_LANE))
         try:
-            await self.offload(self.nao.run, self.stop, lane=_ROBOT_LANE)
+            if self.params.person is not None:
+                await self._teach(self.params.person)
+            await robot
         finally:
-            self.stop.set()  # a cancelled wait leaves the thread running: this ends it
+            self.stop.set()  # a cancelled wait leaves the threads running: this ends them
+            robot.cancel()
+
+    async def _teach(self, p: PersonParams) -> None:
+        """The scripted person teaches its fold, each demonstration's ground truth on the evaluation key."""
+        from cil.sim.ros2_person import ScriptedPerson, fold_demonstrations
+
+        lesson = await lesson_in_force(self.bus, self.params.lesson, self.log)
+        person = ScriptedPerson(self.nao, lesson, seed=p.seed, face_seed=p.face_seed, face_s=p.face_s,
+                                pause_s=p.pause_s, rate_hz=self.params.rate_hz, stop=self.stop)
+        demos = fold_demonstrations(lesson, p.per_action, p.folds, p.fold, p.seed, p.actions)
+        await self.offload(person.wait_robot_time, p.start_after_s, lane=_PERSON_LANE)
+        self.log.info("the person teaches fold %d: %d demonstrations", p.fold, len(demos))
+        played = person.play(demos)
+        while (shown := await self.offload(next, played, None, lane=_PERSON_LANE)) is not None:
+            self.bus.publish(Keys.EVAL_LABELS, EvalLabel(demo_id=shown.demo_id, action=shown.action,
+                                                         split=shown.split))
+        self.log.info("the person taught fold %d", p.fold)
 
     async def teardown(self) -> None:
         self.stop.set()
