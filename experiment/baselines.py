@@ -63,7 +63,7 @@ REFERENCE_PARAMS = MemoryParams.pinned(
     distance_length=None,
     merge_tolerance=None,
     recall_scope="concept",
-    dispute_tolerance=0.125,  # unused: recall is over every exemplar
+    dispute_tolerance=0.25,  # unused: recall is over every exemplar
     generation_smoothing=0.5,
 )
 

@@ -20,7 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
 PAPER = {"n_states": 10, "k_cutoff": 0.5, "num_th": 3, "min_exemplars_with_prototype": 1, "min_exemplars_alone": 3,
          "topology": "left_to_right", "covariance_type": "diag", "min_covar": 0.03, "n_iter": 5, "tol": 1e-2,
          "ll_min_mode": "raw", "max_members": PAPER_MAX_MEMBERS, "distance_samples": 1, "distance_length": None,
-         "merge_tolerance": None, "recall_scope": "ltm", "dispute_tolerance": 0.125, "generation_smoothing": 0.5}
+         "merge_tolerance": None, "recall_scope": "ltm", "dispute_tolerance": 0.25, "generation_smoothing": 0.5}
 #: The baselines' HMMs and recall as docs/results.md's baselines were measured with.
 REFERENCE = {**PAPER, "num_th": NEVER, "ll_min_mode": "per_frame", "max_members": NEVER, "distance_samples": 3,
              "recall_scope": "concept"}

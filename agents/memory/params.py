@@ -58,7 +58,7 @@ class MemoryParams(BaseModel):
         "prototype explains (undisputed), or over LTM only (ltm)",
     )
     dispute_tolerance: float = Field(
-        0.125,
+        0.25,
         ge=0,
         description="with recall_scope undisputed: an exemplar another concept's prototype scores at most "
         "this far below that prototype's ll_min (mean over its members, nats per frame and dimension) is left out",
@@ -110,7 +110,7 @@ class MemoryParams(BaseModel):
             distance_length=None,
             merge_tolerance=None,
             recall_scope="ltm",
-            dispute_tolerance=0.125,  # unused: recall is over LTM only
+            dispute_tolerance=0.25,  # unused: recall is over LTM only
             generation_smoothing=0.5,
         )
 
