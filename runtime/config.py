@@ -445,13 +445,31 @@ def _read_toml(path: Path, overrides: dict[str, Any] | None = None) -> dict[str,
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
     for dotted, value in (overrides or {}).items():
-        node = data
-        *parents, leaf = dotted.split(".")
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = value
+        _override(data, dotted, value, path)
     _resolve_paths(data, path.resolve().parent)
     return data
+
+
+def _override(data: dict[str, Any], dotted: str, value: Any, path: Path) -> None:
+    """Set ``dotted`` (``shared.x``, ``agents.<name>.params.x``: an array of tables is entered by
+    its entries' ``name``) to ``value``; a key that leads nowhere is a ConfigError naming it."""
+    node: Any = data
+    *parents, leaf = dotted.split(".")
+    for depth, part in enumerate(parents):
+        where = ".".join(parents[: depth + 1])
+        if isinstance(node, list):
+            named = [entry for entry in node if isinstance(entry, dict) and entry.get("name") == part]
+            if not named:
+                names = [entry.get("name") for entry in node if isinstance(entry, dict)]
+                raise ConfigError(f"{path}: --set {dotted}: no entry named {part!r} at {where}; names: {names}")
+            node = named[0]
+        elif isinstance(node, dict):
+            node = node.setdefault(part, {})
+        if not isinstance(node, (dict, list)):
+            raise ConfigError(f"{path}: --set {dotted}: {where} is a value, not a table")
+    if not isinstance(node, dict):
+        raise ConfigError(f"{path}: --set {dotted}: {'.'.join(parents)} is an array: name an entry of it")
+    node[leaf] = value
 
 
 def _resolve_paths(data: dict[str, Any], folder: Path) -> None:

@@ -63,3 +63,13 @@ def test_shipped_secure_config_loads_with_the_documented_credentials_file(tmp_pa
         credentials.write_text("".join(line + "\n" for line in credentials.read_text().splitlines()
                                        if not line.startswith("launcher:")))
         load_config(resolve_config("secure"))
+
+
+def test_set_enters_the_agents_array_by_name_and_names_a_key_that_leads_nowhere():
+    config = shipped_configs()["default"]
+    body = {a.name: a for a in load_config(config, {"agents.body.params.rate_hz": 40.0}).agents}["body"]
+    assert body.params["rate_hz"] == 40.0 and body.params["time_scale"] == 0.0
+    with pytest.raises(ConfigError, match=r"no entry named 'bodyx' at agents.bodyx; names: \[.*'body'"):
+        load_config(config, {"agents.bodyx.params.rerun": False})
+    with pytest.raises(ConfigError, match=r"--set zenoh.mode.x: zenoh.mode is a value, not a table"):
+        load_config(config, {"zenoh.mode.x": 1})
