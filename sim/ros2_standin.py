@@ -30,13 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
+from cil.runtime.ros2.interfaces import HEAD_TOUCH, IMAGE, JOINT_ANGLES, JOINT_STATE, SHIPPED, STRING
 from cil.sim.nao_model import Limit, joint_limits
 
-JOINT_STATE = "sensor_msgs/msg/JointState"
-JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
-HEAD_TOUCH = "naoqi_bridge_msgs/msg/HeadTouch"
-IMAGE = "sensor_msgs/msg/Image"
-STRING = "std_msgs/msg/String"
 #: naoqi_bridge_msgs/HeadTouch's BUTTON_MIDDLE: the simulated pad is one sensor, the middle one
 MIDDLE_BUTTON = 2
 #: the standard interfaces the sdk needs (JointState, Image, Header, Time, String), as .msg files
@@ -46,8 +42,6 @@ STANDARD_MSGS = Path(__file__).resolve().with_name("ros2_msgs")
 def sdk_messages(folder: Path) -> Path:
     """``folder`` filled with ``<package>/msg/<Name>.msg``: the standard types and the package's naoqi
     ones (``cil.runtime.ros2``'s), for the sdk's registry to read instead of the network."""
-    from cil.runtime.ros2.interfaces import SHIPPED
-
     for source in (STANDARD_MSGS, SHIPPED):
         shutil.copytree(source, folder, dirs_exist_ok=True, ignore=shutil.ignore_patterns("*.md"))
     return folder

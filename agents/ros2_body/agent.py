@@ -33,7 +33,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from cil.messages import CameraFrame, JointState, JointTrajectoryCommand, Keys, MotionStatus, SayRequest, StopRequest
 from cil.runtime.agent import Agent
 from cil.runtime.checks import Problem
-from cil.runtime.ros2.interfaces import Distribution
+from cil.runtime.ros2.interfaces import HEAD_TOUCH, IMAGE, JOINT_ANGLES, JOINT_STATE, STRING, Distribution
 from cil.runtime.ros2.names import fully_qualified, normalized_namespace
 from cil.runtime.wire import Image
 
@@ -41,11 +41,6 @@ if TYPE_CHECKING:  # imported by setup (rosbags is the ros2 extra)
     from cil.agents.ros2_body.core import JointTarget
     from cil.runtime.ros2.endpoints import Fault, Received, Ros2Node, Ros2Publisher
 
-JOINT_STATE = "sensor_msgs/msg/JointState"
-JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
-HEAD_TOUCH = "naoqi_bridge_msgs/msg/HeadTouch"
-IMAGE = "sensor_msgs/msg/Image"
-STRING = "std_msgs/msg/String"
 #: the thread that puts on the robot's topics: a reliable put blocks under congestion, as the bus's
 #: lossless puts do on its writer thread, never on the event loop
 _ROS_LANE = "ros2"

@@ -27,6 +27,13 @@ _STORES: dict[str, str] = {"humble": "ROS2_HUMBLE", "iron": "ROS2_IRON", "jazzy"
                            "kilted": "ROS2_KILTED", "rolling": "LATEST"}
 #: Distributions whose rmw_zenoh puts no type hash in keys and tokens.
 _NO_HASH = frozenset({"humble"})
+#: The types of the topics a NAO's naoqi_driver2 publishes and takes (the robot's side and a stand-in
+#: for it speak the same ones).
+JOINT_STATE = "sensor_msgs/msg/JointState"
+JOINT_ANGLES = "naoqi_bridge_msgs/msg/JointAnglesWithSpeed"
+HEAD_TOUCH = "naoqi_bridge_msgs/msg/HeadTouch"
+IMAGE = "sensor_msgs/msg/Image"
+STRING = "std_msgs/msg/String"
 #: The interface packages shipped with this module (those rosbags' stores lack).
 SHIPPED = Path(__file__).with_name("definitions")
 
