@@ -9,6 +9,7 @@ vowel, so it can spell none of the actions, effects or concepts.
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Iterable
 
 import numpy as np
@@ -27,3 +28,12 @@ def opaque_ids(rng: np.random.Generator, n: int, prefix: str = "", taken: Iterab
             seen.add(ident)
             out.append(ident)
     return out
+
+
+def episode_demo_id(episode: str, ordinal: int, prefix: str = "h-") -> str:
+    """The opaque id of an episode's ``ordinal``-th demonstration (from 1), drawn from the episode's
+    name alone: a robot taught by hand names what a person did this way, and whoever keeps the
+    ground truth (the scripted person, a person's notes) names the n-th demonstration the same."""
+    if ordinal < 1:
+        raise ValueError(f"ordinal counts from 1, got {ordinal}")
+    return opaque_ids(np.random.default_rng(zlib.crc32(episode.encode())), ordinal, prefix)[-1]

@@ -13,12 +13,13 @@ from cil.messages.memory import (ConceptState, EpisodeReport, ExportReply, Expor
                                  RecognizeReply, RecognizeRequest, RegenerationResult, SnapshotReply)
 from cil.messages.perception import DemonstrationEvent, EffectLabel
 from cil.messages.reaction import Reaction
-from cil.messages.teaching import DemoMark, EpisodeMark, EvalLabel, ResumeRequest, TeachingProgress
+from cil.messages.teaching import DemoMark, EpisodeMark, EvalLabel, ResumeRequest, TeachingProgress, TeachingSession
 
 __all__ = [
     "ArmReply", "ArmRequest", "CameraFrame", "CameraRequest", "ConceptState", "DemoMark", "DemonstrationEvent", "EffectLabel", "EpisodeMark",
     "EpisodeReport", "EvalLabel", "ExportReply", "ExportRequest", "GenerateReply", "GenerateRequest",
     "HandPathCommand", "ImportReply", "ImportRequest", "JointState", "JointTrajectoryCommand", "Keys", "LessonReply",
     "MemoryState", "MotionStatus", "Reaction", "RecognitionScore", "RecognizeReply", "RecognizeRequest",
-    "RegenerationResult", "ResumeRequest", "SayRequest", "SnapshotReply", "StopRequest", "TactileEvent", "TeachingProgress", "TouchRequest",
+    "RegenerationResult", "ResumeRequest", "SayRequest", "SnapshotReply", "StopRequest", "TactileEvent", "TeachingProgress", "TeachingSession",
+    "TouchRequest",
 ]

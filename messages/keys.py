@@ -19,7 +19,7 @@ from cil.messages.memory import (EpisodeReport, ExportReply, ExportRequest, Gene
 from cil.messages.lesson import LessonReply
 from cil.messages.perception import DemonstrationEvent
 from cil.messages.reaction import Reaction
-from cil.messages.teaching import DemoMark, EpisodeMark, EvalLabel, ResumeRequest, TeachingProgress
+from cil.messages.teaching import DemoMark, EpisodeMark, EvalLabel, ResumeRequest, TeachingProgress, TeachingSession
 from cil.runtime.schemas import Delivery, Empty, Service, Topic
 
 
@@ -50,6 +50,8 @@ class Keys:
                                "begin/end of each teaching episode (fold)", durable=True)
     TEACHING_PROGRESS: ClassVar = Topic("teacher/progress", TeachingProgress, Delivery.LOSSLESS, 256,
                                         "a holding teacher has taught an episode's training set", durable=True)
+    TEACHING_SESSION: ClassVar = Topic("teacher/session", TeachingSession, Delivery.LOSSLESS, 16,
+                                       "a person teaching by hand: learn, test or done (the operator)", durable=True)
     TEACHER_RESUME: ClassVar = Service("teacher/resume", ResumeRequest, Empty,
                                        "let a holding teacher go on with the test phase")
     EVAL_LABELS: ClassVar = Topic("eval/labels", EvalLabel, Delivery.LOSSLESS, 4096,

@@ -33,6 +33,20 @@ class EpisodeMark(Message):
     demos: int = Field(ge=0, description="demonstrations in the episode")
 
 
+class TeachingSession(Message):
+    """A person teaches the robot by hand (its arm's stiffness off): the operator says which part
+    of the lesson is under way, as the teacher agent's marks say it when it plays the gestures.
+
+    ``learn``: what is demonstrated now is learned; ``test``: it is only recognised ("what is
+    this?", the paper's test phase); ``done``: the hands are off the arm, and the robot shows what
+    it learned (the episode ends). While a session is ``learn`` or ``test`` the body sends no joint
+    command: a person holds the arm.
+    """
+
+    episode: str = Field(min_length=1, description="the episode (fold) taught: the memory starts afresh at a new one")
+    phase: Literal["learn", "test", "done"]
+
+
 class TeachingProgress(Message):
     """A teacher that holds before the test phase says it has taught an episode's training set."""
 

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from cil.behaviours.gestures import draw_variation
-from cil.behaviours.ids import opaque_ids
+from cil.behaviours.ids import episode_demo_id
 from cil.behaviours.lesson import Lesson
 from cil.behaviours.protocol import fold_plan
 from cil.sim.faces import render_view
@@ -58,19 +58,25 @@ class Shown:
     split: Split
 
 
+def fold_episode(fold: int) -> str:
+    """The episode a fold is taught as (the teacher agent's names: fold1 upward)."""
+    return f"fold{fold + 1}"
+
+
 def fold_demonstrations(lesson: Lesson, per_action: int, folds: int, fold: int, seed: int,
                         actions: Sequence[str] | None = None) -> list[Demonstration]:
     """Fold ``fold``'s training demonstrations in their learning order, then its held-out ones:
     the split and order the teacher agent and ``cil experiment`` use for the same seed, of the
-    lesson's ``actions`` (default all)."""
+    lesson's ``actions`` (default all). The n-th is named as a robot taught by hand names the n-th
+    demonstration of the fold's episode (``behaviours.ids.episode_demo_id``)."""
     unknown = [a for a in actions or () if a not in lesson.actions]
     if unknown:
         raise ValueError(f"actions {unknown} are not in the lesson; its actions: {list(lesson.actions)}")
     labels = [(action, k) for action in (actions or lesson.actions) for k in range(per_action)]
     plan = fold_plan(tuple(a for a, _ in labels), folds, seed)[fold]
-    ids = opaque_ids(np.random.default_rng([seed, fold]), len(labels), prefix="p-")
-    return [Demonstration(ids[i], *labels[i], split) for split, order in (("train", plan.train_order),
-                                                                         ("test", plan.test)) for i in order]
+    played = [(split, i) for split, order in (("train", plan.train_order), ("test", plan.test)) for i in order]
+    return [Demonstration(episode_demo_id(fold_episode(fold), n), *labels[i], split)
+            for n, (split, i) in enumerate(played, 1)]
 
 
 class ScriptedPerson:

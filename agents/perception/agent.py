@@ -14,6 +14,7 @@ import asyncio
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -42,6 +43,10 @@ class PerceptionParams(BaseModel):
         "agent), else Table I. A launched system names it once, in its config's [shared]")
     tactile_effect: str | None = Field(default=None, description="the effect a touch on the head means; default: "
                                        "the lesson's caress concept's (love); none: touches are ignored")
+    caress_sensors: list[Literal["front", "middle", "rear"]] = Field(
+        default_factory=lambda: ["front", "middle", "rear"],
+        description="head buttons whose touch is the caress; leave out one that marks demonstrations (a "
+        "hand_teaching agent with rule = 'button')")
     history_frames: int = Field(default=2000, ge=10, description="joint states kept for late begin marks")
     max_image_pixels: int = Field(default=1280 * 960, ge=1, description="larger frames are refused")
 
@@ -157,7 +162,7 @@ class PerceptionAgent(Agent):
         self._attribute(self.matcher.observe(frame.stamp, expression, confidence))
 
     async def _on_tactile(self, event: TactileEvent) -> None:
-        if event.pressed and self.tactile_effect is not None:
+        if event.pressed and self.tactile_effect is not None and event.sensor in self.params.caress_sensors:
             # a touch is unambiguous: it decides alone
             self._attribute(self.matcher.observe(event.stamp, self.tactile_effect, 1.0), self.params.votes)
 

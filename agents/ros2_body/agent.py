@@ -17,8 +17,11 @@ the queued commands), when the robot's joint states stop coming in the middle of
 away: its liveliness token is deleted when it closes or dies, and when this body's session loses
 the bus it was heard on (Zenoh deletes the tokens of a lost link), so a real arm never goes on
 with a motion nobody is there to follow up or stop. The commands it queued are dropped too. What
-``body/cmd/say`` asks it to say goes out on ``/speech``. Not yet here (issue 23): deciding what to
-say, and the human-teacher mode.
+``body/cmd/say`` asks it to say goes out on ``/speech``.
+
+While a person teaches by hand (``teacher/session`` is ``learn`` or ``test``: the operator has set
+the arm's stiffness off and a hand holds it), the body sends no joint command: each is dropped
+with an error, and a motion under way when the session starts stops.
 """
 
 from __future__ import annotations
@@ -30,7 +33,8 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from cil.messages import CameraFrame, JointState, JointTrajectoryCommand, Keys, MotionStatus, SayRequest, StopRequest
+from cil.messages import (CameraFrame, JointState, JointTrajectoryCommand, Keys, MotionStatus, SayRequest, StopRequest,
+                          TeachingSession)
 from cil.runtime.agent import Agent
 from cil.runtime.checks import Problem
 from cil.runtime.ros2.interfaces import HEAD_TOUCH, IMAGE, JOINT_ANGLES, JOINT_STATE, STRING, Distribution
@@ -95,7 +99,7 @@ class Ros2BodyParams(BaseModel):
 class Ros2BodyAgent(Agent):
     Params = Ros2BodyParams
     publishes = (Keys.JOINT_STATES, Keys.MOTION, Keys.TACTILE, Keys.SCENE_VIEW)
-    subscribes = (Keys.JOINT_TRAJECTORY, Keys.STOP_ARM, Keys.SAY)
+    subscribes = (Keys.JOINT_TRAJECTORY, Keys.STOP_ARM, Keys.SAY, Keys.TEACHING_SESSION)
     lanes = ("work", _ROS_LANE)
     imports = ("cil.runtime.ros2.endpoints", "cil.agents.ros2_body.core", "rosbags.typesys")
     params: Ros2BodyParams
@@ -124,6 +128,7 @@ class Ros2BodyAgent(Agent):
         self.stop_asked = False
         #: agents whose liveliness token went (and has not come back): their commands are not followed
         self.departed: set[str] = set()
+        self.by_hand: str | None = None  # the session of a person teaching by hand, while one holds the arm
         self.node: Ros2Node = Ros2Node(self.bus.session, self.interfaces, p.node_name, namespace=p.namespace,
                                        domain=p.domain_id)
         try:  # the node's declarations are the agent's own (the bus undeclares only its own)
@@ -140,6 +145,7 @@ class Ros2BodyAgent(Agent):
         self.bus.subscribe(Keys.JOINT_TRAJECTORY, self.commands.put)
         self.bus.subscribe(Keys.STOP_ARM, self._on_stop)
         self.bus.subscribe(Keys.SAY, self._say)
+        self.bus.subscribe(Keys.TEACHING_SESSION, self._on_session)
         self.bus.watch_agents(self._on_presence)
 
     async def teardown(self) -> None:
@@ -206,9 +212,21 @@ class Ros2BodyAgent(Agent):
         else:
             self.departed.add(name)  # a motion it commands stops at its next target (``_why_stop``)
 
+    async def _on_session(self, session: TeachingSession) -> None:
+        held = session.phase != "done"
+        if held != (self.by_hand is not None):
+            self.log.info("session %s %s: %s", session.episode, session.phase,
+                          "a person holds the arm, no joint command is sent" if held else "the arm is the body's again")
+        self.by_hand = session.episode if held else None
+
     async def run(self) -> None:
         while True:
             command = await self.commands.get()
+            if self.by_hand is not None:
+                self.bus.report_error(Keys.JOINT_TRAJECTORY.key(self.bus.namespace),
+                                      f"command {command.command_id} dropped: a person teaches by hand "
+                                      f"(session {self.by_hand})")
+                continue
             if command.sender in self.departed:
                 self.bus.report_error(Keys.JOINT_TRAJECTORY.key(self.bus.namespace),
                                       f"command {command.command_id} dropped: its sender {command.sender} is gone")
@@ -269,11 +287,13 @@ class Ros2BodyAgent(Agent):
         """Whether the motion must stop before its next target: ``"asked"``, or the key and reason
         to report, or None to go on.
 
-        The robot quiet: it was heard, and its joint states have stopped for ``robot_quiet_s``, so
+        A person taking the arm (a teaching session begins) stops it too. The robot quiet: it was heard, and its joint states have stopped for ``robot_quiet_s``, so
         it may not be following and the motion must not go on blind (never heard: nothing to go by
         yet). The sender gone: nobody is there to follow the motion up, or to stop it."""
         if self.stop_asked:
             return "asked"
+        if self.by_hand is not None:
+            return Keys.JOINT_TRAJECTORY.key(self.bus.namespace), f"a person teaches by hand (session {self.by_hand})"
         if self.latest is not None and time.monotonic() - self.latest_at > self.params.robot_quiet_s:
             return (self.node.key(self.params.joint_states_topic, JOINT_STATE),
                     f"the robot's joint states stopped {time.monotonic() - self.latest_at:.2f} s ago")

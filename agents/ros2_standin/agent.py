@@ -11,8 +11,11 @@ so run this agent in a process of its own (``processes = "separate"``).
 With ``person`` set, a scripted person (``sim.ros2_person``) teaches the stand-in a fold once it
 is up: the teacher's hand paths through its hand, the lesson's faces before its camera, love as a
 caress; the ground truth of each demonstration goes to the evaluation key (``eval/labels``) as the
-teacher agent puts it there. That is the one thing this agent says on the cil bus: the learning
-side never reads it.
+teacher agent puts it there, which the learning side never reads. The person is the operator too:
+it says on ``teacher/session`` that it teaches the fold's training set by hand (``learn``), then
+asks about the held-out one (``test``), then lets go of the arm (``done``), as the operator of a
+real NAO says it (``cil pub cil/teacher/session '{"episode": "fold1", "phase": "learn"}'``).
+Those are the only things this agent says on the cil bus.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from typing import TYPE_CHECKING
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from cil.behaviours.lesson_source import given_lesson_problems, lesson_in_force
-from cil.messages import EvalLabel, Keys
+from cil.messages import EvalLabel, Keys, TeachingSession
 from cil.runtime.agent import Agent
 from cil.runtime.checks import Problem
 from cil.runtime.config import ZenohSettings
@@ -60,7 +63,11 @@ class PersonParams(BaseModel):
     face_s: float = Field(default=1.0, gt=0, le=10, description="how long a face stays before the camera (robot s)")
     pause_s: float = Field(default=1.0, ge=0, le=60, description="wait after each reaction (robot s)")
     start_after_s: float = Field(default=2.0, ge=0, le=600,
-                                 description="wait before the first demonstration (robot s): the body joining")
+                                 description="wait before the first demonstration (robot s), once the agents "
+                                 "it teaches are up")
+    wait_for_agents: list[str] = Field(default_factory=list, description="agents that must be up before it "
+                                       "teaches (the body, the hand-teaching agent, perception, the memory)")
+    startup_timeout_s: float = Field(default=120.0, gt=0, description="wait this long for them")
 
     @model_validator(mode="after")
     def _fold_in_range(self) -> PersonParams:
@@ -100,7 +107,7 @@ def router_port(zenoh: ZenohSettings) -> int:
 
 class StandInAgent(Agent):
     Params = StandInParams
-    publishes = (Keys.EVAL_LABELS,)
+    publishes = (Keys.EVAL_LABELS, Keys.TEACHING_SESSION)
     calls = (Keys.LESSON,)
     lanes = (_ROBOT_LANE, _PERSON_LANE)
     imports = ("zenoh_ros2_sdk", "cil.sim.ros2_standin", "cil.sim.nao")
@@ -143,20 +150,35 @@ class StandInAgent(Agent):
             robot.cancel()
 
     async def _teach(self, p: PersonParams) -> None:
-        """The scripted person teaches its fold, each demonstration's ground truth on the evaluation key."""
-        from cil.sim.ros2_person import ScriptedPerson, fold_demonstrations
+        """The scripted person teaches its fold by hand: the training set in a ``learn`` session,
+        the held-out one in a ``test`` session, then ``done``; each demonstration's ground truth
+        on the evaluation key."""
+        from cil.sim.ros2_person import ScriptedPerson, fold_demonstrations, fold_episode
 
         lesson = await lesson_in_force(self.bus, self.params.lesson, self.log)
         person = ScriptedPerson(self.nao, lesson, seed=p.seed, face_seed=p.face_seed, face_s=p.face_s,
                                 pause_s=p.pause_s, rate_hz=self.params.rate_hz, stop=self.stop)
         demos = fold_demonstrations(lesson, p.per_action, p.folds, p.fold, p.seed, p.actions)
+        await self._wait_for(p.wait_for_agents, p.startup_timeout_s)
         await self.offload(person.wait_robot_time, p.start_after_s, lane=_PERSON_LANE)
-        self.log.info("the person teaches fold %d: %d demonstrations", p.fold, len(demos))
-        played = person.play(demos)
-        while (shown := await self.offload(next, played, None, lane=_PERSON_LANE)) is not None:
-            self.bus.publish(Keys.EVAL_LABELS, EvalLabel(demo_id=shown.demo_id, action=shown.action,
-                                                         split=shown.split))
-        self.log.info("the person taught fold %d", p.fold)
+        episode = fold_episode(p.fold)
+        self.log.info("the person teaches fold %d by hand: %d demonstrations", p.fold, len(demos))
+        for phase, split in (("learn", "train"), ("test", "test")):
+            self.bus.publish(Keys.TEACHING_SESSION, TeachingSession(episode=episode, phase=phase))
+            played = person.play(d for d in demos if d.split == split)
+            while (shown := await self.offload(next, played, None, lane=_PERSON_LANE)) is not None:
+                self.bus.publish(Keys.EVAL_LABELS, EvalLabel(demo_id=shown.demo_id, action=shown.action,
+                                                             split=shown.split))
+        self.bus.publish(Keys.TEACHING_SESSION, TeachingSession(episode=episode, phase="done"))
+        self.log.info("the person taught fold %d and let go of the arm", p.fold)
+
+    async def _wait_for(self, names: list[str], timeout_s: float) -> None:
+        """Until every agent of ``names`` is up: a person waits for the robot to listen."""
+        deadline = asyncio.get_running_loop().time() + timeout_s
+        while missing := set(names) - set(await self.bus.live_agents(timeout=0.5)):
+            if asyncio.get_running_loop().time() > deadline:
+                raise RuntimeError(f"agents {sorted(missing)} are not up after {timeout_s} s")
+            await asyncio.sleep(0.2)
 
     async def teardown(self) -> None:
         self.stop.set()
