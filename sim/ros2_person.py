@@ -137,8 +137,8 @@ class ScriptedPerson:
 
     def wait_robot_time(self, seconds: float) -> None:
         """Wait ``seconds`` of the stand-in's simulated time (its clock runs on its own thread)."""
-        until = self.nao.sim.time_s + seconds
-        self._wait(lambda: self.nao.sim.time_s >= until, f"{seconds} s of the robot's time")
+        until = self.nao.time_s + seconds
+        self._wait(lambda: self.nao.time_s >= until, f"{seconds} s of the robot's time")
 
     def _wait(self, done: Callable[[], bool], what: str) -> None:
         deadline = time.monotonic() + self.timeout_s

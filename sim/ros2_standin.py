@@ -81,6 +81,7 @@ class StandInNao:
         self._speed = 0.0
         self._lock = threading.Lock()
         self.targets_taken = 0
+        self._stepped = 0  # physics steps since start: the robot's clock (the simulator's restarts at each reset)
         self._steps = max(1, round(1.0 / (rate_hz * self.sim.config.time_step_s)))
         self._joint_states = ROS2Publisher("/joint_states", JOINT_STATE, node_name=node_name,
                                            router_port=router_port)
@@ -138,7 +139,14 @@ class StandInNao:
             raise ValueError(f"shown image must be uint8 of shape {(height, width, 3)} for a duration > 0, got "
                              f"{rgb.dtype} {rgb.shape} for {duration_s} s")
         with self._lock:
-            self._shown = (rgb.copy(), self.sim.time_s + duration_s)
+            self._shown = (rgb.copy(), self.time_s + duration_s)
+
+    @property
+    def time_s(self) -> float:
+        """The robot's clock: simulated seconds since it started. Its joint states, frames and the
+        person's waits go by it; the simulator's own time restarts whenever a hand puts the arm in
+        a new posture, and a robot's clock never goes back."""
+        return self._stepped * self.sim.config.time_step_s
 
     @property
     def guiding(self) -> bool:
@@ -173,6 +181,7 @@ class StandInNao:
                         self._hold_here()
                 else:
                     self.sim.command_joints(command)
+                self._stepped += 1
                 self._sense()
             self._publish()
             due += period_wall
@@ -185,7 +194,7 @@ class StandInNao:
             self._command, self._target = measured.copy(), measured.copy()
 
     def _stamped(self, frame_id: str = "") -> object:
-        ns = round(self.sim.time_s * 1e9)
+        ns = round(self.time_s * 1e9)
         return self._header(stamp=self._time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id=frame_id)
 
     def _sense(self) -> None:
@@ -194,12 +203,12 @@ class StandInNao:
         if pressed != self._pressed:
             self._pressed = pressed
             self._touch.publish(button=MIDDLE_BUTTON, state=int(pressed))
-        if self._camera is not None and self.sim.time_s >= self._next_frame_s:
-            self._next_frame_s = self.sim.time_s + self._camera_period
+        if self._camera is not None and self.time_s >= self._next_frame_s:
+            self._next_frame_s = self.time_s + self._camera_period
             width, height = self.camera_size
             with self._lock:
                 shown = self._shown
-            rgb = shown[0] if shown is not None and self.sim.time_s < shown[1] else self.sim.camera_image(width, height)
+            rgb = shown[0] if shown is not None and self.time_s < shown[1] else self.sim.camera_image(width, height)
             self._camera.publish(header=self._stamped("CameraTop_optical_frame"), height=height, width=width,
                                  encoding="rgb8", is_bigendian=0, step=width * 3, data=rgb.reshape(-1))
 
