@@ -8,7 +8,10 @@ marks: the robot must find them itself. Two rules, both pure state machines on s
   The arm moves when its fastest joint's speed, measured over ``window_s`` (so that an encoder's
   jitter of a few milliradians per sample is not motion), exceeds ``move_speed``; the
   demonstration ends at the first sample slower than ``still_speed`` once the arm has stayed that
-  slow for ``still_s``. A motion shorter than ``min_duration_s`` (a bump) is not a demonstration.
+  slow for ``still_s``, back-dated by ``window_s``: the speed over the window falls below
+  ``still_speed`` up to a window after the arm stopped, and a third person reacts as it stops (a
+  reaction seen before a demonstration's end is not its reaction). A motion shorter than
+  ``min_duration_s`` (a bump) is not a demonstration.
   Love's caress touches the head, not the arm, so it cannot trigger this rule.
 - ``ButtonRule``: a demonstration is the time a head button (the rear one by default) is held.
   A caress strokes the pad, so the button held must be one the caress does not press.
@@ -65,7 +68,7 @@ class StillnessRule:
 
     A begin is told once the motion has lasted ``min_duration_s`` (its stamp is the motion's first
     sample, earlier than the moment it is told: the segmenter keeps history for that); an end once
-    the arm has been still for ``still_s``. A motion reaching ``max_duration_s`` ends there, and
+    the arm has been still for ``still_s`` (stamped a window before its first slow sample). A motion reaching ``max_duration_s`` ends there, and
     whatever motion follows is a new demonstration.
     """
 
@@ -115,7 +118,7 @@ class StillnessRule:
         if speed < p.still_speed:
             self._still_since = stamp if self._still_since is None else self._still_since
             if stamp - self._still_since >= p.still_s:
-                return self._end(self._still_since)
+                return self._end(max(self._begin, self._still_since - p.window_s))
         elif speed > p.move_speed:
             self._still_since = None
         return self._tell_begin(stamp)

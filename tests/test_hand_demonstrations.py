@@ -31,8 +31,9 @@ def _feed(rule: StillnessRule, t: float, rows: np.ndarray, rng: np.random.Genera
 def test_stillness_finds_every_gesture_of_the_lesson_between_rests_and_nothing_else() -> None:
     """Three demonstrations of each of Table I's nine actions, as the arm measured them, with the
     arm resting 2 s between (where the next begins, a person has put the hand): 27 found, each
-    beginning at its first frame and ending within 0.25 s of its last (a gesture slowing to its
-    end may be still a little before it)."""
+    beginning at its first frame and ending at most 0.45 s before its last, never after (a
+    gesture slowing to its end is still a little before it, and the end is back-dated so that a
+    reaction as the arm stops follows it)."""
     sim, rng, rule = NaoSim(SimConfig()), np.random.default_rng(0), StillnessRule()
     t, found, truth, last = 0.0, [], [], None
     try:
@@ -53,7 +54,7 @@ def test_stillness_finds_every_gesture_of_the_lesson_between_rests_and_nothing_e
     assert [b.phase for b in found] == ["begin", "end"] * len(truth)
     for (first, final), begin, end in zip(truth, found[::2], found[1::2], strict=True):
         assert begin.stamp == pytest.approx(first, abs=0.07)
-        assert abs(end.stamp - final) <= 0.25
+        assert -0.45 <= end.stamp - final <= 0.01
 
 
 def test_a_bump_is_no_demonstration_and_a_begin_is_told_only_once_the_motion_lasts() -> None:

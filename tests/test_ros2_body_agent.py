@@ -19,7 +19,7 @@ import pytest
 from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber
 
 from cil.agents.ros2_body.agent import Ros2BodyAgent
-from cil.messages import JointTrajectoryCommand, Keys, SayRequest, StopRequest
+from cil.messages import JointTrajectoryCommand, Keys, SayRequest, StopRequest, TeachingSession
 from cil.runtime.ros2.attachment import Attachment
 from cil.runtime.ros2.names import parse_token
 from cil.runtime.schemas import RuntimeKeys
@@ -269,6 +269,42 @@ async def test_the_arm_stops_where_it_is_when_asked_and_the_queue_is_dropped(age
 
 
 HELD = [0.3, -0.1, 0.2, 0.9]  #: the arm as the robot last said it was, in the commander tests
+
+
+async def test_no_joint_command_is_sent_while_a_person_teaches_by_hand(agents: Agents, sdk_port: int) -> None:
+    """A session of teaching by hand stops the motion under way (the arm held where measured) and
+    drops every command until it is done; then commands are performed again."""
+    received: list[object] = []
+    motion = agents.client.subscribe(Keys.MOTION)
+    errors = agents.client.subscribe(RuntimeKeys.ERRORS)
+    states = agents.client.subscribe(Keys.JOINT_STATES)
+    rows = np.tile([0.5, -0.3, 1.0, 0.8], (100, 1))  # 5 s at 20 Hz
+
+    def command(command_id: str, n: int = 100) -> JointTrajectoryCommand:
+        return JointTrajectoryCommand(command_id=command_id, rate_hz=20.0, names=ARM, positions=NDArray.from_numpy(rows[:n]))
+
+    async with driver_both_ways(sdk_port, received) as joints:
+        body = await agents.start(Ros2BodyAgent, "body", {"robot_quiet_s": 10.0})
+        await eventually(lambda: body.angles._publisher.matching_status.matching and
+                         joints.pub.matching_status.matching, what="both sides matched")
+        await agents.client.subscribed(Keys.TEACHING_SESSION)
+        publish_state(joints, ROBOT, [0.0, 0.0, 0.0, 0.3, -0.1, 0.2, 0.9, 0.0], sec=40)
+        await states.next()
+        agents.client.publish(Keys.JOINT_TRAJECTORY, command("under-way"))
+        await eventually(lambda: len(received) >= 3, what="the motion under way")
+        agents.client.publish(Keys.TEACHING_SESSION, TeachingSession(episode="fold1", phase="learn"))
+        await motion.until(lambda m: m.command_id == "under-way" and m.phase == "end", timeout=3.0, what="its end")
+        await eventually(lambda: received[-1].joint_angles.tolist() == pytest.approx(HELD), what="the hold target")
+        sent = len(received)
+        agents.client.publish(Keys.JOINT_TRAJECTORY, command("while-held"))
+        await errors.until(lambda e: "while-held dropped: a person teaches by hand" in e.error, what="the refusal")
+        assert len(received) == sent
+        agents.client.publish(Keys.TEACHING_SESSION, TeachingSession(episode="fold1", phase="done"))
+        await asyncio.sleep(0.3)
+        agents.client.publish(Keys.JOINT_TRAJECTORY, command("after", n=2))
+        await motion.until(lambda m: m.command_id == "after" and m.phase == "end", what="a command performed again")
+    assert any("a person teaches by hand (session fold1)" in e.error for e in errors.messages)  # the stopped motion
+    assert len(received) == sent + 2
 
 
 @pytest.mark.parametrize("goes", ["stops", "is killed", "loses the bus"])
