@@ -45,6 +45,9 @@ class TeachingSession(Message):
 
     episode: str = Field(min_length=1, description="the episode (fold) taught: the memory starts afresh at a new one")
     phase: Literal["learn", "test", "done"]
+    stamp: float | None = Field(default=None, description="from when, on the robot's clock (its joint states' "
+                                "stamps); none: from when it arrives. The robot's senses reach the agents later "
+                                "than a word on the bus, so whoever knows the robot's clock says it")
 
 
 class TeachingProgress(Message):

@@ -169,12 +169,15 @@ class StandInNao:
                     self._command = approach(self._command, self._target, self._speed, self._velocity, dt)
                     command = dict(zip(self.names, self._command, strict=True))
                     strokes, self._caress_asked = self._caress_asked, 0
-                    guide, self._guide = self._guide, None
+                    guide = self._guide  # asked stays set until its path is laid: ``guiding`` holds throughout
                 if strokes:
                     self.sim.touch_head(strokes)
                 if guide is not None:
                     self.sim.reset_hand_at(guide[0][0], guide[1])
-                    self._hand_path = list(guide[0][1:])
+                    with self._lock:
+                        self._hand_path = list(guide[0][1:])
+                        if self._guide is guide:
+                            self._guide = None
                 if self._hand_path:
                     self.sim.guide_hand(self._hand_path.pop(0))
                     if not self._hand_path:

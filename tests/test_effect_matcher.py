@@ -19,6 +19,15 @@ def test_reaction_arriving_before_the_end_mark_waits_for_it():
     assert m.end("a", 2.0) == [Attribution("a", "happy", 0.8)]
 
 
+def test_a_touch_that_waits_for_the_end_keeps_its_weight():
+    """A caress decides alone (it counts for all the votes); it must still when it came before the
+    end mark (a robot that finds its demonstrations' ends by stillness tells them late)."""
+    m = EffectMatcher(window_s=5.0)
+    m.begin("a", 0.0)
+    assert m.observe(2.1, "love", 1.0, weight=2) == []
+    assert m.end("a", 2.0) == [Attribution("a", "love", 1.0, weight=2)]
+
+
 def test_late_reaction_is_dropped_not_shifted_to_the_next_demonstration():
     m = EffectMatcher(window_s=5.0)
     m.begin("a", 0.0)

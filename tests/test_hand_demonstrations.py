@@ -103,27 +103,49 @@ def test_the_button_rule_is_the_time_its_button_is_held_and_ignores_the_caress()
     assert rule.feed(4.0, "rear", False) == [Boundary("end", 4.0)]
 
 
+def _say(hand: HandLesson, episode: str, phase: str, stamp: float | None, now: float = 0.0) -> list:
+    hand.session(TeachingSession(episode=episode, phase=phase, stamp=stamp), now)
+    return [(m.episode, m.phase, m.demos) for m in hand.advance(now)]
+
+
 def test_a_session_marks_episodes_and_its_demonstrations_with_their_learn_flag() -> None:
     hand = HandLesson()
-    assert hand.boundary(Boundary("begin", 0.5)) is None  # before any session: the robot's own motion
-    marks = hand.session(TeachingSession(episode="fold1", phase="learn"))
-    assert [(m.episode, m.phase) for m in marks] == [("fold1", "begin")] and hand.by_hand
-    assert hand.session(TeachingSession(episode="fold1", phase="learn")) == []  # replayed: nothing again
-    begin = hand.boundary(Boundary("begin", 1.0))
+    assert hand.boundary(Boundary("begin", 0.5)) == (None, [])  # before any session: the robot's own motion
+    assert _say(hand, "fold1", "learn", None, now=0.8) == [("fold1", "begin", 0)] and hand.by_hand
+    assert _say(hand, "fold1", "learn", None, now=0.9) == []  # replayed: nothing again
+    begin, _ = hand.boundary(Boundary("begin", 1.0))
     assert begin is not None and begin.learn and begin.demo_id == episode_demo_id("fold1", 1)
-    assert hand.session(TeachingSession(episode="fold1", phase="test")) == []
-    end = hand.boundary(Boundary("end", 3.0))  # begun while learning: learned
+    assert _say(hand, "fold1", "test", None, now=2.0) == []
+    end, _ = hand.boundary(Boundary("end", 3.0))  # begun while learning: learned
     assert end is not None and (end.demo_id, end.phase, end.stamp, end.learn) == (begin.demo_id, "end", 3.0, True)
-    asked = hand.boundary(Boundary("begin", 4.0))
+    asked, _ = hand.boundary(Boundary("begin", 4.0))
     assert asked is not None and not asked.learn and asked.demo_id == episode_demo_id("fold1", 2)
     hand.boundary(Boundary("end", 5.0))
-    done = hand.session(TeachingSession(episode="fold1", phase="done"))
-    assert [(m.phase, m.demos) for m in done] == [("end", 2)] and not hand.by_hand
-    assert hand.boundary(Boundary("begin", 6.0)) is None  # regenerating: no demonstration
-    again = hand.session(TeachingSession(episode="fold2", phase="learn"))
-    assert [(m.episode, m.phase) for m in again] == [("fold2", "begin")]
-    switched = hand.session(TeachingSession(episode="fold3", phase="learn"))  # fold2 never said done
-    assert [(m.episode, m.phase, m.demos) for m in switched] == [("fold2", "end", 0), ("fold3", "begin", 0)]
+    assert _say(hand, "fold1", "done", None, now=5.5) == [("fold1", "end", 2)] and not hand.by_hand
+    assert hand.boundary(Boundary("begin", 6.0)) == (None, [])  # regenerating: no demonstration
+    assert _say(hand, "fold2", "learn", None, now=7.0) == [("fold2", "begin", 0)]
+    # fold2 never said done: it ends as fold3 begins
+    assert _say(hand, "fold3", "learn", None, now=8.0) == [("fold2", "end", 0), ("fold3", "begin", 0)]
+
+
+def test_a_session_takes_force_at_its_stamp_on_the_robots_clock() -> None:
+    """The operator says "test" at 10.0, which reaches the agent before the joint stream has passed
+    the last lesson's begin (told late, at 10.4, stamped 9.8): that lesson is still learned, and the
+    episode's end waits for the demonstration open at "done"."""
+    hand = HandLesson()
+    _say(hand, "fold1", "learn", 0.0)
+    hand.session(TeachingSession(episode="fold1", phase="test", stamp=10.0), now=9.5)
+    assert hand.advance(9.6) == [] and hand.by_hand
+    lesson, _ = hand.boundary(Boundary("begin", 9.8))
+    assert hand.advance(10.4) == []
+    ended, _ = hand.boundary(Boundary("end", 10.9))
+    assert lesson is not None and lesson.learn and ended is not None and ended.learn
+    question, _ = hand.boundary(Boundary("begin", 11.0))
+    assert question is not None and not question.learn
+    hand.session(TeachingSession(episode="fold1", phase="done", stamp=12.0), now=11.5)
+    assert hand.advance(12.5) == []  # the question is still open
+    end, ended = hand.boundary(Boundary("end", 12.8))
+    assert end is not None and [(m.phase, m.demos) for m in ended] == [("end", 2)]
 
 
 def test_demonstration_ids_are_opaque_distinct_and_the_same_on_both_sides() -> None:

@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from cil.agents.hand_teaching.core import HandLesson, utterance
 from cil.behaviours.lesson import Lesson
 from cil.behaviours.lesson_source import given_lesson_problems, lesson_in_force
-from cil.messages import JointState, Keys, RecognitionScore, SayRequest, TactileEvent, TeachingSession
+from cil.messages import EpisodeMark, JointState, Keys, RecognitionScore, SayRequest, TactileEvent, TeachingSession
 from cil.runtime.agent import Agent
 from cil.runtime.checks import Problem
 from cil.runtime.schemas import Delivery
@@ -94,14 +94,15 @@ class HandTeachingAgent(Agent):
         self.bus.subscribe(Keys.SCORES, self._on_score)
 
     async def _on_session(self, session: TeachingSession) -> None:
-        for mark in self.hand.session(session):
-            self.log.info("episode %s %s (%d demonstrations)", mark.episode, mark.phase, mark.demos)
-            self.bus.publish(Keys.EPISODES, mark)
-        self.log.info("session %s: %s", session.episode, session.phase)
+        self.log.info("session %s: %s%s", session.episode, session.phase,
+                      "" if session.stamp is None else f" from {session.stamp:.2f}")
+        self.hand.session(session, self.stamp)
+        self._episodes(self.hand.advance(self.stamp))
 
     async def _on_joint_state(self, state: JointState) -> None:
         state.check()
         self.stamp = state.stamp
+        self._episodes(self.hand.advance(state.stamp))
         if self.stillness is not None:
             self._mark(self.stillness.feed(state.stamp, state.positions))
 
@@ -109,15 +110,20 @@ class HandTeachingAgent(Agent):
         if self.button is not None:
             self._mark(self.button.feed(event.stamp, event.sensor, event.pressed))
 
+    def _episodes(self, marks: list[EpisodeMark]) -> None:
+        for mark in marks:
+            self.log.info("episode %s %s (%d demonstrations)", mark.episode, mark.phase, mark.demos)
+            self.bus.publish(Keys.EPISODES, mark)
+
     def _mark(self, boundaries: list[Boundary]) -> None:
         for boundary in boundaries:
-            mark = self.hand.boundary(boundary)
-            if mark is None:
-                continue
-            if mark.phase == "begin":
-                self.taught[mark.demo_id] = mark.learn
-            self.log.info("demonstration %s %s at %.2f", mark.demo_id, mark.phase, mark.stamp)
-            self.bus.publish(Keys.DEMO_MARKS, mark)
+            mark, ended = self.hand.boundary(boundary)
+            if mark is not None:
+                if mark.phase == "begin":
+                    self.taught[mark.demo_id] = mark.learn
+                self.log.info("demonstration %s %s at %.2f", mark.demo_id, mark.phase, mark.stamp)
+                self.bus.publish(Keys.DEMO_MARKS, mark)
+            self._episodes(ended)
 
     async def _on_score(self, score: RecognitionScore) -> None:
         learn = self.taught.pop(score.demo_id, None)

@@ -163,16 +163,16 @@ class PerceptionAgent(Agent):
 
     async def _on_tactile(self, event: TactileEvent) -> None:
         if event.pressed and self.tactile_effect is not None and event.sensor in self.params.caress_sensors:
-            # a touch is unambiguous: it decides alone
-            self._attribute(self.matcher.observe(event.stamp, self.tactile_effect, 1.0), self.params.votes)
+            # a touch is unambiguous: it decides alone, also when it waits for the demonstration's end
+            self._attribute(self.matcher.observe(event.stamp, self.tactile_effect, 1.0, weight=self.params.votes))
 
-    def _attribute(self, attributions: list[Attribution], weight: int = 1) -> None:
+    def _attribute(self, attributions: list[Attribution]) -> None:
         """Tally readings per demonstration; ``votes`` agreeing ones decide its effect."""
         for a in attributions:
             demo = self.pending.get(str(a.demo_id))
             if demo is None or demo.decided.is_set():
                 continue
-            demo.votes[a.effect] = demo.votes.get(a.effect, 0) + weight
+            demo.votes[a.effect] = demo.votes.get(a.effect, 0) + a.weight
             demo.confidences.setdefault(a.effect, []).append(a.confidence)
             if demo.votes[a.effect] >= self.params.votes:
                 demo.effect = a.effect

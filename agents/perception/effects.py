@@ -36,6 +36,8 @@ class Attribution:
     demo_id: DemoId
     effect: str
     confidence: float
+    #: how many readings it counts for (a touch decides alone), kept while it waits for an end
+    weight: int = 1
 
 
 class EffectMatcher:
@@ -50,7 +52,7 @@ class EffectMatcher:
             raise ValueError(f"window_s must be > 0, got {window_s}")
         self.window_s = float(window_s)
         self._demos: deque[_Demo] = deque(maxlen=history)  # by begin stamp
-        self._evidence: list[tuple[float, str, float]] = []
+        self._evidence: list[tuple[float, str, float, int]] = []
 
     def begin(self, demo_id: DemoId, stamp: float) -> None:
         """A demonstration begins (again, if it was retried: the new attempt replaces the old)."""
@@ -62,8 +64,8 @@ class EffectMatcher:
         demo.end = float(stamp)
         return self._match()
 
-    def observe(self, stamp: float, effect: str, confidence: float) -> list[Attribution]:
-        self._evidence.append((float(stamp), effect, confidence))
+    def observe(self, stamp: float, effect: str, confidence: float, weight: int = 1) -> list[Attribution]:
+        self._evidence.append((float(stamp), effect, confidence, weight))
         return self._match()
 
     def close(self, demo_id: DemoId) -> None:
@@ -92,11 +94,11 @@ class EffectMatcher:
     def _match(self) -> list[Attribution]:
         decided: list[Attribution] = []
         waiting = []
-        for stamp, effect, confidence in self._evidence:
+        for stamp, effect, confidence, weight in self._evidence:
             if self._end_pending(stamp):
-                waiting.append((stamp, effect, confidence))
+                waiting.append((stamp, effect, confidence, weight))
             elif (demo := self._owner(stamp)) is not None and not demo.closed:
-                decided.append(Attribution(demo.demo_id, effect, confidence))
+                decided.append(Attribution(demo.demo_id, effect, confidence, weight))
             # else: nobody to answer, too late, or out of every window: dropped
         self._evidence = waiting
         return decided

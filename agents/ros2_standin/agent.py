@@ -164,13 +164,18 @@ class StandInAgent(Agent):
         episode = fold_episode(p.fold)
         self.log.info("the person teaches fold %d by hand: %d demonstrations", p.fold, len(demos))
         for phase, split in (("learn", "train"), ("test", "test")):
-            self.bus.publish(Keys.TEACHING_SESSION, TeachingSession(episode=episode, phase=phase))
+            self._say_session(episode, phase)
             played = person.play(d for d in demos if d.split == split)
             while (shown := await self.offload(next, played, None, lane=_PERSON_LANE)) is not None:
                 self.bus.publish(Keys.EVAL_LABELS, EvalLabel(demo_id=shown.demo_id, action=shown.action,
                                                              split=shown.split))
-        self.bus.publish(Keys.TEACHING_SESSION, TeachingSession(episode=episode, phase="done"))
+        self._say_session(episode, "done")
         self.log.info("the person taught fold %d and let go of the arm", p.fold)
+
+    def _say_session(self, episode: str, phase: str) -> None:
+        """The operator's word, stamped on the robot's clock: the robot's senses reach the agents
+        later than the bus does, and the word holds from now on what they sense."""
+        self.bus.publish(Keys.TEACHING_SESSION, TeachingSession(episode=episode, phase=phase, stamp=self.nao.time_s))
 
     async def _wait_for(self, names: list[str], timeout_s: float) -> None:
         """Until every agent of ``names`` is up: a person waits for the robot to listen."""
