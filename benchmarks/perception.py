@@ -26,7 +26,7 @@ from pathlib import Path
 from cil.experiment.perception import (action_accuracy, expression_accuracy, frames_per_s,  # noqa: E402
                                         held_out_demos, held_out_views, recognition_ms)
 from cil.agents.perception.expression import ExpressionRecogniser  # noqa: E402
-from cil.agents.responder.action_recognizer import ActionRecogniser  # noqa: E402
+from cil.sim.action_recognition import ActionRecogniser  # noqa: E402
 from cil.behaviours.lesson import DEFAULT_LESSON_PATH, Lesson, load_lesson  # noqa: E402
 from cil.runtime.agent import Agent  # noqa: E402
 from cil.runtime.config import parse_config  # noqa: E402

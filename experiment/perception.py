@@ -15,7 +15,7 @@ import numpy as np
 
 from cil.agents.perception.detector import Box, detect_face
 from cil.agents.perception.expression import ExpressionRecogniser
-from cil.agents.responder.action_recognizer import ActionRecogniser
+from cil.sim.action_recognition import ActionRecogniser
 from cil.behaviours.dataset import DemoDataset
 from cil.behaviours.expressions import ExpressionShape
 from cil.behaviours.lesson import Lesson

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cil.experiment.perception import action_accuracy, held_out_demos, recognition_ms
-from cil.agents.responder.action_recognizer import DEFAULT_ACTION_PARAMS, ActionRecogniser
+from cil.sim.action_recognition import DEFAULT_ACTION_PARAMS, ActionRecogniser
 from cil.sim.kinematics import hand_positions
 from cil.behaviours.lesson import default_lesson
 from cil.behaviours.gestures import nominal_variation

@@ -2,7 +2,7 @@
 
 It segments the body's motions by their begin/end status (the teacher's demonstrations and the
 robot's own motions alike: it is told nothing), names the action with its own gesture templates
-(DTW over hand paths, ``action_recognizer``), and reacts: a facial expression the robot sees in
+(DTW over hand paths, ``sim.action_recognition``), and reacts: a facial expression the robot sees in
 its view, or a caress on the robot's head tactile sensor. It never reads the robot's memory nor
 the teacher's evaluation key.
 
@@ -24,7 +24,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from cil.signals.segmenter import DemoSegmenter, Segment, SegmenterParams
-from cil.agents.responder.action_recognizer import ActionRecogniser, ActionRecognitionParams
+from cil.sim.action_recognition import ActionRecogniser, ActionRecognitionParams
 from cil.agents.responder.reactions import ReactionErrors, Reactor
 from cil.behaviours.lesson_source import given_lesson_problems, lesson_in_force
 from cil.runtime.agent import Agent

@@ -1,10 +1,14 @@
-"""The third agent tells which of the lesson's actions the teacher just performed.
+"""Which of the lesson's actions an arm just performed, told by someone who watches it.
 
-It watches the robot's arm (the four joint states over the demonstration, (T, 4) at 50 Hz) and
-compares the hand's path with gestures it knows by itself: at start-up it performs every
-behaviour in the simulator, the nominal way and a few varied ways drawn from its own seed, and
-keeps the hand paths as templates. A demonstration takes the action of its DTW-nearest
+The third person of the paper watches the robot's arm (the four perceived joints over a motion,
+(T, 4) at the robot's rate) and compares the hand's path with gestures it knows by itself: it
+performs every behaviour in the simulator, the nominal way and a few varied ways drawn from its
+own seed, and keeps the hand paths as templates. A motion takes the action of its DTW-nearest
 template. It never sees the robot's concept memory nor the teacher's labels.
+
+Two watchers use it: the third agent of the simulated setting (``agents/responder``) and the
+scripted person beside the ROS 2 stand-in (``sim.ros2_person``), so it lives with the simulator
+whose NAO performs its templates rather than in either one's package.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ from cil.sim.recording import DEFAULT_RATE_HZ, demo_rng, record_demonstration
 
 @dataclass(frozen=True)
 class ActionRecognitionParams:
-    """How the third agent builds and uses its gesture templates."""
+    """How a watcher (the third agent, the scripted person) builds and uses its gesture templates."""
 
     seed: int = 2000
     #: The nominal performance plus (templates_per_action - 1) varied ones, per action.
