@@ -13,6 +13,12 @@ What the person did is the ground truth (``Shown``: demonstration id, action, ef
 the teacher agent publishes on the evaluation key: ``play`` yields it, demonstration by
 demonstration, for whoever evaluates. The fold's order is the paper's protocol
 (``behaviours.protocol``), as the teacher's.
+
+Once taught, the robot performs what it learned by itself, and the person reacts to that too, as
+the third agent does in the simulated setting: ``watch`` follows the arm while ``/joint_angles``
+targets move it (not while the person's hand does), names the action with the third agent's own
+recogniser (``sim.action_recognition``: templates it performs in a simulator of its own, DTW over
+hand paths) and gives the lesson's response to it. That reaction is the result of a regeneration.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -29,7 +36,9 @@ from cil.behaviours.gestures import draw_variation
 from cil.behaviours.ids import episode_demo_id
 from cil.behaviours.lesson import Lesson
 from cil.behaviours.protocol import fold_plan
+from cil.sim.action_recognition import ActionRecogniser
 from cil.sim.faces import render_view
+from cil.sim.nao_model import PERCEIVED_JOINTS
 from cil.sim.recording import demo_rng, guidance_path, start_posture
 
 if TYPE_CHECKING:
@@ -61,6 +70,27 @@ class Shown:
 def fold_episode(fold: int) -> str:
     """The episode a fold is taught as (the teacher agent's names: fold1 upward)."""
     return f"fold{fold + 1}"
+
+
+@dataclass(frozen=True)
+class Reacted:
+    """What the person made of one of the robot's own motions: the action it saw (and how sure it
+    was, ``ActionRecogniser.recognise``'s confidence), the effect it reacted with, the frames seen."""
+
+    action: str
+    confidence: float
+    effect: str
+    frames: int
+
+
+def still_since(samples: np.ndarray, tolerance_rad: float) -> int:
+    """Where the arm came to rest: the first of the last samples (T, J) that all stay within
+    ``tolerance_rad`` of the final one, each joint (0 when the arm never moved)."""
+    samples = np.asarray(samples, dtype=float)
+    if samples.ndim != 2 or len(samples) < 1:
+        raise ValueError(f"samples must have shape (T>=1, joints), got {samples.shape}")
+    away = np.flatnonzero(np.abs(samples - samples[-1]).max(axis=1) > tolerance_rad)
+    return int(away[-1]) + 1 if len(away) else 0
 
 
 def fold_demonstrations(lesson: Lesson, per_action: int, folds: int, fold: int, seed: int,
@@ -135,6 +165,70 @@ class ScriptedPerson:
             self.demonstrate(demo.action, demo.repetition)
             yield Shown(demo.demo_id, demo.action, self.react(demo.action), demo.split)
 
+    @cached_property
+    def recogniser(self) -> ActionRecogniser:
+        """The third agent's action recogniser for the lesson's gestures, built once, when first
+        watching (it performs its templates in a simulator of its own, about a second)."""
+        return ActionRecogniser.build(self.lesson.gestures_by_action, ranges=self.lesson.variation)
+
+    def watch(self, quiet_s: float = 0.5, still_rad: float = 0.01) -> Iterator[Reacted]:
+        """React to each of the robot's own motions, once, as the lesson says, until ``stop`` is set.
+
+        A motion begins with a ``/joint_angles`` target the stand-in takes while no hand guides
+        it, and ends when none has come for ``quiet_s`` of robot time and the arm has stayed
+        within ``still_rad`` over that time (the last targets are still being approached after
+        they stop coming). What the person saw is the four perceived joints' measured angles at
+        ``rate_hz`` over it, the still end cut off; an arm that never moved, or that a hand took
+        meanwhile (targets are not followed then), gets no reaction.
+        """
+        if quiet_s <= 0 or still_rad <= 0:
+            raise ValueError(f"quiet_s ({quiet_s}) and still_rad ({still_rad}) must be > 0")
+        return self._reactions(quiet_s, still_rad)  # checked now, not at the first motion
+
+    def _reactions(self, quiet_s: float, still_rad: float) -> Iterator[Reacted]:
+        recogniser = self.recogniser
+        try:
+            while True:
+                samples = self._own_motion(quiet_s, still_rad)
+                if samples is None or (moved := still_since(samples, still_rad)) == 0:
+                    continue
+                action, confidence = recogniser.recognise(samples[: moved + 1])
+                yield Reacted(action, confidence, self.react(action), moved + 1)
+        except InterruptedError:
+            return
+
+    def _own_motion(self, quiet_s: float, still_rad: float) -> np.ndarray | None:
+        """The next motion's samples (T, 4), the arm's still end included; None if a hand took the arm.
+
+        Samples are due every 1 / ``rate_hz`` of robot time; one this thread was too late for
+        repeats the angles it reads next, so the motion keeps its duration."""
+        nao = self.nao
+        taken = nao.targets_taken
+        while nao.guiding or nao.targets_taken == taken:
+            if nao.guiding:
+                taken = nao.targets_taken  # not followed while guided: no motion of the robot's
+            self._check_stop("the robot's next motion")
+            time.sleep(self.poll_s)
+        period, quiet_frames = 1.0 / self.rate_hz, max(2, round(quiet_s * self.rate_hz))
+        due = last_target_s = nao.time_s
+        samples: list[np.ndarray] = []
+        while True:
+            self._check_stop("the robot's motion to end")
+            if nao.guiding:
+                return None
+            now = nao.time_s
+            if nao.targets_taken != taken:
+                taken, last_target_s = nao.targets_taken, now
+            if now >= due:
+                angles = nao.angles(PERCEIVED_JOINTS)
+                while due <= now:
+                    samples.append(angles)
+                    due += period
+                if (now - last_target_s >= quiet_s and len(samples) >= quiet_frames
+                        and len(samples) - still_since(np.array(samples), still_rad) >= quiet_frames):
+                    return np.array(samples)
+            time.sleep(self.poll_s)
+
     def wait_robot_time(self, seconds: float) -> None:
         """Wait ``seconds`` of the stand-in's simulated time (its clock runs on its own thread)."""
         until = self.nao.time_s + seconds
@@ -143,8 +237,11 @@ class ScriptedPerson:
     def _wait(self, done: Callable[[], bool], what: str) -> None:
         deadline = time.monotonic() + self.timeout_s
         while not done():
-            if self.stop.is_set():
-                raise InterruptedError(f"stopped while waiting for {what}")
+            self._check_stop(what)
             if time.monotonic() > deadline:
                 raise TimeoutError(f"{what} did not finish within {self.timeout_s} s (is the stand-in running?)")
             time.sleep(self.poll_s)
+
+    def _check_stop(self, what: str) -> None:
+        if self.stop.is_set():
+            raise InterruptedError(f"stopped while waiting for {what}")

@@ -15,7 +15,8 @@ teacher agent puts it there, which the learning side never reads. The person is 
 it says on ``teacher/session`` that it teaches the fold's training set by hand (``learn``), then
 asks about the held-out one (``test``), then lets go of the arm (``done``), as the operator of a
 real NAO says it (``cil pub cil/teacher/session '{"episode": "fold1", "phase": "learn"}'``).
-Those are the only things this agent says on the cil bus.
+Those are the only things this agent says on the cil bus. Then the person watches the robot
+perform what it learned and reacts to each of its motions as the third agent would.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from cil.runtime.checks import Problem
 from cil.runtime.config import ZenohSettings
 
 if TYPE_CHECKING:  # imported by setup (zenoh-ros2-sdk is the test extra)
+    from cil.sim.ros2_person import ScriptedPerson
     from cil.sim.ros2_standin import StandInNao
 
 #: the one thread pybullet and the sdk's endpoints are made, stepped and closed on
@@ -171,6 +173,7 @@ class StandInAgent(Agent):
                                                              split=shown.split))
         self.bus.publish(Keys.TEACHING_SESSION, TeachingSession(episode=episode, phase="done"))
         self.log.info("the person taught fold %d and let go of the arm", p.fold)
+        await self._watch(person)
 
     async def _wait_for(self, names: list[str], timeout_s: float) -> None:
         """Until every agent of ``names`` is up: a person waits for the robot to listen."""
@@ -179,6 +182,15 @@ class StandInAgent(Agent):
             if asyncio.get_running_loop().time() > deadline:
                 raise RuntimeError(f"agents {sorted(missing)} are not up after {timeout_s} s")
             await asyncio.sleep(0.2)
+
+    async def _watch(self, person: ScriptedPerson) -> None:
+        """Taught, the person reacts to the robot's own motions (its regenerations) until the run
+        stops: the reaction is the result of each, for perception to take as the third agent's."""
+        self.log.info("the person watches the robot's own motions")
+        watched = person.watch()
+        while (seen := await self.offload(next, watched, None, lane=_PERSON_LANE)) is not None:
+            self.log.info("the robot's motion (%d frames) looked like %s (%.2f): the person reacted %s",
+                          seen.frames, seen.action, seen.confidence, seen.effect)
 
     async def teardown(self) -> None:
         self.stop.set()
