@@ -107,8 +107,10 @@ async def test_the_person_reacts_to_each_of_the_robots_own_motions_and_not_while
         agents.client.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
             command_id="while-guided", rate_hz=RATE_HZ, names=PERCEIVED_JOINTS,
             positions=NDArray.from_numpy(motions["strike_left"][:20])))
+        await eventually(lambda: robot.targets_taken - guided_from == 20, timeout=1.5,
+                         what="the 20 targets sent while the hand guides")
+        assert robot.guiding  # all of them came while it guided (so none was followed)
         await guiding
-        guided_targets = robot.targets_taken - guided_from
         await asyncio.sleep(2.0)  # longer than the person's quiet time: a motion would have ended
     finally:
         stop.set()
@@ -121,5 +123,4 @@ async def test_the_person_reacts_to_each_of_the_robots_own_motions_and_not_while
     assert len(seen) == len(LESSON.actions)
     assert right >= len(LESSON.actions) - 1
     assert all(r.effect == LESSON.entry_for_action(r.action).effect for r in seen.values())
-    assert guided_targets == 20  # every target came while the hand guided the arm, and none was followed
-    assert reactions.empty()  # nor reacted to, nor was the hand's own motion
+    assert reactions.empty()  # neither the targets sent while it guided nor its hand's motion got a reaction
