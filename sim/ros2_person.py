@@ -26,8 +26,8 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from functools import cached_property
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -165,12 +165,6 @@ class ScriptedPerson:
             self.demonstrate(demo.action, demo.repetition)
             yield Shown(demo.demo_id, demo.action, self.react(demo.action), demo.split)
 
-    @cached_property
-    def recogniser(self) -> ActionRecogniser:
-        """The third agent's action recogniser for the lesson's gestures, built once, when first
-        watching (it performs its templates in a simulator of its own, about a second)."""
-        return ActionRecogniser.build(self.lesson.gestures_by_action, ranges=self.lesson.variation)
-
     def watch(self, quiet_s: float = 0.5, still_rad: float = 0.01) -> Iterator[Reacted]:
         """React to each of the robot's own motions, once, as the lesson says, until ``stop`` is set.
 
@@ -179,20 +173,25 @@ class ScriptedPerson:
         within ``still_rad`` over that time (the last targets are still being approached after
         they stop coming). What the person saw is the four perceived joints' measured angles at
         ``rate_hz`` over it, the still end cut off; an arm that never moved, or that a hand took
-        meanwhile (targets are not followed then), gets no reaction.
+        meanwhile (targets are not followed then), gets no reaction. The recogniser (the third
+        agent's, for the lesson's gestures) is built once, on a thread of its own while the person
+        already watches: the robot may begin its first motion at once, and a motion seen from
+        its middle would be misread.
         """
         if quiet_s <= 0 or still_rad <= 0:
             raise ValueError(f"quiet_s ({quiet_s}) and still_rad ({still_rad}) must be > 0")
-        return self._reactions(quiet_s, still_rad)  # checked now, not at the first motion
+        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="person-templates")
+        recogniser = pool.submit(ActionRecogniser.build, self.lesson.gestures_by_action, ranges=self.lesson.variation)
+        pool.shutdown(wait=False)  # its thread ends with the build
+        return self._reactions(recogniser, quiet_s, still_rad)  # checked now, not at the first motion
 
-    def _reactions(self, quiet_s: float, still_rad: float) -> Iterator[Reacted]:
-        recogniser = self.recogniser
+    def _reactions(self, recogniser: Future[ActionRecogniser], quiet_s: float, still_rad: float) -> Iterator[Reacted]:
         try:
             while True:
                 samples = self._own_motion(quiet_s, still_rad)
                 if samples is None or (moved := still_since(samples, still_rad)) == 0:
                     continue
-                action, confidence = recogniser.recognise(samples[: moved + 1])
+                action, confidence = recogniser.result().recognise(samples[: moved + 1])
                 yield Reacted(action, confidence, self.react(action), moved + 1)
         except InterruptedError:
             return

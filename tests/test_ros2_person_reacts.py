@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from cil.agents.ros2_body.agent import Ros2BodyAgent
+from cil.agents.ros2_standin.agent import StandInAgent
 from cil.behaviours.gestures import draw_variation
 from cil.behaviours.lesson import load_lesson
 from cil.messages import JointTrajectoryCommand, Keys
@@ -72,7 +73,6 @@ async def test_the_person_reacts_to_each_of_the_robots_own_motions_and_not_while
     served = loop.run_in_executor(None, robot.run, stop)
     person = ScriptedPerson(robot, LESSON, face_seed=4, face_s=0.5, pause_s=0.2, rate_hz=RATE_HZ, stop=stop)
     motions = await asyncio.to_thread(robot_motions, LESSON.actions)
-    await asyncio.to_thread(lambda: person.recogniser)  # built once, before the first motion
     reactions: asyncio.Queue[Reacted] = asyncio.Queue()
 
     def watch() -> None:
@@ -124,3 +124,24 @@ async def test_the_person_reacts_to_each_of_the_robots_own_motions_and_not_while
     assert right >= len(LESSON.actions) - 1
     assert all(r.effect == LESSON.entry_for_action(r.action).effect for r in seen.values())
     assert reactions.empty()  # neither the targets sent while it guided nor its hand's motion got a reaction
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+async def test_the_stand_in_agents_person_reacts_to_the_robots_motion_once_it_has_taught(agents: Agents,
+                                                                                        sdk_port: int) -> None:
+    """As launched: after its fold (its last session ``done``), the person answers a motion the
+    robot performs, here heart_sign's, with a caress."""
+    sessions = agents.client.subscribe(Keys.TEACHING_SESSION)
+    tactile = agents.client.subscribe(Keys.TACTILE)
+    person = {"per_action": 1, "actions": ["fist_up_down", "heart_sign"], "folds": 2, "fold": 0,
+              "face_s": 0.5, "pause_s": 0.2, "start_after_s": 0.5}
+    await agents.start(Ros2BodyAgent, "body")
+    await agents.start(StandInAgent, "robot", {"camera_rate_hz": 5.0, "person": person})
+    rows = (await asyncio.to_thread(robot_motions, ("heart_sign",)))["heart_sign"]
+    await sessions.until(lambda s: s.phase == "done", timeout=60.0, what="the person's fold taught")
+    caresses = sum(e.pressed for e in tactile.messages)
+    agents.client.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
+        command_id="regen-love", rate_hz=RATE_HZ, names=PERCEIVED_JOINTS, positions=NDArray.from_numpy(rows)))
+    await eventually(lambda: sum(e.pressed for e in tactile.messages) > caresses, timeout=30.0,
+                     what="the person's caress for the robot's heart_sign")
