@@ -87,7 +87,7 @@ def main() -> None:
 
     lesson = load_lesson(args.lesson)
     t = time.perf_counter()
-    expressions = ExpressionRecogniser(lesson.faces)
+    expressions = ExpressionRecogniser.rendered(lesson.faces)
     gallery_s = time.perf_counter() - t
     views = list(held_out_views(lesson.faces, args.frames))
     fps = frames_per_s(expressions, views)

@@ -11,12 +11,12 @@ from cil.messages.lesson import LessonReply
 from cil.messages.memory import (ConceptState, EpisodeReport, ExportReply, ExportRequest, GenerateReply,
                                  GenerateRequest, ImportReply, ImportRequest, MemoryState, RecognitionScore,
                                  RecognizeReply, RecognizeRequest, RegenerationResult, SnapshotReply)
-from cil.messages.perception import DemonstrationEvent, EffectLabel
+from cil.messages.perception import DemonstrationEvent, EffectLabel, EnrolPrompt
 from cil.messages.reaction import Reaction
 from cil.messages.teaching import DemoMark, EpisodeMark, EvalLabel, ResumeRequest, TeachingProgress
 
 __all__ = [
-    "ArmReply", "ArmRequest", "CameraFrame", "CameraRequest", "ConceptState", "DemoMark", "DemonstrationEvent", "EffectLabel", "EpisodeMark",
+    "ArmReply", "ArmRequest", "CameraFrame", "CameraRequest", "ConceptState", "DemoMark", "DemonstrationEvent", "EffectLabel", "EnrolPrompt", "EpisodeMark",
     "EpisodeReport", "EvalLabel", "ExportReply", "ExportRequest", "GenerateReply", "GenerateRequest",
     "HandPathCommand", "ImportReply", "ImportRequest", "JointState", "JointTrajectoryCommand", "Keys", "LessonReply",
     "MemoryState", "MotionStatus", "Reaction", "RecognitionScore", "RecognizeReply", "RecognizeRequest",

@@ -17,7 +17,7 @@ from cil.messages.memory import (EpisodeReport, ExportReply, ExportRequest, Gene
                                  ImportReply, ImportRequest, MemoryState, RecognitionScore, RecognizeReply,
                                  RecognizeRequest, RegenerationResult, SnapshotReply)
 from cil.messages.lesson import LessonReply
-from cil.messages.perception import DemonstrationEvent
+from cil.messages.perception import DemonstrationEvent, EnrolPrompt
 from cil.messages.reaction import Reaction
 from cil.messages.teaching import DemoMark, EpisodeMark, EvalLabel, ResumeRequest, TeachingProgress
 from cil.runtime.schemas import Delivery, Empty, Service, Topic
@@ -62,6 +62,8 @@ class Keys:
 
     DEMONSTRATIONS: ClassVar = Topic("perception/demonstrations", DemonstrationEvent, Delivery.LOSSLESS,
                                      4096, "segmented demonstrations with perceived effect", durable=True)
+    ENROL_PROMPT: ClassVar = Topic("perception/enrol/prompt", EnrolPrompt, Delivery.LOSSLESS, 64,
+                                   "the expression cil enrol asks the person to show now (docs/ros2.md)")
 
     SCORES: ClassVar = Topic("memory/scores", RecognitionScore, Delivery.LOSSLESS, 4096,
                              "recognition before learning, +1/-1", durable=True)

@@ -1,4 +1,5 @@
-"""A demonstration as perception cut it out of the joint stream, with the effect it perceived."""
+"""A demonstration as perception cut it out of the joint stream, with the effect it perceived; and the
+prompts of ``cil enrol``, which teaches perception a person's faces."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from cil.behaviours.labels import EffectLabel
 from cil.runtime.schemas import Message
 from cil.runtime.wire import NDArray
 
-__all__ = ["DemonstrationEvent", "EffectLabel"]
+__all__ = ["DemonstrationEvent", "EffectLabel", "EnrolPrompt"]
 
 
 class DemonstrationEvent(Message):
@@ -26,3 +27,13 @@ class DemonstrationEvent(Message):
     confidence: float = Field(ge=0, le=1)
     stamp_begin: float
     stamp_end: float
+
+
+class EnrolPrompt(Message):
+    """``cil enrol`` asks the person before the robot's camera for an expression, now: a screen shows
+    it to a person of flesh, the stand-in's scripted person shows that face. The next prompt replaces it."""
+
+    expression: EffectLabel = Field(description="the face to show (neutral: not reacting)")
+    index: int = Field(ge=1, description="its place among the lesson's expressions, from 1")
+    count: int = Field(ge=1, description="how many expressions the enrolment asks for")
+    hold_s: float = Field(gt=0, le=3600, description="how long, in seconds from now, the tool may take frames of it")

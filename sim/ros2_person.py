@@ -114,14 +114,33 @@ class ScriptedPerson:
         if entry.response == "caress":
             self.nao.touch(self.caress_strokes)
         else:
-            self.views += 1
-            width, height = self.nao.camera_size
-            bgr, _ = render_view(self.lesson.face_shape(entry.effect), np.random.default_rng([self.face_seed,
-                                                                                             self.views]),
-                                 size=(width, height))
-            self.nao.show(np.ascontiguousarray(bgr[:, :, ::-1]), self.face_s)
+            self.nao.show(self.face_view(entry.effect), self.face_s)
         self.wait_robot_time(self.face_s + self.pause_s)
         return entry.effect
+
+    def face_view(self, expression: str) -> np.ndarray:
+        """A new view of the person making ``expression`` (RGB, the camera's size): each view its own
+        seed (``face_seed``, then how many came before), so no two are the same picture."""
+        self.views += 1
+        bgr, _ = render_view(self.lesson.face_shape(expression), np.random.default_rng([self.face_seed, self.views]),
+                             size=self.nao.camera_size)
+        return np.ascontiguousarray(bgr[:, :, ::-1])
+
+    def hold(self, expression: str, duration_s: float, view_s: float,
+             superseded: Callable[[], bool] = lambda: False) -> list[str]:
+        """Make ``expression`` before the camera for ``duration_s`` of the robot's time, as a person
+        asked by ``cil enrol`` would, moving a little: a new view every ``view_s``. Ends early once
+        ``superseded()`` (the next prompt came); returns the expression of each view shown."""
+        if duration_s <= 0 or view_s <= 0:
+            raise ValueError(f"duration_s ({duration_s}) and view_s ({view_s}) must be > 0")
+        until = self.nao.sim.time_s + duration_s
+        shown = []
+        while (left := until - self.nao.sim.time_s) > 0 and not superseded():
+            # each view stays up past the next one's time, so the camera never sees the world between
+            self.nao.show(self.face_view(expression), min(2 * view_s, left))
+            shown.append(expression)
+            self.wait_robot_time(min(view_s, left))
+        return shown
 
     def play(self, demonstrations: Iterable[Demonstration]) -> Iterator[Shown]:
         """Give each demonstration and react to it; yield its ground truth once the reaction is over."""

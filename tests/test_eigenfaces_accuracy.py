@@ -19,7 +19,7 @@ assert HELD_OUT_SEED != DEFAULT_EXPRESSION_PARAMS.seed
 
 @pytest.fixture(scope="module")
 def recogniser() -> ExpressionRecogniser:
-    return ExpressionRecogniser(FACES)
+    return ExpressionRecogniser.rendered(FACES)
 
 
 def test_expression_accuracy_on_1000_held_out_frames(recogniser: ExpressionRecogniser) -> None:

@@ -14,11 +14,14 @@ import asyncio
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
+from typing import TYPE_CHECKING
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from cil.agents.perception.effects import Attribution, EffectMatcher
+from cil.agents.perception.enrolment import enrolment_problems, load_enrolment
 from cil.behaviours.expressions import NEUTRAL
+from cil.behaviours.lesson import load_lesson
 from cil.behaviours.lesson_source import given_lesson_problems, lesson_in_force
 from cil.runtime.checks import Problem
 from cil.signals.segmenter import DemoSegmenter, Segment, SegmenterParams
@@ -27,6 +30,9 @@ from cil.messages import CameraFrame, DemoMark, DemonstrationEvent, JointState, 
 from cil.runtime.schemas import Delivery
 from cil.runtime.wire import NDArray
 
+if TYPE_CHECKING:  # OpenCV: imported with setup, not with the class
+    from cil.agents.perception.expression import ExpressionRecogniser
+
 class PerceptionParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -34,6 +40,9 @@ class PerceptionParams(BaseModel):
     min_confidence: float = Field(default=0.0, ge=0, le=1, description="weaker expression readings are ignored")
     votes: int = Field(default=2, ge=1, description="agreeing readings of the face that decide an effect; a "
                        "single misread view (Eigenfaces is ~99.7 % per frame) then cannot mislabel a demonstration")
+    faces: Path | None = Field(
+        default=None, description="a person's enrolled expressions (cil enrol's file, docs/ros2.md); default: "
+        "learn the simulated third person's from a rendered gallery (gallery_seed, per_expression)")
     gallery_seed: int = Field(default=1000, description="seed of the Eigenfaces training gallery")
     per_expression: int = Field(default=150, ge=5, description="gallery faces per expression")
     n_components: int = Field(default=50, ge=1)
@@ -75,7 +84,11 @@ class PerceptionAgent(Agent):
 
     @classmethod
     def check(cls, params: PerceptionParams) -> list[Problem]:
-        return given_lesson_problems(params.lesson)
+        problems = given_lesson_problems(params.lesson)
+        if params.faces is not None and not problems:  # the lesson served on the bus is checked in setup
+            needed = load_lesson(params.lesson).expressions if params.lesson is not None else ()
+            problems = enrolment_problems(params.faces, needed)
+        return problems
 
     async def setup(self) -> None:
         from cil.agents.perception.expression import ExpressionParams, ExpressionRecogniser
@@ -88,8 +101,11 @@ class PerceptionAgent(Agent):
             self.viz = viz
         lesson = await lesson_in_force(self.bus, p.lesson, self.log)
         self.tactile_effect = p.tactile_effect or lesson.touch_effect
-        self.expressions = await self.offload(ExpressionRecogniser, lesson.faces, ExpressionParams(
-            seed=p.gallery_seed, per_expression=p.per_expression, n_components=p.n_components))
+        if p.faces is None:
+            self.expressions = await self.offload(ExpressionRecogniser.rendered, lesson.faces, ExpressionParams(
+                seed=p.gallery_seed, per_expression=p.per_expression, n_components=p.n_components))
+        else:
+            self.expressions = await self.offload(self._enrolled, p.faces, lesson.expressions)
         self.segmenter = DemoSegmenter(SegmenterParams(history_frames=p.history_frames))
         self.pending: dict[str, _Pending] = {}
         self.matcher = EffectMatcher(p.window_s)
@@ -99,6 +115,18 @@ class PerceptionAgent(Agent):
         self.bus.subscribe(Keys.MOTION, self._on_motion)
         self.bus.subscribe(Keys.SCENE_VIEW, self._on_view, delivery=Delivery.LOSSLESS, depth=256)
         self.bus.subscribe(Keys.TACTILE, self._on_tactile)
+
+    @staticmethod
+    def _enrolled(path: Path, needed: tuple[str, ...]) -> ExpressionRecogniser:
+        """The recogniser of the person enrolled in ``path``, which must read every face of the lesson
+        in force (the served one is known only now; ``check`` saw a given file's)."""
+        from cil.agents.perception.detector import CropParams
+        from cil.agents.perception.expression import ExpressionParams, ExpressionRecogniser
+
+        if problems := enrolment_problems(path, needed):
+            raise ValueError("\n".join(problem.describe("perception") for problem in problems))
+        enrolment = load_enrolment(path)
+        return ExpressionRecogniser(enrolment.classifier, ExpressionParams(crop=CropParams(size=enrolment.crop_size)))
 
     # ---- segmentation
     async def _on_joint_state(self, msg: JointState) -> None:

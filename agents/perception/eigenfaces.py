@@ -14,7 +14,7 @@ most of it OpenBLAS threads fighting for cores, so training runs on one BLAS thr
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -79,6 +79,40 @@ class EigenfaceClassifier:
         np.minimum.at(per_class, self.point_labels_, dist)
         order = np.argsort(per_class)
         return self.labels_[order[0]], margin_confidence(per_class[order[0]], per_class[order[1]])
+
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The learned state as named arrays (what ``numpy.savez`` writes): a trained classifier
+        kept in a file is read back by ``from_arrays`` without its gallery."""
+        if not hasattr(self, "components_"):
+            raise RuntimeError("EigenfaceClassifier: call train() before to_arrays()")
+        return {"rule": np.array(self.rule), "labels": np.array(self.labels_), "mean": self.mean_,
+                "components": self.components_, "points": self.points_, "point_labels": self.point_labels_}
+
+    @classmethod
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray]) -> "EigenfaceClassifier":
+        """The classifier ``to_arrays`` wrote; ``ValueError`` naming the array that is missing or
+        inconsistent."""
+        missing = [name for name in _ARRAYS if name not in arrays]
+        if missing:
+            raise ValueError(f"missing arrays {missing}")
+        out = cls(str(arrays["rule"]))
+        out.labels_ = tuple(str(label) for label in arrays["labels"])
+        out.mean_ = np.asarray(arrays["mean"], dtype=np.float64)
+        out.components_ = np.asarray(arrays["components"], dtype=np.float64)
+        out.points_ = np.asarray(arrays["points"], dtype=np.float64)
+        out.point_labels_ = np.asarray(arrays["point_labels"], dtype=np.int64)
+        k, d = out.components_.shape if out.components_.ndim == 2 else (0, 0)
+        if (out.mean_.shape != (d,) or out.points_.ndim != 2 or out.points_.shape[1] != k
+                or out.point_labels_.shape != (len(out.points_),) or len(out.labels_) < 2
+                or not ((out.point_labels_ >= 0) & (out.point_labels_ < len(out.labels_))).all()):
+            raise ValueError(f"inconsistent shapes: mean {out.mean_.shape}, components {out.components_.shape}, "
+                             f"points {out.points_.shape}, point_labels {out.point_labels_.shape} for "
+                             f"{len(out.labels_)} labels")
+        return out
+
+
+_ARRAYS = ("rule", "labels", "mean", "components", "points", "point_labels")
 
 
 def _eigenfaces(centred: np.ndarray, n_components: int) -> np.ndarray:

@@ -63,28 +63,46 @@ def build_gallery(
         kept = 0
         while kept < per_expression:
             frame, _ = render_view(shape, rng, size)
-            face = locate_face(frame, detector)
+            face = face_crop(frame, detector, crop)
             if face is not None:
-                crops.append(crop_face(frame, face, crop))
+                crops.append(face)
                 labels.append(expression)
                 kept += 1
     return crops, labels
 
 
-class ExpressionRecogniser:
-    """Detect, crop and classify: the whole expression pipeline, trained at construction."""
+def face_crop(frame: np.ndarray, detector: SkinDetectorParams = DEFAULT_DETECTOR,
+              crop: CropParams = DEFAULT_CROP) -> np.ndarray | None:
+    """The face of a BGR frame as Eigenfaces takes it, or None when the detector finds none: one
+    function for the gallery, the enrolled person's frames and live frames alike."""
+    face = locate_face(frame, detector)
+    return None if face is None else crop_face(frame, face, crop)
 
-    def __init__(self, faces: Mapping[str, ExpressionShape], params: ExpressionParams = DEFAULT_EXPRESSION_PARAMS) -> None:
-        """Learn the expressions of ``faces`` (``Lesson.faces``: neutral and the lesson's)."""
+
+class ExpressionRecogniser:
+    """Detect, crop and classify: the whole expression pipeline around a trained face space.
+
+    The face space is learned from a rendered gallery (``rendered``: the simulated third person)
+    or read from a person's enrolment (``agents.perception.enrolment``); reading is the same.
+    """
+
+    def __init__(self, classifier: EigenfaceClassifier, params: ExpressionParams = DEFAULT_EXPRESSION_PARAMS) -> None:
         self.params = params
+        self.classifier = classifier
+
+    @classmethod
+    def rendered(cls, faces: Mapping[str, ExpressionShape],
+                 params: ExpressionParams = DEFAULT_EXPRESSION_PARAMS) -> ExpressionRecogniser:
+        """Learn the expressions of ``faces`` (``Lesson.faces``: neutral and the lesson's) from a gallery
+        rendered with ``params.seed``."""
         crops, labels = build_gallery(
             faces, params.seed, params.per_expression, params.frame_size, params.detector, params.crop
         )
-        self.classifier = EigenfaceClassifier(params.rule).train(crops, labels, params.n_components)
+        return cls(EigenfaceClassifier(params.rule).train(crops, labels, params.n_components), params)
 
     def recognise_expression(self, frame: np.ndarray) -> tuple[str | None, float]:
         """(expression, confidence in [0, 1]) of the face in a BGR frame; (None, 0.0) if no face."""
-        face = locate_face(frame, self.params.detector)
+        face = face_crop(frame, self.params.detector, self.params.crop)
         if face is None:
             return None, 0.0
-        return self.classifier.predict(crop_face(frame, face, self.params.crop))
+        return self.classifier.predict(face)

@@ -12,7 +12,9 @@ With ``person`` set, a scripted person (``sim.ros2_person``) teaches the stand-i
 is up: the teacher's hand paths through its hand, the lesson's faces before its camera, love as a
 caress; the ground truth of each demonstration goes to the evaluation key (``eval/labels``) as the
 teacher agent puts it there. That is the one thing this agent says on the cil bus: the learning
-side never reads it.
+side never reads it. The same person answers ``cil enrol``'s prompts (``perception/enrol/prompt``),
+holding each face asked for before the camera; with ``person.teach = false`` that is all it does,
+which is how ``config/nao-ros2-enrol.toml`` enrols it.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from typing import TYPE_CHECKING
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from cil.behaviours.lesson_source import given_lesson_problems, lesson_in_force
-from cil.messages import EvalLabel, Keys
+from cil.messages import EnrolPrompt, EvalLabel, Keys
 from cil.runtime.agent import Agent
 from cil.runtime.checks import Problem
 from cil.runtime.config import ZenohSettings
@@ -61,6 +63,11 @@ class PersonParams(BaseModel):
     pause_s: float = Field(default=1.0, ge=0, le=60, description="wait after each reaction (robot s)")
     start_after_s: float = Field(default=2.0, ge=0, le=600,
                                  description="wait before the first demonstration (robot s): the body joining")
+    teach: bool = Field(default=True, description="teach the fold; false: only show the faces cil enrol asks for")
+    enrol_seed: int = Field(default=1, description="seed of the faces shown when cil enrol asks (not face_seed's: "
+                            "the faces enrolled are not the faces later read)")
+    view_s: float = Field(default=0.1, gt=0, le=10, description="while holding a face cil enrol asks for, a new view "
+                          "of it every view_s (robot s): a person moves a little")
 
     @model_validator(mode="after")
     def _fold_in_range(self) -> PersonParams:
@@ -101,6 +108,7 @@ def router_port(zenoh: ZenohSettings) -> int:
 class StandInAgent(Agent):
     Params = StandInParams
     publishes = (Keys.EVAL_LABELS,)
+    subscribes = (Keys.ENROL_PROMPT,)
     calls = (Keys.LESSON,)
     lanes = (_ROBOT_LANE, _PERSON_LANE)
     imports = ("zenoh_ros2_sdk", "cil.sim.ros2_standin", "cil.sim.nao")
@@ -115,11 +123,14 @@ class StandInAgent(Agent):
         return given_lesson_problems(params.lesson) if params.person is not None else []
 
     async def setup(self) -> None:
+        self._holding: asyncio.Task | None = None  # the scripted person holding a face cil enrol asked for
         port = router_port(self.context.zenoh)
         os.environ.setdefault("ZENOH_CONFIG_OVERRIDE", _SDK_OVERRIDE)
         self.stop = threading.Event()
         self.nao: StandInNao = await self.offload(self._open, port, Path(self.context.run_dir) / "ros2_msgs",
                                                   lane=_ROBOT_LANE)
+        if self.params.person is not None:
+            await self._answer_prompts(self.params.person)
 
     def _open(self, port: int, messages: Path) -> StandInNao:
         """On the robot's thread: the sdk's registry from local .msg files, then the stand-in."""
@@ -135,7 +146,7 @@ class StandInAgent(Agent):
     async def run(self) -> None:
         robot = asyncio.ensure_future(self.offload(self.nao.run, self.stop, lane=_ROBOT_LANE))
         try:
-            if self.params.person is not None:
+            if self.params.person is not None and self.params.person.teach:
                 await self._teach(self.params.person)
             await robot
         finally:
@@ -158,6 +169,48 @@ class StandInAgent(Agent):
                                                          split=shown.split))
         self.log.info("the person taught fold %d", p.fold)
 
+    async def _answer_prompts(self, p: PersonParams) -> None:
+        """The scripted person shows each face ``cil enrol`` asks for (``Keys.ENROL_PROMPT``) for as long
+        as it asks, until the next prompt: what a person enrolled before the robot does."""
+        from cil.sim.ros2_person import ScriptedPerson
+
+        lesson = await lesson_in_force(self.bus, self.params.lesson, self.log)
+        self.enrolled_person = ScriptedPerson(self.nao, lesson, face_seed=p.enrol_seed, stop=self.stop)
+        #: expressions shown for the prompts, one per view, in order (what a test checks)
+        self.held: list[str] = []
+        self._prompts: list[EnrolPrompt] = []  # every prompt so far; the last is the one to answer
+        self.bus.subscribe(Keys.ENROL_PROMPT, self._on_prompt)
+
+    async def _on_prompt(self, prompt: EnrolPrompt) -> None:
+        self._prompts.append(prompt)  # a hold under way sees it and ends
+        if self._holding is None or self._holding.done():
+            self._holding = asyncio.get_running_loop().create_task(self._hold_prompted())
+            self._holding.add_done_callback(self._held)
+
+    async def _hold_prompted(self) -> None:
+        """Hold the latest prompt's face; when a newer prompt ended the hold, that one's next."""
+        p = self.params.person
+        assert p is not None
+        while True:
+            asked = len(self._prompts)
+            prompt = self._prompts[-1]
+            self.log.info("the person shows %s (%d/%d) for %.1f s", prompt.expression, prompt.index, prompt.count,
+                          prompt.hold_s)
+            # the tool's seconds are the wall's: the robot's clock runs speedup times faster
+            self.held += await self.offload(self.enrolled_person.hold, prompt.expression,
+                                            prompt.hold_s * self.params.speedup, p.view_s,
+                                            lambda: len(self._prompts) != asked, lane=_PERSON_LANE)
+            if len(self._prompts) == asked:
+                return
+
+    def _held(self, task: asyncio.Task) -> None:
+        """A hold that failed is logged: no handler awaits the task (a stopped robot ends it quietly)."""
+        if not task.cancelled() and isinstance(task.exception(), Exception) \
+                and not isinstance(task.exception(), InterruptedError):
+            self.log.error("the person could not show the face asked for: %s", task.exception())
+
     async def teardown(self) -> None:
+        if self._holding is not None:
+            self._holding.cancel()
         self.stop.set()
         await self.offload(self.nao.close, lane=_ROBOT_LANE)
