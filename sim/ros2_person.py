@@ -13,6 +13,9 @@ What the person did is the ground truth (``Shown``: demonstration id, action, ef
 the teacher agent publishes on the evaluation key: ``play`` yields it, demonstration by
 demonstration, for whoever evaluates. The fold's order is the paper's protocol
 (``behaviours.protocol``), as the teacher's.
+
+The same person stands before the camera for ``cil enrol`` (``hold``): each face it is asked for,
+held for as long as it is asked, a new view of it every moment, as a person enrolled moves a little.
 """
 
 from __future__ import annotations

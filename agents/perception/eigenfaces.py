@@ -90,7 +90,7 @@ class EigenfaceClassifier:
                 "components": self.components_, "points": self.points_, "point_labels": self.point_labels_}
 
     @classmethod
-    def from_arrays(cls, arrays: Mapping[str, np.ndarray]) -> "EigenfaceClassifier":
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray]) -> EigenfaceClassifier:
         """The classifier ``to_arrays`` wrote; ``ValueError`` naming the array that is missing or
         inconsistent."""
         missing = [name for name in _ARRAYS if name not in arrays]

@@ -199,7 +199,7 @@ class StandInAgent(Agent):
             # the tool's seconds are the wall's: the robot's clock runs speedup times faster
             self.held += await self.offload(self.enrolled_person.hold, prompt.expression,
                                             prompt.hold_s * self.params.speedup, p.view_s,
-                                            lambda: len(self._prompts) != asked, lane=_PERSON_LANE)
+                                            lambda n=asked: len(self._prompts) != n, lane=_PERSON_LANE)
             if len(self._prompts) == asked:
                 return
 
