@@ -11,7 +11,10 @@ from cil.behaviours.labels import EffectLabel
 from cil.runtime.schemas import Message
 from cil.runtime.wire import NDArray
 
-__all__ = ["DemonstrationEvent", "EffectLabel", "EnrolPrompt"]
+__all__ = ["MAX_HOLD_S", "DemonstrationEvent", "EffectLabel", "EnrolPrompt"]
+
+#: the longest ``cil enrol`` asks for one expression, seconds
+MAX_HOLD_S = 3600.0
 
 
 class DemonstrationEvent(Message):
@@ -36,4 +39,4 @@ class EnrolPrompt(Message):
     expression: EffectLabel = Field(description="the face to show (neutral: not reacting)")
     index: int = Field(ge=1, description="its place among the lesson's expressions, from 1")
     count: int = Field(ge=1, description="how many expressions the enrolment asks for")
-    hold_s: float = Field(gt=0, le=3600, description="how long, in seconds from now, the tool may take frames of it")
+    hold_s: float = Field(gt=0, le=MAX_HOLD_S, description="how long, in seconds from now, the tool may take frames of it")

@@ -3,6 +3,7 @@ detector and crop into a file, read back as it was written; what is refused, and
 
 from __future__ import annotations
 
+import asyncio
 from pathlib import Path
 
 import numpy as np
@@ -61,11 +62,15 @@ def test_an_expression_with_too_few_frames_with_a_face_is_refused_by_name_and_co
         enrol(shown, "table1", min_frames=5, n_components=3)
 
 
-def test_one_expression_or_too_many_components_is_refused() -> None:
+def test_one_expression_too_many_components_or_frames_all_alike_are_refused() -> None:
     with pytest.raises(EnrolmentError, match=r"at least 2 expressions to tell apart, got \['happy'\]"):
         enrol(frames(("happy",), 3), "table1", min_frames=3)
     with pytest.raises(EnrolmentError, match=r"n_components 50 must be in \[1, 5\] for 6 frames: keep more frames"):
         enrol(frames(("neutral", "happy"), 3), "table1", min_frames=3, n_components=50)
+    same = {e: shown[:1] * 4 for e, shown in frames(("neutral", "happy"), 1).items()}  # one picture each, again
+    with pytest.raises(EnrolmentError, match=r"the gallery spans fewer than 3 dimensions \(8 frames\): keep more "
+                       r"varied frames \(the person moving a little\), or ask for fewer components"):
+        enrol(same, "table1", min_frames=4, n_components=3)
 
 
 def test_a_file_that_is_missing_not_an_enrolment_or_of_another_version_is_refused_naming_it(tmp_path: Path,
@@ -125,12 +130,14 @@ async def test_a_live_perception_reads_by_the_enrolment_and_refuses_one_the_serv
     await agents.start(LessonAgent, "lesson", {"lesson": "table1"})
     perception = await agents.start(PerceptionAgent, "perception", {"faces": str(enrolled)})
     assert perception.expressions.classifier.labels_ == tuple(sorted(LESSON.expressions))
-    views = [f for shown in frames(LESSON.expressions, 2, seed=5).values() for f in shown]
+    # rendering and training off the loop the agents share with the test
+    views = [f for shown in (await asyncio.to_thread(frames, LESSON.expressions, 2, 5)).values() for f in shown]
     by_file = ExpressionRecogniser(load_enrolment(enrolled).classifier)
     assert [perception.expressions.recognise_expression(f) for f in views] == [by_file.recognise_expression(f)
                                                                                for f in views]
     partial = tmp_path / "partial.npz"
-    save_enrolment(partial, enrol(frames(("neutral", "happy"), 6), "mine.toml", min_frames=6, n_components=5))
+    await asyncio.to_thread(lambda: save_enrolment(partial, enrol(frames(("neutral", "happy"), 6), "mine.toml",
+                                                                  min_frames=6, n_components=5)))
     with pytest.raises(ValueError, match=r"perception\.params\.faces: .*partial\.npz: enrolled \['neutral', 'happy'\] "
                        r"\(lesson mine\.toml\), and the lesson's faces .* need \['angry', 'unhappy', 'disgusted'\] too"):
         await agents.start(PerceptionAgent, "perception2", {"faces": str(partial)})

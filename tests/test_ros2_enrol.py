@@ -1,14 +1,19 @@
 """`cil enrol` against the stand-in NAO, as a user runs it: `cil launch nao-ros2-enrol` (the lesson, the
 stand-in with its scripted person, the ROS 2 body) and `cil enrol --connect` beside it, two real
-processes on a free port. The person holds each face the tool asks for before the stand-in's camera;
-the file the tool writes, read by perception's recogniser, reads held-out rendered faces of the
-person's expressions. Real Zenoh on loopback, the real detector and Eigenfaces."""
+processes on a free port, first without a terminal (each expression for a fixed time), then at one
+(Enter before each). The person holds each face the tool asks for before the stand-in's camera; the
+file the tool writes, read by perception's recogniser, reads held-out rendered faces of the person's
+expressions. Real Zenoh on loopback, the real detector and Eigenfaces."""
 
 from __future__ import annotations
 
 import asyncio
+import os
+import pty
 import re
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -24,13 +29,36 @@ from cil.messages import Keys
 from cil.runtime.settings import ZenohSettings
 from cil.sim.faces import render_view
 from cil.testing import Client
-from tests.support.processes import STARTUP_S, CilProcess, run_cil
+from tests.support.processes import REPO, STARTUP_S, CilProcess, child_env, run_cil
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 AGENTS = ("lesson", "robot", "body")
 FRAMES = 40
 HELD_OUT = 100  #: rendered faces of each expression the enrolment never saw (another seed than the person's)
+
+
+def enrol_at_a_terminal(endpoint: str, out: Path, frames: int) -> tuple[int, str]:
+    """`cil enrol` with a terminal for its input (a pty), Enter pressed each time it asks: (exit code, output)."""
+    controller, terminal = pty.openpty()
+    child = subprocess.Popen([sys.executable, "-m", "cil.runtime.cli", "enrol", "--connect", endpoint, "--out",
+                              str(out), "--frames", str(frames), "--settle-s", "1"], cwd=REPO, env=child_env(),
+                             stdin=terminal, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    os.close(terminal)
+    lines = []
+    try:
+        assert child.stdout is not None
+        for line in child.stdout:
+            lines.append(line)
+            if line.rstrip().endswith("then press Enter"):
+                os.write(controller, b"\n")
+        code = child.wait(timeout=60.0)
+    finally:
+        os.close(controller)
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    return code, "".join(lines)
 
 
 def held_out_accuracy(recogniser: ExpressionRecogniser, expressions: tuple[str, ...], size: tuple[int, int]) -> float:
@@ -45,7 +73,8 @@ def held_out_accuracy(recogniser: ExpressionRecogniser, expressions: tuple[str, 
     return right / total
 
 
-async def test_cil_enrol_enrols_the_stand_ins_person_and_perception_reads_it(tmp_path: Path, endpoint: str) -> None:
+async def test_cil_enrol_enrols_the_stand_ins_person_timed_and_at_a_terminal_and_perception_reads_it(
+        tmp_path: Path, endpoint: str) -> None:
     lesson = load_lesson()
     out = tmp_path / "person.npz"
     system = CilProcess("-v", "launch", "nao-ros2-enrol", "--listen", endpoint, "--out", str(tmp_path / "run"),
@@ -60,6 +89,7 @@ async def test_cil_enrol_enrols_the_stand_ins_person_and_perception_reads_it(tmp
         enrolled = await asyncio.to_thread(run_cil, "enrol", "--connect", endpoint, "--out", str(out), "--frames",
                                            str(FRAMES), "--each-s", "5", "--settle-s", "1", timeout=120.0)
         took_s = time.monotonic() - began
+        asked, asked_output = await asyncio.to_thread(enrol_at_a_terminal, endpoint, tmp_path / "asked.npz", 10)
     finally:
         if client is not None:
             await client.close()
@@ -69,11 +99,17 @@ async def test_cil_enrol_enrols_the_stand_ins_person_and_perception_reads_it(tmp
     for k, expression in enumerate(lesson.expressions, start=1):
         assert f"show {expression} ({k}/{len(lesson.expressions)}) for 6 s" in enrolled.stdout
         assert f"  {expression}: kept {FRAMES} frames" in enrolled.stdout
-    assert [(p.expression, p.index, p.hold_s) for p in prompts.messages] == [
+    assert [(p.expression, p.index, p.hold_s) for p in prompts.messages[:len(lesson.expressions)]] == [
         (e, k, 6.0) for k, e in enumerate(lesson.expressions, start=1)]
     shown = re.findall(r"the person shows (\w+) \((\d)/5\)", system.output)
-    assert [e for e, _ in shown] == list(lesson.expressions), system.output  # each prompt answered, in turn
+    assert [e for e, _ in shown] == list(lesson.expressions) * 2, system.output  # each prompt answered, in turn
     assert code == 0, system.output
+    assert asked == 0, asked_output  # at a terminal: each expression after Enter, the first 10 frames with a face
+    for k, expression in enumerate(lesson.expressions, start=1):
+        assert f"show {expression} ({k}/{len(lesson.expressions)}), then press Enter" in asked_output
+        assert f"  {expression}: kept 10 frames (10 with a face of " in asked_output
+    assert [p.hold_s for p in prompts.messages[len(lesson.expressions):]] == [61.0] * len(lesson.expressions)
+    assert load_enrolment(tmp_path / "asked.npz").frames == dict.fromkeys(lesson.expressions, 10)
 
     enrolment = load_enrolment(out)
     assert enrolment.expressions == lesson.expressions and enrolment.lesson == "table1"
@@ -81,6 +117,8 @@ async def test_cil_enrol_enrols_the_stand_ins_person_and_perception_reads_it(tmp
     assert PerceptionAgent.check(PerceptionParams(faces=out, lesson=Path("table1"))) == []
     recogniser = ExpressionRecogniser(enrolment.classifier, ExpressionParams(crop=CropParams(size=enrolment.crop_size)))
     accuracy = held_out_accuracy(recogniser, lesson.expressions, (320, 240))
+    at_terminal = load_enrolment(tmp_path / "asked.npz")
+    little = held_out_accuracy(ExpressionRecogniser(at_terminal.classifier), lesson.expressions, (320, 240))
     print(f"enrolled {FRAMES} frames x {len(lesson.expressions)} expressions in {took_s:.1f} s; "
-          f"held-out rendered faces read right: {accuracy:.1%}")
+          f"held-out rendered faces read right: {accuracy:.1%} (10 frames each, at the terminal: {little:.1%})")
     assert accuracy >= 0.95

@@ -22,6 +22,7 @@ from collections.abc import Awaitable, Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from cil.messages.perception import MAX_HOLD_S
 from cil.runtime.connect import add_connection_args
 
 if TYPE_CHECKING:
@@ -35,6 +36,8 @@ if TYPE_CHECKING:
 DEFAULT_EACH_S = 10.0
 #: how long the lesson service is waited for
 LESSON_TIMEOUT_S = 3.0
+#: Eigenfaces kept, as perception's rendered gallery keeps (``PerceptionParams.n_components``)
+DEFAULT_COMPONENTS = 50
 #: after opening the session, before the first prompt: the subscribers' routes being set up
 JOIN_S = 0.3
 
@@ -59,8 +62,8 @@ def register(sub: Any) -> None:
                    "are not taken for this long: the face changing (default: %(default)s)")
     p.add_argument("--timeout", type=float, default=60.0, metavar="SECONDS", help="in a terminal: the longest "
                    "an expression may take to give N frames (default: %(default)s)")
-    p.add_argument("--components", type=int, default=50, metavar="K", help="Eigenfaces kept (default: "
-                   "%(default)s; fewer than all frames)")
+    p.add_argument("--components", type=int, metavar="K", help="Eigenfaces kept, fewer than all the frames kept "
+                   f"(default: {DEFAULT_COMPONENTS}, or half the frames when they are fewer)")
     add_connection_args(p)
     p.set_defaults(run=run)
 
@@ -75,13 +78,18 @@ async def lesson_to_enrol(bus: Bus, path: Path | None, out: Callable[[str], None
 
     if path is not None:
         return load_lesson(path), str(path)
-    try:
-        reply = await bus.request(Keys.LESSON, Empty(), timeout=LESSON_TIMEOUT_S)
-    except RequestError as exc:
-        out(f"no lesson served in namespace {bus.namespace!r} ({exc}): enrolling Table I's faces "
-            "(--lesson FILE for another)")
-        return load_lesson(DEFAULT_LESSON_PATH), "table1"
-    return reply.lesson, reply.source
+    deadline = asyncio.get_running_loop().time() + LESSON_TIMEOUT_S
+    while True:  # asked again while nothing answers: a session just opened may not reach the service yet
+        try:
+            reply = await bus.request(Keys.LESSON, Empty(), timeout=LESSON_TIMEOUT_S)
+        except RequestError as exc:
+            if asyncio.get_running_loop().time() < deadline:
+                await asyncio.sleep(JOIN_S)
+                continue
+            out(f"no lesson served in namespace {bus.namespace!r} ({exc}): enrolling Table I's faces "
+                "(--lesson FILE for another)")
+            return load_lesson(DEFAULT_LESSON_PATH), "table1"
+        return reply.lesson, reply.source
 
 
 def spread(items: Sequence[Any], n: int) -> list[Any]:
@@ -157,6 +165,8 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"{flag} {value}: give a time > 0 s")
     if args.settle_s < 0:
         raise ConfigError(f"--settle-s {args.settle_s}: give a time >= 0 s")
+    if args.settle_s + max(args.each_s or 0.0, args.timeout) > MAX_HOLD_S:
+        raise ConfigError(f"--settle-s, --each-s and --timeout: an expression is asked for at most {MAX_HOLD_S:g} s")
     interactive = args.each_s is None and sys.stdin.isatty()
     each_s = None if interactive else args.each_s or DEFAULT_EACH_S
 
@@ -171,6 +181,13 @@ def run(args: argparse.Namespace) -> int:
         bus = Bus(session, args.namespace, "cil-enrol")
         try:
             lesson, source = await lesson_to_enrol(bus, args.lesson, say)
+            total = args.frames * len(lesson.expressions)
+            # half the frames at most by default: a camera gives the same picture twice, and K must not
+            # reach the rank of the frames kept
+            components = args.components or min(DEFAULT_COMPONENTS, total // 2)
+            if not 1 <= components < total:  # said before the person shows anything
+                raise ConfigError(f"--components {components}: give 1 to {total - 1}, fewer than the {total} frames "
+                                  f"kept ({args.frames} of each of {len(lesson.expressions)} expressions)")
             say(f"enrolling the faces of lesson {source}: {', '.join(lesson.expressions)}; "
                 f"{args.frames} frames each" + ("" if interactive else f", {each_s:g} s each"))
             await asyncio.sleep(JOIN_S)
@@ -181,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
             await asyncio.to_thread(session.close)
         try:
             enrolment = await asyncio.to_thread(train_enrolment, crops, source, min_frames=args.frames,
-                                                n_components=args.components)
+                                                n_components=components)
         except EnrolmentError as exc:
             print(f"cil enrol: {exc}; nothing written", file=sys.stderr, flush=True)
             return 1

@@ -84,8 +84,12 @@ def train_enrolment(crops: Mapping[str, Sequence[np.ndarray]], lesson: str, *, m
         raise EnrolmentError(f"n_components {n_components} must be in [1, {total - 1}] for {total} frames: "
                              "keep more frames per expression, or ask for fewer components")
     labels = [expression for expression, shown in crops.items() for _ in shown]
-    classifier = EigenfaceClassifier(rule).train([c for shown in crops.values() for c in shown], labels,
-                                                 n_components)
+    classifier = EigenfaceClassifier(rule)
+    try:
+        classifier.train([c for shown in crops.values() for c in shown], labels, n_components)
+    except ValueError as exc:  # the frames repeat one another: their space is smaller than asked
+        raise EnrolmentError(f"{exc} ({total} frames): keep more varied frames (the person moving a little), or "
+                             "ask for fewer components") from None
     return Enrolment(classifier, tuple(crops), lesson, {e: len(s) for e, s in crops.items()},
                      int(next(iter(sizes))[0]))
 
