@@ -130,20 +130,20 @@ class ScriptedPerson:
         return np.ascontiguousarray(bgr[:, :, ::-1])
 
     def hold(self, expression: str, duration_s: float, view_s: float,
-             superseded: Callable[[], bool] = lambda: False) -> list[str]:
+             superseded: Callable[[], bool] = lambda: False) -> int:
         """Make ``expression`` before the camera for ``duration_s`` of the robot's time, as a person
         asked by ``cil enrol`` would, moving a little: a new view every ``view_s``. Ends early once
-        ``superseded()`` (the next prompt came); returns the expression of each view shown."""
+        ``superseded()`` (the next prompt came); returns how many views were shown."""
         if duration_s <= 0 or view_s <= 0:
             raise ValueError(f"duration_s ({duration_s}) and view_s ({view_s}) must be > 0")
         until = self.nao.sim.time_s + duration_s
-        shown = []
+        views = 0
         while (left := until - self.nao.sim.time_s) > 0 and not superseded():
             # each view stays up past the next one's time, so the camera never sees the world between
             self.nao.show(self.face_view(expression), min(2 * view_s, left))
-            shown.append(expression)
+            views += 1
             self.wait_robot_time(min(view_s, left))
-        return shown
+        return views
 
     def play(self, demonstrations: Iterable[Demonstration]) -> Iterator[Shown]:
         """Give each demonstration and react to it; yield its ground truth once the reaction is over."""

@@ -101,8 +101,12 @@ async def test_cil_enrol_enrols_the_stand_ins_person_timed_and_at_a_terminal_and
         assert f"  {expression}: kept {FRAMES} frames" in enrolled.stdout
     assert [(p.expression, p.index, p.hold_s) for p in prompts.messages[:len(lesson.expressions)]] == [
         (e, k, 6.0) for k, e in enumerate(lesson.expressions, start=1)]
-    shown = re.findall(r"the person shows (\w+) \((\d)/5\)", system.output)
-    assert [e for e, _ in shown] == list(lesson.expressions) * 2, system.output  # each prompt answered, in turn
+    asked_for = list(lesson.expressions) * 2  # timed, then at the terminal
+    assert re.findall(r"the person shows (\w+) \(\d/5\)", system.output) == asked_for, system.output
+    # each hold ended by the next prompt, a new view every 0.1 s of the robot's: dozens of them (the last
+    # one, 61 s long, was still held when the system stopped)
+    shown = re.findall(r"the person showed (\w+) \(\d/5\) in (\d+) views", system.output)
+    assert [e for e, _ in shown] == asked_for[:-1] and all(int(views) >= 10 for _, views in shown), system.output
     assert code == 0, system.output
     assert asked == 0, asked_output  # at a terminal: each expression after Enter, the first 10 frames with a face
     for k, expression in enumerate(lesson.expressions, start=1):

@@ -176,8 +176,6 @@ class StandInAgent(Agent):
 
         lesson = await lesson_in_force(self.bus, self.params.lesson, self.log)
         self.enrolled_person = ScriptedPerson(self.nao, lesson, face_seed=p.enrol_seed, stop=self.stop)
-        #: expressions shown for the prompts, one per view, in order (what a test checks)
-        self.held: list[str] = []
         self._prompts: list[EnrolPrompt] = []  # every prompt so far; the last is the one to answer
         self.bus.subscribe(Keys.ENROL_PROMPT, self._on_prompt)
 
@@ -197,17 +195,20 @@ class StandInAgent(Agent):
             self.log.info("the person shows %s (%d/%d) for %.1f s", prompt.expression, prompt.index, prompt.count,
                           prompt.hold_s)
             # the tool's seconds are the wall's: the robot's clock runs speedup times faster
-            self.held += await self.offload(self.enrolled_person.hold, prompt.expression,
-                                            prompt.hold_s * self.params.speedup, p.view_s,
-                                            lambda n=asked: len(self._prompts) != n, lane=_PERSON_LANE)
+            views = await self.offload(self.enrolled_person.hold, prompt.expression,
+                                       prompt.hold_s * self.params.speedup, p.view_s,
+                                       lambda n=asked: len(self._prompts) != n, lane=_PERSON_LANE)
+            self.log.info("the person showed %s (%d/%d) in %d views", prompt.expression, prompt.index, prompt.count,
+                          views)
             if len(self._prompts) == asked:
                 return
 
     def _held(self, task: asyncio.Task) -> None:
         """A hold that failed is logged: no handler awaits the task (a stopped robot ends it quietly)."""
-        if not task.cancelled() and isinstance(task.exception(), Exception) \
-                and not isinstance(task.exception(), InterruptedError):
-            self.log.error("the person could not show the face asked for: %s", task.exception())
+        if task.cancelled():
+            return
+        if (exc := task.exception()) is not None and not isinstance(exc, InterruptedError):
+            self.log.error("the person could not show the face asked for: %s", exc)
 
     async def teardown(self) -> None:
         if self._holding is not None:
