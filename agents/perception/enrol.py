@@ -113,9 +113,11 @@ async def take_faces(bus: Bus, expressions: Sequence[str], frames: int, each_s: 
     from cil.runtime.schemas import Delivery
 
     views: asyncio.Queue[CameraFrame] = asyncio.Queue()
+    taking = asyncio.Event()  # frames are kept only while one expression is taken: none pile up meanwhile
 
     async def on_view(frame: CameraFrame) -> None:
-        views.put_nowait(frame)
+        if taking.is_set():
+            views.put_nowait(frame)
 
     bus.subscribe(Keys.SCENE_VIEW, on_view, delivery=Delivery.LOSSLESS, depth=256)
     loop = asyncio.get_running_loop()
@@ -130,9 +132,8 @@ async def take_faces(bus: Bus, expressions: Sequence[str], frames: int, each_s: 
         taking_s = each_s if each_s is not None else timeout_s
         bus.publish(Keys.ENROL_PROMPT, EnrolPrompt(expression=expression, index=index, count=len(expressions),
                                                    hold_s=settle_s + taking_s))
-        await asyncio.sleep(settle_s)
-        while not views.empty():  # the face before this one, or none: not this expression's
-            views.get_nowait()
+        await asyncio.sleep(settle_s)  # the face before this one, or none: not this expression's
+        taking.set()
         crops: list[np.ndarray] = []
         seen, step = 0, max(1, frames // 4)
         deadline = loop.time() + taking_s
@@ -147,6 +148,9 @@ async def take_faces(bus: Bus, expressions: Sequence[str], frames: int, each_s: 
                 crops.append(crop)
                 if len(crops) % step == 0:
                     out(f"  {expression}: a face in {len(crops)} of {seen} frames")
+        taking.clear()
+        while not views.empty():  # came while the last were cut out: past this expression's time
+            views.get_nowait()
         kept[expression] = spread(crops, frames)
         out(f"  {expression}: kept {len(kept[expression])} frames ({len(crops)} with a face of {seen})")
     return kept
