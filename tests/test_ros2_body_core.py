@@ -10,16 +10,18 @@ import pytest
 
 from cil.agents.ros2_body.core import (
     ARM_JOINTS,
+    JointTarget,
     RateGate,
     RobotInputError,
     arm_joint_state,
     hold_target,
     image_bgr,
     joint_targets,
+    off_target,
     ros_stamp,
     tactile_event,
 )
-from cil.messages.body import JointTrajectoryCommand
+from cil.messages.body import JointState, JointTrajectoryCommand
 from cil.runtime.wire import NDArray
 from cil.sim.kinematics import hand_positions
 from cil.sim.nao_model import RIGHT_ARM_LIMITS
@@ -194,3 +196,11 @@ def test_the_agents_check_names_the_missing_extra(monkeypatch: pytest.MonkeyPatc
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "rosbags" else real(name, *a))
     (problem,) = Ros2BodyAgent.check(Ros2BodyParams())
     assert "rosbags" in problem.what and problem.fix == "pip install 'conceptual-imitation[ros2]'"
+
+
+def test_how_far_the_arm_is_from_a_target_is_its_worst_joint_by_name() -> None:
+    state = JointState(stamp=0.0, seq=0, names=ARM_JOINTS, positions=(0.1, -0.2, 0.3, 0.4))
+    target = JointTarget(tuple(reversed(ARM_JOINTS)), np.array([0.4, 0.3, -0.25, 0.1], dtype=np.float32), 0.3)
+    assert off_target(state, target) == pytest.approx(0.05, abs=1e-6)
+    with pytest.raises(ValueError, match="lacks HeadYaw"):
+        off_target(state, JointTarget(("HeadYaw",), np.zeros(1, dtype=np.float32), 0.3))

@@ -65,8 +65,9 @@ async def test_the_person_reacts_to_each_of_the_robots_own_motions_and_not_while
         agents: Agents, sdk_port: int) -> None:
     views = agents.client.subscribe(Keys.SCENE_VIEW)
     tactile = agents.client.subscribe(Keys.TACTILE)
-    body = await agents.start(Ros2BodyAgent, "body", {"view_rate_hz": 10.0, "view_width": VIEW[0],
-                                                      "view_height": VIEW[1]})
+    # the arm never reaches a posture the hand holds elsewhere: the body waits 1 s for it, then goes on
+    body = await agents.start(Ros2BodyAgent, "body", {"arrive_timeout_s": 1.0, "view_rate_hz": 10.0,
+                                                      "view_width": VIEW[0], "view_height": VIEW[1]})
     robot = await asyncio.to_thread(StandInNao, sdk_port, rate_hz=RATE_HZ, speedup=1.0, camera_rate_hz=10.0)
     stop = threading.Event()
     loop = asyncio.get_running_loop()
@@ -107,8 +108,8 @@ async def test_the_person_reacts_to_each_of_the_robots_own_motions_and_not_while
         agents.client.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
             command_id="while-guided", rate_hz=RATE_HZ, names=PERCEIVED_JOINTS,
             positions=NDArray.from_numpy(motions["strike_left"][:20])))
-        await eventually(lambda: robot.targets_taken - guided_from == 20, timeout=1.5,
-                         what="the 20 targets sent while the hand guides")
+        await eventually(lambda: robot.targets_taken - guided_from == 1 + 20, timeout=2.5,
+                         what="the way in and the 20 targets sent while the hand guides")
         assert robot.guiding  # all of them came while it guided (so none was followed)
         await guiding
         await asyncio.sleep(2.0)  # longer than the person's quiet time: a motion would have ended

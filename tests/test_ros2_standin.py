@@ -53,7 +53,7 @@ async def test_a_commanded_trajectory_moves_the_stand_ins_arm(agents: Agents, sd
         stop.set()
         await served
         await asyncio.to_thread(robot.close)
-    assert robot.targets_taken == 21
+    assert robot.targets_taken == 1 + 21  # the way in to its first row, then each row
 
 
 async def test_the_stand_ins_caress_camera_and_speech_meet_the_body(agents: Agents, sdk_port: int) -> None:

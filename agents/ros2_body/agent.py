@@ -6,7 +6,9 @@ attachments and liveliness tokens, so the robot's ``ros2 node list`` shows it): 
 ``body/tactile`` events and its camera the ``scene/view`` (thinned to ``view_rate_hz`` by the
 frames' stamps and resized), and the body's ``body/cmd/joints`` trajectories are sent as
 ``/joint_angles`` targets, one per row at the command's rate, bracketed by ``body/motion``
-begin/end. The mapping is the pure ``core``; this shell only moves messages. Whatever the robot's
+begin/end: the arm is first brought to the first row, and the end is marked once it has reached the
+last (the speed cap makes it lag the rows), so that what perception cuts between the marks is the
+motion, neither its way in from wherever the arm was nor short of its last posture. The mapping is the pure ``core``; this shell only moves messages. Whatever the robot's
 side sends wrong (no attachment, bad CDR, a joint state without the arm's joints or with NaN
 angles, an unknown button, an image of an unknown encoding or the wrong size) is reported on the
 agent's error key; nothing else stops.
@@ -45,6 +47,8 @@ if TYPE_CHECKING:  # imported by setup (rosbags is the ros2 extra)
     from cil.agents.ros2_body.core import JointTarget
     from cil.runtime.ros2.endpoints import Fault, Received, Ros2Node, Ros2Publisher
 
+#: why a motion stops: asked (``"asked"``), or the key and reason to report
+Stop = str | tuple[str, str]
 #: the thread that puts on the robot's topics: a reliable put blocks under congestion, as the bus's
 #: lossless puts do on its writer thread, never on the event loop
 _ROS_LANE = "ros2"
@@ -74,6 +78,11 @@ class Ros2BodyParams(BaseModel):
                              description="cap on JointAnglesWithSpeed.speed (fraction of each joint's maximum speed)")
     min_speed: float = Field(default=0.02, gt=0, le=1,
                              description="floor on the speed of a target, so that a still row never asks for 0")
+    arrive_tolerance: float = Field(default=0.05, gt=0, le=1,
+                                    description="rad: the arm is at a target when every joint is this close")
+    arrive_timeout_s: float = Field(default=5.0, ge=0, le=60,
+                                    description="wait this long for the arm to reach a motion's first posture "
+                                    "(before its begin) and its last (before its end); then go on")
     robot_quiet_s: float = Field(default=0.5, gt=0, le=10,
                                  description="a motion stops (the arm held where last measured) when the robot's "
                                  "joint states have not come for this long")
@@ -252,38 +261,74 @@ class Ros2BodyAgent(Agent):
             await self._send_hold()  # the arm may still be on its way to the last target sent
 
     async def _perform(self, command: JointTrajectoryCommand) -> None:
-        from cil.agents.ros2_body.core import joint_targets
+        from cil.agents.ros2_body.core import JointTarget, joint_targets
 
         p = self.params
         start = dict(zip(self.latest.names, self.latest.positions, strict=True)) if self.latest else None
         plan = joint_targets(command, p.max_speed, p.min_speed, start=start)
         if plan.clamped:
             self.log.info("command %s: %d angles clamped to the NAO's limits", command.command_id, plan.clamped)
-        first_seq = self.seq
+        poll_s, total = 1.0 / plan.rate_hz, len(plan.targets)
         self.performing, self.stop_asked = command.command_id, False
-        self._mark(command, "begin", 0)
-        period = 1.0 / plan.rate_hz
-        loop = asyncio.get_running_loop()
-        due = loop.time()
+        first_seq = self.seq
         try:
-            for sent, target in enumerate(plan.targets):
-                if (why := self._why_stop(command)) is not None:
-                    await self._send_hold()
-                    stopped = f"command {command.command_id} stopped after {sent} of {len(plan.targets)} targets"
-                    if why == "asked":
-                        self.log.info("%s, as asked", stopped)
-                    else:
-                        key, reason = why
-                        self.bus.report_error(key, f"{reason}: {stopped}, arm held")
-                    break
-                await self.offload(self.angles.publish, self._joint_angles(target), lane=_ROS_LANE)
-                due += period
-                await asyncio.sleep(max(0.0, due - loop.time()))
+            way_in = JointTarget(plan.targets[0].names, plan.targets[0].angles, p.max_speed)
+            await self.offload(self.angles.publish, self._joint_angles(way_in), lane=_ROS_LANE)
+            why, sent = await self._arrive(command, way_in, poll_s), 0
+            first_seq = self.seq
+            self._mark(command, "begin", 0)
+            if why is None:
+                why, sent = await self._follow(command, plan.targets, poll_s)
+            if why is None:
+                why = await self._arrive(command, plan.targets[-1], poll_s)
+            if why is not None:
+                await self._stopped(command, why, f"{sent} of {total} targets")
         finally:
             self.performing, self.stop_asked = None, False
         self._mark(command, "end", self.seq - first_seq)
 
-    def _why_stop(self, command: JointTrajectoryCommand) -> str | tuple[str, str] | None:
+    async def _follow(self, command: JointTrajectoryCommand, targets: tuple[JointTarget, ...],
+                      period: float) -> tuple[Stop | None, int]:
+        """Send one target per period: why the motion must stop (None: it need not), and how many were sent."""
+        loop = asyncio.get_running_loop()
+        due = loop.time()
+        for sent, target in enumerate(targets):
+            if (why := self._why_stop(command)) is not None:
+                return why, sent
+            await self.offload(self.angles.publish, self._joint_angles(target), lane=_ROS_LANE)
+            due += period
+            await asyncio.sleep(max(0.0, due - loop.time()))
+        return None, len(targets)
+
+    async def _arrive(self, command: JointTrajectoryCommand, target: JointTarget, poll_s: float) -> Stop | None:
+        """Wait until the measured arm is within ``arrive_tolerance`` of ``target`` (at most
+        ``arrive_timeout_s``; not at all before the robot was heard); why it must stop, if it must."""
+        from cil.agents.ros2_body.core import off_target
+
+        p = self.params
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + p.arrive_timeout_s
+        while self.latest is not None and (off := off_target(self.latest, target)) > p.arrive_tolerance:
+            if (why := self._why_stop(command)) is not None:
+                return why
+            if loop.time() >= deadline:
+                self.log.info("command %s: the arm is %.3f rad from its target after %.1f s; going on",
+                              command.command_id, off, p.arrive_timeout_s)
+                return None
+            await asyncio.sleep(poll_s)
+        return None
+
+    async def _stopped(self, command: JointTrajectoryCommand, why: Stop, progress: str) -> None:
+        """Hold the arm where it was last measured, and say why the motion stopped."""
+        await self._send_hold()
+        stopped = f"command {command.command_id} stopped after {progress}"
+        if why == "asked":
+            self.log.info("%s, as asked", stopped)
+        else:
+            key, reason = why
+            self.bus.report_error(key, f"{reason}: {stopped}, arm held")
+
+    def _why_stop(self, command: JointTrajectoryCommand) -> Stop | None:
         """Whether the motion must stop before its next target: ``"asked"``, or the key and reason
         to report, or None to go on.
 

@@ -163,6 +163,17 @@ def hold_target(state: JointState, speed: float, limits: Mapping[str, Limit] = R
     return JointTarget(tuple(state.names), angles.astype(np.float32), speed)
 
 
+def off_target(state: JointState, target: JointTarget) -> float:
+    """How far (rad) the measured arm is from ``target``: its worst joint. The body waits for this to
+    fall within a tolerance before a motion begins (the arm brought to its first posture) and before
+    it ends (the arm has reached the last): with the speed capped the arm lags the targets sent."""
+    measured = dict(zip(state.names, state.positions, strict=True))
+    missing = [n for n in target.names if n not in measured]
+    if missing:
+        raise ValueError(f"the measured state lacks {', '.join(missing)}")
+    return float(np.max(np.abs(np.array([measured[n] for n in target.names]) - target.angles)))
+
+
 def _limits(names: Sequence[str], limits: Mapping[str, Limit]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     unknown = [n for n in names if n not in limits]
     if unknown:
