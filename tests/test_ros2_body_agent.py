@@ -119,19 +119,20 @@ async def test_the_bodys_trajectories_reach_the_robot_clamped_and_capped(agents:
             command_id="c1", rate_hz=20.0, names=ARM, positions=NDArray.from_numpy(rows)))
         begin = await motion.next()
         end = await motion.next()
-        await eventually(lambda: len(received) == 4, what="the way in and three joint targets")
+        await eventually(lambda: len(received) == 5, what="the way in, three joint targets and the last again")
     finally:
         driver.close()
     assert [(m.command_id, m.phase, m.kind) for m in (begin, end)] == [("c1", "begin", "commanded"),
                                                                        ("c1", "end", "commanded")]
     assert any("no joint limits for HeadYaw" in e.error for e in errors.messages)
-    assert [list(m.joint_names) for m in received] == [list(ARM)] * 4
+    assert [list(m.joint_names) for m in received] == [list(ARM)] * 5
     limits = [RIGHT_ARM_LIMITS[n] for n in ARM]
-    way_in, *rows_sent = received  # the arm brought to the first row at the cap, then each row
+    way_in, *rows_sent, last = received  # the arm brought to the first row at the cap, each row, the last at the cap
+    assert last.joint_angles.tolist() == rows_sent[-1].joint_angles.tolist() and last.speed == pytest.approx(0.25)
     assert way_in.joint_angles.tolist() == rows_sent[0].joint_angles.tolist() == pytest.approx([0.5, -0.3, 1.0, 0.8])
     assert rows_sent[2].joint_angles.tolist() == pytest.approx(
         [limits[0].upper, limits[1].upper, limits[2].lower, limits[3].lower])
-    assert [m.speed for m in received] == pytest.approx([0.25, 0.25, 0.05, 0.25])
+    assert [m.speed for m in received] == pytest.approx([0.25, 0.25, 0.05, 0.25, 0.25])
     assert {m.relative for m in received} == {0}
 
 

@@ -108,8 +108,8 @@ async def test_the_person_reacts_to_each_of_the_robots_own_motions_and_not_while
         agents.client.publish(Keys.JOINT_TRAJECTORY, JointTrajectoryCommand(
             command_id="while-guided", rate_hz=RATE_HZ, names=PERCEIVED_JOINTS,
             positions=NDArray.from_numpy(motions["strike_left"][:20])))
-        await eventually(lambda: robot.targets_taken - guided_from == 1 + 20, timeout=2.5,
-                         what="the way in and the 20 targets sent while the hand guides")
+        await eventually(lambda: robot.targets_taken - guided_from == 1 + 20 + 1, timeout=4.0,
+                         what="the way in, the 20 targets and the last again, sent while the hand guides")
         assert robot.guiding  # all of them came while it guided (so none was followed)
         await guiding
         await asyncio.sleep(2.0)  # longer than the person's quiet time: a motion would have ended

@@ -53,7 +53,7 @@ async def test_a_commanded_trajectory_moves_the_stand_ins_arm(agents: Agents, sd
         stop.set()
         await served
         await asyncio.to_thread(robot.close)
-    assert robot.targets_taken == 1 + 21  # the way in to its first row, then each row
+    assert robot.targets_taken == 1 + 21 + 1  # the way in to its first row, each row, the last again at the cap
 
 
 async def test_the_stand_ins_caress_camera_and_speech_meet_the_body(agents: Agents, sdk_port: int) -> None:

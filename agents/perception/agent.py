@@ -182,6 +182,7 @@ class PerceptionAgent(Agent):
         if not self.pending:
             return  # nobody is waiting for a reaction
         expression, confidence = await self.offload(self.expressions.recognise_expression, bgr)
+        self.log.debug("view %.2f: %s (%.2f)", frame.stamp, expression, confidence)
         if self.viz is not None:
             self.observe(self.viz.log_view, self.rerun, frame.stamp, bgr, expression, confidence)
         if expression in (None, NEUTRAL) or confidence < self.params.min_confidence:
@@ -222,6 +223,8 @@ class PerceptionAgent(Agent):
         del self.pending[demo.demo_id]
         seg = demo.segment
         assert seg is not None
+        self.log.info("%s (%s): %d frames, effect %s, readings %s", demo.demo_id, demo.source, len(seg.frames),
+                      demo.effect, demo.votes or "none")
         if self.viz is not None:
             self.observe(self.viz.log_demonstration, self.rerun, seg.end_stamp, demo.demo_id, demo.effect, demo.confidence,
                          len(seg.frames))

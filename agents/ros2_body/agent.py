@@ -7,7 +7,7 @@ attachments and liveliness tokens, so the robot's ``ros2 node list`` shows it): 
 frames' stamps and resized), and the body's ``body/cmd/joints`` trajectories are sent as
 ``/joint_angles`` targets, one per row at the command's rate, bracketed by ``body/motion``
 begin/end: the arm is first brought to the first row, and the end is marked once it has reached the
-last (the speed cap makes it lag the rows), so that what perception cuts between the marks is the
+last, sent again at the cap (the speed cap makes the arm lag the rows), so that what perception cuts between the marks is the
 motion, neither its way in from wherever the arm was nor short of its last posture. The mapping is the pure ``core``; this shell only moves messages. Whatever the robot's
 side sends wrong (no attachment, bad CDR, a joint state without the arm's joints or with NaN
 angles, an unknown button, an image of an unknown encoding or the wrong size) is reported on the
@@ -279,8 +279,10 @@ class Ros2BodyAgent(Agent):
             self._mark(command, "begin", 0)
             if why is None:
                 why, sent = await self._follow(command, plan.targets, poll_s)
-            if why is None:
-                why = await self._arrive(command, plan.targets[-1], poll_s)
+            if why is None:  # the last row again at the cap: sent at the speed its step asked, it may crawl
+                last = JointTarget(plan.targets[-1].names, plan.targets[-1].angles, p.max_speed)
+                await self.offload(self.angles.publish, self._joint_angles(last), lane=_ROS_LANE)
+                why = await self._arrive(command, last, poll_s)
             if why is not None:
                 await self._stopped(command, why, f"{sent} of {total} targets")
         finally:
