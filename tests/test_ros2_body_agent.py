@@ -306,7 +306,7 @@ async def test_no_joint_command_is_sent_while_a_person_teaches_by_hand(agents: A
         agents.client.publish(Keys.JOINT_TRAJECTORY, command("after", n=2))
         await motion.until(lambda m: m.command_id == "after" and m.phase == "end", what="a command performed again")
     assert any("a person teaches by hand (session fold1)" in e.error for e in errors.messages)  # the stopped motion
-    assert len(received) == sent + 2
+    assert len(received) == sent + 1 + 2 + 1  # the way in, its two rows, the last again
 
 
 @pytest.mark.parametrize("goes", ["stops", "is killed", "loses the bus"])

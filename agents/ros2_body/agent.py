@@ -31,8 +31,10 @@ from __future__ import annotations
 import asyncio
 import importlib.util
 import time
+from collections import deque
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from cil.messages import (CameraFrame, JointState, JointTrajectoryCommand, Keys, MotionStatus, SayRequest, StopRequest,
@@ -83,6 +85,9 @@ class Ros2BodyParams(BaseModel):
     arrive_timeout_s: float = Field(default=5.0, ge=0, le=60,
                                     description="wait this long for the arm to reach a motion's first posture "
                                     "(before its begin) and its last (before its end); then go on")
+    settle_s: float = Field(default=0.3, gt=0, le=5, description="an arm that moved less than settle_rad in this "
+                            "long has stopped (short of a target it cannot reach: a limit, its own body)")
+    settle_rad: float = Field(default=0.01, gt=0, le=0.5, description="see settle_s")
     robot_quiet_s: float = Field(default=0.5, gt=0, le=10,
                                  description="a motion stops (the arm held where last measured) when the robot's "
                                  "joint states have not come for this long")
@@ -303,17 +308,26 @@ class Ros2BodyAgent(Agent):
         return None, len(targets)
 
     async def _arrive(self, command: JointTrajectoryCommand, target: JointTarget, poll_s: float) -> Stop | None:
-        """Wait until the measured arm is within ``arrive_tolerance`` of ``target`` (at most
-        ``arrive_timeout_s``; not at all before the robot was heard); why it must stop, if it must."""
+        """Wait until the measured arm is within ``arrive_tolerance`` of ``target``, or has stopped
+        short of it (it moved less than ``settle_rad`` in ``settle_s``), for at most
+        ``arrive_timeout_s`` (not at all before the robot was heard); why it must stop, if it must."""
         from cil.agents.ros2_body.core import off_target
 
         p = self.params
         loop = asyncio.get_running_loop()
-        deadline = loop.time() + p.arrive_timeout_s
+        started = loop.time()
+        seen: deque[tuple[float, np.ndarray]] = deque()
         while self.latest is not None and (off := off_target(self.latest, target)) > p.arrive_tolerance:
             if (why := self._why_stop(command)) is not None:
                 return why
-            if loop.time() >= deadline:
+            now, here = loop.time(), np.asarray(self.latest.positions)
+            seen.append((now, here))
+            while seen[0][0] < now - p.settle_s:
+                seen.popleft()
+            if now - started >= p.settle_s and np.max(np.abs(here - seen[0][1])) < p.settle_rad:
+                self.log.info("command %s: the arm stopped %.3f rad from its target", command.command_id, off)
+                return None
+            if now - started >= p.arrive_timeout_s:
                 self.log.info("command %s: the arm is %.3f rad from its target after %.1f s; going on",
                               command.command_id, off, p.arrive_timeout_s)
                 return None
