@@ -136,6 +136,7 @@ class ScriptedPerson:
         self.rate_hz, self.poll_s, self.timeout_s = rate_hz, poll_s, timeout_s
         self.stop = stop or threading.Event()
         self.views = 0  # faces shown so far: each a new view of the person (its own seed)
+        self._recogniser: Future[ActionRecogniser] | None = None  # what watching names actions by
 
     def demonstrate(self, action: str, repetition: int) -> None:
         """Guide the arm through ``action``'s gesture (its ``repetition``-th variation) and let go;
@@ -187,6 +188,16 @@ class ScriptedPerson:
             self.demonstrate(demo.action, demo.repetition)
             yield Shown(demo.demo_id, demo.action, self.react(demo.action), demo.split)
 
+    def prepare_to_watch(self) -> None:
+        """Build the recogniser watching needs (the third agent's, for the lesson's gestures), on a
+        thread of its own, from now: built when ``watch`` begins, a person reacted to the robot's
+        first motion seconds late, after perception had stopped waiting for it."""
+        if self._recogniser is None:
+            pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="person-templates")
+            self._recogniser = pool.submit(ActionRecogniser.build, self.lesson.gestures_by_action,
+                                           ranges=self.lesson.variation)
+            pool.shutdown(wait=False)  # its thread ends with the build
+
     def watch(self, quiet_s: float = 0.5, still_rad: float = 0.01) -> Iterator[Reacted]:
         """React to each of the robot's own motions, once, as the lesson says, until ``stop`` is set.
 
@@ -195,17 +206,15 @@ class ScriptedPerson:
         within ``still_rad`` over that time (the last targets are still being approached after
         they stop coming). What the person saw is the four perceived joints' measured angles at
         ``rate_hz`` over it, the still end cut off; an arm that never moved, or that a hand took
-        meanwhile (targets are not followed then), gets no reaction. The recogniser (the third
-        agent's, for the lesson's gestures) is built once, on a thread of its own while the person
-        already watches: the robot may begin its first motion at once, and a motion seen from
-        its middle would be misread.
+        meanwhile (targets are not followed then), gets no reaction. The recogniser is built
+        while the person already watches unless ``prepare_to_watch`` began it earlier: the robot
+        may begin its first motion at once, and a motion seen from its middle would be misread.
         """
         if quiet_s <= 0 or still_rad <= 0:
             raise ValueError(f"quiet_s ({quiet_s}) and still_rad ({still_rad}) must be > 0")
-        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="person-templates")
-        recogniser = pool.submit(ActionRecogniser.build, self.lesson.gestures_by_action, ranges=self.lesson.variation)
-        pool.shutdown(wait=False)  # its thread ends with the build
-        return self._reactions(recogniser, quiet_s, still_rad)  # checked now, not at the first motion
+        self.prepare_to_watch()
+        assert self._recogniser is not None
+        return self._reactions(self._recogniser, quiet_s, still_rad)  # checked now, not at the first motion
 
     def _reactions(self, recogniser: Future[ActionRecogniser], quiet_s: float, still_rad: float) -> Iterator[Reacted]:
         try:

@@ -173,6 +173,7 @@ class StandInAgent(Agent):
         person = ScriptedPerson(self.nao, lesson, seed=p.seed, face_seed=p.face_seed, face_s=p.face_s,
                                 pause_s=p.pause_s, rate_hz=self.params.rate_hz, stop=self.stop)
         demos = fold_demonstrations(lesson, p.per_action, p.folds, p.fold, p.seed, p.actions)
+        person.prepare_to_watch()  # ready by the time the robot shows what it learned
         await self._wait_for(p.wait_for_agents, p.startup_timeout_s)
         await self.offload(person.wait_robot_time, p.start_after_s, lane=_PERSON_LANE)
         episode = fold_episode(p.fold)
