@@ -137,10 +137,14 @@ def assert_model_follows_measured_angles(rrd: Path) -> None:
         frames = {(p[0], c[0]) for p, c in zip(joint_columns(rrd, f"/body/transforms/{name}", "Transform3D:parent_frame"),
                                                  joint_columns(rrd, f"/body/transforms/{name}", "Transform3D:child_frame"))}
         assert frames == {(joint.parent_link, joint.child_link)}, (name, frames)
-        assert len(quaternions) == len(measured) > 100, name
-        q = np.array(quaternions)
+        # the body logs a state's angle, then its transform: a body stopped between the two (its
+        # viewer thread still draining when the launcher's grace ran out, seen once in a loaded
+        # suite: 2271 transforms for 2272 angles) leaves one of them without the other
+        assert abs(len(quaternions) - len(measured)) <= 1 and min(len(quaternions), len(measured)) > 100, name
+        n = min(len(quaternions), len(measured))
+        q = np.array(quaternions[:n])
         angles = 2 * np.arctan2(q[:, :3] @ np.array(joint.axis), q[:, 3])
-        assert np.allclose(angles, measured, atol=1e-5), name
+        assert np.allclose(angles, measured[:n], atol=1e-5), name
 
 
 def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_path, endpoint):
