@@ -137,9 +137,9 @@ def assert_model_follows_measured_angles(rrd: Path) -> None:
         frames = {(p[0], c[0]) for p, c in zip(joint_columns(rrd, f"/body/transforms/{name}", "Transform3D:parent_frame"),
                                                  joint_columns(rrd, f"/body/transforms/{name}", "Transform3D:child_frame"))}
         assert frames == {(joint.parent_link, joint.child_link)}, (name, frames)
-        # the body logs a state's angle, then its transform: a body stopped between the two (its
-        # viewer thread still draining when the launcher's grace ran out, seen once in a loaded
-        # suite: 2271 transforms for 2272 angles) leaves one of them without the other
+        # the body logs a state's angle, then its transform: a body stopped between the two leaves
+        # one without the other. Seen once, in a loaded fresh-clone suite (2271 transforms for 2272
+        # angles of RElbowYaw); its cause was not established (a kill at the launcher's grace?)
         assert abs(len(quaternions) - len(measured)) <= 1 and min(len(quaternions), len(measured)) > 100, name
         n = min(len(quaternions), len(measured))
         q = np.array(quaternions[:n])
