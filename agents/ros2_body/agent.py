@@ -275,7 +275,6 @@ class Ros2BodyAgent(Agent):
             self.log.info("command %s: %d angles clamped to the NAO's limits", command.command_id, plan.clamped)
         poll_s, total = 1.0 / plan.rate_hz, len(plan.targets)
         self.performing, self.stop_asked = command.command_id, False
-        first_seq = self.seq
         try:
             way_in = JointTarget(plan.targets[0].names, plan.targets[0].angles, p.max_speed)
             await self.offload(self.angles.publish, self._joint_angles(way_in), lane=_ROS_LANE)
