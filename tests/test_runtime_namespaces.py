@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import asyncio
 import re
 
 import pytest
 
+from cil.runtime.bus import RequestError
 from cil.runtime.config import ConfigError, parse_config
 from cil.messages import Keys
 from tests.support.agents import ECHO, Ping
@@ -36,6 +38,19 @@ def test_security_refuses_agents_spread_over_namespaces(tmp_path) -> None:
 
 @pytest.mark.integration
 @pytest.mark.slow
+async def _asked_once_served(client, namespace: str, agent: str, timeout: float = 5.0) -> Ping:
+    """The echo's reply, asked again while nothing serves it yet: an agent whose process printed
+    "up" may not have reached the client's session (one query ended after 0.0 s with no reply)."""
+    deadline = asyncio.get_running_loop().time() + timeout
+    while True:
+        try:
+            return await client.bus.request(ECHO, Ping(n=5), agent=agent, namespace=namespace, timeout=1.0)
+        except RequestError:
+            if asyncio.get_running_loop().time() > deadline:
+                raise
+            await asyncio.sleep(0.1)
+
+
 async def test_one_process_per_namespace_serves_each_robot_under_its_own_keys(tmp_path, endpoint):
     agents = "".join(f"""
 [[agents]]
@@ -61,7 +76,7 @@ ends_run = true
         assert set(ups) == {"nao1/a", "nao1/b", "nao2/a", "timer"}
         assert ups["nao1/a"] == ups["nao1/b"] != ups["nao2/a"] != ups["timer"]  # one process per namespace
         for ns, name, offset in (("nao1", "a", 1), ("nao1", "b", 2), ("nao2", "a", 10)):
-            reply = await client.bus.request(ECHO, Ping(n=5), agent=name, namespace=ns, timeout=5)
+            reply = await _asked_once_served(client, ns, name)
             assert (reply.n, reply.text) == (5 + offset, name)
         assert proc.wait(30) == 0, proc.output  # the timer's process finishing ends the run
         assert (tmp_path / "run" / "nao1").is_dir() and (tmp_path / "run" / "nao2").is_dir()
