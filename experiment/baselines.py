@@ -48,12 +48,14 @@ NEVER = 10**9
 #: (K_cutoff, ll_min, eq. 8 sampling, merging) never act here but are pinned all the same.
 REFERENCE_PARAMS = MemoryParams.pinned(
     n_states=10,
+    frames_per_state=None,
     k_cutoff=0.5,
     num_th=NEVER,
     min_exemplars_with_prototype=1,
     min_exemplars_alone=3,
     topology="left_to_right",
     covariance_type="diag",
+    covar_floor="input_units",
     min_covar=0.03,
     n_iter=5,
     tol=1e-2,

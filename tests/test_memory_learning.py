@@ -135,7 +135,7 @@ def test_ltm_only_recall_ignores_exemplars() -> None:
 def test_undisputed_recall_leaves_out_an_exemplar_another_concept_would_absorb() -> None:
     """A sine filed under 'angry' (a wrong reaction) stops winning recall once 'happy' has a sine prototype."""
     def learned(scope: str) -> ConceptMemory:
-        memory = _memory_with_prototype(ONE_CLUSTER.model_copy(update={"recall_scope": scope}))
+        memory = _memory_with_prototype(ONE_CLUSTER.model_copy(update={"recall_scope": scope, "min_covar": 0.03}))
         memory.observe(_wave("sine", noise=0.05, seed=9), "angry")  # the mislabelled one
         memory.observe(_wave("ramp", noise=0.05, seed=10), "love")  # a young concept: no prototype
         assert memory.wm_size == 2 and memory.ltm_size == 1

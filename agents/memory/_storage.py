@@ -37,6 +37,9 @@ from cil.agents.memory.params import MemoryParams
 FORMAT = "concept-memory"
 VERSION = 1
 _MODEL_ARRAYS = ("startprob", "transmat", "means", "covars")
+#: Fields a file written before they existed leaves out, with the value its memory learned with:
+#: read with today's defaults instead, an old memory's min_covar would change its meaning.
+WRITTEN_BEFORE = {"frames_per_state": None, "covar_floor": "input_units"}
 
 
 def _element_meta(e: Element) -> dict:
@@ -92,7 +95,7 @@ def _decode(arrays: dict[str, np.ndarray]) -> MemoryState:
         raise ValueError(f"format must be {FORMAT!r}, got {manifest.get('format')!r}")
     if manifest.get("version") != VERSION:
         raise ValueError(f"version {manifest.get('version')!r} is not supported, this build reads {VERSION}")
-    params = MemoryParams.model_validate(manifest["params"])
+    params = MemoryParams.model_validate({**WRITTEN_BEFORE, **manifest["params"]})
     n_dims = manifest["n_dims"]
     concepts = tuple(str(c) for c in manifest["concepts"])
     wm = tuple(_decode_element(arrays, meta, n_dims, concepts) for meta in manifest["wm"])

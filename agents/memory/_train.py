@@ -5,6 +5,10 @@ module only makes it safe for any input: a deterministic initialisation by unifo
 segmentation (no k-means, no random start), fewer states when a sequence is shorter than
 the chain, data centred before fitting (large offsets lose no precision), and an M-step hook
 that floors variances and keeps states no frame visited, so hmmlearn never returns NaN.
+
+The variance floor is one value per dimension (the caller decides it: in input units, or
+relative to the data the memory has seen); a full covariance is floored in the coordinates
+where that floor is 1, so a rescaled dimension gives the same model rescaled.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from cil.agents.memory.params import MemoryParams
 #: hmmlearn's scaled forward-backward is about 3x faster than its log-space one but raises
 #: ValueError when a frame underflows in every state; the log-space pass then takes over.
 _IMPLEMENTATIONS = ("scaling", "log")
-#: Below this posterior mass a state is treated as unvisited and keeps its previous mean.
+#: Below this posterior mass a state is treated as unvisited and keeps its previous mean and variance.
 _UNVISITED_MASS = 1e-10
 
 log = logging.getLogger("cil.memory")
@@ -54,26 +58,32 @@ _DEGENERATE_NOTICE = _DegenerateFitNotice()
 
 
 class _FlooredGaussianHMM(GaussianHMM):
-    """GaussianHMM whose M-step keeps every parameter finite and every variance >= min_covar."""
+    """GaussianHMM whose M-step keeps every parameter finite and every variance >= ``floor_`` (D,)."""
+
+    floor_: np.ndarray
 
     def _do_mstep(self, stats):  # noqa: ANN001 - hmmlearn's hook signature
-        old_means = self.means_.copy()
+        old_means, old_covars = self.means_.copy(), self._covars_.copy()
         old_transmat = self.transmat_.copy()
-        super()._do_mstep(stats)
+        with np.errstate(invalid="ignore", divide="ignore"):  # 0/0 of an unvisited state, replaced below
+            super()._do_mstep(stats)
         unvisited = stats["post"] < _UNVISITED_MASS
         self.means_[unvisited] = old_means[unvisited]
+        self._covars_[unvisited] = old_covars[unvisited]
         empty_rows = self.transmat_.sum(axis=1) == 0
         self.transmat_[empty_rows] = old_transmat[empty_rows]
         if self.covariance_type == "diag":
-            self._covars_ = np.maximum(self._covars_, self.min_covar)
+            self._covars_ = np.maximum(self._covars_, self.floor_)
         else:
-            self._covars_ = np.stack([_floor_eigenvalues(c, self.min_covar) for c in self._covars_])
+            self._covars_ = np.stack([_floor_eigenvalues(c, self.floor_) for c in self._covars_])
 
 
-def _floor_eigenvalues(cov: np.ndarray, floor: float) -> np.ndarray:
-    sym = (cov + cov.T) / 2
+def _floor_eigenvalues(cov: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """Eigenvalues floored at 1 in the coordinates that scale each dimension's floor to 1."""
+    scale = np.sqrt(np.outer(floor, floor))
+    sym = (cov + cov.T) / 2 / scale
     values, vectors = np.linalg.eigh(sym)
-    return (vectors * np.maximum(values, floor)) @ vectors.T
+    return ((vectors * np.maximum(values, 1.0)) @ vectors.T) * scale
 
 
 def _initial_transmat(n_states: int, mean_duration: float, topology: str) -> np.ndarray:
@@ -90,7 +100,7 @@ def _initial_transmat(n_states: int, mean_duration: float, topology: str) -> np.
     return transmat
 
 
-def _segment_statistics(sequences: Sequence[np.ndarray], n_states: int, min_covar: float, full: bool):
+def _segment_statistics(sequences: Sequence[np.ndarray], n_states: int, floor: np.ndarray, full: bool):
     """Means and covariances of each state's share of every sequence, cut in n_states equal parts."""
     parts = [[] for _ in range(n_states)]
     for seq in sequences:
@@ -102,24 +112,39 @@ def _segment_statistics(sequences: Sequence[np.ndarray], n_states: int, min_cova
         mean = frames.mean(axis=0)
         centred = frames - mean
         if full:
-            cov = centred.T @ centred / len(frames) + min_covar * np.eye(frames.shape[1])
+            cov = centred.T @ centred / len(frames) + np.diag(floor)
         else:
-            cov = np.maximum((centred**2).mean(axis=0), min_covar)
+            cov = np.maximum((centred**2).mean(axis=0), floor)
         means.append(mean)
         covars.append(cov)
     return np.array(means), np.array(covars)
 
 
-def fit_hmm(sequences: Sequence[np.ndarray], params: MemoryParams) -> GaussianHmm:
-    """Train one HMM on all ``sequences`` (each (T_i, D), already validated)."""
+def state_count(sequences: Sequence[np.ndarray], params: MemoryParams) -> int:
+    """``n_states``, or one state per ``frames_per_state`` frames of the mean member length;
+    never more than the shortest member has frames (each state must be visited)."""
+    shortest = min(len(s) for s in sequences)
+    if params.frames_per_state is None:
+        return min(params.n_states, shortest)
+    mean_length = float(np.mean([len(s) for s in sequences]))
+    return max(1, min(round(mean_length / params.frames_per_state), shortest))
+
+
+def fit_hmm(sequences: Sequence[np.ndarray], params: MemoryParams, floor: np.ndarray | None = None) -> GaussianHmm:
+    """Train one HMM on all ``sequences`` (each (T_i, D), already validated).
+
+    ``floor`` is the variance floor per dimension; None: ``params.min_covar`` in input units.
+    """
     if not sequences:
         raise ValueError("fit_hmm needs at least one sequence")
-    n_states = min(params.n_states, min(len(s) for s in sequences))
+    n_dims = sequences[0].shape[1]
+    floor = np.full(n_dims, params.min_covar) if floor is None else np.asarray(floor, dtype=float)
+    n_states = state_count(sequences, params)
     offset = np.concatenate(sequences).mean(axis=0)
     centred = [s - offset for s in sequences]
     mean_duration = float(np.mean([len(s) for s in sequences])) / n_states
     full = params.covariance_type == "full"
-    means, covars = _segment_statistics(centred, n_states, params.min_covar, full)
+    means, covars = _segment_statistics(centred, n_states, floor, full)
     startprob = np.zeros(n_states)
     startprob[0] = 1.0
     if params.topology == "ergodic":
@@ -133,7 +158,7 @@ def fit_hmm(sequences: Sequence[np.ndarray], params: MemoryParams) -> GaussianHm
         hmm = _FlooredGaussianHMM(
             n_components=n_states,
             covariance_type=params.covariance_type,
-            min_covar=params.min_covar,
+            min_covar=float(floor.min()),  # unused: init_params="" and the M-step floors with floor_
             n_iter=params.n_iter,
             tol=params.tol,
             init_params="",
@@ -142,6 +167,7 @@ def fit_hmm(sequences: Sequence[np.ndarray], params: MemoryParams) -> GaussianHm
             covars_prior=0.0,  # the variance floor is the only regulariser: EM stays monotone
         )
         hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = startprob, transmat, means, covars
+        hmm.floor_ = floor
         try:
             if params.n_iter > 0:
                 hmm.fit(np.concatenate(centred), lengths=lengths)

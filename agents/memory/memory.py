@@ -302,13 +302,34 @@ class ConceptMemory:
     def _in_ll_min_units(self, ll: float, length: int) -> float:
         return ll / length if self._state.params.ll_min_mode == "per_frame" else ll
 
+    def _variance_floor(self, members: Sequence[np.ndarray]) -> np.ndarray | None:
+        """The floor per dimension for a model of ``members``; None: ``min_covar`` in input units."""
+        p = self._state.params
+        if p.covar_floor == "input_units":
+            return None
+        return p.min_covar * _seen_variance(self._state, members)
+
     def _new_element(self, element_id: int, effect: str, members: tuple[np.ndarray, ...], n_seen: int) -> Element:
         """Train an HMM on (the newest max_members of) ``members`` and set its ll_min."""
         members = members[-self._state.params.max_members :]
-        model = fit_hmm(members, self._state.params)
+        model = fit_hmm(members, self._state.params, self._variance_floor(members))
         lls = ModelBank.stack([model]).log_likelihoods(members)[:, 0]
         ll_min = min(self._in_ll_min_units(float(ll), len(m)) for ll, m in zip(lls, members))
         return Element(id=element_id, effect=effect, model=model, members=members, ll_min=ll_min, n_seen=n_seen)
+
+
+def _seen_variance(state: MemoryState, extra: Sequence[np.ndarray]) -> np.ndarray:
+    """Each dimension's variance over every sequence the memory holds and ``extra``: the data's own scale.
+
+    A dimension that has not varied yet borrows the largest variance of the others; data that
+    never varied at all get a floor far below any value's resolution.
+    """
+    held = [m for e in state.wm + state.ltm for m in e.members]
+    known = {id(m) for m in held}
+    frames = np.concatenate(held + [m for m in extra if id(m) not in known])
+    variance = frames.var(axis=0)
+    fallback = variance.max() if variance.max() > 0 else 1e-12 * max(1.0, float(np.mean(frames**2)))
+    return np.where(variance > 0, variance, fallback)
 
 
 def _recalled_exemplars(state: MemoryState, in_units: Callable[[float, int], float]) -> tuple[Element, ...]:

@@ -24,7 +24,9 @@ class MemoryParams(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     # --- fixed by the paper (section IV-A) ---
-    n_states: int = Field(10, ge=1, description="HMM states; fewer when a sequence is shorter")
+    n_states: int = Field(
+        10, ge=1, description="HMM states when frames_per_state is None; fewer when a sequence is shorter"
+    )
     k_cutoff: float = Field(0.5, description="K_cutoff of eq. 10: D_cutoff = mu_D - K_cutoff * sigma_D")
     num_th: int = Field(3, ge=1, description="a concept consolidates when its exemplars exceed this")
     min_exemplars_with_prototype: int = Field(
@@ -37,7 +39,15 @@ class MemoryParams(BaseModel):
     # --- left open by the paper ---
     topology: Literal["left_to_right", "ergodic"] = "left_to_right"
     covariance_type: Literal["diag", "full"] = "diag"
-    min_covar: float = Field(0.03, gt=0, description="variance floor per state and dimension, input units squared")
+    frames_per_state: float | None = Field(
+        5.0, gt=0, description="one HMM state per this many frames of the members' mean length; None: n_states"
+    )
+    covar_floor: Literal["input_units", "seen_variance"] = Field(
+        "seen_variance",
+        description="min_covar in input units squared, or as a share of each dimension's variance over "
+        "every sequence the memory holds",
+    )
+    min_covar: float = Field(0.1, gt=0, description="variance floor per state and dimension (see covar_floor)")
     n_iter: int = Field(5, ge=0, description="Baum-Welch iterations per (re)training")
     tol: float = Field(1e-2, ge=0, description="Baum-Welch stops early when the log-likelihood gains less")
     ll_min_mode: Literal["per_frame", "raw"] = "per_frame"
@@ -53,7 +63,7 @@ class MemoryParams(BaseModel):
         "in nats per frame and dimension; None: never (the paper's algorithm as written)",
     )
     recall_scope: Literal["concept", "undisputed", "ltm"] = Field(
-        "concept",
+        "undisputed",
         description="recall over LTM and WM (concept), over LTM and the exemplars no other concept's "
         "prototype explains (undisputed), or over LTM only (ltm)",
     )
@@ -95,12 +105,14 @@ class MemoryParams(BaseModel):
         """
         return cls.pinned(
             n_states=10,
+            frames_per_state=None,
             k_cutoff=0.5,
             num_th=3,
             min_exemplars_with_prototype=1,
             min_exemplars_alone=3,
             topology="left_to_right",
             covariance_type="diag",
+            covar_floor="input_units",
             min_covar=0.03,
             n_iter=5,
             tol=1e-2,
