@@ -37,7 +37,12 @@ async def test_a_fold_taught_by_hand_is_found_perceived_learned_recognised_and_t
     await agents.start(Ros2BodyAgent, "body")
     await agents.start(HandTeachingAgent, "hand")
     await agents.start(PerceptionAgent, "perception", {"per_expression": 40})
-    await agents.start(MemoryAgent, "memory", {"regenerate": False})
+    # One demonstration per action: with the default floor relative to the variance seen so far, the
+    # first exemplars are floored by one or two gestures' own variance and one of the three held-out
+    # demonstrations goes to another concept (docs/memory.md, "Scale-free defaults"); this test is
+    # about the lesson taught by hand, so its memory keeps the floor in radians.
+    await agents.start(MemoryAgent, "memory", {"regenerate": False,
+                                               "memory": {"covar_floor": "input_units", "min_covar": 0.03}})
     await agents.start(StandInAgent, "robot", {"speedup": 2.0, "camera_rate_hz": 10.0, "person": PERSON})
     expected = fold_demonstrations(LESSON, 2, 2, 0, 1, ACTIONS)
     end = await episodes.until(lambda m: m.phase == "end", timeout=120.0, what="the episode's end (done)")

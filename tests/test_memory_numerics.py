@@ -10,7 +10,7 @@ from cil.agents.memory._cluster import complete_link_clusters, cutoff, qualifies
 from cil.agents.memory._distance import pseudo_distances, symmetric
 from cil.agents.memory._forward import ModelBank
 from cil.agents.memory._model import GaussianHmm
-from cil.agents.memory._train import fit_hmm
+from cil.agents.memory._train import fit_hmm, state_count
 from cil.evaluation.mds import classical_mds
 from cil.agents.memory.params import MemoryParams
 from cil.experiment.synthetic import KEYFRAMES, gesture
@@ -115,7 +115,7 @@ def test_many_sequences_in_one_pass_equal_one_pass_each(monkeypatch) -> None:
 def test_training_gives_a_valid_model_on_degenerate_input(sequences, covariance_type) -> None:
     params = MemoryParams(covariance_type=covariance_type)
     model = fit_hmm(sequences, params)
-    assert model.n_states == min(params.n_states, min(len(s) for s in sequences))
+    assert model.n_states == state_count(sequences, params) <= min(len(s) for s in sequences)
     assert np.linalg.eigvalsh(model.covars).min() >= params.min_covar * (1 - 1e-9)
     scores = ModelBank.stack([model]).log_likelihood(sequences[0])
     assert np.isfinite(scores).all()

@@ -59,7 +59,7 @@ def test_state_count_follows_the_members_length() -> None:
     rng = np.random.default_rng(0)
     seqs = [rng.normal(size=(n, 2)) for n in (90, 110)]
     assert state_count(seqs, MemoryParams(frames_per_state=5.0)) == 20
-    assert state_count(seqs, MemoryParams(n_states=10)) == 10
+    assert state_count(seqs, MemoryParams(n_states=10, frames_per_state=None)) == 10
     assert state_count([rng.normal(size=(3, 2))], MemoryParams(frames_per_state=0.5)) == 3  # at most the frames
     assert state_count([rng.normal(size=(2, 2))], MemoryParams(frames_per_state=50.0)) == 1
     assert fit_hmm(seqs, MemoryParams(frames_per_state=5.0)).n_states == 20

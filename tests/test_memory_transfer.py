@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from cil.agents.memory import ConceptMemory
+from cil.agents.memory import ConceptMemory, MemoryParams
 from cil.agents.memory.transfer import MAX_DOCUMENT_BYTES, VERSION
 from tests.support.lessons import subset_lesson
 from cil.behaviours.protocol import fold_plan
@@ -104,7 +104,10 @@ def test_two_copies_of_one_gesture_end_as_one() -> None:
     """Two memories each taught half of one gesture's demonstrations: their prototypes merge."""
     table = subset_lesson(["cut_through"])
     dataset = synthetic_dataset(per_action=12, seed=4, table=table)
-    a, b = ConceptMemory(seed=0), ConceptMemory(seed=1)
+    # 10 states, as merge_tolerance was measured with: with one state per 5 frames (26 here) and a
+    # floor relative to a single gesture's variance, the two halves lose 0.09 nats/frame/dim merged.
+    params = MemoryParams(frames_per_state=None)
+    a, b = ConceptMemory(params, seed=0), ConceptMemory(params, seed=1)
     for i in range(len(dataset)):
         (a if i % 2 else b).observe(dataset.sequences[i], "disgusted")
     assert a.prototypes_per_effect() == b.prototypes_per_effect() == {"disgusted": 1}
