@@ -173,5 +173,16 @@ def _run_conditions(args: argparse.Namespace, seeds: list[int], started: float) 
             accuracy = " ".join(f"{100 * a:5.1f}" for a in data[name]["accuracy_mean"])
             kept = " ".join(f"{k:5.1f}" for k in data[name]["models_kept_mean"])
             print(f"  {name:>16}: accuracy % {accuracy} | models kept {kept}")
+    if "rule" in summary:
+        rule = summary["rule"]
+        print(f"defaults within {rule['points']:g} points of the best other line in {rule['cells_met']} of "
+              f"{len(rule['cells'])} cells; behind by more:")
+        for cell in (c for c in rule["cells"] if not c["met"]):
+            print(f"  {cell['condition']} {cell['value']:g}: {100 * cell['accuracy']:.1f} % vs {cell['best']} "
+                  f"{100 * cell['best_accuracy']:.1f} % ({cell['behind_points']:.1f} points)")
+        if "models" in rule:
+            models = rule["models"]
+            print(f"models at 12 per action: {models['kept']:.1f} of no_consolidation's {models['no_consolidation']:.1f} "
+                  f"({100 * models['share']:.0f} %, rule <= 25 %: {'met' if models['met'] else 'not met'})")
     print(f"total {time.perf_counter() - started:.1f} s -> {args.out}/conditions.json, fig_conditions.png")
     return 0

@@ -173,11 +173,44 @@ def run_conditions(
             for condition, values in grid.items()
         },
     }
+    if "default" in lines and len(lines) > 1:
+        summary["rule"] = rule_check(summary)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "conditions.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     plot_conditions(summary, out_dir / "fig_conditions.png")
     return summary
+
+
+#: Issue 22's rule: in every cell the defaults are at most this many points behind the best other line...
+RULE_POINTS = 2.0
+#: ...and with 12 demonstrations per action they keep at most this share of no_consolidation's models.
+RULE_MODEL_SHARE = 0.25
+
+
+def rule_check(summary: dict, target: str = "default") -> dict:
+    """Per cell: ``target``'s accuracy, the best other line's, and whether it is within RULE_POINTS of it.
+
+    The model rule compares models kept at 12 demonstrations per action with ``no_consolidation``'s,
+    when both are in the grid. Computed from the summary itself, so a rerun of the grid re-checks it.
+    """
+    cells = []
+    for condition, data in summary["conditions"].items():
+        for k, value in enumerate(data["values"]):
+            others = {name: data[name]["accuracy_mean"][k] for name in summary["lines"] if name != target}
+            best = max(others, key=others.get)
+            accuracy = data[target]["accuracy_mean"][k]
+            cells.append({"condition": condition, "value": value, "accuracy": accuracy, "best": best,
+                          "best_accuracy": others[best], "behind_points": 100 * (others[best] - accuracy),
+                          "met": 100 * (others[best] - accuracy) <= RULE_POINTS})
+    out: dict = {"points": RULE_POINTS, "cells": cells, "cells_met": sum(c["met"] for c in cells)}
+    per_action = summary["conditions"].get("demos_per_action")
+    if per_action and 12 in per_action["values"] and "no_consolidation" in per_action:
+        k = per_action["values"].index(12)
+        kept, reference = per_action[target]["models_kept_mean"][k], per_action["no_consolidation"]["models_kept_mean"][k]
+        out["models"] = {"kept": kept, "no_consolidation": reference, "share": kept / reference,
+                         "met": kept <= RULE_MODEL_SHARE * reference}
+    return out
 
 
 def _line(name: str, outcomes_per_value: list[list[dict]]) -> dict:

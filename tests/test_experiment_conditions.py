@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cil.behaviours.gestures import VARIATION_RANGES
-from cil.experiment.conditions import GRID, Cell, cell_folds, first_per_action, react, run_conditions
+from cil.experiment.conditions import GRID, Cell, cell_folds, first_per_action, react, rule_check, run_conditions
 from cil.experiment.synthetic import synthetic_dataset
 from cil.sim.recording import record_dataset
 
@@ -60,6 +60,23 @@ def test_variation_scale_widens_the_teachers_variation() -> None:
 
 
 @pytest.mark.slow
+def test_rule_check_names_the_cells_behind_the_best_line_and_the_model_share() -> None:
+    def line(accuracy, kept):
+        return {"accuracy_mean": accuracy, "models_kept_mean": kept}
+
+    summary = {"lines": ["default", "paper", "no_consolidation"], "conditions": {
+        "demos_per_action": {"values": [3, 12], "default": line([0.99, 1.0], [19, 20]),
+                             "paper": line([0.58, 1.0], [19, 21]), "no_consolidation": line([0.995, 1.0], [27, 108])},
+        "wrong_reactions": {"values": [0.2], "default": line([0.95], [19]), "paper": line([0.985], [18]),
+                            "no_consolidation": line([0.86], [98])}}}
+    rule = rule_check(summary)
+    assert rule["cells_met"] == 2 and len(rule["cells"]) == 3
+    (behind,) = [c for c in rule["cells"] if not c["met"]]
+    assert (behind["condition"], behind["value"], behind["best"]) == ("wrong_reactions", 0.2, "paper")
+    assert behind["behind_points"] == pytest.approx(3.5)
+    assert rule["models"] == {"kept": 20, "no_consolidation": 108, "share": 20 / 108, "met": True}
+
+
 def test_conditions_run_writes_json_and_figure_with_every_line(tmp_path: Path) -> None:
     datasets = {0: {1.0: synthetic_dataset(per_action=3, seed=0)}}
     summary = run_conditions(datasets, 3, out_dir=tmp_path, grid=TINY_GRID, configurations=("default",),
@@ -77,5 +94,6 @@ def test_conditions_run_writes_json_and_figure_with_every_line(tmp_path: Path) -
     kept = on_disk["conditions"]["demos_per_action"]["no_consolidation"]["models_kept_mean"]
     assert kept == [9, 18]  # one and two demonstrations of each of 9 actions, each an exemplar
     assert on_disk["conditions"]["demos_per_action"]["hmm_per_concept"]["models_kept_mean"] == [5, 5]
+    assert on_disk["rule"] == rule_check(on_disk) and len(on_disk["rule"]["cells"]) == sum(map(len, TINY_GRID.values()))
     dropped = on_disk["conditions"]["wrong_reactions"]["no_consolidation"]["models_kept_mean"]
     assert dropped[1] < dropped[0] == 18  # missing reactions: those demonstrations are not learned
