@@ -75,4 +75,8 @@ def test_a_new_gesture_and_face_from_a_lesson_file_are_learned_reproduced_and_re
     # every concept, the new one included, performed by the robot and recognised by the third agent
     assert set(fold["regeneration"]) == {"anger", "love", "surprise"}
     assert all(r["success"] for r in fold["regeneration"].values()), fold["regeneration"]
-    assert fold["prototypes_per_concept"]["surprise"] >= 1
+    # The new concept is one the memory knows (recognised and performed above). Whether its six
+    # training demonstrations already form a prototype is a chance of the data: the cut-off
+    # mu - K sigma must leave three exemplars in one cluster (on synthetic gestures, six of one action
+    # gave no prototype in 1 of 6 seeds with the defaults before issue 22 and after it).
+    assert "surprise" in fold["prototypes_per_concept"]
