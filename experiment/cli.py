@@ -157,7 +157,7 @@ def _print_results(args: argparse.Namespace, results: dict, started: float) -> N
 
 
 def _run_conditions(args: argparse.Namespace, seeds: list[int], started: float) -> int:
-    from cil.experiment.conditions import GRID, run_conditions
+    from cil.experiment.conditions import GRID, RULE_MODEL_SHARE, run_conditions
     from cil.runtime.config import ConfigError
 
     if args.dataset or args.test or args.params:
@@ -183,6 +183,7 @@ def _run_conditions(args: argparse.Namespace, seeds: list[int], started: float) 
         if "models" in rule:
             models = rule["models"]
             print(f"models at 12 per action: {models['kept']:.1f} of no_consolidation's {models['no_consolidation']:.1f} "
-                  f"({100 * models['share']:.0f} %, rule <= 25 %: {'met' if models['met'] else 'not met'})")
+                  f"({100 * models['share']:.0f} %, rule <= {100 * RULE_MODEL_SHARE:.0f} %: "
+                  f"{'met' if models['met'] else 'not met'})")
     print(f"total {time.perf_counter() - started:.1f} s -> {args.out}/conditions.json, fig_conditions.png")
     return 0
