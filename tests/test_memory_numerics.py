@@ -64,7 +64,7 @@ def test_forward_matches_hmmlearn_over_thousands_of_frames_of_other_actions() ->
 
 
 def test_bank_mixes_topologies_state_counts_and_missing_self_loops() -> None:
-    """Padding to the largest model, ergodic bands and a state left at once (A[0, 0] = 0) in one bank."""
+    """Models of different state counts in one flat run, ergodic bands and a state left at once (A[0, 0] = 0)."""
     rng = np.random.default_rng(7)
     models = [
         fit_hmm([gesture("hit_head", rng)], MemoryParams()),
