@@ -15,6 +15,7 @@ long or unlikely the sequence.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -25,6 +26,55 @@ from cil.agents.memory._model import GaussianHmm
 
 #: Emission log-probabilities held at once by one pass over several sequences (32 MB of float64).
 EMISSION_BUDGET = 2**22
+
+
+@dataclass(frozen=True, eq=False)
+class _ScoringParts:
+    """One model's share of a bank, computed once per model: recall restacks its bank after every
+    change of the memory, and the factorisations and bands of the models that did not change
+    were most of that cost."""
+
+    log_start: np.ndarray
+    bands: dict[int, np.ndarray]  # offset k -> log A[i, i + k] per state i, -inf where i + k leaves the chain
+    precision: np.ndarray
+    log_norm: np.ndarray
+
+    @classmethod
+    def of(cls, model: GaussianHmm) -> "_ScoringParts":
+        s, d = model.n_states, model.n_dims
+        chol_inv = np.linalg.inv(np.linalg.cholesky(model.covars))  # C = L L'
+        log_det = 2.0 * np.log(np.diagonal(chol_inv, axis1=1, axis2=2)).sum(axis=1)
+        with np.errstate(divide="ignore"):
+            log_trans = np.log(model.transmat)
+            log_start = np.log(model.startprob)
+        bands = {}
+        for k in range(1 - s, s):
+            if np.diagonal(model.transmat, offset=k).any():
+                band = np.full(s, -np.inf)
+                band[max(0, -k) : s - max(0, k)] = np.diagonal(log_trans, offset=k)
+                bands[k] = band
+        return cls(
+            log_start=log_start,
+            bands=bands,
+            precision=np.swapaxes(chol_inv, 1, 2) @ chol_inv,  # P = L^-T L^-1
+            log_norm=0.5 * log_det - 0.5 * d * np.log(2 * np.pi),
+        )
+
+    def band(self, offset: int) -> np.ndarray:
+        """log A[i, i + offset] per state; all -inf for an offset this model has no entries at."""
+        found = self.bands.get(offset)
+        return found if found is not None else np.full(len(self.log_start), -np.inf)
+
+
+#: Each model's parts, kept as long as the model is: models are immutable.
+_PARTS: "weakref.WeakKeyDictionary[GaussianHmm, _ScoringParts]" = weakref.WeakKeyDictionary()
+
+
+def _scoring_parts(model: GaussianHmm) -> _ScoringParts:
+    parts = _PARTS.get(model)
+    if parts is None:
+        parts = _PARTS[model] = _ScoringParts.of(model)
+    return parts
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,35 +96,19 @@ class ModelBank:
         dims = {m.n_dims for m in models}
         if len(dims) != 1:
             raise ValueError(f"all models must have the same n_dims, got {sorted(dims)}")
-        (d,) = dims
-        sizes = np.array([m.n_states for m in models])
-        bounds = np.concatenate([[0], np.cumsum(sizes)])
-        chol_inv = np.linalg.inv(np.linalg.cholesky(np.concatenate([m.covars for m in models])))  # C = L L'
-        precision = np.swapaxes(chol_inv, 1, 2) @ chol_inv  # P = L^-T L^-1
-        log_det = 2.0 * np.log(np.diagonal(chol_inv, axis1=1, axis2=2)).sum(axis=1)
-        # bands[j][i] = A[i, i + k] for offset k = offsets[j], indexed by the flat source state
-        # i; 0 (log: -inf) where i + k leaves i's chain. Self-loops (offset 0) come first: the
+        parts = [_scoring_parts(m) for m in models]
+        # bands[j][i] = log A[i, i + k] for offset k = offsets[j], indexed by the flat source
+        # state i; -inf where i + k leaves i's chain. Self-loops (offset 0) come first: the
         # recursion starts each step from that band.
-        found: dict[int, np.ndarray] = {}
-        for model, first in zip(models, bounds[:-1]):
-            s = model.n_states
-            for k in range(1 - s, s):
-                entries = np.diagonal(model.transmat, offset=k)
-                if entries.any():
-                    band = found.setdefault(k, np.zeros(bounds[-1]))
-                    band[first + max(0, -k) : first + s - max(0, k)] = entries
-        offsets = tuple(sorted(found, key=lambda k: (k != 0, k)))
-        with np.errstate(divide="ignore"):
-            log_start = np.log(np.concatenate([m.startprob for m in models]))
-            log_bands = tuple(np.log(found[k]) for k in offsets)
+        offsets = tuple(sorted({k for part in parts for k in part.bands}, key=lambda k: (k != 0, k)))
         return cls(
-            bounds=bounds,
-            log_start=log_start,
+            bounds=np.concatenate([[0], np.cumsum([m.n_states for m in models])]),
+            log_start=np.concatenate([part.log_start for part in parts]),
             offsets=offsets,
-            bands=log_bands,
+            bands=tuple(np.concatenate([part.band(k) for part in parts]) for k in offsets),
             means=np.concatenate([m.means for m in models]),
-            precision=precision,
-            log_norm=0.5 * log_det - 0.5 * d * np.log(2 * np.pi),
+            precision=np.concatenate([part.precision for part in parts]),
+            log_norm=np.concatenate([part.log_norm for part in parts]),
         )
 
     @property

@@ -48,6 +48,7 @@ class ConceptMemory:
             raise ValueError(f"seed must be a non-negative int, got {seed!r}")
         self._state = MemoryState(params=params or MemoryParams(), seed=int(seed))
         self._bank: tuple[MemoryState, ModelBank | None, tuple[Element, ...]] | None = None
+        self._explains: Explained = {}
 
     @classmethod
     def _from_state(cls, state: MemoryState) -> "ConceptMemory":
@@ -115,8 +116,14 @@ class ConceptMemory:
         }
 
     def copy(self) -> "ConceptMemory":
-        """An independent memory with the same state (O(1): the state is immutable)."""
-        return self._from_state(self._state)
+        """An independent memory with the same state (O(1): the state is immutable).
+
+        The copy starts from this memory's answers of which prototype explains which exemplar
+        (recall's "undisputed" rule): the agent learns each demonstration on a copy.
+        """
+        memory = self._from_state(self._state)
+        memory._explains = self._explains
+        return memory
 
     # ----- learning (III-A) -----
 
@@ -197,7 +204,8 @@ class ConceptMemory:
         """Recall's candidates and their bank (None: no HMM), built once per state."""
         s = self._state
         if self._bank is None or self._bank[0] is not s:
-            candidates = s.ltm + _recalled_exemplars(s, self._in_ll_min_units)
+            recalled, self._explains = _recalled_exemplars(s, self._in_ll_min_units, self._explains)
+            candidates = s.ltm + recalled
             bank = ModelBank.stack([e.model for e in candidates]) if candidates else None
             self._bank = (s, bank, candidates)
         return self._bank[2], self._bank[1]
@@ -332,8 +340,16 @@ def _seen_variance(state: MemoryState, extra: Sequence[np.ndarray]) -> np.ndarra
     return np.where(variance > 0, variance, fallback)
 
 
-def _recalled_exemplars(state: MemoryState, in_units: Callable[[float, int], float]) -> tuple[Element, ...]:
-    """The exemplars recall consults besides LTM.
+#: Whether a prototype explains an exemplar, per (id(exemplar), id(prototype)): (exemplar, prototype, answer).
+Explained = dict[tuple[int, int], tuple[Element, Element, bool]]
+
+
+def _recalled_exemplars(
+    state: MemoryState,
+    in_units: Callable[[float, int], float],
+    known: Explained,
+) -> tuple[tuple[Element, ...], Explained]:
+    """The exemplars recall consults besides LTM, and the pairs of ``known`` that are still current.
 
     ``"undisputed"`` leaves out an exemplar that a prototype of *another* concept explains: its
     members score, on the mean, no more than ``dispute_tolerance`` (nats per frame and dimension)
@@ -343,26 +359,37 @@ def _recalled_exemplars(state: MemoryState, in_units: Callable[[float, int], flo
     consolidate, a variant of its own) stay, so recall before consolidation works as with
     ``"concept"``. The tolerance is relative to each prototype's own ll_min, so it does not
     depend on the data's units.
+
+    Recall is rebuilt after every change of the memory, and each rebuild would score every
+    exemplar's members against every prototype again although one observation changes one or
+    two elements. Elements are immutable, so whether a prototype explains an exemplar is
+    answered once per pair (keyed by the two objects' ids, which the kept objects hold) and the
+    answers for the elements still held are returned; ``known`` itself is never changed, so a
+    copy of the memory may start from it on another thread.
     """
     params = state.params
     if params.recall_scope == "ltm":
-        return ()
+        return (), {}
     if params.recall_scope == "concept" or not state.ltm:
-        return state.wm
-    bank = ModelBank.stack([p.model for p in state.ltm])
+        return state.wm, {}
+    answers: Explained = {}
     kept = []
     for exemplar in state.wm:
-        lls = bank.log_likelihoods(exemplar.members)
-        scales = [state.n_dims * (1 if params.ll_min_mode == "per_frame" else len(m)) for m in exemplar.members]
-        disputed = any(
-            np.mean([(prototype.ll_min - in_units(float(lls[i, j]), len(m))) / scale
-                     for i, (m, scale) in enumerate(zip(exemplar.members, scales))]) <= params.dispute_tolerance
-            for j, prototype in enumerate(state.ltm)
-            if prototype.effect != exemplar.effect
-        )
-        if not disputed:
+        rivals = [p for p in state.ltm if p.effect != exemplar.effect]
+        unknown = [p for p in rivals if (id(exemplar), id(p)) not in known]
+        for prototype in rivals:
+            if (id(exemplar), id(prototype)) in known:
+                answers[id(exemplar), id(prototype)] = known[id(exemplar), id(prototype)]
+        if unknown:
+            lls = ModelBank.stack([p.model for p in unknown]).log_likelihoods(exemplar.members)
+            scales = [state.n_dims * (1 if params.ll_min_mode == "per_frame" else len(m)) for m in exemplar.members]
+            for j, prototype in enumerate(unknown):
+                shortfall = np.mean([(prototype.ll_min - in_units(float(lls[i, j]), len(m))) / scale
+                                     for i, (m, scale) in enumerate(zip(exemplar.members, scales))])
+                answers[id(exemplar), id(prototype)] = (exemplar, prototype, bool(shortfall <= params.dispute_tolerance))
+        if not any(answers[id(exemplar), id(p)][2] for p in rivals):
             kept.append(exemplar)
-    return tuple(kept)
+    return tuple(kept), answers
 
 
 def _distance_matrix(state: MemoryState, elements: Sequence[Element]) -> np.ndarray:
