@@ -149,6 +149,23 @@ def test_undisputed_recall_leaves_out_an_exemplar_another_concept_would_absorb()
     assert undisputed.recognize(_wave("ramp", noise=0.05, seed=11)).effect == "love"
 
 
+def test_undisputed_recall_remembered_per_pair_equals_recall_worked_out_afresh() -> None:
+    """Recall keeps which prototype explains which exemplar between changes (and hands it to copies);
+    after every observation, with wrong labels among them, it picks what a memory asked afresh picks."""
+    rng = np.random.default_rng(4)
+    memory = ConceptMemory(ONE_CLUSTER.model_copy(update={"recall_scope": "undisputed", "min_covar": 0.03}), seed=0)
+    shapes = {"sine": "happy", "ramp": "love"}
+    for k in range(14):
+        shape = ("sine", "ramp")[k % 2]
+        effect = shapes[shape] if k % 5 != 3 else "angry"  # every fifth a wrong reaction
+        memory.observe(_wave(shape, noise=0.05, seed=int(rng.integers(1000))), effect)
+        afresh = ConceptMemory._from_state(memory._state)
+        assert [e.id for e in memory.recall_candidates] == [e.id for e in afresh.recall_candidates]
+        memory = memory.copy()
+    assert memory.ltm_size >= 2 and "angry" in memory.effects
+    assert len(memory.recall_candidates) < memory.ltm_size + memory.wm_size  # the rule left something out
+
+
 def test_empty_memory_recognises_nothing() -> None:
     rec = ConceptMemory(seed=0).recognize(np.zeros((10, 3)))
     assert rec.effect is None and rec.log_likelihood == float("-inf") and rec.scores == {}
