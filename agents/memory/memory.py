@@ -375,21 +375,29 @@ def _recalled_exemplars(
     answers: Explained = {}
     kept = []
     for exemplar in state.wm:
-        rivals = [p for p in state.ltm if p.effect != exemplar.effect]
-        unknown = [p for p in rivals if (id(exemplar), id(p)) not in known]
-        for prototype in rivals:
-            if (id(exemplar), id(prototype)) in known:
-                answers[id(exemplar), id(prototype)] = known[id(exemplar), id(prototype)]
+        rivals = {(id(exemplar), id(p)): p for p in state.ltm if p.effect != exemplar.effect}
+        unknown = [key for key in rivals if key not in known]
+        answers.update((key, known[key]) for key in rivals if key in known)
         if unknown:
-            lls = ModelBank.stack([p.model for p in unknown]).log_likelihoods(exemplar.members)
-            scales = [state.n_dims * (1 if params.ll_min_mode == "per_frame" else len(m)) for m in exemplar.members]
-            for j, prototype in enumerate(unknown):
-                shortfall = np.mean([(prototype.ll_min - in_units(float(lls[i, j]), len(m))) / scale
-                                     for i, (m, scale) in enumerate(zip(exemplar.members, scales))])
-                answers[id(exemplar), id(prototype)] = (exemplar, prototype, bool(shortfall <= params.dispute_tolerance))
-        if not any(answers[id(exemplar), id(p)][2] for p in rivals):
+            verdicts = _explained_by(state, exemplar, [rivals[key] for key in unknown], in_units)
+            answers.update((key, (exemplar, rivals[key], verdict)) for key, verdict in zip(unknown, verdicts))
+        if not any(answers[key][2] for key in rivals):
             kept.append(exemplar)
     return tuple(kept), answers
+
+
+def _explained_by(
+    state: MemoryState, exemplar: Element, prototypes: Sequence[Element], in_units: Callable[[float, int], float]
+) -> list[bool]:
+    """For each prototype: do the exemplar's members score, on the mean, within ``dispute_tolerance`` of its ll_min?"""
+    params = state.params
+    lls = ModelBank.stack([p.model for p in prototypes]).log_likelihoods(exemplar.members)
+    scales = [state.n_dims * (1 if params.ll_min_mode == "per_frame" else len(m)) for m in exemplar.members]
+    return [
+        bool(np.mean([(prototype.ll_min - in_units(float(lls[i, j]), len(m))) / scale
+                      for i, (m, scale) in enumerate(zip(exemplar.members, scales))]) <= params.dispute_tolerance)
+        for j, prototype in enumerate(prototypes)
+    ]
 
 
 def _distance_matrix(state: MemoryState, elements: Sequence[Element]) -> np.ndarray:
