@@ -8,6 +8,7 @@ from hmmlearn.hmm import GaussianHMM
 
 from cil.agents.memory._cluster import complete_link_clusters, cutoff, qualifies
 from cil.agents.memory._distance import pseudo_distances, symmetric
+import cil.agents.memory._forward as forward
 from cil.agents.memory._forward import ModelBank
 from cil.agents.memory._model import GaussianHmm
 from cil.agents.memory._train import fit_hmm, state_count
@@ -16,12 +17,22 @@ from cil.agents.memory.params import MemoryParams
 from cil.experiment.synthetic import KEYFRAMES, gesture
 
 
+@pytest.fixture(params=["compiled", "numpy"])
+def forward_pass(request, monkeypatch) -> str:
+    """Runs a forward test on both passes: the compiled kernel (an install with a C compiler) and
+    the numpy pass (the fallback without one)."""
+    if request.param == "numpy":
+        monkeypatch.setattr(forward, "_kernel", None)
+    return request.param
+
+
 def _hmmlearn_score(model: GaussianHmm, x: np.ndarray) -> float:
     ref = GaussianHMM(n_components=model.n_states, covariance_type="full")
     ref.startprob_, ref.transmat_, ref.means_, ref.covars_ = model.startprob, model.transmat, model.means, model.covars
     return float(ref.score(x))
 
 
+@pytest.mark.usefixtures("forward_pass")
 @pytest.mark.parametrize(
     "params",
     [MemoryParams(), MemoryParams(covariance_type="full"), MemoryParams(topology="ergodic", n_states=4)],
@@ -39,6 +50,7 @@ def test_batched_forward_equals_hmmlearn_score(params: MemoryParams) -> None:
         np.testing.assert_allclose(batched, expected, rtol=1e-9, atol=1e-6)
 
 
+@pytest.mark.usefixtures("forward_pass")
 def test_forward_keeps_paths_far_behind_the_best() -> None:
     """A sequence thousands of nats unlikely must still match hmmlearn's log-space result."""
     rng = np.random.default_rng(2)
@@ -47,6 +59,7 @@ def test_forward_keeps_paths_far_behind_the_best() -> None:
     assert ModelBank.stack([model]).log_likelihood(x)[0] == pytest.approx(_hmmlearn_score(model, x), rel=1e-9)
 
 
+@pytest.mark.usefixtures("forward_pass")
 def test_forward_matches_hmmlearn_over_thousands_of_frames_of_other_actions() -> None:
     """A recovering path: one that falls far behind the best and later overtakes it must be kept.
 
@@ -63,6 +76,7 @@ def test_forward_matches_hmmlearn_over_thousands_of_frames_of_other_actions() ->
     assert ModelBank.stack([model]).log_likelihood(x)[0] == pytest.approx(expected, rel=1e-9)
 
 
+@pytest.mark.usefixtures("forward_pass")
 def test_bank_mixes_topologies_state_counts_and_missing_self_loops() -> None:
     """Models of different state counts in one flat run, ergodic bands and a state left at once (A[0, 0] = 0)."""
     rng = np.random.default_rng(7)
@@ -82,10 +96,9 @@ def test_bank_mixes_topologies_state_counts_and_missing_self_loops() -> None:
     np.testing.assert_allclose(ModelBank.stack(models).log_likelihood(x), expected, rtol=1e-9, atol=1e-6)
 
 
+@pytest.mark.usefixtures("forward_pass")
 def test_many_sequences_in_one_pass_equal_one_pass_each(monkeypatch) -> None:
     """log_likelihoods: sequences of different lengths (one frame too), in chunks or not, exactly as alone."""
-    import cil.agents.memory._forward as forward
-
     rng = np.random.default_rng(8)
     models = [fit_hmm([gesture(a, rng)], MemoryParams()) for a in sorted(KEYFRAMES)[:4]]
     models.append(fit_hmm([gesture("hit_head", rng)], MemoryParams(topology="ergodic", n_states=4)))
@@ -98,6 +111,36 @@ def test_many_sequences_in_one_pass_equal_one_pass_each(monkeypatch) -> None:
     monkeypatch.setattr(forward, "EMISSION_BUDGET", 1)  # one sequence per chunk
     assert np.array_equal(bank.log_likelihoods(xs), together)
     assert bank.log_likelihoods([]).shape == (0, len(models))
+
+
+def test_the_compiled_kernel_is_built() -> None:
+    """CI and the benchmarks must measure the kernel, not the fallback."""
+    assert forward._kernel is not None, (
+        "cil.agents.memory._forward_kernel is missing: reinstall with a C compiler (pip install -e .)"
+    )
+
+
+def test_compiled_and_numpy_passes_agree_to_rounding() -> None:
+    rng = np.random.default_rng(9)
+    actions = sorted(KEYFRAMES)
+    models = [fit_hmm([gesture(actions[i % 9], rng)], MemoryParams()) for i in range(40)]
+    models += [fit_hmm([gesture(a, rng)], MemoryParams(covariance_type="full")) for a in actions[:3]]
+    models += [fit_hmm([gesture(a, rng)], MemoryParams(topology="ergodic", n_states=5)) for a in actions[:3]]
+    bank = ModelBank.stack(models)
+    xs = [gesture(a, rng) for a in actions] + [rng.normal(size=(30, 4)), np.concatenate([gesture(a, rng) for a in actions])]
+    compiled, numpy_pass = bank._compiled_likelihoods(xs), bank._numpy_likelihoods(xs)
+    assert np.isfinite(compiled).all()
+    np.testing.assert_allclose(compiled, numpy_pass, rtol=1e-12, atol=0)
+
+
+def test_log_densities_beyond_the_kernels_range_are_scored_by_numpy() -> None:
+    """A frame billions of nats from every state (or NaN) is past the kernel's exponent range."""
+    model = GaussianHmm(startprob=[1.0, 0.0], transmat=[[0.5, 0.5], [0.0, 1.0]], means=np.zeros((2, 2)),
+                        covars=np.tile(1e-6 * np.eye(2), (2, 1, 1)))
+    bank = ModelBank.stack([model])
+    far = np.array([[0.0, 0.0], [1e5, 0.0], [0.0, 0.0]])  # log b ~ -5e15 at the middle frame
+    assert bank.log_likelihood(far)[0] == bank._numpy_likelihoods([far])[0] < -1e15
+    assert np.isnan(bank.log_likelihood(np.array([[0.0, np.nan]]))[0])
 
 
 @pytest.mark.parametrize(

@@ -24,6 +24,11 @@ import numpy as np
 
 from cil.agents.memory._model import GaussianHmm
 
+try:  # built by the install when a C compiler is there (pyproject.toml); the numpy pass is the same arithmetic
+    from cil.agents.memory import _forward_kernel as _kernel
+except ImportError:  # pragma: no cover - exercised by installs without a compiler
+    _kernel = None
+
 #: Emission log-probabilities held at once by one pass over several sequences (32 MB of float64).
 EMISSION_BUDGET = 2**22
 
@@ -102,7 +107,7 @@ class ModelBank:
         # recursion starts each step from that band.
         offsets = tuple(sorted({k for part in parts for k in part.bands}, key=lambda k: (k != 0, k)))
         return cls(
-            bounds=np.concatenate([[0], np.cumsum([m.n_states for m in models])]),
+            bounds=np.concatenate([[0], np.cumsum([m.n_states for m in models])]).astype(np.int64),
             log_start=np.concatenate([part.log_start for part in parts]),
             offsets=offsets,
             bands=tuple(np.concatenate([part.band(k) for part in parts]) for k in offsets),
@@ -156,7 +161,40 @@ class ModelBank:
         return self.log_likelihoods([x])[0]
 
     def log_likelihoods(self, xs: Sequence[np.ndarray]) -> np.ndarray:
-        """log P(x_n | lambda_m) for N sequences and the M models, as an (N, M) array, in one pass.
+        """log P(x_n | lambda_m) for N sequences and the M models, as an (N, M) array.
+
+        The compiled kernel computes them when the install built it, else the numpy pass; the
+        two agree to rounding (about 1e-15 relative).
+        """
+        if len(xs) and _kernel is not None:
+            return self._compiled_likelihoods(xs)
+        return self._numpy_likelihoods(xs)
+
+    def _compiled_likelihoods(self, xs: Sequence[np.ndarray]) -> np.ndarray:
+        """One sequence at a time through ``_forward_kernel.forward`` (its header says how it
+        avoids logaddexp); a sequence whose log-densities the kernel flags out of range (NaN,
+        or beyond 1e9 in magnitude) is scored by the numpy pass instead."""
+        k = len(self.log_start)
+        parts = self._kernel_parts
+        slab = np.empty((max(len(x) for x in xs), k))
+        out = np.empty((len(xs), self.n_models))
+        for row, x in enumerate(xs):
+            x = np.asarray(x, dtype=float)
+            log_b = self.emission_log_prob(x, out=slab[: len(x)])
+            if not _kernel.forward(log_b, *parts, self.bounds, out[row], len(x), k, len(self.offsets), self.n_models):
+                out[row] = self._numpy_likelihoods([x])[0]
+        return out
+
+    @cached_property
+    def _kernel_parts(self) -> tuple[np.ndarray, ...]:
+        """The kernel's start and band probabilities as mantissas and binary exponents
+        (see ``_split``), and the band offsets."""
+        start_m, start_e = _split(np.exp(self.log_start))
+        band_m, band_e = _split(np.exp(np.stack(self.bands)) if self.bands else np.empty((0, len(self.log_start))))
+        return start_m, start_e, band_m, band_e, np.array(self.offsets, dtype=np.int64)
+
+    def _numpy_likelihoods(self, xs: Sequence[np.ndarray]) -> np.ndarray:
+        """All N sequences in one numpy pass.
 
         The per-frame recursion costs a few numpy calls whatever the bank's size, so scoring a
         model's members for ll_min, or eq. 8's samples, one sequence at a time paid those calls
@@ -172,7 +210,7 @@ class ModelBank:
         lengths = np.array([len(x) for x in xs])
         per_chunk = max(1, EMISSION_BUDGET // (int(lengths.max()) * k))
         if n > per_chunk:
-            return np.concatenate([self.log_likelihoods(xs[i : i + per_chunk]) for i in range(0, n, per_chunk)])
+            return np.concatenate([self._numpy_likelihoods(xs[i : i + per_chunk]) for i in range(0, n, per_chunk)])
         order = np.argsort(-lengths, kind="stable")
         remaining = [int(length) for length in lengths[order]]  # frames of each row's sequence, longest first
         log_b = np.empty((int(lengths.max()), n, k))  # frames past a row's end are never read
@@ -210,6 +248,14 @@ class ModelBank:
                 if not active:
                     break
         return out
+
+
+def _split(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """p = mantissa * 2^exponent as the kernel holds it: mantissas in [0.5, 1), integer exponents
+    as float64, -inf for p = 0 (so that a zero outranks no real term)."""
+    mantissa, exponent = np.frexp(p)
+    exponent = np.where(p == 0, -np.inf, exponent.astype(float))
+    return np.ascontiguousarray(mantissa), np.ascontiguousarray(exponent)
 
 
 def _destination(offset: int) -> slice:
