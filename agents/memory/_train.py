@@ -22,6 +22,11 @@ from hmmlearn.hmm import GaussianHMM
 from cil.agents.memory._model import GaussianHmm
 from cil.agents.memory.params import MemoryParams
 
+try:  # built by the install when a C compiler is there (pyproject.toml); else hmmlearn's own passes
+    from cil.agents.memory import _scaling_kernel
+except ImportError:  # pragma: no cover - exercised by installs without a compiler
+    _scaling_kernel = None
+
 #: hmmlearn's scaled forward-backward is about 3x faster than its log-space one but raises
 #: ValueError when a frame underflows in every state; the log-space pass then takes over.
 _IMPLEMENTATIONS = ("scaling", "log")
@@ -58,9 +63,40 @@ _DEGENERATE_NOTICE = _DegenerateFitNotice()
 
 
 class _FlooredGaussianHMM(GaussianHMM):
-    """GaussianHMM whose M-step keeps every parameter finite and every variance >= ``floor_`` (D,)."""
+    """GaussianHMM whose M-step keeps every parameter finite and every variance >= ``floor_`` (D,),
+    and whose scaled E-step skips the transitions that are 0 (``_scaling_kernel``: hmmlearn's
+    bits at O(T x non-zero transitions) instead of O(T S^2); most of a left-to-right fit's time)."""
 
     floor_: np.ndarray
+
+    def _fit_scaling(self, X):  # noqa: ANN001, ANN202 - hmmlearn's hook signature
+        if _scaling_kernel is None:
+            return super()._fit_scaling(X)
+        frameprob = np.ascontiguousarray(self._compute_likelihood(X))
+        ns, nc = frameprob.shape
+        transmat = np.ascontiguousarray(self.transmat_, dtype=float)
+        fwdlattice, scaling, bwdlattice = np.empty((ns, nc)), np.empty(ns), np.empty((ns, nc))
+        log_prob = _scaling_kernel.forward_scaling(
+            np.ascontiguousarray(self.startprob_, dtype=float), transmat, frameprob, fwdlattice, scaling, ns, nc
+        )
+        _scaling_kernel.backward_scaling(transmat, frameprob, scaling, bwdlattice, ns, nc)
+        posteriors = self._compute_posteriors_scaling(fwdlattice, bwdlattice)
+        return frameprob, log_prob, posteriors, fwdlattice, bwdlattice
+
+    def _accumulate_sufficient_statistics_scaling(self, stats, X, lattice, posteriors, fwdlattice, bwdlattice):  # noqa: ANN001, ANN202, PLR0913
+        ns, nc = lattice.shape
+        if _scaling_kernel is None or "t" not in self.params or ns <= 1:  # no transitions to count
+            return super()._accumulate_sufficient_statistics_scaling(
+                stats, X, lattice, posteriors, fwdlattice, bwdlattice
+            )
+        stats["nobs"] += 1
+        if "s" in self.params:
+            stats["start"] += posteriors[0]
+        xi_sum = np.empty((nc, nc))
+        _scaling_kernel.xi_sum(fwdlattice, np.ascontiguousarray(self.transmat_, dtype=float), bwdlattice,
+                               lattice, xi_sum, ns, nc)
+        stats["trans"] += xi_sum
+        return None
 
     def _do_mstep(self, stats):  # noqa: ANN001 - hmmlearn's hook signature
         old_means, old_covars = self.means_.copy(), self._covars_.copy()

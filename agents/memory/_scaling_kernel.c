@@ -1,0 +1,255 @@
+/* hmmlearn's scaled forward-backward (its ext/_hmmc.cpp, 0.3.3: forward_scaling, backward_scaling,
+ * compute_scaling_xi_sum), skipping the transitions that are exactly 0.
+ *
+ * hmmlearn sums over every pair of states: O(T S^2) a pass. A left-to-right chain has two
+ * transitions per state, so at the memory's 26 states 24 of every 26 terms are a product with a
+ * zero. Such a term is exactly +0.0 (every factor is finite and non-negative) and adding +0.0 to a
+ * non-negative sum leaves its bits unchanged, so summing only the non-zero terms, in hmmlearn's
+ * order, gives hmmlearn's results bit for bit at O(T x non-zeros): Baum-Welch fits the same
+ * models, only faster. Underflow raises hmmlearn's error, as a ValueError. The GIL is released
+ * while a pass runs.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdlib.h>
+
+/* The non-zero entries of an n x n row-major matrix, by row (CSR: columns ascending) and by column
+ * (CSC: rows ascending), the orders in which hmmlearn's loops meet them. */
+typedef struct {
+    Py_ssize_t *row_start, *row_col; /* row i's entries: row_col[row_start[i] .. row_start[i + 1]) */
+    Py_ssize_t *col_start, *col_row; /* column j's entries: col_row[col_start[j] .. col_start[j + 1]) */
+} Sparsity;
+
+static void sparsity_free(Sparsity *s) {
+    free(s->row_start);
+    free(s->row_col);
+    free(s->col_start);
+    free(s->col_row);
+}
+
+static int sparsity_of(const double *a, Py_ssize_t n, Sparsity *s) {
+    Py_ssize_t nonzero = 0;
+    for (Py_ssize_t k = 0; k < n * n; k++) {
+        nonzero += a[k] != 0.0;
+    }
+    s->row_start = malloc((size_t)(n + 1) * sizeof(Py_ssize_t));
+    s->col_start = malloc((size_t)(n + 1) * sizeof(Py_ssize_t));
+    s->row_col = malloc((size_t)(nonzero + 1) * sizeof(Py_ssize_t));
+    s->col_row = malloc((size_t)(nonzero + 1) * sizeof(Py_ssize_t));
+    if (!s->row_start || !s->col_start || !s->row_col || !s->col_row) {
+        sparsity_free(s);
+        return 0;
+    }
+    Py_ssize_t k = 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        s->row_start[i] = k;
+        for (Py_ssize_t j = 0; j < n; j++) {
+            if (a[i * n + j] != 0.0) {
+                s->row_col[k++] = j;
+            }
+        }
+    }
+    s->row_start[n] = k;
+    k = 0;
+    for (Py_ssize_t j = 0; j < n; j++) {
+        s->col_start[j] = k;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            if (a[i * n + j] != 0.0) {
+                s->col_row[k++] = i;
+            }
+        }
+    }
+    s->col_start[n] = k;
+    return 1;
+}
+
+/* forward_scaling: fwd and scaling filled; returns 0, or 1 on underflow (a row summing below
+ * 1e-300, hmmlearn's min_sum). */
+static int forward(const double *start, const double *a, const double *frame, Py_ssize_t ns, Py_ssize_t nc,
+                   const Sparsity *s, double *fwd, double *scaling, double *log_prob) {
+    *log_prob = 0.0;
+    for (Py_ssize_t t = 0; t < ns; t++) {
+        double *row = fwd + t * nc;
+        for (Py_ssize_t j = 0; j < nc; j++) {
+            if (t == 0) {
+                row[j] = start[j] * frame[j];
+            } else {
+                double sum = 0.0;
+                for (Py_ssize_t k = s->col_start[j]; k < s->col_start[j + 1]; k++) {
+                    const Py_ssize_t i = s->col_row[k];
+                    sum += row[i - nc] * a[i * nc + j];
+                }
+                row[j] = sum * frame[t * nc + j];
+            }
+        }
+        double sum = 0.0;
+        for (Py_ssize_t j = 0; j < nc; j++) {
+            sum += row[j];
+        }
+        if (sum < 1e-300) {
+            return 1;
+        }
+        const double scale = scaling[t] = 1. / sum;
+        *log_prob -= log(scale);
+        for (Py_ssize_t j = 0; j < nc; j++) {
+            row[j] *= scale;
+        }
+    }
+    return 0;
+}
+
+static void backward(const double *a, const double *frame, const double *scaling, Py_ssize_t ns, Py_ssize_t nc,
+                     const Sparsity *s, double *bwd) {
+    for (Py_ssize_t i = 0; i < nc; i++) {
+        bwd[(ns - 1) * nc + i] = scaling[ns - 1];
+    }
+    for (Py_ssize_t t = ns - 2; t >= 0; t--) {
+        const double *next = bwd + (t + 1) * nc, *next_frame = frame + (t + 1) * nc;
+        for (Py_ssize_t i = 0; i < nc; i++) {
+            double sum = 0.0;
+            for (Py_ssize_t k = s->row_start[i]; k < s->row_start[i + 1]; k++) {
+                const Py_ssize_t j = s->row_col[k];
+                sum += a[i * nc + j] * next_frame[j] * next[j];
+            }
+            bwd[t * nc + i] = sum * scaling[t];
+        }
+    }
+}
+
+static void xi_sum(const double *fwd, const double *a, const double *bwd, const double *frame, Py_ssize_t ns,
+                   Py_ssize_t nc, const Sparsity *s, double *out) {
+    for (Py_ssize_t k = 0; k < nc * nc; k++) {
+        out[k] = 0.0;
+    }
+    for (Py_ssize_t t = 0; t < ns - 1; t++) {
+        for (Py_ssize_t i = 0; i < nc; i++) {
+            for (Py_ssize_t k = s->row_start[i]; k < s->row_start[i + 1]; k++) {
+                const Py_ssize_t j = s->row_col[k];
+                out[i * nc + j] += fwd[t * nc + i] * a[i * nc + j] * frame[(t + 1) * nc + j] * bwd[(t + 1) * nc + j];
+            }
+        }
+    }
+}
+
+static int expect(const Py_buffer *view, Py_ssize_t items, const char *name) {
+    if (view->len != items * (Py_ssize_t)sizeof(double)) {
+        PyErr_Format(PyExc_ValueError, "%s has %zd bytes, expected %zd float64", name, view->len, items);
+        return 0;
+    }
+    return 1;
+}
+
+/* Checks a call's frame and state counts; on failure an exception is set. */
+static int shapes(Py_ssize_t ns, Py_ssize_t nc) {
+    if (ns < 1 || nc < 1) {
+        PyErr_SetString(PyExc_ValueError, "need at least one frame and one state");
+        return 0;
+    }
+    return 1;
+}
+
+static PyObject *py_forward_scaling(PyObject *self, PyObject *args) {
+    Py_buffer start, a, frame, fwd, scaling;
+    Py_ssize_t ns, nc;
+    if (!PyArg_ParseTuple(args, "y*y*y*w*w*nn", &start, &a, &frame, &fwd, &scaling, &ns, &nc)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    Sparsity s;
+    if (shapes(ns, nc) && expect(&start, nc, "startprob") && expect(&a, nc * nc, "transmat") &&
+        expect(&frame, ns * nc, "frameprob") && expect(&fwd, ns * nc, "fwdlattice") &&
+        expect(&scaling, ns, "scaling")) {
+        if (!sparsity_of(a.buf, nc, &s)) {
+            PyErr_NoMemory();
+        } else {
+            double log_prob;
+            int underflow;
+            Py_BEGIN_ALLOW_THREADS underflow =
+                forward(start.buf, a.buf, frame.buf, ns, nc, &s, fwd.buf, scaling.buf, &log_prob);
+            Py_END_ALLOW_THREADS sparsity_free(&s);
+            if (underflow) {
+                PyErr_SetString(PyExc_ValueError,
+                                "forward pass failed with underflow; consider using implementation='log' instead");
+            } else {
+                result = PyFloat_FromDouble(log_prob);
+            }
+        }
+    }
+    PyBuffer_Release(&start);
+    PyBuffer_Release(&a);
+    PyBuffer_Release(&frame);
+    PyBuffer_Release(&fwd);
+    PyBuffer_Release(&scaling);
+    return result;
+}
+
+static PyObject *py_backward_scaling(PyObject *self, PyObject *args) {
+    Py_buffer a, frame, scaling, bwd;
+    Py_ssize_t ns, nc;
+    if (!PyArg_ParseTuple(args, "y*y*y*w*nn", &a, &frame, &scaling, &bwd, &ns, &nc)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    Sparsity s;
+    if (shapes(ns, nc) && expect(&a, nc * nc, "transmat") && expect(&frame, ns * nc, "frameprob") &&
+        expect(&scaling, ns, "scaling") && expect(&bwd, ns * nc, "bwdlattice")) {
+        if (!sparsity_of(a.buf, nc, &s)) {
+            PyErr_NoMemory();
+        } else {
+            Py_BEGIN_ALLOW_THREADS backward(a.buf, frame.buf, scaling.buf, ns, nc, &s, bwd.buf);
+            Py_END_ALLOW_THREADS sparsity_free(&s);
+            result = Py_NewRef(Py_None);
+        }
+    }
+    PyBuffer_Release(&a);
+    PyBuffer_Release(&frame);
+    PyBuffer_Release(&scaling);
+    PyBuffer_Release(&bwd);
+    return result;
+}
+
+static PyObject *py_xi_sum(PyObject *self, PyObject *args) {
+    Py_buffer fwd, a, bwd, frame, out;
+    Py_ssize_t ns, nc;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*w*nn", &fwd, &a, &bwd, &frame, &out, &ns, &nc)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    Sparsity s;
+    if (shapes(ns, nc) && expect(&fwd, ns * nc, "fwdlattice") && expect(&a, nc * nc, "transmat") &&
+        expect(&bwd, ns * nc, "bwdlattice") && expect(&frame, ns * nc, "frameprob") && expect(&out, nc * nc, "out")) {
+        if (!sparsity_of(a.buf, nc, &s)) {
+            PyErr_NoMemory();
+        } else {
+            Py_BEGIN_ALLOW_THREADS xi_sum(fwd.buf, a.buf, bwd.buf, frame.buf, ns, nc, &s, out.buf);
+            Py_END_ALLOW_THREADS sparsity_free(&s);
+            result = Py_NewRef(Py_None);
+        }
+    }
+    PyBuffer_Release(&fwd);
+    PyBuffer_Release(&a);
+    PyBuffer_Release(&bwd);
+    PyBuffer_Release(&frame);
+    PyBuffer_Release(&out);
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"forward_scaling", py_forward_scaling, METH_VARARGS,
+     "forward_scaling(startprob, transmat, frameprob, fwdlattice, scaling, ns, nc) -> log_prob\n"
+     "hmmlearn's scaled forward pass, filling fwdlattice (ns x nc) and scaling (ns); ValueError on underflow."},
+    {"backward_scaling", py_backward_scaling, METH_VARARGS,
+     "backward_scaling(transmat, frameprob, scaling, bwdlattice, ns, nc)\n"
+     "hmmlearn's scaled backward pass, filling bwdlattice (ns x nc)."},
+    {"xi_sum", py_xi_sum, METH_VARARGS,
+     "xi_sum(fwdlattice, transmat, bwdlattice, frameprob, out, ns, nc)\n"
+     "hmmlearn's compute_scaling_xi_sum, into out (nc x nc)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_scaling_kernel",
+                                    "hmmlearn's scaled forward-backward over non-zero transitions only.", -1,
+                                    methods};
+
+PyMODINIT_FUNC PyInit__scaling_kernel(void) { return PyModule_Create(&module); }
