@@ -9,6 +9,7 @@ from hmmlearn.hmm import GaussianHMM
 from cil.agents.memory._cluster import complete_link_clusters, cutoff, qualifies
 from cil.agents.memory._distance import pseudo_distances, symmetric
 import cil.agents.memory._forward as forward
+import cil.agents.memory._train as train
 from cil.agents.memory._forward import ModelBank
 from cil.agents.memory._model import GaussianHmm
 from cil.agents.memory._train import fit_hmm, state_count
@@ -113,11 +114,39 @@ def test_many_sequences_in_one_pass_equal_one_pass_each(monkeypatch) -> None:
     assert bank.log_likelihoods([]).shape == (0, len(models))
 
 
-def test_the_compiled_kernel_is_built() -> None:
-    """CI and the benchmarks must measure the kernel, not the fallback."""
-    assert forward._kernel is not None, (
-        "cil.agents.memory._forward_kernel is missing: reinstall with a C compiler (pip install -e .)"
-    )
+def test_the_compiled_kernels_are_built() -> None:
+    """CI and the benchmarks must measure the kernels, not the fallbacks."""
+    for name, kernel in (("_forward_kernel", forward._kernel), ("_scaling_kernel", train._scaling_kernel)):
+        assert kernel is not None, f"cil.agents.memory.{name} is missing: reinstall with a C compiler (pip install -e .)"
+
+
+@pytest.mark.parametrize(
+    "params",
+    [MemoryParams(), MemoryParams(covariance_type="full"), MemoryParams(topology="ergodic", n_states=5)],
+    ids=["left_to_right-diag", "left_to_right-full", "ergodic-diag"],
+)
+def test_baum_welch_over_non_zero_transitions_fits_hmmlearns_models_bit_for_bit(params, monkeypatch) -> None:
+    rng = np.random.default_rng(10)
+    cases = [[gesture("hit_head", rng)], [gesture("strike_left", rng) for _ in range(4)],
+             [gesture("cut_through", rng), gesture("cut_through", rng)[:40]], [gesture("hit_chest", rng)[:3]]]
+    fitted = [fit_hmm(sequences, params) for sequences in cases]
+    monkeypatch.setattr(train, "_scaling_kernel", None)
+    for sequences, model in zip(cases, fitted):
+        reference = fit_hmm(sequences, params)
+        for field in ("startprob", "transmat", "means", "covars"):
+            assert np.array_equal(getattr(model, field), getattr(reference, field)), field
+
+
+def test_scaled_forward_underflow_raises_as_hmmlearns() -> None:
+    """fit_hmm catches this ValueError and fits again in log space."""
+    from hmmlearn import _hmmc
+
+    start, transmat = np.array([1.0, 0.0]), np.array([[0.9, 0.1], [0.0, 1.0]])
+    frameprob = np.array([[1.0, 1.0], [0.0, 0.0]])
+    with pytest.raises(ValueError, match="underflow"):
+        _hmmc.forward_scaling(start, transmat, frameprob)
+    with pytest.raises(ValueError, match="underflow"):
+        train._scaling_kernel.forward_scaling(start, transmat, frameprob, np.empty((2, 2)), np.empty(2), 2, 2)
 
 
 def test_compiled_and_numpy_passes_agree_to_rounding() -> None:
@@ -140,7 +169,8 @@ def test_log_densities_beyond_the_kernels_range_are_scored_by_numpy() -> None:
     bank = ModelBank.stack([model])
     far = np.array([[0.0, 0.0], [1e5, 0.0], [0.0, 0.0]])  # log b ~ -5e15 at the middle frame
     assert bank.log_likelihood(far)[0] == bank._numpy_likelihoods([far])[0] < -1e15
-    assert np.isnan(bank.log_likelihood(np.array([[0.0, np.nan]]))[0])
+    with np.errstate(invalid="ignore"):  # the numpy pass's NaN arithmetic
+        assert np.isnan(bank.log_likelihood(np.array([[0.0, np.nan]]))[0])
 
 
 @pytest.mark.parametrize(

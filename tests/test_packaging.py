@@ -94,7 +94,7 @@ def test_the_wheel_holds_one_top_level_package(tmp_path: Path) -> None:
     """
     source = tmp_path / "source"
     shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "runs",
-                                                                  "__pycache__", ".pytest_cache"))
+                                                                  "__pycache__", ".pytest_cache", "*.so"))
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", str(tmp_path), str(source)],
                    check=True, capture_output=True, timeout=300)
     wheel, = tmp_path.glob("*.whl")
@@ -104,3 +104,6 @@ def test_the_wheel_holds_one_top_level_package(tmp_path: Path) -> None:
     assert not any(name.startswith("cil/tests/") or "/tests/" in name for name in names)
     # the package data travels with it: shipped configs, the URDF
     assert "cil/config/default.toml" in names and "cil/sim/nao.urdf" in names
+    # and the memory's kernels, compiled by the build (pyproject.toml's ext-modules)
+    for kernel in ("_forward_kernel", "_scaling_kernel"):
+        assert any(n.startswith(f"cil/agents/memory/{kernel}.") and n.endswith(".so") for n in names), kernel
