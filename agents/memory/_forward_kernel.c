@@ -14,8 +14,7 @@
  * data, costs no misprediction, and a left-to-right chain's interior is one loop the compiler
  * vectorises. The GIL is released while it runs: the memory agent scores on worker threads.
  */
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
+#include "_buffers.h"
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -183,8 +182,9 @@ static int expect(const Py_buffer *view, Py_ssize_t items, const char *name) {
 static PyObject *py_forward(PyObject *self, PyObject *args) {
     Py_buffer log_b, start_m, start_e, band_m, band_e, offsets, bounds, out;
     Py_ssize_t n_frames, n_states, n_bands, n_models;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*y*w*nnnn", &log_b, &start_m, &start_e, &band_m, &band_e, &offsets,
-                          &bounds, &out, &n_frames, &n_states, &n_bands, &n_models)) {
+    if (!PyArg_ParseTuple(args, "O&O&O&O&O&O&O&O&nnnn", doubles, &log_b, doubles, &start_m, doubles, &start_e, doubles,
+                          &band_m, doubles, &band_e, int64s, &offsets, int64s, &bounds, writable_doubles, &out,
+                          &n_frames, &n_states, &n_bands, &n_models)) {
         return NULL;
     }
     PyObject *result = NULL;

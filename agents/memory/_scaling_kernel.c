@@ -9,8 +9,7 @@
  * models, only faster. Underflow raises hmmlearn's error, as a ValueError. The GIL is released
  * while a pass runs.
  */
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
+#include "_buffers.h"
 #include <math.h>
 #include <stdlib.h>
 
@@ -152,7 +151,8 @@ static int shapes(Py_ssize_t ns, Py_ssize_t nc) {
 static PyObject *py_forward_scaling(PyObject *self, PyObject *args) {
     Py_buffer start, a, frame, fwd, scaling;
     Py_ssize_t ns, nc;
-    if (!PyArg_ParseTuple(args, "y*y*y*w*w*nn", &start, &a, &frame, &fwd, &scaling, &ns, &nc)) {
+    if (!PyArg_ParseTuple(args, "O&O&O&O&O&nn", doubles, &start, doubles, &a, doubles, &frame, writable_doubles,
+                          &fwd, writable_doubles, &scaling, &ns, &nc)) {
         return NULL;
     }
     PyObject *result = NULL;
@@ -187,7 +187,8 @@ static PyObject *py_forward_scaling(PyObject *self, PyObject *args) {
 static PyObject *py_backward_scaling(PyObject *self, PyObject *args) {
     Py_buffer a, frame, scaling, bwd;
     Py_ssize_t ns, nc;
-    if (!PyArg_ParseTuple(args, "y*y*y*w*nn", &a, &frame, &scaling, &bwd, &ns, &nc)) {
+    if (!PyArg_ParseTuple(args, "O&O&O&O&nn", doubles, &a, doubles, &frame, doubles, &scaling, writable_doubles,
+                          &bwd, &ns, &nc)) {
         return NULL;
     }
     PyObject *result = NULL;
@@ -212,7 +213,8 @@ static PyObject *py_backward_scaling(PyObject *self, PyObject *args) {
 static PyObject *py_xi_sum(PyObject *self, PyObject *args) {
     Py_buffer fwd, a, bwd, frame, out;
     Py_ssize_t ns, nc;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*w*nn", &fwd, &a, &bwd, &frame, &out, &ns, &nc)) {
+    if (!PyArg_ParseTuple(args, "O&O&O&O&O&nn", doubles, &fwd, doubles, &a, doubles, &bwd, doubles, &frame,
+                          writable_doubles, &out, &ns, &nc)) {
         return NULL;
     }
     PyObject *result = NULL;

@@ -69,10 +69,32 @@ class _FlooredGaussianHMM(GaussianHMM):
 
     floor_: np.ndarray
 
+    def _do_estep(self, X, lengths):  # noqa: ANN001, ANN202 - hmmlearn's hook signature
+        """hmmlearn's E-step, with one emission-density pass over all members (diagonal
+        covariances: each row is the bits a member's own pass gives) instead of one per member."""
+        if _scaling_kernel is None or self.implementation != "scaling" or self.covariance_type != "diag":
+            return super()._do_estep(X, lengths)
+        frameprob = np.ascontiguousarray(self._compute_likelihood(X))
+        stats = self._initialize_sufficient_statistics()
+        self._estep_begin()
+        curr_logprob = 0
+        ends = np.cumsum([len(X)] if lengths is None else lengths)
+        for start, end in zip(np.concatenate([[0], ends[:-1]]), ends):
+            log_prob, posteriors, fwdlattice, bwdlattice = self._scaled_passes(frameprob[start:end])
+            self._accumulate_sufficient_statistics(stats, X[start:end], frameprob[start:end], posteriors, fwdlattice,
+                                                   bwdlattice)
+            curr_logprob += log_prob
+        return stats, curr_logprob
+
     def _fit_scaling(self, X):  # noqa: ANN001, ANN202 - hmmlearn's hook signature
         if _scaling_kernel is None:
             return super()._fit_scaling(X)
-        frameprob = np.ascontiguousarray(self._compute_likelihood(X))
+        frameprob = np.ascontiguousarray(self._compute_likelihood(X))  # the kernels read it as the lattice too
+        return frameprob, *self._scaled_passes(frameprob)
+
+    def _scaled_passes(self, frameprob: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """hmmlearn's scaled forward and backward passes and posteriors, over non-zero transitions
+        (``frameprob`` C-contiguous)."""
         ns, nc = frameprob.shape
         transmat = np.ascontiguousarray(self.transmat_, dtype=float)
         fwdlattice, scaling, bwdlattice = np.empty((ns, nc)), np.empty(ns), np.empty((ns, nc))
@@ -80,8 +102,7 @@ class _FlooredGaussianHMM(GaussianHMM):
             np.ascontiguousarray(self.startprob_, dtype=float), transmat, frameprob, fwdlattice, scaling, ns, nc
         )
         _scaling_kernel.backward_scaling(transmat, frameprob, scaling, bwdlattice, ns, nc)
-        posteriors = self._compute_posteriors_scaling(fwdlattice, bwdlattice)
-        return frameprob, log_prob, posteriors, fwdlattice, bwdlattice
+        return log_prob, self._compute_posteriors_scaling(fwdlattice, bwdlattice), fwdlattice, bwdlattice
 
     def _accumulate_sufficient_statistics_scaling(self, stats, X, lattice, posteriors, fwdlattice, bwdlattice):  # noqa: ANN001, ANN202, PLR0913
         ns, nc = lattice.shape
