@@ -3,14 +3,18 @@
 Recognition scores a sequence against every exemplar and prototype. Looping hmmlearn's
 ``score`` costs a Python round trip and a parameter check per model; here all models' states
 lie in one flat run (no padding: models of 10 and 35 states cost 45 state updates, not 70) and
-each frame is one handful of batched ``logaddexp`` calls over all of them. Transitions are
-stored as diagonal bands (offset k holds A[i, i+k]); a left-to-right chain has two bands, so a
-step costs O(M S) instead of O(M S^2), and an ergodic chain simply has all 2S-1 of them. A band
-is one shift of the flat run: contiguous slices, about 20 % faster than strided (M, S) ones; a
-state shifted past its chain's end meets a -inf band entry and adds exactly nothing
-(logaddexp(y, -inf) is y). The recursion stays fully in log space, as hmmlearn's own
-``forward_log``: a path far behind the best one is kept exactly and nothing underflows however
-long or unlikely the sequence.
+each frame updates all of them at once. Transitions are stored as diagonal bands (offset k holds
+A[i, i+k]); a left-to-right chain has two bands, so a step costs O(M S) instead of O(M S^2), and
+an ergodic chain simply has all 2S-1 of them.
+
+Two passes compute the same values to rounding. The compiled kernel (``_forward_kernel.c``, built
+by the install) holds each forward variable as a mantissa and its own binary exponent; its header
+says why that is both exact and fast. The numpy pass, for installs without a C compiler, stays in
+log space as hmmlearn's own ``forward_log``: each frame is a handful of batched ``logaddexp`` calls,
+a band is one shift of the flat run (contiguous slices, about 20 % faster than strided (M, S)
+ones), and a state shifted past its chain's end meets a -inf band entry and adds exactly nothing
+(logaddexp(y, -inf) is y). In both, a path far behind the best one is kept to full precision and
+nothing underflows however long or unlikely the sequence.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ import numpy as np
 
 from cil.agents.memory._model import GaussianHmm
 
-try:  # built by the install when a C compiler is there (pyproject.toml); the numpy pass is the same arithmetic
+try:  # built by the install when a C compiler is there (pyproject.toml); else the numpy pass
     from cil.agents.memory import _forward_kernel as _kernel
 except ImportError:  # pragma: no cover - exercised by installs without a compiler
     _kernel = None
@@ -164,7 +168,7 @@ class ModelBank:
         """log P(x_n | lambda_m) for N sequences and the M models, as an (N, M) array.
 
         The compiled kernel computes them when the install built it, else the numpy pass; the
-        two agree to rounding (about 1e-15 relative).
+        two agree to rounding (within 1e-13 relative).
         """
         if len(xs) and _kernel is not None:
             return self._compiled_likelihoods(xs)
