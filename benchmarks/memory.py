@@ -4,6 +4,8 @@ Run from the repository root: ``python benchmarks/memory.py [--quick]``. Prints 
 as its very last line, one JSON object (``recognize_speedup_100``, ``experiment_seconds``, ...)
 for CI or a README to pick up.
 
+- Which compiled kernels the install built (docs/memory.md "Speed"); without them the same
+  measurements run the numpy forward pass and hmmlearn's own scaled passes.
 - Recognition: one sequence scored against 10, 100 and 1000 prototypes by the memory's batched
   forward pass, next to a loop of hmmlearn ``GaussianHMM.score`` calls over the same models
   (medians of repeats, and their ratio).
@@ -32,6 +34,14 @@ from cil.agents.memory._forward import ModelBank  # noqa: E402
 from cil.agents.memory._train import fit_hmm  # noqa: E402
 from cil.experiment.run import run_experiment  # noqa: E402
 from cil.experiment.synthetic import KEYFRAMES, gesture, synthetic_dataset  # noqa: E402
+
+
+def _compiled_kernels() -> list[str]:
+    """Which of the memory's C kernels this install built: the figures depend on it."""
+    from cil.agents.memory import _forward, _train
+
+    built = {"forward": _forward._kernel, "scaling": _train._scaling_kernel}
+    return [name for name, module in built.items() if module is not None]
 
 
 def median_seconds(func: Callable[[], object], repeats: int) -> float:
@@ -101,6 +111,8 @@ def main() -> None:
     repeats = 5 if args.quick else 15
     counts = [10, 100] if args.quick else [10, 100, 1000]
 
+    kernels = _compiled_kernels()
+    print(f"compiled kernels: {', '.join(kernels) or 'none (no C compiler at install: numpy and hmmlearn passes)'}\n")
     recognition = bench_recognition(counts, repeats)
     print("recognition of one 150-frame sequence (median ms)")
     print(f"{'prototypes':>10} {'batched':>10} {'hmmlearn loop':>14} {'speedup':>8}")
@@ -136,6 +148,7 @@ def main() -> None:
         "experiment_dataset": "nao" if record_seconds else "synthetic",
         "accuracy_mean": results["accuracy_mean"],
         "ltm_sizes": [f["ltm_size"] for f in results["folds"]],
+        "compiled_kernels": kernels,
     }
     print(json.dumps(summary))
 
