@@ -149,6 +149,23 @@ def test_scaled_forward_underflow_raises_as_hmmlearns() -> None:
         train._scaling_kernel.forward_scaling(start, transmat, frameprob, np.empty((2, 2)), np.empty(2), 2, 2)
 
 
+def test_kernels_refuse_buffers_they_would_misread() -> None:
+    """A transposed array or another dtype is a TypeError: never read in the wrong order, and
+    never the ValueError that fit_hmm takes for underflow (it would then refit in log space)."""
+    transposed = np.ones((5, 3)).T
+    with pytest.raises(TypeError, match="not C-contiguous"):
+        train._scaling_kernel.xi_sum(np.ones((3, 5)), np.eye(5), np.ones((3, 5)), transposed, np.empty((5, 5)), 3, 5)
+    with pytest.raises(TypeError, match="float64"):
+        train._scaling_kernel.backward_scaling(np.eye(2, dtype=np.float32), np.ones((2, 2)), np.ones(2),
+                                               np.empty((2, 2)), 2, 2)
+    bank = ModelBank.stack([fit_hmm([gesture("hit_head", np.random.default_rng(11))], MemoryParams())])
+    x = gesture("hit_head", np.random.default_rng(12))
+    log_b = np.asfortranarray(bank.emission_log_prob(x))
+    with pytest.raises(TypeError, match="not C-contiguous"):
+        forward._kernel.forward(log_b, *bank._kernel_parts, bank.bounds, np.empty(1), len(x), log_b.shape[1],
+                                len(bank.offsets), 1)
+
+
 def test_compiled_and_numpy_passes_agree_to_rounding() -> None:
     rng = np.random.default_rng(9)
     actions = sorted(KEYFRAMES)
