@@ -382,6 +382,10 @@ def test_extending_shows_the_examples_files_as_they_are():
         assert shown[path] == text, f"docs/extending.md's {path} differs from examples/tally/{path}"
 
 
+# A page runs its commands one after another, each bounded by TIMEOUT_S: README's take 200 s on a
+# quiet machine and reached the suite's default 300 s under its own load (two workers of live
+# systems), where the shared system then had no time left to start for the pages after it.
+@pytest.mark.timeout(900)
 @pytest.mark.parametrize("page", sorted(PAGES))
 def test_every_command_of_the_page_runs(page, tmp_path, request):
     run = PageRun(page, tmp_path, lambda: request.getfixturevalue("system"))
