@@ -15,7 +15,7 @@ import pytest
 import zenoh
 
 from cil.runtime.schemas import RuntimeKeys
-from cil.testing import assert_responsive
+from cil.testing import assert_responsive, lag_lines
 from tests.support.agents import PING, PONG, EchoAgent, Ping
 from tests.support.processes import REPO, child_env
 
@@ -113,4 +113,11 @@ async def test_stalled_subscriber_does_not_delay_the_publishers_answers(agents, 
     assert len(ms) > 50
     assert ms[int(0.95 * len(ms))] < 100 and ms[-1] < 1000, f"answer times (ms): {ms}"
     assert received == list(range(N_MESSAGES))  # nothing lost, in order, once it reads again
-    assert_responsive(await agents.lag())  # and the agent's loop was never held meanwhile
+    # And the agent's loop was never held meanwhile. A loop held by the stalled link runs its next
+    # tick seconds late (the stall is 5 s), and one such tick is all it takes: so the bound is on
+    # the worst tick, the answers' 1 s, not on a percentile, which one tick leaves untouched. The
+    # usual 100 ms p99 does not hold here under load: 2000 puts of 20 kB share this process's GIL,
+    # and at load 7 an unheld loop's p99 measured 256 ms (max 280).
+    figures = await agents.lag()
+    assert_responsive(figures, p99_ms=1000)
+    assert figures["test/echo"].max_ms < 1000 and figures["test/echo"].p50_ms < 100, lag_lines(figures)
