@@ -27,6 +27,22 @@ static void sparsity_free(Sparsity *s) {
     free(s->col_row);
 }
 
+/* The non-zero entries of each line of a (a row with line_stride n and step 1, a column with
+ * line_stride 1 and step n): line i's are index[start[i]] to index[start[i + 1] - 1], in order. */
+static void index_nonzero(const double *a, Py_ssize_t n, Py_ssize_t line_stride, Py_ssize_t step,
+                          Py_ssize_t *start, Py_ssize_t *index) {
+    Py_ssize_t k = 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        start[i] = k;
+        for (Py_ssize_t j = 0; j < n; j++) {
+            if (a[i * line_stride + j * step] != 0.0) {
+                index[k++] = j;
+            }
+        }
+    }
+    start[n] = k;
+}
+
 static int sparsity_of(const double *a, Py_ssize_t n, Sparsity *s) {
     Py_ssize_t nonzero = 0;
     for (Py_ssize_t k = 0; k < n * n; k++) {
@@ -40,26 +56,8 @@ static int sparsity_of(const double *a, Py_ssize_t n, Sparsity *s) {
         sparsity_free(s);
         return 0;
     }
-    Py_ssize_t k = 0;
-    for (Py_ssize_t i = 0; i < n; i++) {
-        s->row_start[i] = k;
-        for (Py_ssize_t j = 0; j < n; j++) {
-            if (a[i * n + j] != 0.0) {
-                s->row_col[k++] = j;
-            }
-        }
-    }
-    s->row_start[n] = k;
-    k = 0;
-    for (Py_ssize_t j = 0; j < n; j++) {
-        s->col_start[j] = k;
-        for (Py_ssize_t i = 0; i < n; i++) {
-            if (a[i * n + j] != 0.0) {
-                s->col_row[k++] = i;
-            }
-        }
-    }
-    s->col_start[n] = k;
+    index_nonzero(a, n, n, 1, s->row_start, s->row_col);
+    index_nonzero(a, n, 1, n, s->col_start, s->col_row);
     return 1;
 }
 
