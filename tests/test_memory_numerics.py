@@ -137,6 +137,21 @@ def test_baum_welch_over_non_zero_transitions_fits_hmmlearns_models_bit_for_bit(
             assert np.array_equal(getattr(model, field), getattr(reference, field)), field
 
 
+@pytest.mark.parametrize("n_dims", [1, 4, 7, 8, 9, 130])
+def test_compiled_diagonal_density_has_hmmlearns_bits(n_dims) -> None:
+    """numpy sums 8 or more features pairwise, fewer in order: the kernel does both, and a zero
+    variance is raised to the smallest normal double as hmmlearn does."""
+    from hmmlearn.stats import log_multivariate_normal_density
+
+    rng = np.random.default_rng(n_dims)
+    hmm = train._FlooredGaussianHMM(n_components=6, covariance_type="diag")
+    hmm.means_, hmm.covars_ = rng.normal(size=(6, n_dims)), rng.uniform(1e-6, 3.0, size=(6, n_dims))
+    hmm._covars_[0, 0] = 0.0
+    x = 5 * rng.normal(size=(50, n_dims))
+    expected = log_multivariate_normal_density(x, hmm.means_, hmm._covars_, "diag")
+    assert np.array_equal(hmm._compute_log_likelihood(x), expected)
+
+
 def test_scaled_forward_underflow_raises_as_hmmlearns() -> None:
     """fit_hmm catches this ValueError and fits again in log space."""
     from hmmlearn import _hmmc

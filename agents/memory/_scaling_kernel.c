@@ -1,5 +1,6 @@
-/* hmmlearn's scaled forward-backward (its ext/_hmmc.cpp, 0.3.3: forward_scaling, backward_scaling,
- * compute_scaling_xi_sum), skipping the transitions that are exactly 0.
+/* hmmlearn's scaled E-step (0.3.3): its diagonal Gaussian log-density (stats.py) and its scaled
+ * forward-backward (ext/_hmmc.cpp: forward_scaling, backward_scaling, compute_scaling_xi_sum),
+ * the latter skipping the transitions that are exactly 0.
  *
  * hmmlearn sums over every pair of states: O(T S^2) a pass. A left-to-right chain has two
  * transitions per state, so at the memory's 26 states 24 of every 26 terms are a product with a
@@ -8,6 +9,10 @@
  * order, gives hmmlearn's results bit for bit at O(T x non-zeros): Baum-Welch fits the same
  * models, only faster. Underflow raises hmmlearn's error, as a ValueError. The GIL is released
  * while a pass runs.
+ *
+ * The density is numpy's arithmetic done in one pass instead of through (T, S, D) temporaries:
+ * the same elementwise operations, and the sum over the D features in numpy's own order (its
+ * pairwise summation, below), so each value has numpy's bits.
  */
 #include "_buffers.h"
 #include <math.h>
@@ -59,6 +64,56 @@ static int sparsity_of(const double *a, Py_ssize_t n, Sparsity *s) {
     index_nonzero(a, n, n, 1, s->row_start, s->row_col);
     index_nonzero(a, n, 1, n, s->col_start, s->col_row);
     return 1;
+}
+
+/* numpy's pairwise_sum (umath loops_utils.h) of a[0..n), which np.add.reduce over a contiguous axis
+ * adds to its identity 0: plain in order below 8 terms, else eight running sums, and halves above
+ * 128 terms. The same grouping gives the same rounding. */
+static double numpy_sum(const double *a, Py_ssize_t n) {
+    if (n < 8) {
+        double res = 0.0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            res += a[i];
+        }
+        return res;
+    }
+    if (n <= 128) {
+        double r[8];
+        for (int j = 0; j < 8; j++) {
+            r[j] = a[j];
+        }
+        Py_ssize_t i = 8;
+        for (; i < n - (n % 8); i += 8) {
+            for (int j = 0; j < 8; j++) {
+                r[j] += a[i + j];
+            }
+        }
+        double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; i++) {
+            res += a[i];
+        }
+        return res;
+    }
+    Py_ssize_t half = n / 2;
+    half -= half % 8;
+    return numpy_sum(a, half) + numpy_sum(a + half, n - half);
+}
+
+/* hmmlearn's _log_multivariate_normal_density_diag: out[t, s] = -0.5 * (base[s] + sum_d (x[t, d] -
+ * means[s, d])^2 / covars[s, d]), with base = nf log(2 pi) + sum_d log covars[s, d] computed by the
+ * caller (numpy's log) and covars already raised to the smallest normal double. terms: nf doubles. */
+static void diag_log_density(const double *x, const double *means, const double *covars, const double *base,
+                             Py_ssize_t ns, Py_ssize_t nc, Py_ssize_t nf, double *terms, double *out) {
+    for (Py_ssize_t t = 0; t < ns; t++) {
+        const double *frame = x + t * nf;
+        for (Py_ssize_t s = 0; s < nc; s++) {
+            for (Py_ssize_t d = 0; d < nf; d++) {
+                double diff = frame[d] - means[s * nf + d];
+                terms[d] = diff * diff / covars[s * nf + d];
+            }
+            out[t * nc + s] = -0.5 * (base[s] + numpy_sum(terms, nf));
+        }
+    }
 }
 
 /* forward_scaling: fwd and scaling filled; returns 0, or 1 on underflow (a row summing below
@@ -235,7 +290,38 @@ static PyObject *py_xi_sum(PyObject *self, PyObject *args) {
     return result;
 }
 
+static PyObject *py_diag_log_density(PyObject *self, PyObject *args) {
+    Py_buffer x, means, covars, base, out;
+    Py_ssize_t ns, nc, nf;
+    if (!PyArg_ParseTuple(args, "O&O&O&O&O&nnn", doubles, &x, doubles, &means, doubles, &covars, doubles, &base,
+                          writable_doubles, &out, &ns, &nc, &nf)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    if (shapes(ns, nc) && expect(&x, ns * nf, "X") && expect(&means, nc * nf, "means") &&
+        expect(&covars, nc * nf, "covars") && expect(&base, nc, "base") && expect(&out, ns * nc, "out")) {
+        double *terms = malloc((size_t)(nf + 1) * sizeof(double));
+        if (terms == NULL) {
+            PyErr_NoMemory();
+        } else {
+            Py_BEGIN_ALLOW_THREADS diag_log_density(x.buf, means.buf, covars.buf, base.buf, ns, nc, nf, terms,
+                                                    out.buf);
+            Py_END_ALLOW_THREADS free(terms);
+            result = Py_NewRef(Py_None);
+        }
+    }
+    PyBuffer_Release(&x);
+    PyBuffer_Release(&means);
+    PyBuffer_Release(&covars);
+    PyBuffer_Release(&base);
+    PyBuffer_Release(&out);
+    return result;
+}
+
 static PyMethodDef methods[] = {
+    {"diag_log_density", py_diag_log_density, METH_VARARGS,
+     "diag_log_density(X, means, covars, base, out, ns, nc, nf)\n"
+     "hmmlearn's diagonal Gaussian log-density of X (ns x nf) in each of nc states, into out (ns x nc)."},
     {"forward_scaling", py_forward_scaling, METH_VARARGS,
      "forward_scaling(startprob, transmat, frameprob, fwdlattice, scaling, ns, nc) -> log_prob\n"
      "hmmlearn's scaled forward pass, filling fwdlattice (ns x nc) and scaling (ns); ValueError on underflow."},
@@ -248,8 +334,9 @@ static PyMethodDef methods[] = {
     {NULL, NULL, 0, NULL},
 };
 
-static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_scaling_kernel",
-                                    "hmmlearn's scaled forward-backward over non-zero transitions only.", -1,
-                                    methods};
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_scaling_kernel",
+    "hmmlearn's scaled E-step: its diagonal density, and its forward-backward over non-zero transitions only.", -1,
+    methods};
 
 PyMODINIT_FUNC PyInit__scaling_kernel(void) { return PyModule_Create(&module); }

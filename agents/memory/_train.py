@@ -65,9 +65,23 @@ _DEGENERATE_NOTICE = _DegenerateFitNotice()
 class _FlooredGaussianHMM(GaussianHMM):
     """GaussianHMM whose M-step keeps every parameter finite and every variance >= ``floor_`` (D,),
     and whose scaled E-step skips the transitions that are 0 (``_scaling_kernel``: hmmlearn's
-    bits at O(T x non-zero transitions) instead of O(T S^2); most of a left-to-right fit's time)."""
+    bits at O(T x non-zero transitions) instead of O(T S^2); most of a left-to-right fit's time)
+    and computes a diagonal density in one compiled pass (hmmlearn's bits too)."""
 
     floor_: np.ndarray
+
+    def _compute_log_likelihood(self, X):  # noqa: ANN001, ANN202 - hmmlearn's hook signature
+        """hmmlearn's diagonal log-density with its bits (``_scaling_kernel.diag_log_density``),
+        without its (T, S, D) temporaries: a quarter of a fit's time in numpy."""
+        if _scaling_kernel is None or self.covariance_type != "diag":
+            return super()._compute_log_likelihood(X)
+        n_states, n_dims = self.means_.shape
+        covars = np.maximum(self._covars_, np.finfo(float).tiny)  # as hmmlearn: no log 0
+        base = n_dims * np.log(2 * np.pi) + np.log(covars).sum(axis=-1)
+        out = np.empty((len(X), n_states))
+        _scaling_kernel.diag_log_density(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(self.means_),
+                                         np.ascontiguousarray(covars), base, out, len(X), n_states, n_dims)
+        return out
 
     def _do_estep(self, X, lengths):  # noqa: ANN001, ANN202 - hmmlearn's hook signature
         """hmmlearn's E-step, with one emission-density pass over all members (diagonal
