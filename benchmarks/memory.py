@@ -38,9 +38,9 @@ from cil.experiment.synthetic import KEYFRAMES, gesture, synthetic_dataset  # no
 
 def _compiled_kernels() -> list[str]:
     """Which of the memory's C kernels this install built: the figures depend on it."""
-    from cil.agents.memory import _forward, _train
+    from cil.agents.memory import _baum_welch, _forward
 
-    built = {"forward": _forward._kernel, "scaling": _train._scaling_kernel}
+    built = {"forward": _forward._kernel, "scaling": _baum_welch._scaling_kernel}
     return [name for name, module in built.items() if module is not None]
 
 

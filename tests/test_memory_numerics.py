@@ -8,8 +8,8 @@ from hmmlearn.hmm import GaussianHMM
 
 from cil.agents.memory._cluster import complete_link_clusters, cutoff, qualifies
 from cil.agents.memory._distance import pseudo_distances, symmetric
+import cil.agents.memory._baum_welch as baum_welch
 import cil.agents.memory._forward as forward
-import cil.agents.memory._train as train
 from cil.agents.memory._forward import ModelBank
 from cil.agents.memory._model import GaussianHmm
 from cil.agents.memory._train import fit_hmm, state_count
@@ -116,7 +116,7 @@ def test_many_sequences_in_one_pass_equal_one_pass_each(monkeypatch) -> None:
 
 def test_the_compiled_kernels_are_built() -> None:
     """CI and the benchmarks must measure the kernels, not the fallbacks."""
-    for name, kernel in (("_forward_kernel", forward._kernel), ("_scaling_kernel", train._scaling_kernel)):
+    for name, kernel in (("_forward_kernel", forward._kernel), ("_scaling_kernel", baum_welch._scaling_kernel)):
         assert kernel is not None, f"cil.agents.memory.{name} is missing: reinstall with a C compiler (pip install -e .)"
 
 
@@ -130,7 +130,7 @@ def test_baum_welch_over_non_zero_transitions_fits_hmmlearns_models_bit_for_bit(
     cases = [[gesture("hit_head", rng)], [gesture("strike_left", rng) for _ in range(4)],
              [gesture("cut_through", rng), gesture("cut_through", rng)[:40]], [gesture("hit_chest", rng)[:3]]]
     fitted = [fit_hmm(sequences, params) for sequences in cases]
-    monkeypatch.setattr(train, "_scaling_kernel", None)
+    monkeypatch.setattr(baum_welch, "_scaling_kernel", None)  # hmmlearn fits alone
     for sequences, model in zip(cases, fitted):
         reference = fit_hmm(sequences, params)
         for field in ("startprob", "transmat", "means", "covars"):
@@ -144,12 +144,11 @@ def test_compiled_diagonal_density_has_hmmlearns_bits(n_dims) -> None:
     from hmmlearn.stats import log_multivariate_normal_density
 
     rng = np.random.default_rng(n_dims)
-    hmm = train._FlooredGaussianHMM(n_components=6, covariance_type="diag")
-    hmm.means_, hmm.covars_ = rng.normal(size=(6, n_dims)), rng.uniform(1e-6, 3.0, size=(6, n_dims))
-    hmm._covars_[0, 0] = 0.0
+    means, covars = rng.normal(size=(6, n_dims)), rng.uniform(1e-6, 3.0, size=(6, n_dims))
+    covars[0, 0] = 0.0
     x = 5 * rng.normal(size=(50, n_dims))
-    expected = log_multivariate_normal_density(x, hmm.means_, hmm._covars_, "diag")
-    assert np.array_equal(hmm._compute_log_likelihood(x), expected)
+    expected = log_multivariate_normal_density(x, means, covars, "diag")
+    assert np.array_equal(baum_welch.diag_log_density(x, means, covars), expected)
 
 
 def test_scaled_forward_underflow_raises_as_hmmlearns() -> None:
@@ -161,7 +160,7 @@ def test_scaled_forward_underflow_raises_as_hmmlearns() -> None:
     with pytest.raises(ValueError, match="underflow"):
         _hmmc.forward_scaling(start, transmat, frameprob)
     with pytest.raises(ValueError, match="underflow"):
-        train._scaling_kernel.forward_scaling(start, transmat, frameprob, np.empty((2, 2)), np.empty(2), 2, 2)
+        baum_welch._scaling_kernel.forward_scaling(start, transmat, frameprob, np.empty((2, 2)), np.empty(2), 2, 2)
 
 
 def test_kernels_refuse_buffers_they_would_misread() -> None:
@@ -169,9 +168,9 @@ def test_kernels_refuse_buffers_they_would_misread() -> None:
     never the ValueError that fit_hmm takes for underflow (it would then refit in log space)."""
     transposed = np.ones((5, 3)).T
     with pytest.raises(TypeError, match="not C-contiguous"):
-        train._scaling_kernel.xi_sum(np.ones((3, 5)), np.eye(5), np.ones((3, 5)), transposed, np.empty((5, 5)), 3, 5)
+        baum_welch._scaling_kernel.xi_sum(np.ones((3, 5)), np.eye(5), np.ones((3, 5)), transposed, np.empty((5, 5)), 3, 5)
     with pytest.raises(TypeError, match="float64"):
-        train._scaling_kernel.backward_scaling(np.eye(2, dtype=np.float32), np.ones((2, 2)), np.ones(2),
+        baum_welch._scaling_kernel.backward_scaling(np.eye(2, dtype=np.float32), np.ones((2, 2)), np.ones(2),
                                                np.empty((2, 2)), 2, 2)
     bank = ModelBank.stack([fit_hmm([gesture("hit_head", np.random.default_rng(11))], MemoryParams())])
     x = gesture("hit_head", np.random.default_rng(12))
