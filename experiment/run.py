@@ -41,8 +41,8 @@ def run_fold(
     ``baselines`` (names of ``experiment.baselines.BASELINES``) learn the same split too;
     their columns land under the fold's ``"baselines"``.
     """
-    # Imported here, where folds are learned: a parent that hands folds to worker processes then
-    # loads no hmmlearn, sklearn and scipy (2 s here) before its workers, which import them anyway.
+    # Imported here, where folds are learned: a parent that hands folds to worker processes loads
+    # none of the learners before its workers do.
     from cil.experiment.baselines import MemoryLearner, evaluate, run_baselines
 
     started = time.perf_counter()

@@ -262,6 +262,21 @@ def test_complete_link_needs_every_pair_within_the_cutoff() -> None:
     assert complete_link_clusters(np.zeros((1, 1)), 0.0) == [(0,)]
 
 
+def test_complete_link_clusters_are_scipys() -> None:
+    """The numpy agglomeration cuts scipy's complete-link tree where it would (distances without ties)."""
+    from scipy.cluster.hierarchy import fcluster, linkage
+    from scipy.spatial.distance import squareform
+
+    rng = np.random.default_rng(13)
+    for _ in range(300):
+        points = rng.normal(size=(int(rng.integers(2, 30)), 3))
+        d = np.linalg.norm(points[:, None] - points[None], axis=-1)
+        threshold = float(np.quantile(d[np.triu_indices(len(d), k=1)], rng.uniform()))  # at a pair's distance too
+        labels = fcluster(linkage(squareform(d, checks=False), method="complete"), t=threshold, criterion="distance")
+        expected = sorted(tuple(int(i) for i in np.flatnonzero(labels == label)) for label in set(labels))
+        assert complete_link_clusters(d, threshold) == expected
+
+
 @pytest.mark.parametrize(
     ("prototypes", "exemplars", "expected"),
     [(1, 1, True), (2, 1, True), (0, 3, True), (0, 2, False), (1, 0, False), (2, 0, False), (0, 1, False)],

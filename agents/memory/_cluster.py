@@ -2,14 +2,15 @@
 
 Complete linkage merges two groups only if their farthest pair is close, so cutting the
 tree at D_cutoff yields clusters whose every pair of HMMs is within D_cutoff of each other
-("falling behind the maximum distance measure"). scipy does the agglomeration.
+("falling behind the maximum distance measure"). A concept holds tens of models, so the
+agglomeration is the plain one, closest pair first, in numpy: it gives scipy's
+``fcluster(linkage(..., "complete"), t, "distance")`` clusters (without scipy.cluster's 0.7 s of
+imports), which could differ only where two merges tie exactly.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.cluster.hierarchy import fcluster, linkage
-from scipy.spatial.distance import squareform
 
 
 def cutoff(distances: np.ndarray, k_cutoff: float) -> float:
@@ -22,15 +23,20 @@ def cutoff(distances: np.ndarray, k_cutoff: float) -> float:
 
 def complete_link_clusters(distances: np.ndarray, max_distance: float) -> list[tuple[int, ...]]:
     """Groups of indices whose pairwise distances are all <= max_distance, ordered by first index."""
-    n = len(distances)
-    if n == 1:
-        return [(0,)]
-    tree = linkage(squareform(distances, checks=False), method="complete")
-    labels = fcluster(tree, t=max_distance, criterion="distance")
-    groups: dict[int, list[int]] = {}
-    for index, label in enumerate(labels):
-        groups.setdefault(int(label), []).append(index)
-    return sorted((tuple(g) for g in groups.values()), key=lambda g: g[0])
+    upper = np.triu(np.asarray(distances, dtype=float), k=1)  # as scipy's squareform: the upper triangle
+    between = upper + upper.T  # complete-link distance between the groups, by group
+    np.fill_diagonal(between, np.inf)
+    groups = [[i] for i in range(len(distances))]
+    while len(groups) > 1:
+        a, b = sorted(divmod(int(np.argmin(between)), len(groups)))
+        if not between[a, b] <= max_distance:
+            break
+        merged = np.maximum(between[a], between[b])
+        between[a], between[:, a] = merged, merged
+        between[a, a] = np.inf
+        between = np.delete(np.delete(between, b, axis=0), b, axis=1)
+        groups[a] += groups.pop(b)
+    return sorted(tuple(sorted(group)) for group in groups)
 
 
 def qualifies(n_prototypes: int, n_exemplars: int, with_prototype: int, alone: int) -> bool:

@@ -51,7 +51,7 @@ from cil.messages import (ConceptState, DemonstrationEvent, EpisodeMark, Episode
 from cil.runtime.schemas import Empty
 from cil.runtime.wire import NDArray
 
-if TYPE_CHECKING:  # the core (hmmlearn, scipy) and Rerun are imported by setup, not with the class
+if TYPE_CHECKING:  # the core (numpy, its kernels) and Rerun are imported by setup, not with the class
     from cil.agents.memory.memory import ConceptMemory
 
 _COMMAND_ID_STREAM = 15  # seeds the regeneration command ids apart from the memory's own draws
@@ -117,7 +117,7 @@ class MemoryAgent(Agent):
     serves = (Keys.RECOGNIZE, Keys.GENERATE, Keys.SNAPSHOT, Keys.MEMORY_EXPORT, Keys.MEMORY_IMPORT, Keys.MEMORY_LEARN)
     calls = (Keys.MEMORY_EXPORT,)  # another robot's, to import from it
     lanes = ("learn", "recognize")  # recognition answers while a consolidation runs
-    imports = ("cil.agents.memory.memory", "cil.agents.memory.snapshots")  # hmmlearn, scipy: with setup
+    imports = ("cil.agents.memory.memory", "cil.agents.memory.snapshots")  # the core: with setup
     params: MemoryAgentParams
 
     async def setup(self) -> None:
