@@ -351,3 +351,43 @@ def test_blas_limit_holds_for_two_worker_threads_at_once() -> None:
                          timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["{1}", "{1}"]
+
+
+_DIAGONAL_MEMORY = """
+import sys
+import numpy as np
+from cil.agents.memory.memory import ConceptMemory
+from cil.experiment.synthetic import gesture
+memory, rng = ConceptMemory(), np.random.default_rng(0)
+for n in range(12):
+    memory.observe(gesture(("hit_head", "cut_through")[n % 2], rng), ("angry", "happy")[n % 2])
+print(memory.ltm_size, memory.recognize(gesture("hit_head", rng)).effect,
+      sorted(m for m in ("hmmlearn", "sklearn", "scipy") if m in sys.modules))
+"""
+
+
+def test_a_memory_of_diagonal_models_imports_no_hmmlearn_sklearn_or_scipy() -> None:
+    """They are 2.4 s of every worker's and agent's start; the diagonal fit, forward pass and
+    clustering are the memory's own (hmmlearn's bits), so learning, consolidating and recognising
+    need none of them."""
+    import subprocess
+    import sys
+
+    from tests.support.processes import REPO, child_env
+
+    out = subprocess.run([sys.executable, "-c", _DIAGONAL_MEMORY], cwd=REPO, env=child_env(), capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    ltm_size, effect, imported = out.stdout.strip().split(maxsplit=2)
+    assert int(ltm_size) >= 2 and effect == "angry" and imported == "[]"
+
+
+def test_a_mistake_in_a_scaled_fit_is_raised_not_refitted_in_log_space(monkeypatch) -> None:
+    """Only hmmlearn's underflow sends a fit to the log-space pass: any other ValueError would
+    otherwise turn a bug into a slower fit with other last bits, silently."""
+    def broken(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        raise ValueError("means has 8 bytes, expected 16 float64")
+
+    monkeypatch.setattr(baum_welch, "fit_diagonal", broken)
+    with pytest.raises(ValueError, match="expected 16 float64"):
+        fit_hmm([gesture("hit_head", np.random.default_rng(14))], MemoryParams())
