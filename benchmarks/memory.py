@@ -23,10 +23,12 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from hmmlearn.hmm import GaussianHMM
 
+if TYPE_CHECKING:  # imported where used: the experiment's spawned workers import this script again
+    from hmmlearn.hmm import GaussianHMM
 
 from cil.agents.memory import ConceptMemory, MemoryParams  # noqa: E402
 from cil.agents.memory._blas import single_blas_thread  # noqa: E402
@@ -54,6 +56,10 @@ def median_seconds(func: Callable[[], object], repeats: int) -> float:
 
 
 def hmmlearn_models(models) -> list[GaussianHMM]:
+    # Here, not at the top: each worker of the timed experiment re-imports this script (spawn),
+    # and would pay hmmlearn's 2.4 s of imports, which the memory itself no longer makes.
+    from hmmlearn.hmm import GaussianHMM
+
     out = []
     for m in models:
         h = GaussianHMM(n_components=m.n_states, covariance_type="full")
