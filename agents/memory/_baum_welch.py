@@ -60,8 +60,8 @@ def passes(startprob: np.ndarray, transmat: np.ndarray,
         np.ascontiguousarray(startprob, dtype=float), transmat, frameprob, fwdlattice, scaling, ns, nc
     )
     _scaling_kernel.backward_scaling(transmat, frameprob, scaling, bwdlattice, ns, nc)
-    posteriors = fwdlattice * bwdlattice
-    _normalize(posteriors, axis=1)
+    posteriors = np.empty((ns, nc))
+    _scaling_kernel.posteriors(fwdlattice, bwdlattice, posteriors, ns, nc)
     return log_prob, posteriors, fwdlattice, bwdlattice
 
 

@@ -116,6 +116,24 @@ static void diag_log_density(const double *x, const double *means, const double 
     }
 }
 
+/* hmmlearn's _compute_posteriors_scaling: out = fwd * bwd, each row divided by its sum (numpy's
+ * pairwise sum; a zero sum by 1, as hmmlearn.utils.normalize). */
+static void posteriors(const double *fwd, const double *bwd, Py_ssize_t ns, Py_ssize_t nc, double *out) {
+    for (Py_ssize_t t = 0; t < ns; t++) {
+        double *row = out + t * nc;
+        for (Py_ssize_t j = 0; j < nc; j++) {
+            row[j] = fwd[t * nc + j] * bwd[t * nc + j];
+        }
+        double sum = numpy_sum(row, nc);
+        if (sum == 0.0) {
+            sum = 1.0;
+        }
+        for (Py_ssize_t j = 0; j < nc; j++) {
+            row[j] /= sum;
+        }
+    }
+}
+
 /* forward_scaling: fwd and scaling filled; returns 0, or 1 on underflow (a row summing below
  * 1e-300, hmmlearn's min_sum). */
 static int forward(const double *start, const double *a, const double *frame, Py_ssize_t ns, Py_ssize_t nc,
@@ -318,7 +336,28 @@ static PyObject *py_diag_log_density(PyObject *self, PyObject *args) {
     return result;
 }
 
+static PyObject *py_posteriors(PyObject *self, PyObject *args) {
+    Py_buffer fwd, bwd, out;
+    Py_ssize_t ns, nc;
+    if (!PyArg_ParseTuple(args, "O&O&O&nn", doubles, &fwd, doubles, &bwd, writable_doubles, &out, &ns, &nc)) {
+        return NULL;
+    }
+    PyObject *result = NULL;
+    if (shapes(ns, nc) && expect(&fwd, ns * nc, "fwdlattice") && expect(&bwd, ns * nc, "bwdlattice") &&
+        expect(&out, ns * nc, "out")) {
+        Py_BEGIN_ALLOW_THREADS posteriors(fwd.buf, bwd.buf, ns, nc, out.buf);
+        Py_END_ALLOW_THREADS result = Py_NewRef(Py_None);
+    }
+    PyBuffer_Release(&fwd);
+    PyBuffer_Release(&bwd);
+    PyBuffer_Release(&out);
+    return result;
+}
+
 static PyMethodDef methods[] = {
+    {"posteriors", py_posteriors, METH_VARARGS,
+     "posteriors(fwdlattice, bwdlattice, out, ns, nc)\n"
+     "hmmlearn's scaled posteriors: fwdlattice * bwdlattice, rows normalised, into out (ns x nc)."},
     {"diag_log_density", py_diag_log_density, METH_VARARGS,
      "diag_log_density(X, means, covars, base, out, ns, nc, nf)\n"
      "hmmlearn's diagonal Gaussian log-density of X (ns x nf) in each of nc states, into out (ns x nc)."},

@@ -43,20 +43,23 @@ def _initial_transmat(n_states: int, mean_duration: float, topology: str) -> np.
 
 
 def _segment_statistics(sequences: Sequence[np.ndarray], n_states: int, floor: np.ndarray, full: bool):
-    """Means and covariances of each state's share of every sequence, cut in n_states equal parts."""
+    """Means and covariances of each state's share of every sequence, cut in n_states equal parts
+    (``np.array_split``'s parts; a mean as ``ndarray.mean``'s sum / count, without its overhead)."""
     parts = [[] for _ in range(n_states)]
     for seq in sequences:
-        for state, chunk in enumerate(np.array_split(seq, n_states)):
-            parts[state].append(chunk)
+        each, extra = divmod(len(seq), n_states)
+        bounds = np.cumsum([0] + [each + 1] * extra + [each] * (n_states - extra))
+        for state in range(n_states):
+            parts[state].append(seq[bounds[state]:bounds[state + 1]])
     means, covars = [], []
     for chunks in parts:
-        frames = np.concatenate(chunks)
-        mean = frames.mean(axis=0)
+        frames = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
+        mean = frames.sum(axis=0) / len(frames)
         centred = frames - mean
         if full:
             cov = centred.T @ centred / len(frames) + np.diag(floor)
         else:
-            cov = np.maximum((centred**2).mean(axis=0), floor)
+            cov = np.maximum((centred**2).sum(axis=0) / len(frames), floor)
         means.append(mean)
         covars.append(cov)
     return np.array(means), np.array(covars)
