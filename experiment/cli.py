@@ -39,7 +39,9 @@ def register(sub: Any) -> None:
     p.add_argument("--conditions", action="store_true",
                    help="run the conditions grid (fewer demonstrations, more variation, wrong reactions) for the "
                    "paper and default presets and the baselines instead")
-    p.add_argument("--workers", type=int, default=2, help="folds learned in parallel processes")
+    p.add_argument("--workers", type=int, default=2,
+                   help="cores the folds are learned on, in parallel processes (one more process when the folds "
+                        "do not divide evenly, so that no core idles through the last round)")
     p.set_defaults(run=run)
 
 

@@ -185,8 +185,17 @@ def _run_and_summarise(jobs: list[tuple], datasets: list[DemoDataset], n_demonst
     return summarise(fold_results, concept_of_effect, extra, out_dir)
 
 
+def pool_size(jobs: int, workers: int) -> int:
+    """Processes for ``jobs`` folds on ``workers`` cores: one more than the cores when the folds
+    do not divide evenly among them. With 5 folds on 2 cores, 2 processes learn 2 rounds of 2
+    folds and then 1 fold while the other core idles: 3 folds' time. With 3 processes the OS
+    shares both cores throughout: 2.5 folds' time (docs/memory.md, "The offline experiment's
+    time"). A fold never waits for another's results, so sharing a core changes no figure."""
+    return min(jobs, workers + (jobs % workers != 0))
+
+
 def _run_all(jobs: list[tuple], workers: int, progress: Callable[[str], None] | None) -> list[dict]:
-    """Run the folds inline (workers <= 1) or on a spawn-started process pool."""
+    """Run the folds inline (workers <= 1) or on a spawn-started process pool (``pool_size``)."""
 
     per_seed = len({job[0] for job in jobs})
 
@@ -206,7 +215,7 @@ def _run_all(jobs: list[tuple], workers: int, progress: Callable[[str], None] | 
             report(results[-1])
     else:
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+        with ProcessPoolExecutor(max_workers=pool_size(len(jobs), workers), mp_context=context) as pool:
             futures = [pool.submit(run_fold, *job) for job in jobs]
             pyplot()  # the figures' library loads while the workers learn, not after them (1 s here)
             for future in futures:
