@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cil.experiment.run import run_experiment
+from cil.experiment.run import pool_size, run_experiment
 from cil.evaluation.folds import convergence_index
 from cil.behaviours.protocol import stratified_folds
 from cil.experiment.synthetic import synthetic_dataset
@@ -78,3 +78,9 @@ def test_parallel_folds_give_the_same_results_as_inline(small_run, tmp_path: Pat
     timings = {"seconds", "recognition_ms"}
     for a, b in zip(results["folds"], parallel["folds"]):
         assert {k: v for k, v in a.items() if k not in timings} == {k: v for k, v in b.items() if k not in timings}
+
+
+@pytest.mark.parametrize(("jobs", "workers", "processes"), [(5, 2, 3), (4, 2, 2), (1, 2, 1), (3, 2, 3), (5, 4, 5), (8, 4, 4)])
+def test_folds_that_do_not_divide_evenly_get_one_process_more(jobs: int, workers: int, processes: int) -> None:
+    """So that no core idles through the last round (5 folds on 2 cores: 2.5 folds' time, not 3)."""
+    assert pool_size(jobs, workers) == processes
