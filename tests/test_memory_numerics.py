@@ -260,6 +260,8 @@ def test_complete_link_needs_every_pair_within_the_cutoff() -> None:
     assert complete_link_clusters(d, 2.0) == [(0, 1), (2,), (3,)]
     assert complete_link_clusters(d, 3.0) == [(0, 1, 2), (3,)]
     assert complete_link_clusters(np.zeros((1, 1)), 0.0) == [(0,)]
+    with pytest.raises(ValueError, match="finite"):
+        complete_link_clusters(np.array([[0, np.nan], [np.nan, 0]]), 1.0)
 
 
 def test_complete_link_clusters_are_scipys() -> None:

@@ -24,6 +24,8 @@ def cutoff(distances: np.ndarray, k_cutoff: float) -> float:
 def complete_link_clusters(distances: np.ndarray, max_distance: float) -> list[tuple[int, ...]]:
     """Groups of indices whose pairwise distances are all <= max_distance, ordered by first index."""
     upper = np.triu(np.asarray(distances, dtype=float), k=1)  # as scipy's squareform: the upper triangle
+    if not np.isfinite(upper).all():  # as scipy's linkage: no cut-off tells where an inf or NaN belongs
+        raise ValueError("complete_link_clusters needs finite distances")
     between = upper + upper.T  # complete-link distance between the groups, by group
     np.fill_diagonal(between, np.inf)
     groups = [[i] for i in range(len(distances))]
