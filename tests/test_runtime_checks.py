@@ -197,7 +197,7 @@ from cil.runtime.config_files import shipped_configs
 heavy = sys.argv[1:]
 checked = {name: len(load_config(path).agents) for name, path in shipped_configs().items()}
 loaded = [m for m in heavy if m in sys.modules]
-import cil.agents.memory.memory  # the probe: the memory's core loads its libraries
+import cil.agents.memory._hmmlearn_fit, cil.agents.perception.detector  # the probe: cores that load them
 print(json.dumps({"checked": checked, "loaded": loaded, "probe": [m for m in heavy if m in sys.modules]}))
 """
     result = subprocess.run([sys.executable, "-c", script, *HEAVY], cwd=REPO, env={**child_env(), "HOME": str(home)},
@@ -206,7 +206,7 @@ print(json.dumps({"checked": checked, "loaded": loaded, "probe": [m for m in hea
     found = json.loads(result.stdout)
     assert set(found["checked"]) >= {"default", "paper", "fleet", "replay", "secure"} and all(found["checked"].values())
     assert found["loaded"] == []
-    assert {"hmmlearn", "scipy"} <= set(found["probe"])
+    assert {"hmmlearn", "scipy", "sklearn", "cv2"} <= set(found["probe"])  # so the check above can see them
 
 
 async def test_an_agent_asked_to_start_with_params_its_check_refuses_does_not_start(tmp_path: Path) -> None:
