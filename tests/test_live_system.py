@@ -113,18 +113,26 @@ def foreign_lines(lines: list[str]) -> list[str]:
 
 
 def joint_columns(rrd: Path, entity: str, column: str) -> list:
+    return list(timed_column(rrd, entity, column).values())
+
+
+def timed_column(rrd: Path, entity: str, column: str) -> dict:
+    """``column``'s values on ``entity`` by their sim_time (ns), in time order."""
     from rerun.chunk import RrdReader
 
-    values = []
+    from cil.agents.body.viz import TIMELINE
+
+    values = {}
     for chunk in RrdReader(rrd).store().stream():
         if str(chunk.entity_path) == entity:
             batch = chunk.to_record_batch()
-            values += batch.column(batch.schema.names.index(column)).to_pylist()
-    return values
+            times = batch.column(batch.schema.names.index(TIMELINE)).cast("int64").to_pylist()  # ns
+            values.update(zip(times, batch.column(batch.schema.names.index(column)).to_pylist()))
+    return dict(sorted(values.items()))
 
 
 def assert_model_follows_measured_angles(rrd: Path) -> None:
-    """Each joint transform the body logged is the URDF joint at the angle it measured."""
+    """Each joint transform the body logged is the URDF joint at the angle it measured at that time."""
     import rerun.urdf as rru
 
     from cil.sim.urdf import URDF_PATH
@@ -132,19 +140,19 @@ def assert_model_follows_measured_angles(rrd: Path) -> None:
     tree = rru.UrdfTree.from_file_path(URDF_PATH)
     for name in ("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll"):
         joint = tree.get_joint_by_name(name)
-        measured = [row[0] for row in joint_columns(rrd, f"/body/joints/{name}", "Scalars:scalars")]
-        quaternions = [row[0] for row in joint_columns(rrd, f"/body/transforms/{name}", "Transform3D:quaternion")]
+        measured = timed_column(rrd, f"/body/joints/{name}", "Scalars:scalars")
+        quaternions = timed_column(rrd, f"/body/transforms/{name}", "Transform3D:quaternion")
         frames = {(p[0], c[0]) for p, c in zip(joint_columns(rrd, f"/body/transforms/{name}", "Transform3D:parent_frame"),
                                                  joint_columns(rrd, f"/body/transforms/{name}", "Transform3D:child_frame"))}
         assert frames == {(joint.parent_link, joint.child_link)}, (name, frames)
-        # the body logs a state's angle, then its transform: a body stopped between the two leaves
-        # one without the other. Seen once, in a loaded fresh-clone suite (2271 transforms for 2272
-        # angles of RElbowYaw); its cause was not established (a kill at the launcher's grace?)
-        assert abs(len(quaternions) - len(measured)) <= 1 and min(len(quaternions), len(measured)) > 100, name
-        n = min(len(quaternions), len(measured))
-        q = np.array(quaternions[:n])
+        # Angle and transform are paired by their time, not by their place in the file: a loaded
+        # suite twice lost the end of one entity's stream and not the other's (2271 transforms for
+        # 2272 angles; 2245 for 2202: the batch the body had not flushed yet when it stopped).
+        both = sorted(measured.keys() & quaternions.keys())
+        assert len(both) > 100 and len(both) >= 0.9 * max(len(measured), len(quaternions)), (name, len(both))
+        q = np.array([quaternions[t][0] for t in both])
         angles = 2 * np.arctan2(q[:, :3] @ np.array(joint.axis), q[:, 3])
-        assert np.allclose(angles, measured[:n], atol=1e-5), name
+        assert np.allclose(angles, [measured[t][0] for t in both], atol=1e-5), name
 
 
 def test_small_live_run_learns_recognises_regenerates_and_matches_offline(tmp_path, endpoint):
