@@ -35,6 +35,10 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 AGENTS = ("lesson", "robot", "body")
 FRAMES = 40
+#: seconds each timed expression is taken for: the detector finds the rendered face in 70-100 % of
+#: the person's views (an angry face once in 34 of 49 frames in 5 s, short of FRAMES), so twice the
+#: frames FRAMES needs
+EACH_S = 8
 HELD_OUT = 100  #: rendered faces of each expression the enrolment never saw (another seed than the person's)
 
 
@@ -87,7 +91,7 @@ async def test_cil_enrol_enrols_the_stand_ins_person_timed_and_at_a_terminal_and
         await client.subscribed(Keys.ENROL_PROMPT)
         began = time.monotonic()
         enrolled = await asyncio.to_thread(run_cil, "enrol", "--connect", endpoint, "--out", str(out), "--frames",
-                                           str(FRAMES), "--each-s", "5", "--settle-s", "1", timeout=120.0)
+                                           str(FRAMES), "--each-s", str(EACH_S), "--settle-s", "1", timeout=120.0)
         took_s = time.monotonic() - began
         asked, asked_output = await asyncio.to_thread(enrol_at_a_terminal, endpoint, tmp_path / "asked.npz", 10)
     finally:
@@ -97,10 +101,10 @@ async def test_cil_enrol_enrols_the_stand_ins_person_timed_and_at_a_terminal_and
         code = await asyncio.to_thread(system.wait, 60.0)
     assert enrolled.returncode == 0, enrolled.stdout + enrolled.stderr
     for k, expression in enumerate(lesson.expressions, start=1):
-        assert f"show {expression} ({k}/{len(lesson.expressions)}) for 6 s" in enrolled.stdout
+        assert f"show {expression} ({k}/{len(lesson.expressions)}) for {EACH_S + 1} s" in enrolled.stdout
         assert f"  {expression}: kept {FRAMES} frames" in enrolled.stdout
     assert [(p.expression, p.index, p.hold_s) for p in prompts.messages[:len(lesson.expressions)]] == [
-        (e, k, 6.0) for k, e in enumerate(lesson.expressions, start=1)]
+        (e, k, EACH_S + 1.0) for k, e in enumerate(lesson.expressions, start=1)]
     asked_for = list(lesson.expressions) * 2  # timed, then at the terminal
     assert re.findall(r"the person shows (\w+) \(\d/5\)", system.output) == asked_for, system.output
     # each hold ended by the next prompt, a new view every 0.1 s of the robot's: dozens of them (the last
