@@ -65,6 +65,7 @@ REFERENCE_PARAMS = MemoryParams.pinned(
     distance_length=None,
     merge_tolerance=None,
     recall_scope="concept",
+    recall_end="any_state",
     dispute_tolerance=0.25,  # unused: recall is over every exemplar
     generation_smoothing=0.5,
 )

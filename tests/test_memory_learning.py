@@ -125,6 +125,36 @@ def test_recall_picks_the_most_probable_hmm() -> None:
         assert set(rec.scores) == {"angry", "happy", "love"}
 
 
+def test_recall_scores_a_chain_by_the_paths_that_reach_its_end() -> None:
+    """``recall_end = "last_state"`` (the default): a model whose first half is the motion shown
+    explains it only by ending half-way, which hmmlearn's score (any state may end) counts and
+    last-state recall does not; a model the motion goes all through keeps its score (less the
+    paths that end short of its last state)."""
+    prefix, longer = _wave("ramp", noise=0.02), np.concatenate([_wave("ramp", noise=0.02, seed=1), _wave("fast", seed=1)])
+    shown = _wave("ramp", noise=0.03, seed=5)
+    scores = {}
+    for end in ("any_state", "last_state"):
+        memory = ConceptMemory(MemoryParams(recall_end=end), seed=0)
+        memory.observe(prefix, "angry")
+        memory.observe(longer, "happy")
+        rec = memory.recognize(shown)
+        assert rec.effect == "angry"
+        scores[end] = rec.scores
+    assert scores["last_state"]["angry"] == pytest.approx(scores["any_state"]["angry"], abs=0.1)
+    assert scores["any_state"]["happy"] > scores["any_state"]["angry"] - 100  # half of "happy" is a ramp
+    assert scores["last_state"]["happy"] < scores["any_state"]["happy"] - 300
+
+
+def test_a_motion_shorter_than_every_chain_is_scored_by_any_end_state() -> None:
+    """No path of 2 frames reaches the end of a 24-state chain: recall falls back to hmmlearn's
+    score rather than answer with every model at -inf."""
+    memory = ConceptMemory(seed=0)
+    for effect, shape in (("angry", "ramp"), ("happy", "fast")):
+        memory.observe(_wave(shape, noise=0.02), effect)
+    rec = memory.recognize(_wave("fast", noise=0.02, seed=3)[60:62])
+    assert rec.effect == "happy" and np.isfinite(rec.log_likelihood)
+
+
 def test_ltm_only_recall_ignores_exemplars() -> None:
     memory = ConceptMemory(MemoryParams(recall_scope="ltm"), seed=0)
     memory.observe(_wave("ramp"), "angry")

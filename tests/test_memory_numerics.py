@@ -51,6 +51,36 @@ def test_batched_forward_equals_hmmlearn_score(params: MemoryParams) -> None:
         np.testing.assert_allclose(batched, expected, rtol=1e-9, atol=1e-6)
 
 
+def _hmmlearn_last_state_score(model: GaussianHmm, x: np.ndarray) -> float:
+    """log alpha_T(last state) of hmmlearn's own log-space forward lattice."""
+    from hmmlearn import _hmmc
+
+    ref = GaussianHMM(n_components=model.n_states, covariance_type="full")
+    ref.startprob_, ref.transmat_, ref.means_, ref.covars_ = model.startprob, model.transmat, model.means, model.covars
+    _, lattice = _hmmc.forward_log(model.startprob, model.transmat, ref._compute_log_likelihood(x))
+    return float(lattice[-1, -1])
+
+
+@pytest.mark.usefixtures("forward_pass")
+def test_last_state_ends_score_the_paths_that_reach_each_chains_end() -> None:
+    """``last_state_ends`` (recall_end = "last_state") sums alpha_T over each model's last state
+    only: hmmlearn's lattice at that state, never above the any-state score; a sequence shorter
+    than a chain cannot reach its end (-inf), and ``ending_anywhere`` gives hmmlearn's score back."""
+    rng = np.random.default_rng(21)
+    actions = sorted(KEYFRAMES)
+    models = [fit_hmm([gesture(a, rng)], MemoryParams()) for a in actions[:4]]
+    models += [fit_hmm([gesture(actions[4], rng)], MemoryParams(covariance_type="full"))]
+    bank = ModelBank.stack(models, last_state_ends=True)
+    for x in (gesture(actions[1], rng), gesture(actions[4], rng), gesture(actions[2], rng)[:60]):
+        ends = bank.log_likelihood(x)
+        np.testing.assert_allclose(ends, [_hmmlearn_last_state_score(m, x) for m in models], rtol=1e-9, atol=1e-6)
+        assert (ends <= ModelBank.stack(models).log_likelihood(x) + 1e-9).all()
+    short = gesture(actions[0], rng)[:3]
+    assert np.isneginf(bank.log_likelihood(short)).all()
+    np.testing.assert_allclose(bank.ending_anywhere().log_likelihood(short), [_hmmlearn_score(m, short) for m in models],
+                               rtol=1e-9, atol=1e-6)
+
+
 @pytest.mark.usefixtures("forward_pass")
 def test_forward_keeps_paths_far_behind_the_best() -> None:
     """A sequence thousands of nats unlikely must still match hmmlearn's log-space result."""
@@ -176,8 +206,13 @@ def test_kernels_refuse_buffers_they_would_misread() -> None:
     x = gesture("hit_head", np.random.default_rng(12))
     log_b = np.asfortranarray(bank.emission_log_prob(x))
     with pytest.raises(TypeError, match="not C-contiguous"):
-        forward._kernel.forward(log_b, *bank._kernel_parts, bank.bounds, np.empty(1), len(x), log_b.shape[1],
+        forward._kernel.forward(log_b, *bank._kernel_parts, bank.bounds, bank.ends, np.empty(1), len(x), log_b.shape[1],
                                 len(bank.offsets), 1)
+    log_b = np.ascontiguousarray(log_b)
+    for ends in (np.array([-1]), np.array([log_b.shape[1]])):  # an end state outside the model's states
+        with pytest.raises(ValueError, match="end state"):
+            forward._kernel.forward(log_b, *bank._kernel_parts, bank.bounds, ends, np.empty(1), len(x), log_b.shape[1],
+                                    len(bank.offsets), 1)
 
 
 def test_compiled_and_numpy_passes_agree_to_rounding() -> None:
@@ -186,11 +221,11 @@ def test_compiled_and_numpy_passes_agree_to_rounding() -> None:
     models = [fit_hmm([gesture(actions[i % 9], rng)], MemoryParams()) for i in range(40)]
     models += [fit_hmm([gesture(a, rng)], MemoryParams(covariance_type="full")) for a in actions[:3]]
     models += [fit_hmm([gesture(a, rng)], MemoryParams(topology="ergodic", n_states=5)) for a in actions[:3]]
-    bank = ModelBank.stack(models)
     xs = [gesture(a, rng) for a in actions] + [rng.normal(size=(30, 4)), np.concatenate([gesture(a, rng) for a in actions])]
-    compiled, numpy_pass = bank._compiled_likelihoods(xs), bank._numpy_likelihoods(xs)
-    assert np.isfinite(compiled).all()
-    np.testing.assert_allclose(compiled, numpy_pass, rtol=1e-12, atol=0)
+    for bank in (ModelBank.stack(models), ModelBank.stack(models, last_state_ends=True)):
+        compiled, numpy_pass = bank._compiled_likelihoods(xs), bank._numpy_likelihoods(xs)
+        assert np.isfinite(compiled).all()
+        np.testing.assert_allclose(compiled, numpy_pass, rtol=1e-12, atol=0)
 
 
 def test_log_densities_beyond_the_kernels_range_are_scored_by_numpy() -> None:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -88,9 +88,12 @@ def _scoring_parts(model: GaussianHmm) -> _ScoringParts:
 
 @dataclass(frozen=True, eq=False)
 class ModelBank:
-    """M models' K = sum S_m states in one flat run; model m owns states bounds[m]:bounds[m + 1]."""
+    """M models' K = sum S_m states in one flat run; model m owns states bounds[m]:bounds[m + 1],
+    and its states ends[m]:bounds[m + 1] may end a sequence (all of them, unless the bank was
+    stacked with ``last_state_ends``)."""
 
     bounds: np.ndarray
+    ends: np.ndarray
     log_start: np.ndarray
     offsets: tuple[int, ...]
     bands: tuple[np.ndarray, ...]
@@ -99,7 +102,10 @@ class ModelBank:
     log_norm: np.ndarray
 
     @classmethod
-    def stack(cls, models: Sequence[GaussianHmm]) -> "ModelBank":
+    def stack(cls, models: Sequence[GaussianHmm], *, last_state_ends: bool = False) -> "ModelBank":
+        """The bank of ``models``; with ``last_state_ends``, log P(x | lambda_m) sums only the paths
+        that end in each model's last state (for left-to-right chains: the motion reached the
+        model's end; see ``recall_end`` in docs/memory.md), else the paths ending in any state."""
         if not models:
             raise ValueError("ModelBank needs at least one model")
         dims = {m.n_dims for m in models}
@@ -110,8 +116,10 @@ class ModelBank:
         # state i; -inf where i + k leaves i's chain. Self-loops (offset 0) come first: the
         # recursion starts each step from that band.
         offsets = tuple(sorted({k for part in parts for k in part.bands}, key=lambda k: (k != 0, k)))
+        bounds = np.concatenate([[0], np.cumsum([m.n_states for m in models])]).astype(np.int64)
         return cls(
-            bounds=np.concatenate([[0], np.cumsum([m.n_states for m in models])]).astype(np.int64),
+            bounds=bounds,
+            ends=bounds[1:] - 1 if last_state_ends else bounds[:-1].copy(),
             log_start=np.concatenate([part.log_start for part in parts]),
             offsets=offsets,
             bands=tuple(np.concatenate([part.band(k) for part in parts]) for k in offsets),
@@ -119,6 +127,10 @@ class ModelBank:
             precision=np.concatenate([part.precision for part in parts]),
             log_norm=np.concatenate([part.log_norm for part in parts]),
         )
+
+    def ending_anywhere(self) -> "ModelBank":
+        """This bank with every state allowed to end a sequence (hmmlearn's score)."""
+        return self if np.array_equal(self.ends, self.bounds[:-1]) else replace(self, ends=self.bounds[:-1].copy())
 
     @property
     def n_models(self) -> int:
@@ -185,7 +197,8 @@ class ModelBank:
         for row, x in enumerate(xs):
             x = np.asarray(x, dtype=float)
             log_b = self.emission_log_prob(x, out=slab[: len(x)])
-            if not _kernel.forward(log_b, *parts, self.bounds, out[row], len(x), k, len(self.offsets), self.n_models):
+            if not _kernel.forward(log_b, *parts, self.bounds, self.ends, out[row], len(x), k, len(self.offsets),
+                                   self.n_models):
                 out[row] = self._numpy_likelihoods([x])[0]
         return out
 
@@ -247,11 +260,19 @@ class ModelBank:
                 while still and remaining[still - 1] == t + 1:
                     still -= 1
                 ended = alpha[still * k : active * k].reshape(active - still, k)
-                out[order[still:active]] = np.logaddexp.reduceat(ended, self.bounds[:-1], axis=1)
+                out[order[still:active]] = self._end_sums(ended)
                 active = still
                 if not active:
                     break
         return out
+
+    def _end_sums(self, alpha: np.ndarray) -> np.ndarray:
+        """Per row of final log forward variables (rows, K), each model's log-sum over its end states."""
+        if np.array_equal(self.ends, self.bounds[:-1]):
+            return np.logaddexp.reduceat(alpha, self.bounds[:-1], axis=1)
+        # reduceat over [ends[m], bounds[m + 1]) and the gaps between them; the even columns are the ends'
+        edges = np.stack([self.ends, self.bounds[1:]], axis=1).ravel()[:-1]
+        return np.logaddexp.reduceat(alpha, edges, axis=1)[:, ::2]
 
 
 def _split(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -125,15 +125,17 @@ static void chain_frame(Py_ssize_t n_states, const double *restrict m, const dou
     }
 }
 
-/* alpha_t(j) = sum over bands b of alpha_{t-1}(j - k_b) A_b(j - k_b), times b_t(j); then, per model,
- * log of the sum of its states' alpha_T. Start probabilities and bands come as mantissas in
- * [0.5, 1) and exponents (-inf for 0); band b holds A[i, i + k_b] per source state i, 0 where
- * i + k_b leaves i's chain, so every term of a sum is a product of two mantissas, in [0.25, 1).
+/* alpha_t(j) = sum over bands b of alpha_{t-1}(j - k_b) A_b(j - k_b), times b_t(j); then, per model m,
+ * log of the sum of alpha_T over the states that may end a sequence, ends[m]..bounds[m + 1] - 1 (all
+ * of them when ends[m] = bounds[m]; a left-to-right chain's last one alone when bounds[m + 1] - 1).
+ * Start probabilities and bands come as mantissas in [0.5, 1) and exponents (-inf for 0); band b
+ * holds A[i, i + k_b] per source state i, 0 where i + k_b leaves i's chain, so every term of a sum
+ * is a product of two mantissas, in [0.25, 1).
  * Returns 0, or 1 (out untouched) if a log-density is out of range. */
 static int forward(const double *log_b, Py_ssize_t n_frames, Py_ssize_t n_states, const double *start_m,
                    const double *start_e, const double *band_m, const double *band_e, const int64_t *offsets,
-                   Py_ssize_t n_bands, const int64_t *bounds, Py_ssize_t n_models, double *out, double *m,
-                   double *e, double *next_m, double *next_e) {
+                   Py_ssize_t n_bands, const int64_t *bounds, const int64_t *ends, Py_ssize_t n_models, double *out,
+                   double *m, double *e, double *next_m, double *next_e) {
     for (Py_ssize_t k = 0; k < n_frames * n_states; k++) {
         if (!(fabs(log_b[k]) < LOG_DENSITY_LIMIT)) {
             return 1;
@@ -163,7 +165,7 @@ static int forward(const double *log_b, Py_ssize_t n_frames, Py_ssize_t n_states
     }
     for (Py_ssize_t model = 0; model < n_models; model++) {
         double total = 0.0, total_e = -INFINITY;
-        for (Py_ssize_t s = bounds[model]; s < bounds[model + 1]; s++) {
+        for (Py_ssize_t s = ends[model]; s < bounds[model + 1]; s++) {
             total = combine(total, &total_e, m[s], e[s]);
         }
         out[model] = total == 0.0 ? -INFINITY : log(total) + total_e * M_LN2;
@@ -180,11 +182,11 @@ static int expect(const Py_buffer *view, Py_ssize_t items, const char *name) {
 }
 
 static PyObject *py_forward(PyObject *self, PyObject *args) {
-    Py_buffer log_b, start_m, start_e, band_m, band_e, offsets, bounds, out;
+    Py_buffer log_b, start_m, start_e, band_m, band_e, offsets, bounds, ends, out;
     Py_ssize_t n_frames, n_states, n_bands, n_models;
-    if (!PyArg_ParseTuple(args, "O&O&O&O&O&O&O&O&nnnn", doubles, &log_b, doubles, &start_m, doubles, &start_e, doubles,
-                          &band_m, doubles, &band_e, int64s, &offsets, int64s, &bounds, writable_doubles, &out,
-                          &n_frames, &n_states, &n_bands, &n_models)) {
+    if (!PyArg_ParseTuple(args, "O&O&O&O&O&O&O&O&O&nnnn", doubles, &log_b, doubles, &start_m, doubles, &start_e,
+                          doubles, &band_m, doubles, &band_e, int64s, &offsets, int64s, &bounds, int64s, &ends,
+                          writable_doubles, &out, &n_frames, &n_states, &n_bands, &n_models)) {
         return NULL;
     }
     PyObject *result = NULL;
@@ -194,21 +196,23 @@ static PyObject *py_forward(PyObject *self, PyObject *args) {
     } else if (expect(&log_b, n_frames * n_states, "log_b") && expect(&start_m, n_states, "start_m") &&
                expect(&start_e, n_states, "start_e") && expect(&band_m, n_bands * n_states, "band_m") &&
                expect(&band_e, n_bands * n_states, "band_e") && expect(&offsets, n_bands, "offsets") &&
-               expect(&bounds, n_models + 1, "bounds") && expect(&out, n_models, "out")) {
-        const int64_t *edge = bounds.buf;
+               expect(&bounds, n_models + 1, "bounds") && expect(&ends, n_models, "ends") &&
+               expect(&out, n_models, "out")) {
+        const int64_t *edge = bounds.buf, *end = ends.buf;
         int rising = edge[0] == 0 && edge[n_models] == n_states;
         for (Py_ssize_t k = 0; rising && k < n_models; k++) {
-            rising = edge[k] < edge[k + 1];
+            rising = edge[k] < edge[k + 1] && edge[k] <= end[k] && end[k] < edge[k + 1];
         }
         work = rising ? malloc(4 * (size_t)n_states * sizeof(double)) : NULL;
         if (!rising) {
-            PyErr_SetString(PyExc_ValueError, "forward: bounds must rise strictly from 0 to the state count");
+            PyErr_SetString(PyExc_ValueError, "forward: bounds must rise strictly from 0 to the state count, and "
+                                              "each model's first end state lie within its states");
         } else if (work == NULL) {
             PyErr_NoMemory();
         } else {
             int bad;
             Py_BEGIN_ALLOW_THREADS bad = forward(log_b.buf, n_frames, n_states, start_m.buf, start_e.buf, band_m.buf,
-                                                 band_e.buf, offsets.buf, n_bands, edge, n_models, out.buf, work,
+                                                 band_e.buf, offsets.buf, n_bands, edge, end, n_models, out.buf, work,
                                                  work + n_states, work + 2 * n_states, work + 3 * n_states);
             Py_END_ALLOW_THREADS result = PyBool_FromLong(!bad);
         }
@@ -221,18 +225,20 @@ static PyObject *py_forward(PyObject *self, PyObject *args) {
     PyBuffer_Release(&band_e);
     PyBuffer_Release(&offsets);
     PyBuffer_Release(&bounds);
+    PyBuffer_Release(&ends);
     PyBuffer_Release(&out);
     return result;
 }
 
 static PyMethodDef methods[] = {
     {"forward", py_forward, METH_VARARGS,
-     "forward(log_b, start_m, start_e, band_m, band_e, offsets, bounds, out, n_frames, n_states, n_bands,\n"
-     "        n_models)\n"
+     "forward(log_b, start_m, start_e, band_m, band_e, offsets, bounds, ends, out, n_frames, n_states,\n"
+     "        n_bands, n_models)\n"
      "Each model's log-likelihood of one sequence, written into out; False (out untouched) when a\n"
      "log-density is NaN or beyond 1e9 in magnitude. log_b: log emission densities (n_frames x\n"
      "n_states); start and band b's A[i, i + offsets[b]] per state i (n_bands x n_states) as mantissas\n"
-     "in [0.5, 1) and integer exponents, -inf for 0; bounds: model m owns states bounds[m]:bounds[m + 1].\n"
+     "in [0.5, 1) and integer exponents, -inf for 0; bounds: model m owns states bounds[m]:bounds[m + 1];\n"
+     "ends: its states ends[m]:bounds[m + 1] may end the sequence.\n"
      "C-contiguous buffers: float64, offsets and bounds int64."},
     {NULL, NULL, 0, NULL},
 };

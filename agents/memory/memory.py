@@ -188,6 +188,8 @@ class ConceptMemory:
         if bank is None:
             return Recognition(None, float("-inf"), None, False, {})
         lls = bank.log_likelihood(x)
+        if not np.isfinite(lls).any():  # shorter than every chain: no path reaches a last state
+            lls = bank.ending_anywhere().log_likelihood(x)
         best = int(np.argmax(lls))
         scores: dict[str, float] = {}
         for element, ll in zip(candidates, lls):
@@ -206,7 +208,8 @@ class ConceptMemory:
         if self._bank is None or self._bank[0] is not s:
             recalled, self._explains = _recalled_exemplars(s, self._in_ll_min_units, self._explains)
             candidates = s.ltm + recalled
-            bank = ModelBank.stack([e.model for e in candidates]) if candidates else None
+            last_state = s.params.recall_end == "last_state" and s.params.topology == "left_to_right"
+            bank = ModelBank.stack([e.model for e in candidates], last_state_ends=last_state) if candidates else None
             self._bank = (s, bank, candidates)
         return self._bank[2], self._bank[1]
 

@@ -67,6 +67,11 @@ class MemoryParams(BaseModel):
         description="recall over LTM and WM (concept), over LTM and the exemplars no other concept's "
         "prototype explains (undisputed), or over LTM only (ltm)",
     )
+    recall_end: Literal["last_state", "any_state"] = Field(
+        "last_state",
+        description="recall scores a left-to-right model by the paths that reach its last state (last_state: the "
+        "motion went all through it), or by the paths ending in any state (any_state: hmmlearn's score)",
+    )
     dispute_tolerance: float = Field(
         0.25,
         ge=0,
@@ -122,6 +127,7 @@ class MemoryParams(BaseModel):
             distance_length=None,
             merge_tolerance=None,
             recall_scope="ltm",
+            recall_end="any_state",
             dispute_tolerance=0.25,  # unused: recall is over LTM only
             generation_smoothing=0.5,
         )
