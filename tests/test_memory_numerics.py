@@ -222,9 +222,10 @@ def test_compiled_and_numpy_passes_agree_to_rounding() -> None:
     models += [fit_hmm([gesture(a, rng)], MemoryParams(covariance_type="full")) for a in actions[:3]]
     models += [fit_hmm([gesture(a, rng)], MemoryParams(topology="ergodic", n_states=5)) for a in actions[:3]]
     xs = [gesture(a, rng) for a in actions] + [rng.normal(size=(30, 4)), np.concatenate([gesture(a, rng) for a in actions])]
-    for bank in (ModelBank.stack(models), ModelBank.stack(models, last_state_ends=True)):
+    for bank, reachable in ((ModelBank.stack(models), 1.0), (ModelBank.stack(models, last_state_ends=True), 0.9)):
         compiled, numpy_pass = bank._compiled_likelihoods(xs), bank._numpy_likelihoods(xs)
-        assert np.isfinite(compiled).all()
+        # a chain's last state may be out of a sequence's reach (-inf in both passes alike)
+        assert np.isfinite(compiled).mean() >= reachable
         np.testing.assert_allclose(compiled, numpy_pass, rtol=1e-12, atol=0)
 
 

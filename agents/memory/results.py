@@ -59,7 +59,7 @@ class Recognition:
     """Recall (III-B): the concept of the most probable HMM, or None on an empty memory."""
 
     effect: str | None
-    log_likelihood: float  # log P(x | winner); -inf when nothing could score x
+    log_likelihood: float  # log P(x | winner), over the paths recall_end allows; -inf when nothing could score x
     element_id: int | None
     is_prototype: bool
     scores: dict[str, float]  # best log-likelihood per known effect
