@@ -130,7 +130,7 @@ class ModelBank:
 
     def ending_anywhere(self) -> "ModelBank":
         """This bank with every state allowed to end a sequence (hmmlearn's score)."""
-        return self if np.array_equal(self.ends, self.bounds[:-1]) else replace(self, ends=self.bounds[:-1].copy())
+        return replace(self, ends=self.bounds[:-1].copy())
 
     @property
     def n_models(self) -> int:
@@ -267,10 +267,8 @@ class ModelBank:
         return out
 
     def _end_sums(self, alpha: np.ndarray) -> np.ndarray:
-        """Per row of final log forward variables (rows, K), each model's log-sum over its end states."""
-        if np.array_equal(self.ends, self.bounds[:-1]):
-            return np.logaddexp.reduceat(alpha, self.bounds[:-1], axis=1)
-        # reduceat over [ends[m], bounds[m + 1]) and the gaps between them; the even columns are the ends'
+        """Per row of final log forward variables (rows, K), each model's log-sum over its end states:
+        reduceat over [ends[m], bounds[m + 1]) and the gaps between them, whose columns are dropped."""
         edges = np.stack([self.ends, self.bounds[1:]], axis=1).ravel()[:-1]
         return np.logaddexp.reduceat(alpha, edges, axis=1)[:, ::2]
 
