@@ -193,6 +193,29 @@ def test_scaled_forward_underflow_raises_as_hmmlearns() -> None:
         baum_welch._scaling_kernel.forward_scaling(start, transmat, frameprob, np.empty((2, 2)), np.empty(2), 2, 2)
 
 
+def test_scaled_backward_overflow_raises_instead_of_nan_posteriors() -> None:
+    """A chain that must start in state 0, on frames only its last state explains: the forward
+    scale per frame is tiny and hmmlearn's scaled backward pass overflows to inf (its posteriors
+    would be NaN and so would the model). ``passes`` raises the ValueError that fit_hmm takes
+    for underflow instead, and the log-space fit from the same start stays finite."""
+    from hmmlearn import _hmmc
+
+    from cil.agents.memory import _train
+
+    n_states, n_frames = 20, 30
+    transmat = np.diag(np.full(n_states, 0.5)) + np.diag(np.full(n_states - 1, 0.5), 1)
+    transmat[-1, -1] = 1.0
+    start, means, covars = np.eye(n_states)[0], np.arange(n_states, dtype=float)[:, None], np.ones((n_states, 1))
+    x = np.full((n_frames, 1), n_states - 1.0)
+    frameprob = np.exp(baum_welch.diag_log_density(x, means, covars))
+    _, _, scaling = _hmmc.forward_scaling(start, transmat, frameprob)
+    assert not np.isfinite(_hmmc.backward_scaling(start, transmat, frameprob, scaling)).all()
+    with pytest.raises(ValueError, match="underflow"):
+        baum_welch.passes(start, transmat, frameprob)
+    fitted = _train._fit(x, [n_frames], (start, transmat, means, covars), np.ones(1), MemoryParams(), False, "log")
+    assert all(np.isfinite(a).all() for a in fitted)
+
+
 def test_kernels_refuse_buffers_they_would_misread() -> None:
     """A transposed array or another dtype is a TypeError: never read in the wrong order, and
     never the ValueError that fit_hmm takes for underflow (it would then refit in log space)."""

@@ -52,7 +52,8 @@ def passes(startprob: np.ndarray, transmat: np.ndarray,
            frameprob: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """hmmlearn's scaled forward and backward passes over the non-zero transitions, and the
     posteriors: (log_prob, posteriors, fwdlattice, bwdlattice). ``frameprob`` C-contiguous;
-    ValueError (hmmlearn's) when a frame underflows in every state."""
+    ValueError (hmmlearn's) when a frame underflows in every state, and when the backward pass
+    overflows (hmmlearn's scaled pass returns NaN posteriors there)."""
     ns, nc = frameprob.shape
     transmat = np.ascontiguousarray(transmat, dtype=float)
     fwdlattice, scaling, bwdlattice = np.empty((ns, nc)), np.empty(ns), np.empty((ns, nc))
@@ -60,6 +61,11 @@ def passes(startprob: np.ndarray, transmat: np.ndarray,
         np.ascontiguousarray(startprob, dtype=float), transmat, frameprob, fwdlattice, scaling, ns, nc
     )
     _scaling_kernel.backward_scaling(transmat, frameprob, scaling, bwdlattice, ns, nc)
+    if not np.isfinite(bwdlattice).all():
+        # Frames that only states the chain cannot reach yet explain make the forward scale
+        # tiny; the backward pass divides by it until it overflows, and the posteriors turn NaN.
+        raise ValueError("backward pass overflowed where the forward pass nearly underflowed; "
+                         "consider using implementation='log' instead")
     posteriors = np.empty((ns, nc))
     _scaling_kernel.posteriors(fwdlattice, bwdlattice, posteriors, ns, nc)
     return log_prob, posteriors, fwdlattice, bwdlattice
