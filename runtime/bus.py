@@ -36,6 +36,11 @@ _EXCERPT = 120
 _HEARTBEAT_S = 0.5  # durable publishers announce their last sequence number this often
 _CLOSE_DRAIN_S = 2.0  # how long closing waits for lossless messages still queued
 _MATCH_POLL_S = 0.02  # how often a tool waiting for a subscriber looks again
+#: how long a request whose query found no replier asks again (at most half its timeout): a peer
+#: reaches another peer's queryable by a direct link that gossip forms a few ms after either opens,
+#: and a query before that finds nothing (a fresh peer's first query did 9 times in 10 at once,
+#: none after 5 ms; zenoh 1.10, one router)
+_ROUTE_SETTLE_S = 1.0
 
 
 class RequestError(RuntimeError):
@@ -191,16 +196,29 @@ class Bus:
     async def request(self, service: Service[Req, Rep], request: Req, *, timeout: float = 5.0,
                       namespace: str | None = None, **key_fields: str) -> Rep:
         """Ask one replier (in ``namespace``, default this bus's: another robot on the network);
-        raise ``RequestError`` on an error reply or silence."""
+        raise ``RequestError`` on an error reply or silence.
+
+        A query that finds no replier is asked again for up to a second (``_ROUTE_SETTLE_S``), so a
+        request made as its session or its replier has just opened does not take "nothing serves it"
+        from a link still forming for an answer.
+        """
         self._check("calls", service)
         key_expr = service.key(namespace or self.namespace, **key_fields)
         asked = time.monotonic()
-        replies = await self.query(key_expr, request, timeout=timeout)
+        settled = asked + min(_ROUTE_SETTLE_S, timeout / 2)
+        while True:
+            started = time.monotonic()
+            left = timeout - (started - asked)
+            replies = await self.query(key_expr, request, timeout=left)
+            ended = time.monotonic()
+            found_none = ended - started < left / 2  # Zenoh knew of no replier: the query ended at once
+            if replies or not found_none or ended >= settled:
+                break
+            await asyncio.sleep(_MATCH_POLL_S)
         if not replies:
-            waited = time.monotonic() - asked
-            if waited < timeout / 2:  # Zenoh knew of no replier: the query ended at once
-                raise RequestError(f"no reply on {key_expr}: nothing serves it on the network reached (the query "
-                                   f"ended after {waited:.1f} s; is its agent running, and its router linked?)")
+            if found_none:
+                raise RequestError(f"no reply on {key_expr}: nothing serves it on the network reached (asked for "
+                                   f"{ended - asked:.1f} s; is its agent running, and its router linked?)")
             raise RequestError(f"no reply on {key_expr} within {timeout} s (is its agent running?)")
         return self._decode_reply(service, key_expr, replies[0])
 

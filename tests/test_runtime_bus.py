@@ -8,9 +8,9 @@ import threading
 import numpy as np
 import pytest
 
-from cil.runtime.agent import Agent
+from cil.runtime.agent import Agent, open_session
 from cil.runtime.bridge import Bridge
-from cil.runtime.bus import RequestError
+from cil.runtime.bus import Bus, RequestError
 from cil.runtime.interface import UndeclaredKeyError
 from cil.messages import Keys
 from cil.runtime.schemas import Delivery, Empty, ErrorReport, RuntimeKeys, Topic
@@ -60,6 +60,22 @@ async def test_request_reply_and_error_reply(agents):
         await sender.bus.request(ECHO, Ping(n=1, text="fail"), agent="echo")
     with pytest.raises(RequestError, match="no reply"):
         await sender.bus.request(ECHO, Ping(n=1), agent="nobody", timeout=0.5)
+
+
+async def test_a_request_made_as_its_session_opens_finds_the_replier(agents):
+    """A fresh peer's first query finds no replier until gossip has linked it to the replier's
+    session, a few ms after it opens (a raw session's did 9 times in 10): the bus asks again rather
+    than answer that nothing serves the key. The lesson agent's joiners met this in CI."""
+    await agents.start(EchoAgent, "echo", EchoAgent.Params(offset=5))
+    for n in range(10):
+        session = await asyncio.to_thread(open_session, agents.settings())
+        bus = Bus(session, agents.namespace, "fresh")
+        try:
+            reply = await bus.request(ECHO, Ping(n=n), agent="echo", timeout=3.0)
+        finally:
+            await bus.close()
+            await asyncio.to_thread(session.close)
+        assert reply.n == n + 5
 
 
 @pytest.mark.parametrize("payload", [
