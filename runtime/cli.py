@@ -225,13 +225,15 @@ def cmd_status(args: argparse.Namespace) -> int:
         bus = Bus(session, args.namespace, "cil-status")
         try:
             await asyncio.sleep(0.3)  # let declarations propagate
-            live = await bus.live_agents(timeout=args.timeout)
-            while True:  # a peer still linking to the others answers for some: ask until nothing new
-                await asyncio.sleep(0.3)
-                more = set(await bus.live_agents(timeout=args.timeout)) - set(live)
-                if not more:
+            deadline = time.monotonic() + args.timeout
+            found: set[str] = set()
+            while True:  # a peer still linking to the others finds some, or none yet: ask until nothing new
+                more = set(await bus.live_agents(timeout=args.timeout)) - found
+                found |= more
+                if (found and not more) or time.monotonic() > deadline:  # nothing at all: only once time is up
                     break
-                live = sorted({*live, *more})
+                await asyncio.sleep(0.3)
+            live = sorted(found)
             infos = {i.name: i for i in await bus.request_all(
                 RuntimeKeys.AGENT_INFO, Empty(), f"{args.namespace}/" + RuntimeKeys.AGENT_INFO.suffix.format(agent="*"),
                 timeout=args.timeout)}

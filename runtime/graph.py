@@ -3,13 +3,14 @@
 Every agent answers on ``<ns>/agents/<name>`` with its info, which carries what its class declares
 and its messages' JSON Schemas; the union of those answers is the system's catalog
 (``runtime.catalog``), as ROS 2's graph is its nodes' announcements. The Zenoh side is here; the
-tools (`cil keys --connect`, `cil echo/pub/call`) ask once and wait, the recorder polls the same
-queries from its writer thread.
+tools (`cil keys --connect`, `cil echo/pub/call`) ask until an agent answers or the timeout
+passes, the recorder polls the same queries from its writer thread.
 """
 
 from __future__ import annotations
 
 import logging
+import time
 
 import zenoh
 from pydantic import ValidationError
@@ -21,6 +22,8 @@ log = logging.getLogger("cil.graph")
 
 #: how many info replies a query buffers before Zenoh waits for the reader
 _REPLIES = 256
+#: how soon a query that found no agent at all is asked again
+_ASK_AGAIN_S = 0.05
 
 
 def ask_infos(session: zenoh.Session, namespace: str, agent: str = "*", timeout: float = 2.0) -> zenoh.Handler:
@@ -44,8 +47,18 @@ def decode_info(reply: zenoh.Reply) -> AgentInfo | None:
 
 
 def live_infos(session: zenoh.Session, namespace: str, timeout: float = 2.0) -> list[AgentInfo]:
-    """Every agent's info that answers within ``timeout``."""
-    return [info for info in map(decode_info, ask_infos(session, namespace, timeout=timeout)) if info is not None]
+    """Every agent's info that answers within ``timeout``.
+
+    A query that no agent answers is asked again until ``timeout`` has passed: a peer that has
+    just linked to a router finds nothing until gossip links it to the agents (docs/wire.md), and
+    on a loaded machine that takes longer than any fixed pause before the first query.
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        infos = [info for info in map(decode_info, ask_infos(session, namespace, timeout=timeout)) if info is not None]
+        if infos or time.monotonic() >= deadline:
+            return infos
+        time.sleep(_ASK_AGAIN_S)
 
 
 def live_catalog(session: zenoh.Session, namespace: str, timeout: float = 2.0) -> tuple[Catalog, list[AgentInfo]]:

@@ -11,6 +11,7 @@ import pytest
 from cil.runtime.agent import Agent, open_session
 from cil.runtime.bridge import Bridge
 from cil.runtime.bus import Bus, RequestError
+from cil.runtime.graph import live_infos
 from cil.runtime.interface import UndeclaredKeyError
 from cil.messages import Keys
 from cil.runtime.schemas import Delivery, Empty, ErrorReport, RuntimeKeys, Topic
@@ -76,6 +77,19 @@ async def test_a_request_made_as_its_session_opens_finds_the_replier(agents):
             await bus.close()
             await asyncio.to_thread(session.close)
         assert reply.n == n + 5
+
+
+async def test_the_infos_asked_as_a_session_opens_name_the_agents(agents):
+    """The same race for the tools' catalog (`cil keys/echo/call --connect`): an empty answer is
+    asked again until the timeout, so a fresh peer does not report that no agent is live."""
+    await agents.start(EchoAgent, "echo")
+    for _ in range(10):
+        session = await asyncio.to_thread(open_session, agents.settings())
+        try:
+            infos = await asyncio.to_thread(live_infos, session, agents.namespace, 3.0)
+        finally:
+            await asyncio.to_thread(session.close)
+        assert [info.name for info in infos] == ["echo"]
 
 
 @pytest.mark.parametrize("payload", [
