@@ -64,6 +64,7 @@ REFERENCE_PARAMS = MemoryParams.pinned(
     distance_samples=3,
     distance_length=None,
     merge_tolerance=None,
+    join_tolerance=None,  # unused: nothing consolidates
     recall_scope="concept",
     recall_end="any_state",
     dispute_tolerance=0.25,  # unused: recall is over every exemplar

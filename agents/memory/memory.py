@@ -420,7 +420,9 @@ def _consolidated(
 
     A qualifying cluster with one prototype retrains it (same id); with two or more it merges
     them into one (the smallest id survives), since complete linkage has just judged them
-    all within the cut-off of each other.
+    all within the cut-off of each other. Unless the retrained prototype shows that its
+    exemplars are another motion (``_joins``): then the prototypes stay as they were and the
+    exemplars form a prototype of their own if they qualify alone, else wait in WM.
     """
     p = state.params
     prototypes, exemplars = state.concept_ltm(effect), state.concept_wm(effect)
@@ -434,21 +436,23 @@ def _consolidated(
     for group in complete_link_clusters(distances, limit):
         protos = [elements[i] for i in group if i < len(prototypes)]
         exems = [elements[i] for i in group if i >= len(prototypes)]
+        prototype = None
+        if protos and qualifies(len(protos), len(exems), p.min_exemplars_with_prototype, p.min_exemplars_alone):
+            prototype = new_element(min(e.id for e in protos), effect, _members(protos + exems), _seen(protos + exems))
+            if exems and not _joins(protos, prototype, p):
+                prototype, protos = None, []
+        if prototype is None and not protos and qualifies(0, len(exems), p.min_exemplars_with_prototype,
+                                                          p.min_exemplars_alone):
+            prototype, next_id = new_element(next_id, effect, _members(exems), _seen(exems)), next_id + 1
         ids = (tuple(e.id for e in exems), tuple(e.id for e in protos))
-        if not qualifies(len(protos), len(exems), p.min_exemplars_with_prototype, p.min_exemplars_alone):
+        if prototype is None:
             outcomes.append(ClusterOutcome(*ids, formed=False, prototype_id=None))
             continue
-        if protos:
-            new_id = min(e.id for e in protos)
-        else:
-            new_id, next_id = next_id, next_id + 1
-        members = tuple(m for e in protos + exems for m in e.members)
-        prototype = new_element(new_id, effect, members, sum(e.n_seen for e in protos + exems))
         gone = {e.id for e in protos + exems}
         slot = next((i for i, e in enumerate(ltm) if e.id in gone), len(ltm))
         wm = [e for e in wm if e.id not in gone]
         ltm = [e for e in ltm[:slot] if e.id not in gone] + [prototype] + [e for e in ltm[slot:] if e.id not in gone]
-        outcomes.append(ClusterOutcome(*ids, formed=True, prototype_id=new_id))
+        outcomes.append(ClusterOutcome(*ids, formed=True, prototype_id=prototype.id))
     merged: list[tuple[int, int]] = []
     if p.merge_tolerance is not None:
         ltm, merged = _merge_redundant(ltm, effect, new_element, p)
@@ -461,6 +465,31 @@ def _consolidated(
         merged=tuple(merged),
     )
     return replace(state, wm=tuple(wm), ltm=tuple(ltm), next_id=next_id), result
+
+
+def _members(elements: Sequence[Element]) -> tuple[np.ndarray, ...]:
+    return tuple(m for e in elements for m in e.members)
+
+
+def _seen(elements: Sequence[Element]) -> int:
+    return sum(e.n_seen for e in elements)
+
+
+def _joins(prototypes: Sequence[Element], union: Element, params: MemoryParams) -> bool:
+    """Whether a cluster's exemplars join its prototypes: the prototype retrained on all of them
+    (``union``) keeps its ll_min within ``join_tolerance`` (per frame and dimension) of theirs.
+
+    Clustering judges HMMs by sampled sequences, and when a concept's actions vary widely an
+    exemplar of one action falls within the cut-off of another action's prototype; joined, the
+    prototype becomes a blur of both, its ll_min drops, and it absorbs still more of either
+    (on the teacher's x2 variation the love concept's prototype came to hold all three of its
+    actions). A lower ll_min is what such a blur costs, as in ``_merge_redundant``: duplicates
+    lose about 0.03 nats/frame/dim, distinct actions 0.2 or more.
+    """
+    if params.join_tolerance is None:
+        return True
+    scale = union.model.n_dims * (1 if params.ll_min_mode == "per_frame" else union.mean_length)
+    return (min(e.ll_min for e in prototypes) - union.ll_min) / scale <= params.join_tolerance
 
 
 def _merge_redundant(

@@ -62,6 +62,13 @@ class MemoryParams(BaseModel):
         description="merge two prototypes of a concept when one HMM of both loses at most this much ll_min, "
         "in nats per frame and dimension; None: never (the paper's algorithm as written)",
     )
+    join_tolerance: float | None = Field(
+        0.1,
+        ge=0,
+        description="a cluster joins exemplars to a prototype only when the retrained prototype's ll_min is at "
+        "most this far below its prototypes' (nats per frame and dimension); else the exemplars form a prototype "
+        "of their own if they qualify alone, or wait in WM. None: always (the paper's algorithm as written)",
+    )
     recall_scope: Literal["concept", "undisputed", "ltm"] = Field(
         "undisputed",
         description="recall over LTM and WM (concept), over LTM and the exemplars no other concept's "
@@ -126,6 +133,7 @@ class MemoryParams(BaseModel):
             distance_samples=1,
             distance_length=None,
             merge_tolerance=None,
+            join_tolerance=None,
             recall_scope="ltm",
             recall_end="any_state",
             dispute_tolerance=0.25,  # unused: recall is over LTM only

@@ -20,7 +20,7 @@ class ClusterOutcome:
     """One complete-link cluster of a concept's HMMs (ids are stable element ids)."""
 
     exemplar_ids: tuple[int, ...]
-    prototype_ids: tuple[int, ...]
+    prototype_ids: tuple[int, ...]  # the prototypes it joined (none when its exemplars formed one apart)
     formed: bool  # passed the minimum-elements rule and became one prototype
     prototype_id: int | None  # id of the prototype it became (None when it stayed as it was)
 
