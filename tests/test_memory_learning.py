@@ -56,6 +56,22 @@ def test_consolidation_past_num_th_turns_exemplars_into_a_prototype() -> None:
     assert memory.snapshot()["concepts"]["happy"]["prototypes"][0]["members"] == 4
 
 
+@pytest.mark.parametrize("tolerance, members", [(0.1, [4, 4]), (None, [8])])
+def test_exemplars_of_another_motion_form_their_own_prototype_rather_than_blur_one(tolerance, members) -> None:
+    """One cluster for everything puts fast oscillations beside a sine prototype of the same
+    concept; retrained on both, that prototype would lose far more than join_tolerance of its
+    ll_min, so the oscillations form a prototype of their own and the sine one stays as it was.
+    The paper's rule (None) blurs the two motions into one prototype."""
+    memory = _memory_with_prototype(MemoryParams(k_cutoff=-10.0, join_tolerance=tolerance))
+    sine = memory.snapshot()["concepts"]["happy"]["prototypes"][0]
+    results = [memory.observe(_wave("fast", noise=0.05, seed=10 + k), "happy") for k in range(4)]
+    assert [r.outcome for r in results] == ["new_exemplar"] * 4  # never absorbed: another motion
+    prototypes = memory.snapshot()["concepts"]["happy"]["prototypes"]
+    assert [p["members"] for p in prototypes] == members and memory.wm_size == 0
+    if tolerance is not None:
+        assert prototypes[0] == sine and results[-1].consolidation.formed[0].prototype_ids == ()
+
+
 def test_prototype_absorbs_a_likely_demonstration_and_retrains() -> None:
     memory = _memory_with_prototype()
     before = memory.snapshot()["concepts"]["happy"]["prototypes"][0]
@@ -98,7 +114,8 @@ def test_cluster_below_minimum_elements_stays_in_wm() -> None:
 
 
 def test_cluster_with_two_prototypes_merges_them() -> None:
-    memory = ConceptMemory(MemoryParams(k_cutoff=-10.0, num_th=2), seed=0)
+    # the paper's rule: whatever clusters with a prototype joins it (sine and fast are other motions)
+    memory = ConceptMemory(MemoryParams(k_cutoff=-10.0, num_th=2, join_tolerance=None), seed=0)
     for k in range(3):
         memory.observe(_wave("sine", noise=0.05, seed=k), "happy")
     memory.observe(_wave("ramp"), "other")  # keeps ids interleaved

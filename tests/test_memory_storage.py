@@ -122,7 +122,8 @@ def test_truncated_or_foreign_files_are_rejected(memory: ConceptMemory, tmp_path
         with pytest.raises(ValueError, match="not a readable memory file"):
             ConceptMemory.load(path)
     flipped = bytearray(data)
-    flipped[len(data) // 2] ^= 0xFF  # the zip CRC catches a flipped byte
+    # the zip CRC catches a flipped byte of a member (a local header's extra field has none)
+    flipped[data.index(b"\x93NUMPY", len(data) // 2) + 64] ^= 0xFF
     corrupt = tmp_path / "corrupt.npz"
     corrupt.write_bytes(bytes(flipped))
     with pytest.raises(ValueError, match="memory file"):
