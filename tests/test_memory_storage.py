@@ -59,16 +59,19 @@ def test_file_holds_no_pickles(memory: ConceptMemory, tmp_path: Path) -> None:
 
 
 def test_a_file_from_before_the_scale_free_floor_keeps_its_units(memory: ConceptMemory, tmp_path: Path) -> None:
-    """Params saved without covar_floor / frames_per_state are read as the memory learned with them."""
+    """Params saved without covar_floor / frames_per_state / join_tolerance are read as the memory
+    learned with them (before join_tolerance, whatever clustered with a prototype joined it)."""
 
     def drop_new_fields(arrays):
         manifest = json.loads(str(arrays["manifest"][()]))
-        del manifest["params"]["covar_floor"], manifest["params"]["frames_per_state"]
+        for field in ("covar_floor", "frames_per_state", "join_tolerance"):
+            del manifest["params"][field]
         arrays["manifest"] = np.array(json.dumps(manifest))
 
     old = _rewrite(memory.save(tmp_path / "memory.npz"), tmp_path / "old.npz", drop_new_fields)
     params = ConceptMemory.load(old).params
     assert (params.covar_floor, params.frames_per_state, params.min_covar) == ("input_units", None, memory.params.min_covar)
+    assert params.join_tolerance is None and memory.params.join_tolerance is not None
 
 
 def _rewrite(path: Path, out: Path, change) -> Path:

@@ -63,7 +63,7 @@ class MemoryParams(BaseModel):
         "in nats per frame and dimension; None: never (the paper's algorithm as written)",
     )
     join_tolerance: float | None = Field(
-        0.1,
+        0.15,
         ge=0,
         description="a cluster joins exemplars to a prototype only when the retrained prototype's ll_min is at "
         "most this far below its prototypes' (nats per frame and dimension); else the exemplars form a prototype "
