@@ -55,7 +55,8 @@ def live_infos(session: zenoh.Session, namespace: str, timeout: float = 2.0) -> 
     """
     deadline = time.monotonic() + timeout
     while True:
-        infos = [info for info in map(decode_info, ask_infos(session, namespace, timeout=timeout)) if info is not None]
+        left = max(deadline - time.monotonic(), _ASK_AGAIN_S)
+        infos = [info for info in map(decode_info, ask_infos(session, namespace, timeout=left)) if info is not None]
         if infos or time.monotonic() >= deadline:
             return infos
         time.sleep(_ASK_AGAIN_S)
