@@ -158,11 +158,12 @@ class ConceptMemory:
                 return ObserveResult(effect, "absorbed", winner.id, winner_index, score, ll_min, None)
 
         element = self._new_element(s.next_id, effect, (x,), n_seen=1)
-        s = replace(s, wm=s.wm + (element,), next_id=s.next_id + 1)
+        # held before clustering: the prototypes it trains take their floor from what the memory
+        # holds, this exemplar included, as a later consolidate() (the agent's background one) does
+        self._state = replace(s, wm=s.wm + (element,), next_id=s.next_id + 1)
         consolidation = None
-        if consolidate and len(s.concept_wm(effect)) > s.params.num_th:
-            s, consolidation = _consolidated(s, effect, self._new_element)
-        self._state = s
+        if consolidate and self.needs_consolidation(effect):
+            self._state, consolidation = _consolidated(self._state, effect, self._new_element)
         return ObserveResult(effect, "new_exemplar", element.id, None, score, ll_min, consolidation)
 
     @single_blas_thread
