@@ -152,8 +152,9 @@ def test_the_compiled_kernels_are_built() -> None:
 
 @pytest.mark.parametrize(
     "params",
-    [MemoryParams(), MemoryParams(covariance_type="full"), MemoryParams(topology="ergodic", n_states=5)],
-    ids=["left_to_right-diag", "left_to_right-full", "ergodic-diag"],
+    [MemoryParams(), MemoryParams(covariance_type="full"), MemoryParams(covariance_type="spherical"),
+     MemoryParams(topology="ergodic", n_states=5)],
+    ids=["left_to_right-diag", "left_to_right-full", "left_to_right-spherical", "ergodic-diag"],
 )
 def test_baum_welch_over_non_zero_transitions_fits_hmmlearns_models_bit_for_bit(params, monkeypatch) -> None:
     rng = np.random.default_rng(10)
@@ -274,12 +275,16 @@ def test_log_densities_beyond_the_kernels_range_are_scored_by_numpy() -> None:
     ],
     ids=["T=1", "T=3", "constant", "mixed-lengths", "huge-offset"],
 )
-@pytest.mark.parametrize("covariance_type", ["diag", "full"])
+@pytest.mark.parametrize("covariance_type", ["diag", "spherical", "full"])
 def test_training_gives_a_valid_model_on_degenerate_input(sequences, covariance_type) -> None:
     params = MemoryParams(covariance_type=covariance_type)
     model = fit_hmm(sequences, params)
     assert model.n_states == state_count(sequences, params) <= min(len(s) for s in sequences)
     assert np.linalg.eigvalsh(model.covars).min() >= params.min_covar * (1 - 1e-9)
+    if covariance_type == "spherical":  # one variance per state, on the diagonal
+        variances = np.einsum("sdd->sd", model.covars)
+        assert np.array_equal(model.covars, np.einsum("sd,de->sde", variances, np.eye(model.n_dims)))
+        assert (variances == variances[:, :1]).all()
     scores = ModelBank.stack([model]).log_likelihood(sequences[0])
     assert np.isfinite(scores).all()
 

@@ -49,6 +49,21 @@ def test_rescaled_and_shifted_dimensions_change_no_decision() -> None:
     np.testing.assert_allclose(np.array(lls_u) - lls, -lengths * np.log(scale).sum(), rtol=1e-6)
 
 
+def test_spherical_states_carry_no_unit_that_every_dimension_shares() -> None:
+    """One variance per state compares the dimensions in their common unit (joint angles in
+    radians or millidegrees), so only a change of that unit, the same for all, and shifts change
+    no decision; a dimension rescaled alone would weigh differently (docs/memory.md)."""
+    params = SCALE_FREE.model_copy(update={"covariance_type": "spherical"})
+    scale, shift = 1e3 * 180 / np.pi, np.array([-50.0, 3.0, 0.0, 1e5])
+    kinds, sizes, effects, lls = _run(params, lambda x: x)
+    kinds_u, sizes_u, effects_u, lls_u = _run(params, lambda x: x * scale + shift)
+    assert "absorbed" in kinds and sizes[1] >= 1
+    assert (kinds_u, sizes_u, effects_u) == (kinds, sizes, effects)
+    assert effects == [e for _, e in _lesson(3)[1]]
+    lengths = np.array([len(x) for x, _ in _lesson(3)[1]])
+    np.testing.assert_allclose(np.array(lls_u) - lls, -lengths * 4 * np.log(scale), rtol=1e-6)
+
+
 def test_a_floor_in_input_units_is_not_scale_free() -> None:
     """The paper preset's floor (0.03 rad^2) means nothing in millidegrees: the lesson learns differently."""
     params = MemoryParams(covar_floor="input_units", frames_per_state=8.0)

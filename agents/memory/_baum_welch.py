@@ -84,7 +84,8 @@ def keep_finite(post: np.ndarray, old: tuple[np.ndarray, np.ndarray, np.ndarray]
                 covariance_type: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The M-step's (means, covars, transmat) ``new`` with unvisited states and empty rows
     restored from ``old`` and every variance floored (a full covariance in the coordinates
-    where each dimension's floor is 1, so a rescaled dimension gives the same model rescaled)."""
+    where each dimension's floor is 1, so a rescaled dimension gives the same model rescaled;
+    a spherical state's one variance is the mean of its floored per-dimension ones)."""
     means, covars, transmat = (a.copy() for a in new)
     unvisited = post < UNVISITED_MASS
     means[unvisited] = old[0][unvisited]
@@ -93,13 +94,21 @@ def keep_finite(post: np.ndarray, old: tuple[np.ndarray, np.ndarray, np.ndarray]
     transmat[empty_rows] = old[2][empty_rows]
     if covariance_type == "diag":
         return means, np.maximum(covars, floor), transmat
+    if covariance_type == "spherical":
+        return means, spherical(np.maximum(covars, floor)), transmat
     return means, np.stack([_floor_eigenvalues(c, floor) for c in covars]), transmat
 
 
+def spherical(variances: np.ndarray) -> np.ndarray:
+    """(S, D) variances with each state's replaced by their mean over the dimensions."""
+    return np.repeat(variances.mean(axis=1, keepdims=True), variances.shape[1], axis=1)
+
+
 def fit_diagonal(x: np.ndarray, lengths: list[int], start: tuple[np.ndarray, ...], floor: np.ndarray,
-                 learn_start: bool, n_iter: int, tol: float) -> tuple[np.ndarray, ...]:
+                 learn_start: bool, n_iter: int, tol: float, covariance_type: str) -> tuple[np.ndarray, ...]:
     """Baum-Welch from ``start`` = (startprob, transmat, means, covars) on the members of x
-    (rows split by ``lengths``); the fitted four. ValueError when a scaled pass underflows."""
+    (rows split by ``lengths``); the fitted four. ``covariance_type`` "diag" or "spherical"
+    (variances (S, D) either way). ValueError when a scaled pass underflows."""
     startprob, transmat, means, covars = (np.array(a, dtype=float) for a in start)
     bounds = np.cumsum([0, *lengths])
     squares = x**2
@@ -122,7 +131,8 @@ def fit_diagonal(x: np.ndarray, lengths: list[int], start: tuple[np.ndarray, ...
             obs2 += posteriors.T @ squares[first:end]
             log_prob += member_log_prob
         startprob, transmat, means, covars = _maximise(startprob, transmat, means, covars, floor,
-                                                       (start_sum if learn_start else None, trans, post, obs, obs2))
+                                                       (start_sum if learn_start else None, trans, post, obs, obs2),
+                                                       covariance_type)
         history.append(log_prob)
         if len(history) >= 2 and history[-1] - history[-2] < tol:  # hmmlearn's ConvergenceMonitor
             break
@@ -130,10 +140,10 @@ def fit_diagonal(x: np.ndarray, lengths: list[int], start: tuple[np.ndarray, ...
 
 
 def _maximise(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray, covars: np.ndarray, floor: np.ndarray,
-              stats: tuple) -> tuple[np.ndarray, ...]:
+              stats: tuple, covariance_type: str) -> tuple[np.ndarray, ...]:
     """hmmlearn's M-step (BaseHMM's, then GaussianHMM's for "diag", its priors at their defaults
     and covars_prior 0: each formula below is its expression with those terms' exact 0 left
-    out), then ``keep_finite``."""
+    out), then ``keep_finite`` (which makes a spherical state's variances one)."""
     start_sum, trans, post, obs, obs2 = stats
     if start_sum is not None:
         startprob = np.where(startprob == 0, 0, np.maximum(start_sum, 0))
@@ -146,7 +156,7 @@ def _maximise(startprob: np.ndarray, transmat: np.ndarray, means: np.ndarray, co
         c_n = obs2 - 2 * new_means * obs + new_means**2 * denom
         new_covars = c_n / np.maximum(denom, _HMMLEARN_MIN_MASS)
     means, covars, transmat = keep_finite(post, (means, covars, transmat), (new_means, new_covars, new_transmat), floor,
-                                          "diag")
+                                          covariance_type)
     return startprob, transmat, means, covars
 
 

@@ -49,6 +49,10 @@ class FlooredGaussianHMM(GaussianHMM):
     compiled kernel, when built: hmmlearn's bits at O(T x non-zero transitions) instead of O(T S^2))."""
 
     floor_: np.ndarray
+    #: The memory's covariance type, which the M-step keeps: "spherical" is fitted as hmmlearn's
+    #: "diag" whose state variances ``keep_finite`` makes one (hmmlearn's own "spherical" floors
+    #: the mean, not each dimension).
+    memory_covariance_: str
 
     def _fit_scaling(self, X):  # noqa: ANN001, ANN202 - hmmlearn's hook signature
         if not _baum_welch.compiled():
@@ -73,17 +77,17 @@ class FlooredGaussianHMM(GaussianHMM):
         with np.errstate(invalid="ignore", divide="ignore"):  # 0/0 of an unvisited state, replaced below
             super()._do_mstep(stats)
         self.means_, self._covars_, self.transmat_ = _baum_welch.keep_finite(
-            stats["post"], old, (self.means_, self._covars_, self.transmat_), self.floor_, self.covariance_type
+            stats["post"], old, (self.means_, self._covars_, self.transmat_), self.floor_, self.memory_covariance_
         )
 
 
 def fit(x: np.ndarray, lengths: list[int], start: tuple[np.ndarray, ...], floor: np.ndarray, covariance_type: str,
         learn_start: bool, n_iter: int, tol: float, implementation: str) -> tuple[np.ndarray, ...]:
     """hmmlearn's fit from ``start`` = (startprob, transmat, means, covars); the fitted four
-    (diagonal variances as (S, D)). ValueError when a scaled pass underflows."""
+    (diagonal and spherical variances as (S, D)). ValueError when a scaled pass underflows."""
     hmm = FlooredGaussianHMM(
         n_components=len(start[0]),
-        covariance_type=covariance_type,
+        covariance_type="full" if covariance_type == "full" else "diag",
         min_covar=float(floor.min()),  # unused: init_params="" and the M-step floors with floor_
         n_iter=n_iter,
         tol=tol,
@@ -94,5 +98,6 @@ def fit(x: np.ndarray, lengths: list[int], start: tuple[np.ndarray, ...], floor:
     )
     hmm.startprob_, hmm.transmat_, hmm.means_, hmm.covars_ = start
     hmm.floor_ = floor
+    hmm.memory_covariance_ = covariance_type
     hmm.fit(x, lengths=lengths)
     return hmm.startprob_, hmm.transmat_, hmm.means_, hmm._covars_  # diagonal variances as (S, D)

@@ -42,9 +42,10 @@ def _initial_transmat(n_states: int, mean_duration: float, topology: str) -> np.
     return transmat
 
 
-def _segment_statistics(sequences: Sequence[np.ndarray], n_states: int, floor: np.ndarray, full: bool):
+def _segment_statistics(sequences: Sequence[np.ndarray], n_states: int, floor: np.ndarray, covariance_type: str):
     """Means and covariances of each state's share of every sequence, cut in n_states equal parts
-    (``np.array_split``'s parts; a mean as ``ndarray.mean``'s sum / count, without its overhead)."""
+    (``np.array_split``'s parts; a mean as ``ndarray.mean``'s sum / count, without its overhead);
+    variances (S, D) unless full, floored as the M-step floors them (``keep_finite``)."""
     parts = [[] for _ in range(n_states)]
     for seq in sequences:
         each, extra = divmod(len(seq), n_states)
@@ -56,13 +57,14 @@ def _segment_statistics(sequences: Sequence[np.ndarray], n_states: int, floor: n
         frames = chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
         mean = frames.sum(axis=0) / len(frames)
         centred = frames - mean
-        if full:
+        if covariance_type == "full":
             cov = centred.T @ centred / len(frames) + np.diag(floor)
         else:
             cov = np.maximum((centred**2).sum(axis=0) / len(frames), floor)
         means.append(mean)
         covars.append(cov)
-    return np.array(means), np.array(covars)
+    covars = np.array(covars)
+    return np.array(means), _baum_welch.spherical(covars) if covariance_type == "spherical" else covars
 
 
 def state_count(sequences: Sequence[np.ndarray], params: MemoryParams) -> int:
@@ -88,8 +90,7 @@ def fit_hmm(sequences: Sequence[np.ndarray], params: MemoryParams, floor: np.nda
     offset = np.concatenate(sequences).mean(axis=0)
     centred = [s - offset for s in sequences]
     mean_duration = float(np.mean([len(s) for s in sequences])) / n_states
-    full = params.covariance_type == "full"
-    means, covars = _segment_statistics(centred, n_states, floor, full)
+    means, covars = _segment_statistics(centred, n_states, floor, params.covariance_type)
     startprob = np.zeros(n_states)
     startprob[0] = 1.0
     if params.topology == "ergodic":
@@ -110,7 +111,7 @@ def fit_hmm(sequences: Sequence[np.ndarray], params: MemoryParams, floor: np.nda
                 raise
             failure = exc  # scaling underflowed: try the next implementation
             continue
-        if not full:  # (S, D) variances as (S, D, D) diagonal matrices
+        if params.covariance_type != "full":  # (S, D) variances as (S, D, D) diagonal matrices
             covars = np.einsum("sd,de->sde", covars, np.eye(n_dims))
         return GaussianHmm(startprob=startprob, transmat=transmat, means=means + offset, covars=covars)
     raise ValueError(f"Baum-Welch failed on {len(sequences)} sequence(s): {failure}")
@@ -118,11 +119,12 @@ def fit_hmm(sequences: Sequence[np.ndarray], params: MemoryParams, floor: np.nda
 
 def _fit(x: np.ndarray, lengths: list[int], start: tuple[np.ndarray, ...], floor: np.ndarray, params: MemoryParams,
          learn_start: bool, implementation: str) -> tuple[np.ndarray, ...]:
-    """The fitted (startprob, transmat, means, covars; diagonal variances as (S, D)): by
-    ``_baum_welch`` for a scaled diagonal fit when the kernel is built, else by hmmlearn
-    (imported only then). ValueError when a scaled pass underflows."""
-    if implementation == "scaling" and params.covariance_type == "diag" and _baum_welch.compiled():
-        return _baum_welch.fit_diagonal(x, lengths, start, floor, learn_start, params.n_iter, params.tol)
+    """The fitted (startprob, transmat, means, covars; diagonal and spherical variances as (S, D)):
+    by ``_baum_welch`` for a scaled diagonal or spherical fit when the kernel is built, else by
+    hmmlearn (imported only then). ValueError when a scaled pass underflows."""
+    if implementation == "scaling" and params.covariance_type != "full" and _baum_welch.compiled():
+        return _baum_welch.fit_diagonal(x, lengths, start, floor, learn_start, params.n_iter, params.tol,
+                                        params.covariance_type)
     from cil.agents.memory import _hmmlearn_fit
 
     return _hmmlearn_fit.fit(x, lengths, start, floor, params.covariance_type, learn_start, params.n_iter,

@@ -38,7 +38,11 @@ class MemoryParams(BaseModel):
 
     # --- left open by the paper ---
     topology: Literal["left_to_right", "ergodic"] = "left_to_right"
-    covariance_type: Literal["diag", "full"] = "diag"
+    covariance_type: Literal["diag", "spherical", "full"] = Field(
+        "diag",
+        description="each state's covariance: one variance per dimension (diag), one variance for all dimensions, "
+        "their mean (spherical: for dimensions in one unit, such as joint angles), or a full matrix",
+    )
     frames_per_state: float | None = Field(
         5.0, gt=0, description="one HMM state per this many frames of the members' mean length; None: n_states"
     )
