@@ -31,14 +31,15 @@ def register(sub: Any) -> None:
     add_reader_args(p)
     p.add_argument("--per-action", type=int, default=15, help="when recording: demonstrations per action")
     p.add_argument("--preset", default="default",
-                   help="base memory parameters: 'paper' (every choice as the paper writes it) or 'default'")
+                   help="base memory parameters: 'default', 'joint_angles' (the defaults for dimensions in one "
+                   "unit, such as joint angles) or 'paper' (every choice as the paper writes it)")
     p.add_argument("--params", type=Path, help="JSON or TOML file of MemoryParams fields to override the preset")
     p.add_argument("--baselines", nargs="*", metavar="NAME",
                    help="baselines learned on the same folds (default: all of no_consolidation, hmm_per_concept, "
                    "dtw_1nn; none: --baselines with no name)")
     p.add_argument("--conditions", action="store_true",
                    help="run the conditions grid (fewer demonstrations, more variation, wrong reactions) for the "
-                   "paper and default presets and the baselines instead")
+                   "paper, default and joint_angles presets and the baselines instead")
     p.add_argument("--workers", type=int, default=2,
                    help="cores the folds are learned on, in parallel processes (one more process when the folds "
                         "do not divide evenly, so that no core idles through the last round)")
@@ -163,7 +164,7 @@ def _run_conditions(args: argparse.Namespace, seeds: list[int], started: float) 
     from cil.runtime.config import ConfigError
 
     if args.dataset or args.test or args.params:
-        raise ConfigError("--conditions records its own datasets (one per seed and variation scale) and runs both "
+        raise ConfigError("--conditions records its own datasets (one per seed and variation scale) and runs the "
                           "presets: drop --dataset, --test and --params")
     scales = sorted({v for c in ("variation", "test_variation") for v in GRID[c]})
     datasets = {seed: {scale: _record(args.per_action, seed, scale) for scale in scales} for seed in seeds}
@@ -175,9 +176,8 @@ def _run_conditions(args: argparse.Namespace, seeds: list[int], started: float) 
             accuracy = " ".join(f"{100 * a:5.1f}" for a in data[name]["accuracy_mean"])
             kept = " ".join(f"{k:5.1f}" for k in data[name]["models_kept_mean"])
             print(f"  {name:>16}: accuracy % {accuracy} | models kept {kept}")
-    if "rule" in summary:
-        rule = summary["rule"]
-        print(f"defaults within {rule['points']:g} points of the best other line in {rule['cells_met']} of "
+    for name, rule in summary.get("rules", {}).items():
+        print(f"{name} within {rule['points']:g} points of the best other line in {rule['cells_met']} of "
               f"{len(rule['cells'])} cells; behind by more:")
         for cell in (c for c in rule["cells"] if not c["met"]):
             print(f"  {cell['condition']} {cell['value']:g}: {100 * cell['accuracy']:.1f} % vs {cell['best']} "

@@ -40,7 +40,9 @@ GRID: dict[str, tuple[float, ...]] = {
     "test_variation": (1.0, 1.5, 2.0),
     "wrong_reactions": (0.0, 0.05, 0.10, 0.20),
 }
-CONFIGURATIONS = ("paper", "default")
+CONFIGURATIONS = ("paper", "default", "joint_angles")
+#: The configurations issue 22's rule is checked for (each against every other line).
+RULED = ("default", "joint_angles")
 #: Share of wrong reactions that are missing ones (agents.responder ReactionErrors.missing_share).
 MISSING_SHARE = 0.5
 
@@ -173,8 +175,8 @@ def run_conditions(
             for condition, values in grid.items()
         },
     }
-    if "default" in lines and len(lines) > 1:
-        summary["rule"] = rule_check(summary)
+    if len(lines) > 1:
+        summary["rules"] = {name: rule_check(summary, name) for name in RULED if name in lines}
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "conditions.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")

@@ -79,12 +79,12 @@ def test_rule_check_names_the_cells_behind_the_best_line_and_the_model_share() -
 
 def test_conditions_run_writes_json_and_figure_with_every_line(tmp_path: Path) -> None:
     datasets = {0: {1.0: synthetic_dataset(per_action=3, seed=0)}}
-    summary = run_conditions(datasets, 3, out_dir=tmp_path, grid=TINY_GRID, configurations=("default",),
+    summary = run_conditions(datasets, 3, out_dir=tmp_path, grid=TINY_GRID, configurations=("default", "joint_angles"),
                              baselines=("no_consolidation", "hmm_per_concept"))  # 4 distinct cells x 3 folds
     on_disk = json.loads((tmp_path / "conditions.json").read_text())
     assert on_disk == json.loads(json.dumps(summary))
     assert (tmp_path / "fig_conditions.png").read_bytes()[:8] == PNG_MAGIC
-    assert on_disk["lines"] == ["default", "no_consolidation", "hmm_per_concept"]
+    assert on_disk["lines"] == ["default", "joint_angles", "no_consolidation", "hmm_per_concept"]
     for condition, values in TINY_GRID.items():
         data = on_disk["conditions"][condition]
         assert data["values"] == list(values)
@@ -94,6 +94,9 @@ def test_conditions_run_writes_json_and_figure_with_every_line(tmp_path: Path) -
     kept = on_disk["conditions"]["demos_per_action"]["no_consolidation"]["models_kept_mean"]
     assert kept == [9, 18]  # one and two demonstrations of each of 9 actions, each an exemplar
     assert on_disk["conditions"]["demos_per_action"]["hmm_per_concept"]["models_kept_mean"] == [5, 5]
-    assert on_disk["rule"] == rule_check(on_disk) and len(on_disk["rule"]["cells"]) == sum(map(len, TINY_GRID.values()))
+    assert on_disk["rules"] == {name: rule_check(on_disk, name) for name in ("default", "joint_angles")}
+    assert len(on_disk["rules"]["joint_angles"]["cells"]) == sum(map(len, TINY_GRID.values()))
+    assert {c["best"] for c in on_disk["rules"]["joint_angles"]["cells"]} <= {"default", "no_consolidation",
+                                                                              "hmm_per_concept"}
     dropped = on_disk["conditions"]["wrong_reactions"]["no_consolidation"]["models_kept_mean"]
     assert dropped[1] < dropped[0] == 18  # missing reactions: those demonstrations are not learned

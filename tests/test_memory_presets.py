@@ -62,10 +62,19 @@ def test_paper_preset_takes_every_choice_the_paper_writes() -> None:
     assert PRESETS["default"]() == MemoryParams() and PRESETS["paper"]() == paper
 
 
+def test_joint_angles_preset_is_the_defaults_with_one_variance_per_state() -> None:
+    """Not pinned: it is the defaults for data in one unit, and moves when they do."""
+    joint_angles = preset_params("joint_angles")
+    assert joint_angles == PRESETS["joint_angles"]() == MemoryParams(covariance_type="spherical", join_tolerance=0.1)
+    assert PRESETS["joint_angles"]().model_fields_set == {"covariance_type", "join_tolerance"}
+    assert MemoryAgentParams(preset="joint_angles").memory == joint_angles
+
+
 def test_references_pin_every_field_and_stay_when_every_default_changes(altered_defaults) -> None:
     assert all(ALTERED[name] != default for name, default in altered_defaults.items())
     assert MemoryParams().model_dump() == ALTERED  # every default really moved
     assert preset_params("paper").model_dump() == PAPER
+    assert preset_params("joint_angles").model_dump() == {**ALTERED, "covariance_type": "spherical", "join_tolerance": 0.1}
     for name, params in baseline_params().items():
         assert params.model_fields_set == set(MemoryParams.model_fields), name
         assert params.model_dump() == REFERENCE, name
@@ -76,7 +85,7 @@ def test_references_pin_every_field_and_stay_when_every_default_changes(altered_
 def test_preset_params_overrides_and_names_an_unknown_preset() -> None:
     assert preset_params("paper", recall_scope="concept").recall_scope == "concept"
     assert preset_params("paper", recall_scope="concept").merge_tolerance is None
-    with pytest.raises(ValueError, match=r"unknown memory preset 'papr'; known: \['default', 'paper'\]"):
+    with pytest.raises(ValueError, match=r"unknown memory preset 'papr'; known: \['default', 'joint_angles', 'paper'\]"):
         preset_params("papr")
 
 
@@ -119,4 +128,4 @@ def test_cil_experiment_runs_a_preset_over_several_seeds(tmp_path: Path, capsys)
     assert len(results["baselines"]["no_consolidation"]["folds"]) == 4
     assert "no_consolidation: accuracy" in capsys.readouterr().out
     assert main(["experiment", "--preset", "best", "--out", str(out)]) == 2
-    assert "--preset: unknown preset 'best'; use one of ['default', 'paper']" in capsys.readouterr().err
+    assert "--preset: unknown preset 'best'; use one of ['default', 'joint_angles', 'paper']" in capsys.readouterr().err

@@ -60,8 +60,9 @@ _COMMAND_ID_STREAM = 15  # seeds the regeneration command ids apart from the mem
 class MemoryAgentParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    preset: str = Field(default="default", description="named base of `memory`: 'default' or 'paper' "
-                        "(MemoryParams.paper()); fields given in `memory` override it")
+    preset: str = Field(default="default", description="named base of `memory`: 'default', 'joint_angles' "
+                        "(MemoryParams.joint_angles()) or 'paper' (MemoryParams.paper()); fields given in `memory` "
+                        "override it")
     memory: MemoryParams = Field(default_factory=MemoryParams)
     seed: int = Field(default=0, ge=0, description="seed of each episode's memory (as cil experiment)")
     snapshot: Path = Field(default=Path("memory"), description="snapshot folder, saved after each change; "

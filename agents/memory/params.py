@@ -5,11 +5,12 @@ minimum-elements rule; everything else it leaves open is a field here, with its 
 the reason for it in ``docs/memory.md``. The model is frozen so a memory, its copies and a
 saved file always agree on what produced them.
 
-Two named presets (``PRESETS``, :func:`preset_params`): ``"default"`` is this class's defaults,
+Three named presets (``PRESETS``, :func:`preset_params`): ``"default"`` is this class's defaults,
 chosen on the tuning seeds of ``experiment.seeds.TUNING_SEEDS`` (100-104), never on the seeds
-the results are reported on; ``"paper"`` (:meth:`MemoryParams.paper`) takes every choice the
-paper writes down literally and pins every other field (:meth:`MemoryParams.pinned`), so it does
-not move when a default does.
+the results are reported on; ``"joint_angles"`` (:meth:`MemoryParams.joint_angles`) is the
+defaults for dimensions that share one unit, such as a robot's joint angles; ``"paper"``
+(:meth:`MemoryParams.paper`) takes every choice the paper writes down literally and pins every
+other field (:meth:`MemoryParams.pinned`), so it does not move when a default does.
 """
 
 from __future__ import annotations
@@ -107,6 +108,19 @@ class MemoryParams(BaseModel):
         return cls(**fields)
 
     @classmethod
+    def joint_angles(cls) -> MemoryParams:
+        """The defaults for dimensions in one unit (docs/memory.md, "Joint angles in one unit").
+
+        A spherical state compares the dimensions in their common unit, as DTW on the angles
+        does, where a diagonal one divides each by its own spread and lets a joint that barely
+        moves weigh as much as the shoulder; it is free of that unit (radians or millidegrees)
+        but not of a unit one dimension alone has. With that metric a prototype can be stricter
+        about what joins it (``join_tolerance`` 0.1, which on the one-dimensional UCR sets would
+        keep ArrowHead's models over its limit). Chosen on the tuning seeds, as the defaults.
+        """
+        return cls(covariance_type="spherical", join_tolerance=0.1)
+
+    @classmethod
     def paper(cls) -> MemoryParams:
         """Every choice as the paper writes it (docs/memory.md, "The paper preset"), all pinned.
 
@@ -148,7 +162,7 @@ class MemoryParams(BaseModel):
 #: No cap in effect: more than any concept of the paper's 135-demonstration experiment holds.
 PAPER_MAX_MEMBERS = 1000
 #: The named presets: a name picks the base parameters, explicit fields override them.
-PRESETS = {"default": MemoryParams, "paper": MemoryParams.paper}
+PRESETS = {"default": MemoryParams, "joint_angles": MemoryParams.joint_angles, "paper": MemoryParams.paper}
 
 
 def preset_params(name: str, **overrides: Any) -> MemoryParams:
