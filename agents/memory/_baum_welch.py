@@ -13,7 +13,8 @@ was not built.
 
 ``keep_finite`` is the memory's own M-step rule, shared with that hmmlearn subclass: a state no
 frame visited keeps its previous mean and variance, a row no transition left keeps its
-previous probabilities, and every variance stays at or above the floor.
+previous probabilities, and every variance stays at or above the floor. A spherical model is a
+diagonal one whose M-step then gives each state the mean of its floored variances.
 """
 
 from __future__ import annotations
