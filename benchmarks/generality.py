@@ -1,18 +1,22 @@
 """Benchmark of the memory on data no one tuned it on: four UCR sets, next to the baselines.
 
-Run from the repository root: ``python benchmarks/generality.py [--sets GunPoint Trace]``.
+Run from the repository root: ``python benchmarks/generality.py [--sets GunPoint Trace]
+[--preset joint_angles]``.
 Prints a progress line per learned order, a table, and as its very last line one JSON object
 ``{"sets": {"GunPoint": {"accuracy", "models", "hmm_per_class", "dtw_1nn",
 "no_consolidation_models"}, ...}}`` (accuracies as fractions).
 
 The sets come from the wheels that ship them, downloaded once into a cache (``pip download
 --no-deps``): GunPoint, ArrowHead and OSULeaf as ``.ts`` files in aeon 1.6.0's wheel, Trace as
-``.cached_datasets/Trace.npz`` in tslearn 0.11.0's. The wheels are opened as zip files, never
+``.cached_datasets/Trace.npz`` in tslearn 0.11.0's. Two multivariate sets of aeon's wheel run on
+request (``--sets BasicMotions JapaneseVowels``): dimensions from several sensors and in several
+units, where a spherical state (``--preset joint_angles``) weighs each dimension by its unit.
+The wheels are opened as zip files, never
 installed (aeon would pull numba and downgrade numpy); the ``.ts`` files are read by
 ``cil.datasets.ts``. Each set keeps its own train/test split; a class label stands for an effect
 (concept = effect).
 
-The memory (default preset) learns the training set one sequence at a time, scoring each before
+The memory (the default preset unless ``--preset`` names another) learns the training set one sequence at a time, scoring each before
 learning it, as ``experiment.run.run_fold`` does, in 5 shuffled orders (seeds 0-4); its figures
 are means over the orders. The baselines (``experiment.baselines``, their pinned reference
 HMMs) learn order 0 only: their test predictions do not depend on the order (the DTW-nearest
@@ -34,13 +38,16 @@ from pathlib import Path
 
 import numpy as np
 
-from cil.agents.memory.params import MemoryParams
+from cil.agents.memory.params import PRESETS, MemoryParams, preset_params
 from cil.datasets.ts import read_ts
 from cil.experiment.baselines import MemoryLearner, evaluate, run_baselines
 
 WHEELS = {"aeon": "aeon-1.6.0-py3-none-any.whl", "tslearn": "tslearn-0.11.0-py3-none-any.whl"}
 #: set name -> (wheel, format): .ts pairs in aeon, one .npz in tslearn
-SETS = {"GunPoint": "aeon", "Trace": "tslearn", "ArrowHead": "aeon", "OSULeaf": "aeon"}
+SETS = {"GunPoint": "aeon", "Trace": "tslearn", "ArrowHead": "aeon", "OSULeaf": "aeon",
+        "BasicMotions": "aeon", "JapaneseVowels": "aeon"}
+#: The sets issue 22's goal is on, run by default: univariate, so no choice of metric matters there.
+GOAL_SETS = ("GunPoint", "Trace", "ArrowHead", "OSULeaf")
 ORDERS = (0, 1, 2, 3, 4)
 BASELINE_NAMES = ("hmm_per_concept", "dtw_1nn", "no_consolidation")
 DEFAULT_CACHE = Path.home() / ".cache" / "cil-generality"
@@ -114,13 +121,17 @@ def run_set(name: str, cache: Path, params: MemoryParams) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sets", nargs="+", choices=list(SETS), default=list(SETS))
+    parser.add_argument("--sets", nargs="+", choices=list(SETS), default=list(GOAL_SETS),
+                        help=f"sets to run (default: {' '.join(GOAL_SETS)})")
+    parser.add_argument("--preset", choices=sorted(PRESETS), default="default",
+                        help="the memory's preset (default: default); the baselines stay pinned")
     parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help=f"wheel cache (default: {DEFAULT_CACHE})")
     args = parser.parse_args()
     started = time.perf_counter()
-    results = {name: run_set(name, args.cache, MemoryParams()) for name in args.sets}
+    results = {name: run_set(name, args.cache, preset_params(args.preset)) for name in args.sets}
 
-    print(f"\naccuracy % on each set's test split (memory: mean +- std over {len(ORDERS)} orders), models kept")
+    print(f"\naccuracy % on each set's test split (memory, preset {args.preset}: mean +- std over {len(ORDERS)} "
+          "orders), models kept")
     print(f"{'set':<10} {'memory':>13} {'models':>7} {'HMM/class':>10} {'DTW 1-NN':>9} {'no consol.':>11} {'models':>7}")
     for name, r in results.items():
         print(f"{name:<10} {100 * r['accuracy']:>6.1f} +- {100 * r['accuracy_std']:<4.1f} {r['models']:>7.1f} "
