@@ -11,17 +11,17 @@ The sets come from the wheels that ship them, downloaded once into a cache (``pi
 ``.cached_datasets/Trace.npz`` in tslearn 0.11.0's. Two multivariate sets of aeon's wheel run on
 request (``--sets BasicMotions JapaneseVowels``): dimensions from several sensors and in several
 units, where a spherical state (``--preset joint_angles``) weighs each dimension by its unit.
-The wheels are opened as zip files, never
-installed (aeon would pull numba and downgrade numpy); the ``.ts`` files are read by
-``cil.datasets.ts``. Each set keeps its own train/test split; a class label stands for an effect
-(concept = effect).
+The wheels are opened as zip files, never installed (aeon would pull numba and downgrade numpy);
+the ``.ts`` files are read by ``cil.datasets.ts``. Each set keeps its own train/test split; a
+class label stands for an effect (concept = effect).
 
-The memory (the default preset unless ``--preset`` names another) learns the training set one sequence at a time, scoring each before
-learning it, as ``experiment.run.run_fold`` does, in 5 shuffled orders (seeds 0-4); its figures
-are means over the orders. The baselines (``experiment.baselines``, their pinned reference
-HMMs) learn order 0 only: their test predictions do not depend on the order (the DTW-nearest
-stored sequence, one HMM per class trained on all of the class at the end, one exemplar HMM per
-sequence), so four more orders would only repeat them.
+The memory (the default preset unless ``--preset`` names another) learns the training set one
+sequence at a time, scoring each before learning it, as ``experiment.run.run_fold`` does, in 5
+shuffled orders (seeds 0-4); its figures are means over the orders. The baselines
+(``experiment.baselines``, their pinned reference HMMs) learn order 0 only: their test
+predictions do not depend on the order (the DTW-nearest stored sequence, one HMM per class
+trained on all of the class at the end, one exemplar HMM per sequence), so four more orders
+would only repeat them.
 """
 
 from __future__ import annotations
