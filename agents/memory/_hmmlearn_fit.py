@@ -100,4 +100,4 @@ def fit(x: np.ndarray, lengths: list[int], start: tuple[np.ndarray, ...], floor:
     hmm.floor_ = floor
     hmm.memory_covariance_ = covariance_type
     hmm.fit(x, lengths=lengths)
-    return hmm.startprob_, hmm.transmat_, hmm.means_, hmm._covars_  # diagonal variances as (S, D)
+    return hmm.startprob_, hmm.transmat_, hmm.means_, hmm._covars_  # diagonal and spherical variances as (S, D)
