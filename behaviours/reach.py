@@ -79,23 +79,26 @@ def widest_variations(ranges: VariationRanges) -> list[Variation]:
     return corners
 
 
-def unreachable(gesture: Gesture, ranges: VariationRanges) -> list[str]:
-    """Why the arm cannot perform ``gesture`` at some widest variation (empty: it can)."""
-    problems = []
-    far = 0.0
-    missed: float | None = None  # the first time a path leaves the reach
+@functools.lru_cache(maxsize=256)
+def unreachable(gesture: Gesture, ranges: VariationRanges) -> tuple[str, ...]:
+    """Why the arm cannot perform ``gesture`` at some widest variation (empty: it can).
+
+    Cached per gesture and ranges (both frozen): a launch checks one lesson once per agent that
+    teaches by it, in the launcher's process, and the paths of all the corners go through one
+    ``near_reach`` (sixteen calls cost 0.15 s a lesson)."""
+    far, times, paths = 0.0, [], []
     for variation in widest_variations(ranges):
-        times, points = keyframes(gesture, variation, ranges)
+        keytimes, points = keyframes(gesture, variation, ranges)
         far = max(far, float(np.linalg.norm(points[1:] - np.asarray(RIGHT_SHOULDER), axis=1).max()))
-        t = np.linspace(0.0, times[-1], PATH_SAMPLES)
-        outside = ~near_reach(hand_path_at(gesture, variation, t, ranges))
-        if outside.any():
-            first = float(t[np.argmax(outside)])
-            missed = first if missed is None else min(missed, first)
+        times.append(np.linspace(0.0, keytimes[-1], PATH_SAMPLES))
+        paths.append(hand_path_at(gesture, variation, times[-1], ranges))
+    outside = ~near_reach(np.concatenate(paths)).reshape(len(paths), PATH_SAMPLES)
+    problems = []
     if far > ARM_REACH + KEYFRAME_SLACK_M:
         problems.append(f"a keyframe lies {far:.3f} m from the shoulder, the arm reaches {ARM_REACH:.3f} m "
                         "(points are in metres, relative to centre)")
-    if missed is not None:
+    if outside.any():
+        missed = min(float(t[np.argmax(row)]) for t, row in zip(times, outside) if row.any())  # the first time a path leaves
         problems.append(f"at its widest variation the hand path at {missed:.2f} s is more than "
                         f"{1000 * PATH_TOLERANCE_M:.0f} mm from anything the arm reaches within its joint limits")
-    return problems
+    return tuple(problems)

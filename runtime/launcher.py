@@ -1,9 +1,10 @@
 """`cil launch`: start every agent of a config, supervise them, stop them cleanly.
 
 The launcher opens one router-mode Zenoh session on the config's listen endpoints: agents (and
-anything attached later with ``cil attach``) connect to it. Each agent runs in its own spawned
-OS process by default (a Zenoh session does not survive ``fork``), or all as tasks of the
-launcher's loop when ``launch.processes = "single"``. A crashed agent is restarted with
+anything attached later with ``cil attach``) connect to it. Each agent runs in its own OS process
+by default (forked from a fork server that has opened no Zenoh session, as one does not survive
+``fork``; see ``process_context``), or all as tasks of the launcher's loop when
+``launch.processes = "single"``. A crashed agent is restarted with
 exponential backoff up to ``launch.restart.max_restarts`` while the others keep running.
 
 How a run ends: an agent whose ``run()`` returns has *finished*. Agents marked
@@ -26,7 +27,7 @@ import os
 import signal
 import socket
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -34,7 +35,7 @@ from typing import Protocol
 import zenoh
 
 from cil.runtime import logs, rerun_sink
-from cil.runtime.orphan import stop_when_orphaned
+from cil.runtime.orphan import pidfds_work, stop_when_orphaned
 from cil.runtime.agent import (AgentContext, open_session, run_agent_process, run_until_stopped, serve_agent,
                                start_up_imports)
 from cil.runtime.bag.recorder import Recorder
@@ -104,21 +105,48 @@ class Runner(Protocol):
 
     @property
     def pid(self) -> int | None: ...
-    def start(self) -> None: ...
+    async def start(self) -> None: ...
     def exit_code(self) -> int | None: ...
     async def stop(self, timeout: float) -> None: ...
 
 
-def _prepare_agent_process(log_level: int, launcher_pid: int) -> None:
-    """What a spawned agent process sets up before its agents: logging, an end with its launcher."""
+#: What the agent processes' fork server imports before it forks any, besides the modules of the
+#: agent classes it is given (``process_context``): the runtime, with Zenoh and pydantic.
+FORK_SERVER_PRELOAD = ("cil.runtime.launcher",)
+_preload = set(FORK_SERVER_PRELOAD)  # what the server imports when it starts, as asked so far
+
+
+def process_context(modules: Iterable[str] = ()) -> multiprocessing.context.BaseContext:
+    """How agent processes start: forked from a fork server where the OS has one and pidfds (by
+    which an agent the server forked tells that its launcher has gone, runtime.orphan).
+
+    The server is a fresh interpreter that opens no Zenoh session (one does not survive ``fork``),
+    started with the first agent process (after ``--path`` is on ``sys.path``), having imported
+    the runtime and the ``modules`` named until then (a launch names its agents' modules, which
+    import what they share). Each agent then starts without importing them again: a spawned one
+    spent 0.5-0.7 s of CPU on it, seven of them per launch. Elsewhere (Windows, macOS), each agent
+    is spawned."""
+    if "forkserver" not in multiprocessing.get_all_start_methods() or not pidfds_work():
+        return multiprocessing.get_context("spawn")
+    _preload.update(modules)
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(sorted(_preload))
+    return context
+
+
+def _prepare_agent_process(log_level: int, environ: dict[str, str], launcher_pid: int) -> None:
+    """What an agent process sets up before its agents: its launcher's environment as it is now (a
+    fork server's dates from the server's start), logging, and an end with its launcher."""
+    os.environ.clear()
+    os.environ.update(environ)
     logs.configure(log_level)
     stop_when_orphaned(launcher_pid)
 
 
-def agent_process_main(spec_json: str, context_json: str, log_level: int, launcher_pid: int,
-                       policy: InterpreterPolicy) -> None:
-    """Entry point of a spawned agent process."""
-    _prepare_agent_process(log_level, launcher_pid)
+def agent_process_main(spec_json: str, context_json: str, log_level: int, environ: dict[str, str],
+                       launcher_pid: int, policy: InterpreterPolicy) -> None:
+    """Entry point of an agent process."""
+    _prepare_agent_process(log_level, environ, launcher_pid)
     spec = AgentSpec.model_validate_json(spec_json)
     context = AgentContext.model_validate_json(context_json)
     agent_cls = import_class(spec.cls)
@@ -129,20 +157,23 @@ def agent_process_main(spec_json: str, context_json: str, log_level: int, launch
 
 @dataclass
 class ProcessRunner:
-    """An agent in its own spawned process."""
+    """An agent in its own process (forked from the fork server, else spawned)."""
 
     spec: AgentSpec
     context: AgentContext
     policy: InterpreterPolicy  #: the config's, for the new interpreter
     process: multiprocessing.Process | None = None
 
-    def start(self) -> None:
-        ctx = multiprocessing.get_context("spawn")
-        self.process = ctx.Process(
+    async def start(self) -> None:
+        """Off the loop: the first start waits for the fork server's imports (0.4 s)."""
+        self.process = self._new_process()
+        await asyncio.to_thread(self.process.start)
+
+    def _new_process(self) -> multiprocessing.Process:
+        return process_context().Process(
             target=agent_process_main, name=f"cil-{self.spec.name}", daemon=False,
             args=(self.spec.model_dump_json(by_alias=True), self.context.model_dump_json(),
-                  logging.getLogger().getEffectiveLevel(), os.getpid(), self.policy))
-        self.process.start()
+                  logging.getLogger().getEffectiveLevel(), dict(os.environ), os.getpid(), self.policy))
 
     def exit_code(self) -> int | None:
         return None if self.process is None else self.process.exitcode
@@ -165,10 +196,10 @@ class ProcessRunner:
             await asyncio.to_thread(proc.join, 1.0)
 
 
-def group_process_main(specs_json: list[str], contexts_json: list[str], log_level: int, launcher_pid: int,
-                       policy: InterpreterPolicy) -> None:
-    """Entry point of a spawned process that serves several agents (``launch.processes = "namespace"``)."""
-    _prepare_agent_process(log_level, launcher_pid)
+def group_process_main(specs_json: list[str], contexts_json: list[str], log_level: int, environ: dict[str, str],
+                       launcher_pid: int, policy: InterpreterPolicy) -> None:
+    """Entry point of a process that serves several agents (``launch.processes = "namespace"``)."""
+    _prepare_agent_process(log_level, environ, launcher_pid)
     specs = [AgentSpec.model_validate_json(s) for s in specs_json]
     members = [(spec, import_class(spec.cls), AgentContext.model_validate_json(c),
                 validate_agent_params(spec, "<launcher>", 0)) for spec, c in zip(specs, contexts_json)]
@@ -201,18 +232,16 @@ async def serve_group(members: list[tuple[AgentSpec, type, AgentContext, object]
 
 @dataclass
 class GroupRunner(ProcessRunner):
-    """The agents of one namespace (one robot) as tasks of one spawned process."""
+    """The agents of one namespace (one robot) as tasks of one process."""
 
     members: tuple[tuple[AgentSpec, AgentContext], ...] = ()
 
-    def start(self) -> None:
-        ctx = multiprocessing.get_context("spawn")
-        self.process = ctx.Process(
+    def _new_process(self) -> multiprocessing.Process:
+        return process_context().Process(
             target=group_process_main, name=f"cil-{self.context.namespace}", daemon=False,
             args=([spec.model_dump_json(by_alias=True) for spec, _ in self.members],
                   [context.model_dump_json() for _, context in self.members],
-                  logging.getLogger().getEffectiveLevel(), os.getpid(), self.policy))
-        self.process.start()
+                  logging.getLogger().getEffectiveLevel(), dict(os.environ), os.getpid(), self.policy))
 
 
 @dataclass
@@ -224,7 +253,7 @@ class TaskRunner:
     ready: Callable[[object], None]  #: the launcher process's interpreter policy's
     task: asyncio.Task | None = None
 
-    def start(self) -> None:
+    async def start(self) -> None:
         agent_cls = import_class(self.spec.cls)
         params = validate_agent_params(self.spec, "<launcher>", 0)
         self.task = asyncio.get_running_loop().create_task(serve_agent(agent_cls, self.context, params, self.ready),
@@ -340,6 +369,7 @@ class Launcher:
                 self.out(f"rerun: serving on {cfg.rerun.serve_bind}:{cfg.rerun.serve_port} until the run ends "
                          f"(open it with: rerun {url})")
             settings = agent_settings(cfg.zenoh, self.endpoints)
+            process_context(spec.cls.partition(":")[0] for spec in cfg.agents)  # what its processes share
             groups: dict[str, list[tuple[AgentSpec, AgentContext]]] = {}
             for spec in cfg.agents:
                 zenoh_settings = settings
@@ -365,7 +395,7 @@ class Launcher:
                                                  ends_run=any(s.ends_run for s, _ in members))
                 self.slot_of.update({cfg.label(s): slot for s, _ in members})
                 Path(context.run_dir).mkdir(parents=True, exist_ok=True)
-                runner.start()
+                await runner.start()
             result = await self._supervise()
             ended = result.reason
             if cfg.launch.stay and not self._stopping.is_set():
@@ -464,7 +494,7 @@ class Launcher:
             for name, slot in self.slots.items():
                 if slot.state == "restarting" and slot.restart_at is not None and now >= slot.restart_at:
                     slot.state, slot.restart_at = "starting", None
-                    slot.runner.start()
+                    await slot.runner.start()
                     continue
                 if slot.state not in ("starting", "running"):
                     continue

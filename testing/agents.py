@@ -153,7 +153,7 @@ class Agents:
         runner = ProcessRunner(spec, context, self.policy)
         spawned = SpawnedAgent(name, context.namespace, runner)
         self._spawned.append(spawned)
-        runner.start()
+        await runner.start()
         try:
             await self.client.wait_up(name, timeout=timeout, namespace=context.namespace)
         except AssertionError:

@@ -86,7 +86,7 @@ def test_every_mistake_is_named_with_its_entry(tmp_path: Path, text: str, error:
 
 def test_a_gesture_beyond_the_arm_is_refused_and_the_widest_variation_counts() -> None:
     table_i = load_lesson("table1")
-    assert all(unreachable(g, table_i.variation) == [] for g in table_i.gesture.values())
+    assert all(unreachable(g, table_i.variation) == () for g in table_i.gesture.values())
     # across the chest to the left: the shoulder roll stops at 0.31 rad, the hand cannot get there
     across = Gesture(centre=(0.12, 0.10, 0.15), points=((0, 0.05, 0), (0, -0.05, 0)), times=(0.8, 0.5))
     assert "more than 25 mm from anything the arm reaches" in unreachable(across, table_i.variation)[0]
