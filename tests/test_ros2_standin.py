@@ -65,6 +65,9 @@ async def test_the_stand_ins_caress_camera_and_speech_meet_the_body(agents: Agen
     served = asyncio.get_running_loop().run_in_executor(None, robot.run, stop)
     try:
         await views.until(lambda v: True, timeout=20.0, what="a view from the stand-in's camera")
+        # a touch before the first joint state is stamped by the wall clock (the body has no robot
+        # clock yet): under load the camera's first frame can come first
+        await eventually(lambda: body.latest is not None, what="the stand-in's first joint state")
         await agents.client.subscribed(Keys.SAY)
         # a put before the body's /speech publisher knows the stand-in's subscriber reaches nobody
         await eventually(lambda: body.speech._publisher.matching_status.matching, what="the stand-in's /speech")
