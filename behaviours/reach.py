@@ -83,9 +83,9 @@ def widest_variations(ranges: VariationRanges) -> list[Variation]:
 def unreachable(gesture: Gesture, ranges: VariationRanges) -> tuple[str, ...]:
     """Why the arm cannot perform ``gesture`` at some widest variation (empty: it can).
 
-    Cached per gesture and ranges (both frozen): a launch checks one lesson once per agent that
-    teaches by it, in the launcher's process, and the paths of all the corners go through one
-    ``near_reach`` (sixteen calls cost 0.15 s a lesson)."""
+    Cached per gesture and ranges (both frozen): a launch checks its lesson once per agent that
+    teaches by it, in the launcher's process. The paths of all the corners go through one
+    ``near_reach``: Table I's check took 0.07 s with one call per corner, 0.04 s so, and 2 ms again."""
     far, times, paths = 0.0, [], []
     for variation in widest_variations(ranges):
         keytimes, points = keyframes(gesture, variation, ranges)
