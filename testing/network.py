@@ -10,9 +10,11 @@ reads agents' info (their event loops' lag among it).
 from __future__ import annotations
 
 import asyncio
+import random
 import socket
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Generic, TypeVar
 
 from cil.runtime.agent import open_session
@@ -25,10 +27,36 @@ Req = TypeVar("Req", bound=Message)
 Rep = TypeVar("Rep", bound=Message)
 
 
+#: Where free ports are drawn from: below the OS's ephemeral range (ports it hands out for port 0
+#: and as the local end of outgoing connections), down to here.
+FREE_PORTS_FROM = 10_000
+_draw = random.Random()  # seeded by the OS: concurrent test processes draw different ports
+
+
+def ephemeral_ports() -> tuple[int, int]:
+    """The OS's ephemeral port range (Linux's ``ip_local_port_range``; IANA's elsewhere)."""
+    try:
+        low, high = Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()
+        return int(low), int(high)
+    except (OSError, ValueError):
+        return 49152, 65535
+
+
 def free_port(host: str = "127.0.0.1") -> int:
     """A TCP port on ``host`` (a loopback address: 127.0.0.2 stands for a second site) that nothing
-    listens on now."""
-    with socket.socket() as sock:
+    listens on now, drawn below the ephemeral range. One the OS picked for port 0 could be taken
+    as the local end of some outgoing connection before the test's router binds it: CI saw "Address
+    already in use" so, with dozens of Zenoh sessions connecting around it."""
+    high = ephemeral_ports()[0]
+    for _ in range(200):
+        port = _draw.randrange(FREE_PORTS_FROM, high)
+        with socket.socket() as sock:
+            try:
+                sock.bind((host, port))
+            except OSError:
+                continue  # in use, or in TIME_WAIT
+            return port
+    with socket.socket() as sock:  # no free port below the range: the OS's pick
         sock.bind((host, 0))
         return sock.getsockname()[1]
 

@@ -101,3 +101,18 @@ async def test_waiting_for_what_never_comes_says_what_it_waited_for(cil_agents, 
         assert_responsive({"test/echo": LoopLag(samples=10, p99_ms=5.0)}, p99_ms=1.0)
     with pytest.raises(AssertionError, match="no agent's loop lag was read"):
         assert_responsive({})
+
+
+def test_free_ports_are_drawn_below_the_ephemeral_range_and_bind():
+    """Below the range the OS hands out for port 0 and outgoing connections, so that nothing but
+    another draw can take the port before the test's router binds it."""
+    import socket
+
+    from cil.testing.network import FREE_PORTS_FROM, ephemeral_ports, free_port
+
+    ports = {free_port() for _ in range(20)}
+    assert all(FREE_PORTS_FROM <= port < ephemeral_ports()[0] for port in ports), ports
+    assert len(ports) > 15  # drawn at random, not one port again and again
+    for port in ports:
+        with socket.socket() as sock:
+            sock.bind(("127.0.0.1", port))
