@@ -45,8 +45,9 @@ def ephemeral_ports() -> tuple[int, int]:
 def free_port(host: str = "127.0.0.1") -> int:
     """A TCP port on ``host`` (a loopback address: 127.0.0.2 stands for a second site) that nothing
     listens on now, drawn below the ephemeral range. One the OS picked for port 0 could be taken
-    as the local end of some outgoing connection before the test's router binds it: CI saw "Address
-    already in use" so, with dozens of Zenoh sessions connecting around it."""
+    before the test's router binds it, by another listener on port 0 (each agent's Zenoh peer
+    listener is one) or as the local end of an outgoing connection: CI saw "Address already in use"
+    so, with dozens of Zenoh sessions around it."""
     high = ephemeral_ports()[0]
     for _ in range(200):
         port = _draw.randrange(FREE_PORTS_FROM, high)
