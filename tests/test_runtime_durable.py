@@ -71,14 +71,25 @@ def test_a_source_the_catch_up_brought_from_past_zero_asks_for_the_rest_and_a_si
 
 # ---------------------------------------------------------------- the race, forced on real Zenoh
 class SlowCache:
-    """A queryable on a publisher's cache key that holds every query it gets until told to end it."""
+    """A queryable on a publisher's cache key that holds every query it gets until told to end it.
+
+    A query with the ``probe`` parameter is answered at once instead: ``reaches`` uses it to wait
+    until another session's queries are routed here (a declaration takes time to cross a loaded
+    router, and a query sent before it has crossed never comes)."""
+
+    PROBE = b"slow cache"
 
     def __init__(self, session: zenoh.Session, key: str) -> None:
+        self._key = key
         self._queries: list[zenoh.Query] = []
         self._arrived = threading.Condition()
         self._queryable = session.declare_queryable(key, self._hold)
 
     def _hold(self, query: zenoh.Query) -> None:
+        if query.parameters.get("probe") is not None:
+            query.reply(self._key, self.PROBE)
+            query.drop()
+            return
         with self._arrived:
             self._queries.append(query)
             self._arrived.notify_all()
@@ -89,6 +100,14 @@ class SlowCache:
             assert self._arrived.wait_for(lambda: any(str(q.key_expr) == key for q in self._queries), timeout), \
                 f"no query on {key}: {[str(q.selector) for q in self._queries]}"
             return next(q for q in self._queries if str(q.key_expr) == key)
+
+    def reaches(self, session: zenoh.Session, timeout: float = 10.0) -> None:
+        """Waits until ``session``'s queries on the cache key reach this queryable."""
+        deadline = time.monotonic() + timeout
+        while not any(r.ok is not None and r.ok.payload.to_bytes() == self.PROBE
+                      for r in session.get(f"{self._key}?probe", timeout=1)):
+            assert time.monotonic() < deadline, f"{self._key}'s slow cache is not reached in {timeout} s"
+            time.sleep(0.05)
 
     def close(self) -> None:
         for query in self._queries:
@@ -108,6 +127,7 @@ def network(endpoint):
         publisher.put(json.dumps({"n": n}))
     source = publisher.id
     slow = SlowCache(publisher_session, f"{KEY}/@adv/pub/{source.zid}/{source.eid}/_")
+    slow.reaches(subscriber_session)
     try:
         yield publisher, slow, subscriber_session
     finally:
