@@ -264,8 +264,8 @@ class NaoSim:
         """
         cfg, cid, robot, dofs = self.config, self._client, self._robot, self._perceived_dofs
         physical = self._p.getJointStates(robot, self._perceived_index, physicsClientId=cid)
-        for index, angle in zip(self._perceived_index, self._command[dofs]):
-            self._p.resetJointState(robot, index, float(angle), 0.0, physicsClientId=cid)
+        self._p.resetJointStatesMultiDof(robot, self._perceived_index, [[float(a)] for a in self._command[dofs]],
+                                         [[0.0]] * len(dofs), physicsClientId=cid)
         solution = self._p.calculateInverseKinematics(
             robot,
             self._tip,
@@ -275,8 +275,8 @@ class NaoSim:
             residualThreshold=cfg.ik_residual,
             physicsClientId=cid,
         )
-        for index, (angle, velocity, *_) in zip(self._perceived_index, physical):
-            self._p.resetJointState(robot, index, angle, velocity, physicsClientId=cid)
+        self._p.resetJointStatesMultiDof(robot, self._perceived_index, [[s[0]] for s in physical],
+                                         [[s[1]] for s in physical], physicsClientId=cid)
         return np.clip(np.asarray(solution)[dofs], self._command_lower[dofs], self._command_upper[dofs])
 
     def reset_hand_at(self, target_xyz: Sequence[float], posture: Mapping[str, float] | None = None) -> float:
