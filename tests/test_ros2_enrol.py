@@ -34,11 +34,12 @@ from tests.support.processes import REPO, STARTUP_S, CilProcess, child_env, run_
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 AGENTS = ("lesson", "robot", "body")
-FRAMES = 40
-#: seconds each timed expression is taken for: the detector finds the rendered face in 70-100 % of
-#: the person's views (an angry face once in 34 of 49 frames in 5 s, short of FRAMES), so twice the
-#: frames FRAMES needs
-EACH_S = 8
+#: frames kept per expression: 20 read 98.0 % of the held-out faces (40 read 99.2 % and took 20 s more;
+#: the 10 at the terminal read 93.6-95.0 %)
+FRAMES = 20
+#: seconds each timed expression is taken for: a view every 0.1 s, and the detector finds the rendered
+#: face in 70-100 % of them (an angry face once in 34 of 49 views), so ~28 faces at the worst rate seen
+EACH_S = 4
 HELD_OUT = 100  #: rendered faces of each expression the enrolment never saw (another seed than the person's)
 
 
