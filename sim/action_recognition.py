@@ -24,6 +24,10 @@ from cil.signals.dtw import dtw_distances
 from cil.behaviours.gestures import VARIATION_RANGES, Gesture, VariationRanges, draw_variation, nominal_variation
 from cil.sim.nao import NaoSim, SimConfig
 from cil.sim.recording import DEFAULT_RATE_HZ, demo_rng, record_demonstration
+from cil.runtime.cache import cached_arrays
+
+#: the packages whose code performs and records the templates (digested for the cache)
+TEMPLATE_CODE = ("cil.behaviours", "cil.sim")
 
 
 @dataclass(frozen=True)
@@ -65,20 +69,30 @@ class ActionRecogniser:
         ranges: VariationRanges = VARIATION_RANGES,
         sim_config: SimConfig = SimConfig(),
     ) -> "ActionRecogniser":
-        """Perform every gesture (by action name) in a private simulator and keep the recordings as templates."""
+        """Perform every gesture (by action name) in a private simulator and keep the recordings as
+        templates. The recordings are kept in the cache of derived arrays (``cil.runtime.cache``): a
+        later build with the same gestures, parameters and code reads them."""
         if params.templates_per_action < 1:
             raise ValueError(f"templates_per_action must be >= 1, got {params.templates_per_action}")
-        templates, labels = [], []
-        with NaoSim(sim_config) as sim:
-            for action, gesture in gestures.items():
-                variations = [nominal_variation(gesture)] + [
-                    draw_variation(gesture, demo_rng(params.seed, action, k), ranges)
-                    for k in range(params.templates_per_action - 1)
-                ]
-                for variation in variations:
-                    templates.append(record_demonstration(sim, gesture, variation, params.rate_hz, ranges))
-                    labels.append(action)
-        return cls(templates, labels, params.stride)
+
+        def perform() -> dict[str, np.ndarray]:
+            templates, labels = [], []
+            with NaoSim(sim_config) as sim:
+                for action, gesture in gestures.items():
+                    variations = [nominal_variation(gesture)] + [
+                        draw_variation(gesture, demo_rng(params.seed, action, k), ranges)
+                        for k in range(params.templates_per_action - 1)
+                    ]
+                    for variation in variations:
+                        templates.append(record_demonstration(sim, gesture, variation, params.rate_hz, ranges))
+                        labels.append(action)
+            return {"frames": np.concatenate(templates), "lengths": np.array([len(t) for t in templates]),
+                    "labels": np.array(labels)}
+
+        spec = {"gestures": list(gestures.items()), "params": params, "ranges": ranges, "sim": sim_config}
+        arrays = cached_arrays("gesture-templates", spec, perform, packages=TEMPLATE_CODE, libraries=("numpy", "pybullet"))
+        templates = np.split(arrays["frames"], np.cumsum(arrays["lengths"])[:-1])
+        return cls(templates, [str(label) for label in arrays["labels"]], params.stride)
 
     def _features(self, joint_angles: np.ndarray) -> np.ndarray:
         return hand_positions(joint_angles)[:: self.stride]

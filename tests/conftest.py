@@ -7,15 +7,35 @@ The names below are what the project's tests have long used: ``agents`` is ``cil
 from __future__ import annotations
 
 import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
+from cil.runtime.cache import CACHE_DIR_ENV
 from cil.testing import Agents, eventually, free_port  # noqa: F401  (imported from here by tests)
 
 REPO = Path(__file__).resolve().parents[1]
+_OWN_CACHE = pytest.StashKey[Path]()
 pytest_plugins = ["pytester", "tests.support.ros2"]  # users' suites (test_testing_kit); the ROS 2 sdk's sdk_port
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """The cache of derived arrays (cil.runtime.cache) starts empty for each run and is shared by
+    its workers and every process they start (they inherit the variable): a run's first perception
+    learns the face space, the others read it; nothing of an earlier run, or of the user's own
+    cache, is read. The process that made the folder removes it at the end."""
+    if CACHE_DIR_ENV not in os.environ:
+        os.environ[CACHE_DIR_ENV] = tempfile.mkdtemp(prefix="cil-test-cache-")
+        config.stash[_OWN_CACHE] = Path(os.environ[CACHE_DIR_ENV])
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    if (folder := config.stash.get(_OWN_CACHE, None)) is not None:
+        shutil.rmtree(folder, ignore_errors=True)
+        del os.environ[CACHE_DIR_ENV]
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

@@ -23,6 +23,7 @@ from cil.agents.perception.detector import (
 )
 from cil.agents.perception.eigenfaces import EigenfaceClassifier
 from cil.behaviours.expressions import ExpressionShape
+from cil.runtime.cache import cached_arrays
 from cil.sim.faces import DEFAULT_SIZE, Size, render_view
 
 
@@ -40,6 +41,8 @@ class ExpressionParams:
 
 
 DEFAULT_EXPRESSION_PARAMS = ExpressionParams()
+#: the packages whose code renders a gallery and learns its face space (digested for the cache)
+GALLERY_CODE = ("cil.agents.perception", "cil.behaviours", "cil.signals", "cil.sim")
 
 
 def build_gallery(
@@ -94,11 +97,17 @@ class ExpressionRecogniser:
     def rendered(cls, faces: Mapping[str, ExpressionShape],
                  params: ExpressionParams = DEFAULT_EXPRESSION_PARAMS) -> ExpressionRecogniser:
         """Learn the expressions of ``faces`` (``Lesson.faces``: neutral and the lesson's) from a gallery
-        rendered with ``params.seed``."""
-        crops, labels = build_gallery(
-            faces, params.seed, params.per_expression, params.frame_size, params.detector, params.crop
-        )
-        return cls(EigenfaceClassifier(params.rule).train(crops, labels, params.n_components), params)
+        rendered with ``params.seed``. The face space learned is kept in the cache of derived arrays
+        (``cil.runtime.cache``): a later start with the same faces, parameters and code reads it."""
+        def learn() -> dict[str, np.ndarray]:
+            crops, labels = build_gallery(
+                faces, params.seed, params.per_expression, params.frame_size, params.detector, params.crop
+            )
+            return EigenfaceClassifier(params.rule).train(crops, labels, params.n_components).to_arrays()
+
+        arrays = cached_arrays("face-space", {"faces": list(faces.items()), "params": params}, learn,
+                               packages=GALLERY_CODE, libraries=("numpy", "cv2"))
+        return cls(EigenfaceClassifier.from_arrays(arrays), params)
 
     def recognise_expression(self, frame: np.ndarray) -> tuple[str | None, float]:
         """(expression, confidence in [0, 1]) of the face in a BGR frame; (None, 0.0) if no face."""
