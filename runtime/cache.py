@@ -1,13 +1,13 @@
 """Arrays an agent derives from its parameters and code alone, kept on disk between its starts.
 
-Some agents compute the same thing at every start: perception renders and learns a gallery of
-faces (2-4 s of CPU), a watcher performs every gesture of its lesson in a private simulator to keep
-templates of them (1-1.5 s). The result depends on nothing but the parameters and the code that
-computes it, so a second start can read the first one's from a file (milliseconds) and get the
-same arrays to the bit. The file is named by a digest of the parameters (as canonical JSON), of
-every file of the packages that compute it, and of the versions of the libraries it uses: a change
-to any of them is another file, so a stale result is never read. A file that cannot be read is
-computed again and replaced; a folder that cannot be written only costs the time.
+Some agents compute the same thing at every start: a model trained on data they generate with a
+fixed seed, recordings of a simulation they run for themselves. The result depends on nothing but
+the parameters and the code that computes it, so a second start can read the first one's from a
+file (milliseconds instead of seconds) and get the same arrays to the bit. The file is named by a
+digest of the parameters (as canonical JSON), of every file of the packages that compute it, and
+of the versions of the libraries it uses: a change to any of them is another file, so a stale
+result is never read. A file that cannot be read is computed again and replaced; a folder that
+cannot be written only costs the time.
 
 Where: ``$CIL_CACHE_DIR`` if set (empty: no cache), else ``$XDG_CACHE_HOME/cil``, else
 ``~/.cache/cil``.
@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import importlib
 import importlib.metadata
 import importlib.util
 import json
@@ -78,10 +77,18 @@ def _jsonable(value: object) -> object:
     raise TypeError(f"the cache cannot key on a {type(value).__name__}: {value!r}")
 
 
+@lru_cache(maxsize=None)
 def library_version(module: str) -> str:
-    """The version of the library imported as ``module`` (its ``__version__``, else its distribution's)."""
-    version = getattr(importlib.import_module(module), "__version__", None)
-    return str(version) if version is not None else importlib.metadata.version(module)
+    """The installed version of the library imported as ``module``, from its distribution's metadata
+    (never by importing it: an import can take seconds, or print)."""
+    try:
+        return importlib.metadata.version(module)
+    except importlib.metadata.PackageNotFoundError:
+        pass
+    distributions = sorted(set(importlib.metadata.packages_distributions().get(module, ())))
+    if not distributions:
+        raise ValueError(f"{module}: no installed distribution provides it")
+    return ",".join(f"{name}=={importlib.metadata.version(name)}" for name in distributions)
 
 
 def cache_key(kind: str, spec: object, packages: Sequence[str], libraries: Sequence[str] = ()) -> str:

@@ -3,14 +3,17 @@ spec, library version or code is another file; a broken file or folder costs onl
 
 from __future__ import annotations
 
+import importlib.metadata
 import logging
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 from cil.agents.perception.expression import ExpressionParams, ExpressionRecogniser
 from cil.behaviours.lesson import load_lesson
-from cil.runtime.cache import CACHE_DIR_ENV, cache_key, cached_arrays, code_digest
+from cil.runtime.cache import CACHE_DIR_ENV, cache_key, cached_arrays, code_digest, library_version
 from cil.sim.action_recognition import ActionRecogniser, ActionRecognitionParams
 
 PACKAGES = ("cil.signals",)
@@ -119,3 +122,17 @@ def test_a_read_face_space_and_gesture_templates_are_the_built_ones_to_the_bit(c
     reordered = dict(reversed(list(gestures.items())))
     monkeypatch.setenv(CACHE_DIR_ENV, str(cache))
     assert ActionRecogniser.build(reordered, templates).labels != first.labels  # order is part of the key
+
+
+def test_a_librarys_version_is_read_from_its_metadata_without_importing_it():
+    """Importing pybullet prints its build time: an agent that reads its templates from the cache
+    must not print it."""
+    probe = ("import sys\nfrom cil.runtime.cache import library_version\n"
+             "print(library_version('pybullet'), library_version('cv2'))\n"
+             "assert 'pybullet' not in sys.modules and 'cv2' not in sys.modules\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    pybullet, cv2 = done.stdout.split()
+    assert pybullet == importlib.metadata.version("pybullet") and cv2.startswith("opencv-python")
+    with pytest.raises(ValueError, match="no_such_library: no installed distribution provides it"):
+        library_version("no_such_library")
