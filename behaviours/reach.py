@@ -17,6 +17,7 @@ import itertools
 
 import numpy as np
 
+from cil.runtime.cache import cached_arrays
 from cil.behaviours.gestures import Gesture, Variation, VariationRanges, hand_path_at, keyframes
 from cil.sim.kinematics import hand_positions
 from cil.sim.nao_model import ARM_REACH, PERCEIVED_JOINTS, RIGHT_ARM_LIMITS, RIGHT_SHOULDER
@@ -38,7 +39,17 @@ PATH_SAMPLES = 120
 
 @functools.cache
 def _workspace() -> tuple[np.ndarray, np.ndarray]:
-    """The voxel grid's origin and the summed-volume table of the voxels some joint angles reach."""
+    """The voxel grid's origin and the summed-volume table of the voxels some joint angles reach.
+
+    Kept in the cache of derived arrays (``cil.runtime.cache``): every agent process that teaches
+    by a lesson checks it, and the sample took 0.3 s of CPU in each."""
+    spec = {"grid_per_joint": GRID_PER_JOINT, "voxel_m": VOXEL_M, "tolerance_m": PATH_TOLERANCE_M}
+    arrays = cached_arrays("arm-workspace", spec, _sample_workspace, packages=("cil.behaviours", "cil.sim"),
+                           libraries=("numpy",))
+    return arrays["origin"], arrays["table"]
+
+
+def _sample_workspace() -> dict[str, np.ndarray]:
     grids = [np.linspace(RIGHT_ARM_LIMITS[j].lower, RIGHT_ARM_LIMITS[j].upper, GRID_PER_JOINT) for j in PERCEIVED_JOINTS]
     angles = np.stack(np.meshgrid(*grids, indexing="ij"), axis=-1).reshape(-1, len(PERCEIVED_JOINTS))
     half = ARM_REACH + PATH_TOLERANCE_M
@@ -49,7 +60,7 @@ def _workspace() -> tuple[np.ndarray, np.ndarray]:
     reached[voxel[:, 0], voxel[:, 1], voxel[:, 2]] = 1
     table = np.zeros((size + 1,) * 3, dtype=np.int32)
     table[1:, 1:, 1:] = reached.cumsum(0).cumsum(1).cumsum(2)
-    return origin, table
+    return {"origin": origin, "table": table}
 
 
 def near_reach(points: np.ndarray) -> np.ndarray:
