@@ -7,7 +7,7 @@ file (milliseconds instead of seconds) and get the same arrays to the bit. The f
 digest of the parameters (as canonical JSON), of every file of the packages that compute it, and
 of the versions of the libraries it uses: a change to any of them is another file, so a stale
 result is never read. A file that cannot be read is computed again and replaced; a folder that
-cannot be written only costs the time.
+cannot be written only costs the time; of each kind of result, the files used last are kept.
 
 Where: ``$CIL_CACHE_DIR`` if set (empty: no cache), else ``$XDG_CACHE_HOME/cil``, else
 ``~/.cache/cil``.
@@ -15,6 +15,7 @@ Where: ``$CIL_CACHE_DIR`` if set (empty: no cache), else ``$XDG_CACHE_HOME/cil``
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import importlib.metadata
@@ -32,6 +33,8 @@ import numpy as np
 from pydantic import BaseModel
 
 CACHE_DIR_ENV = "CIL_CACHE_DIR"
+#: files kept per kind of result, the ones used last (each up to a few MB)
+KEPT_PER_KIND = 8
 #: what the digest leaves out of a package's folder (bytecode the interpreter writes)
 _SKIPPED_DIRS = {"__pycache__"}
 
@@ -115,11 +118,15 @@ def cached_arrays(kind: str, spec: object, build: Callable[[], Mapping[str, np.n
     path = folder / cache_key(kind, spec, packages, libraries)
     try:
         with np.load(path, allow_pickle=False) as data:
-            return {name: data[name] for name in data.files}
+            arrays = {name: data[name] for name in data.files}
     except FileNotFoundError:
         pass
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         log.warning("%s: unreadable (%s); computing it again", path, exc)
+    else:
+        with contextlib.suppress(OSError):  # a folder others keep may be read-only
+            os.utime(path)  # used last: what ``_prune`` keeps
+        return arrays
     arrays = dict(build())
     written: Path | None = None
     try:
@@ -132,4 +139,18 @@ def cached_arrays(kind: str, spec: object, build: Callable[[], Mapping[str, np.n
         log.warning("%s: not kept (%s); each start computes it", path, exc)
         if written is not None:
             written.unlink(missing_ok=True)
+    else:
+        with contextlib.suppress(OSError):
+            _prune(folder, kind)
     return arrays
+
+
+def _prune(folder: Path, kind: str) -> None:
+    """Keep the ``KEPT_PER_KIND`` files of ``kind`` used last: each change of code or parameters
+    writes another file, and a developer's folder would otherwise grow with every commit."""
+    used = []
+    for path in folder.glob(f"{kind}-*.npz"):
+        with contextlib.suppress(FileNotFoundError):  # another process pruned it meanwhile
+            used.append((path.stat().st_mtime, path))
+    for _, stale in sorted(used, reverse=True)[KEPT_PER_KIND:]:
+        stale.unlink(missing_ok=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import logging
+import os
 import subprocess
 import sys
 
@@ -13,7 +14,7 @@ import pytest
 
 from cil.agents.perception.expression import ExpressionParams, ExpressionRecogniser
 from cil.behaviours.lesson import load_lesson
-from cil.runtime.cache import CACHE_DIR_ENV, cache_key, cached_arrays, code_digest, library_version
+from cil.runtime.cache import CACHE_DIR_ENV, KEPT_PER_KIND, cache_key, cached_arrays, code_digest, library_version
 from cil.sim.action_recognition import ActionRecogniser, ActionRecognitionParams
 
 PACKAGES = ("cil.signals",)
@@ -136,3 +137,19 @@ def test_a_librarys_version_is_read_from_its_metadata_without_importing_it():
     assert pybullet == importlib.metadata.version("pybullet") and cv2.startswith("opencv-python")
     with pytest.raises(ValueError, match="no_such_library: no installed distribution provides it"):
         library_version("no_such_library")
+
+
+def test_of_each_kind_the_files_used_last_are_kept(cache):
+    build = Builder()
+    for seed in range(KEPT_PER_KIND):
+        cached_arrays("thing", {"seed": seed}, build, PACKAGES)
+    first = cache / cache_key("thing", {"seed": 0}, PACKAGES)
+    old = first.stat().st_mtime - 60
+    for path in cache.iterdir():
+        os.utime(path, (old, old))
+    cached_arrays("thing", {"seed": 0}, build, PACKAGES)  # read: used last
+    cached_arrays("other", {}, build, PACKAGES)
+    cached_arrays("thing", {"seed": KEPT_PER_KIND}, build, PACKAGES)  # one too many: the one used longest ago goes
+    assert build.calls == KEPT_PER_KIND + 2
+    kept = {p.name for p in cache.glob("thing-*.npz")}
+    assert len(kept) == KEPT_PER_KIND and first.name in kept and (cache / cache_key("other", {}, PACKAGES)).exists()
