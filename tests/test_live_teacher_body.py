@@ -88,6 +88,17 @@ class Commander(Watcher):
 
     publishes = (Keys.JOINT_TRAJECTORY,)
 
+    async def knows_a_body(self, known: bool = True, timeout: float = 10.0) -> None:
+        """Wait until this agent's session knows a subscriber of the trajectory key (or, ``known``
+        False, knows none): a command published before a restarted body's subscriber is known here
+        reaches nobody (a CI run's restarted body never got its command)."""
+        probe = self.bus.session.declare_publisher(Keys.JOINT_TRAJECTORY.key(self.bus.namespace))
+        try:
+            await eventually(lambda: probe.matching_status.matching == known, timeout,
+                             what=f"the trajectory key {'matched' if known else 'unmatched'}")
+        finally:
+            probe.undeclare()
+
     def perform(self, command_id: str, seconds: float) -> None:
         t = np.linspace(0, seconds, round(seconds * 50))[:, None]
         q = 0.3 * np.sin(t * np.array([1.0, 1.3, 0.7, 1.1])) + np.array([0.5, -0.2, 1.0, 0.6])
@@ -103,13 +114,16 @@ async def test_a_body_stopped_mid_motion_resumes_its_clock_after_every_stamp_it_
     commander = await agents.start(Commander, "commander")
     await agents.start(BodyAgent, "body")
     first = agents.tasks[-1]
+    await commander.knows_a_body()
     commander.perform("long", 60.0)  # 3000 samples: minutes of lockstep work, far from done below
     await eventually(lambda: len(commander.states) >= 300, timeout=30, what="300 joint states of the long motion")
     first.cancel()  # gone mid-motion: it never reaches the motion's end, where it saved its clock before
     await asyncio.gather(first, return_exceptions=True)
+    await commander.knows_a_body(False)
     before = len(commander.states)
     published = max(s.stamp for s in commander.states)
     await agents.start(BodyAgent, "body")
+    await commander.knows_a_body()
     commander.perform("after", 1.0)
     await eventually(lambda: len(commander.states) >= before + 50, timeout=30, what="the restarted body's motion")
     resumed = [s.stamp for s in commander.states[before:]]
