@@ -67,6 +67,7 @@ REFERENCE_PARAMS = MemoryParams.pinned(
     join_tolerance=None,  # unused: nothing consolidates
     recall_scope="concept",
     recall_end="any_state",
+    recall_weights="none",
     dispute_tolerance=0.25,  # unused: recall is over every exemplar
     generation_smoothing=0.5,
 )

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from cil.agents.memory import ConceptMemory, MemoryParams
+from cil.agents.memory.memory import repeat_spread_scale
 from cil.experiment.synthetic import gesture, synthetic_dataset
 from cil.behaviours.lesson import Lesson
 from tests.support.lessons import subset_lesson
@@ -317,3 +318,33 @@ def test_redundant_prototypes_merge_but_distinct_motions_stay_apart() -> None:
     assert [(e.id, len(e.members)) for e in ltm] == [(0, 8), (2, 4)]
     strict = MemoryParams(merge_tolerance=0.0)
     assert _merge_redundant([first, other], "happy", build, strict)[1] == []
+
+
+def test_recall_weighs_down_a_dimension_the_teacher_sets_differently_each_time() -> None:
+    """``recall_weights = "repeat_spread"`` (the default): when every demonstration holds the elbow
+    roll at an offset of its own (0.3 rad while teaching, 0.6 in the tests), the prototypes'
+    members spread most in that joint, recall reads its variances widest, and more of the sloppy
+    test demonstrations are recognised than with every model read as trained. Before any
+    prototype has two members there is nothing to measure, and no weighting."""
+    actions = ["strike_right", "hit_head", "heart_sign", "cut_through"]
+    correct = {"repeat_spread": 0, "none": 0}
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+
+        def demo(action: str, offset: float) -> np.ndarray:
+            x = gesture(action, rng)
+            x[:, 3] += rng.normal(0.0, offset)
+            return x
+
+        train = [(demo(a, 0.3), a) for _ in range(6) for a in actions]
+        test = [(demo(a, 0.6), a) for _ in range(10) for a in actions]
+        for weights in correct:
+            memory = ConceptMemory(MemoryParams(recall_weights=weights), seed=0)
+            memory.observe(*train[0])
+            assert repeat_spread_scale(memory._state) is None
+            for x, action in train[1:]:
+                memory.observe(x, action)
+            correct[weights] += sum(memory.recognize(x).effect == action for x, action in test)
+        scale = repeat_spread_scale(memory._state)
+        assert int(np.argmax(scale)) == 3 and np.isclose(np.log(scale).mean(), 0.0)
+    assert correct["repeat_spread"] > correct["none"]

@@ -82,6 +82,28 @@ def test_last_state_ends_score_the_paths_that_reach_each_chains_end() -> None:
 
 
 @pytest.mark.usefixtures("forward_pass")
+def test_a_weighted_bank_scores_as_models_with_their_variances_rescaled() -> None:
+    """``ModelBank.weighted(c)`` (recall_weights) reads dimension d's variances c_d times wider: the
+    same scores as a bank of the models with covariance S C S, S = diag(sqrt(c)), for diagonal
+    and full models alike; a factor that is not finite and positive per dimension is refused."""
+    rng = np.random.default_rng(5)
+    actions = sorted(KEYFRAMES)
+    models = [fit_hmm([gesture(a, rng)], MemoryParams()) for a in actions[:3]]
+    models += [fit_hmm([gesture(actions[3], rng), gesture(actions[3], rng)], MemoryParams(covariance_type="full"))]
+    scale = np.array([0.5, 2.0, 1.3, 0.7])
+    root = np.diag(np.sqrt(scale))
+    rescaled = [GaussianHmm(m.startprob, m.transmat, m.means, root @ m.covars @ root) for m in models]
+    x = gesture(actions[1], rng)
+    np.testing.assert_allclose(ModelBank.stack(models, last_state_ends=True).weighted(scale).log_likelihood(x),
+                               ModelBank.stack(rescaled, last_state_ends=True).log_likelihood(x), rtol=1e-11)
+    bank = ModelBank.stack(models)
+    np.testing.assert_array_equal(bank.weighted(np.ones(4)).log_likelihood(x), bank.log_likelihood(x))
+    for bad in (np.ones(3), np.array([1.0, 0.0, 1.0, 1.0]), np.array([1.0, np.nan, 1.0, 1.0])):
+        with pytest.raises(ValueError, match="variance_scale"):
+            bank.weighted(bad)
+
+
+@pytest.mark.usefixtures("forward_pass")
 def test_forward_keeps_paths_far_behind_the_best() -> None:
     """A sequence thousands of nats unlikely must still match hmmlearn's log-space result."""
     rng = np.random.default_rng(2)

@@ -20,7 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
 PAPER = {"n_states": 10, "frames_per_state": None, "k_cutoff": 0.5, "num_th": 3, "min_exemplars_with_prototype": 1, "min_exemplars_alone": 3,
          "topology": "left_to_right", "covariance_type": "diag", "covar_floor": "input_units", "min_covar": 0.03,
          "n_iter": 5, "tol": 1e-2, "ll_min_mode": "raw", "max_members": PAPER_MAX_MEMBERS, "distance_samples": 1, "distance_length": None,
-         "merge_tolerance": None, "join_tolerance": None, "recall_scope": "ltm", "recall_end": "any_state", "dispute_tolerance": 0.25,
+         "merge_tolerance": None, "join_tolerance": None, "recall_scope": "ltm", "recall_end": "any_state", "recall_weights": "none", "dispute_tolerance": 0.25,
          "generation_smoothing": 0.5}
 #: The baselines' HMMs and recall as docs/results.md's baselines were measured with.
 REFERENCE = {**PAPER, "num_th": NEVER, "ll_min_mode": "per_frame", "max_members": NEVER, "distance_samples": 3,
@@ -29,7 +29,7 @@ REFERENCE = {**PAPER, "num_th": NEVER, "ll_min_mode": "per_frame", "max_members"
 ALTERED = {"n_states": 4, "frames_per_state": 9.0, "k_cutoff": 1.5, "num_th": 5, "min_exemplars_with_prototype": 2, "min_exemplars_alone": 4,
            "topology": "ergodic", "covariance_type": "full", "covar_floor": "input_units", "min_covar": 0.5, "n_iter": 2, "tol": 0.5,
            "ll_min_mode": "raw", "max_members": 7, "distance_samples": 2, "distance_length": 40,
-           "merge_tolerance": 0.2, "join_tolerance": 0.3, "recall_scope": "concept", "recall_end": "any_state", "dispute_tolerance": 0.7,
+           "merge_tolerance": 0.2, "join_tolerance": 0.3, "recall_scope": "concept", "recall_end": "any_state", "recall_weights": "none", "dispute_tolerance": 0.7,
            "generation_smoothing": 2.0}
 
 

@@ -59,12 +59,13 @@ def test_file_holds_no_pickles(memory: ConceptMemory, tmp_path: Path) -> None:
 
 
 def test_a_file_from_before_the_scale_free_floor_keeps_its_units(memory: ConceptMemory, tmp_path: Path) -> None:
-    """Params saved without covar_floor / frames_per_state / join_tolerance are read as the memory
-    learned with them (before join_tolerance, whatever clustered with a prototype joined it)."""
+    """Params saved without covar_floor / frames_per_state / join_tolerance / recall_weights are read
+    as the memory learned and recalled with them (before join_tolerance, whatever clustered with a
+    prototype joined it; before recall_weights, recall read every model as trained)."""
 
     def drop_new_fields(arrays):
         manifest = json.loads(str(arrays["manifest"][()]))
-        for field in ("covar_floor", "frames_per_state", "join_tolerance"):
+        for field in ("covar_floor", "frames_per_state", "join_tolerance", "recall_weights"):
             del manifest["params"][field]
         arrays["manifest"] = np.array(json.dumps(manifest))
 
@@ -72,6 +73,7 @@ def test_a_file_from_before_the_scale_free_floor_keeps_its_units(memory: Concept
     params = ConceptMemory.load(old).params
     assert (params.covar_floor, params.frames_per_state, params.min_covar) == ("input_units", None, memory.params.min_covar)
     assert params.join_tolerance is None and memory.params.join_tolerance is not None
+    assert params.recall_weights == "none" and memory.params.recall_weights == "repeat_spread"
 
 
 def _rewrite(path: Path, out: Path, change) -> Path:

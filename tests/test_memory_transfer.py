@@ -54,7 +54,7 @@ def _predictions(memory: ConceptMemory, fold) -> list:
 
 
 @pytest.mark.parametrize("sequences", [False, True])
-def test_round_trip_recognises_identically(halves, fold, sequences: bool) -> None:
+def test_round_trip_recognises_the_same(halves, fold, sequences: bool) -> None:
     first, _ = halves
     text = json.dumps(first.export_concepts(joints=JOINTS, include_sequences=sequences))
     copy = ConceptMemory(seed=5)
@@ -62,7 +62,13 @@ def test_round_trip_recognises_identically(halves, fold, sequences: bool) -> Non
     assert result.added == tuple(first.effects) and result.merged == ()
     assert copy.prototypes_per_effect() == first.prototypes_per_effect()
     assert copy.exemplars_per_effect() == first.exemplars_per_effect()
-    assert _predictions(copy, fold) == _predictions(first, fold)  # bit-identical log-likelihoods
+    ours, theirs = _predictions(copy, fold), _predictions(first, fold)
+    assert [effect for effect, _ in ours] == [effect for effect, _ in theirs]
+    # With the sequences, the same members give the same recall weights (to the order of a mean)
+    # and the same scores; pseudo-members do not show how the teacher's repeats spread, so recall
+    # weighs the joints anew (recall_weights) and only the answers are the same.
+    if sequences:
+        np.testing.assert_allclose([ll for _, ll in ours], [ll for _, ll in theirs], rtol=1e-12)
 
 
 def test_document_uses_the_wire_array_format(halves) -> None:

@@ -128,6 +128,18 @@ class ModelBank:
             log_norm=np.concatenate([part.log_norm for part in parts]),
         )
 
+    def weighted(self, variance_scale: np.ndarray) -> "ModelBank":
+        """This bank with every state's covariance read as S C S, S = diag(sqrt(variance_scale)):
+        dimension d's variances times ``variance_scale[d]`` (> 0), a diagonal model's by that
+        factor alone. The precision becomes S^-1 P S^-1 and each state's log-normaliser loses
+        half the scales' log-sum (nothing when their geometric mean is 1)."""
+        scale = np.asarray(variance_scale, dtype=float)
+        if scale.shape != (self.n_dims,) or not (np.isfinite(scale) & (scale > 0)).all():
+            raise ValueError(f"variance_scale must be {self.n_dims} finite positive factors, got {scale!r}")
+        inv_root = 1.0 / np.sqrt(scale)
+        return replace(self, precision=self.precision * inv_root[:, None] * inv_root[None, :],
+                       log_norm=self.log_norm - 0.5 * np.log(scale).sum())
+
     def ending_anywhere(self) -> "ModelBank":
         """This bank with every state allowed to end a sequence (hmmlearn's score)."""
         return replace(self, ends=self.bounds[:-1].copy())

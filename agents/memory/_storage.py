@@ -39,7 +39,8 @@ VERSION = 1
 _MODEL_ARRAYS = ("startprob", "transmat", "means", "covars")
 #: Fields a file written before they existed leaves out, with the value its memory learned with:
 #: read with today's defaults instead, an old memory's min_covar would change its meaning.
-WRITTEN_BEFORE = {"frames_per_state": None, "covar_floor": "input_units", "join_tolerance": None}
+WRITTEN_BEFORE = {"frames_per_state": None, "covar_floor": "input_units", "join_tolerance": None,
+                 "recall_weights": "none"}
 
 
 def _element_meta(e: Element) -> dict:

@@ -211,6 +211,9 @@ class ConceptMemory:
             candidates = s.ltm + recalled
             last_state = s.params.recall_end == "last_state" and s.params.topology == "left_to_right"
             bank = ModelBank.stack([e.model for e in candidates], last_state_ends=last_state) if candidates else None
+            scale = repeat_spread_scale(s) if bank is not None and s.params.recall_weights == "repeat_spread" else None
+            if scale is not None:
+                bank = bank.weighted(scale)
             self._bank = (s, bank, candidates)
         return self._bank[2], self._bank[1]
 
@@ -342,6 +345,37 @@ def _seen_variance(state: MemoryState, extra: Sequence[np.ndarray]) -> np.ndarra
     variance = frames.var(axis=0)
     fallback = variance.max() if variance.max() > 0 else 1e-12 * max(1.0, float(np.mean(frames**2)))
     return np.where(variance > 0, variance, fallback)
+
+
+def repeat_spread_scale(state: MemoryState) -> np.ndarray | None:
+    """The factor recall multiplies each dimension's variances by (``recall_weights``), or None
+    while no prototype has two members (or their repeats agree in every dimension).
+
+    A teacher does not repeat a motion exactly: on the NAO the elbow is held up to 0.15 rad
+    differently each time, an offset that lasts the whole demonstration, where the shoulder,
+    which moves most, repeats closely. A diagonal state divides each dimension by its own
+    spread, so a dimension that moves little weighs as much as one that moves most, and a test
+    demonstration's offsets there cost as much as a different motion. The prototypes measure
+    how far repeats differ: for each dimension, the variance of their members' mean frames over
+    the variance the memory has seen. A dimension where that share is larger is weaker
+    evidence, and its variances are read that many times wider, relative to the others (the
+    shares' geometric mean is 1, so a model's total normaliser is unchanged). Both variances
+    are in the dimension's own unit, so the factor has none: rescaling a dimension changes
+    nothing. Shares below 1/``MAX_WEIGHT_RATIO`` of the largest are raised to it, so a dimension
+    whose repeats agree exactly weighs at most that many times another.
+    """
+    spreads = [np.var([m.mean(axis=0) for m in p.members], axis=0) for p in state.ltm if len(p.members) >= 2]
+    if not spreads:
+        return None
+    share = np.mean(spreads, axis=0) / _seen_variance(state, ())
+    if not share.max() > 0:
+        return None
+    share = np.maximum(share, share.max() / MAX_WEIGHT_RATIO)
+    return share / np.exp(np.log(share).mean())
+
+
+#: With ``recall_weights = "repeat_spread"``, no dimension weighs more than this many times another.
+MAX_WEIGHT_RATIO = 100.0
 
 
 #: Whether a prototype explains an exemplar, per (id(exemplar), id(prototype)): (exemplar, prototype, answer).

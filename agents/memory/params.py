@@ -84,6 +84,13 @@ class MemoryParams(BaseModel):
         description="recall scores a left-to-right model by the paths that reach its last state (last_state: the "
         "motion went all through it), or by the paths ending in any state (any_state: hmmlearn's score)",
     )
+    recall_weights: Literal["repeat_spread", "none"] = Field(
+        "repeat_spread",
+        description="recall multiplies each dimension's variances by the share of that dimension's seen variance "
+        "by which the repeats of one motion differ (the spread of the prototypes' members' mean frames), "
+        "normalised to a geometric mean of 1: a dimension the teacher sets differently each time weighs less "
+        "(repeat_spread); none: every model as trained",
+    )
     dispute_tolerance: float = Field(
         0.25,
         ge=0,
@@ -154,6 +161,7 @@ class MemoryParams(BaseModel):
             join_tolerance=None,
             recall_scope="ltm",
             recall_end="any_state",
+            recall_weights="none",
             dispute_tolerance=0.25,  # unused: recall is over LTM only
             generation_smoothing=0.5,
         )
