@@ -325,7 +325,8 @@ def test_recall_weighs_down_a_dimension_the_teacher_sets_differently_each_time()
     roll at an offset of its own (0.3 rad while teaching, 0.6 in the tests), the prototypes'
     members spread most in that joint, recall reads its variances widest, and more of the sloppy
     test demonstrations are recognised than with every model read as trained. Before any
-    prototype has two members there is nothing to measure, and no weighting."""
+    prototype has two members there is nothing to measure, and with one dimension nothing to
+    weigh it against: no weighting."""
     actions = ["strike_right", "hit_head", "heart_sign", "cut_through"]
     correct = {"repeat_spread": 0, "none": 0}
     for seed in range(4):
@@ -348,3 +349,7 @@ def test_recall_weighs_down_a_dimension_the_teacher_sets_differently_each_time()
         scale = repeat_spread_scale(memory._state)
         assert int(np.argmax(scale)) == 3 and np.isclose(np.log(scale).mean(), 0.0)
     assert correct["repeat_spread"] > correct["none"]
+    one_joint = ConceptMemory(seed=0)
+    for x, action in train:
+        one_joint.observe(x[:, :1], action)
+    assert one_joint.ltm_size and repeat_spread_scale(one_joint._state) is None  # nothing to weigh it against

@@ -349,7 +349,8 @@ def _seen_variance(state: MemoryState, extra: Sequence[np.ndarray]) -> np.ndarra
 
 def repeat_spread_scale(state: MemoryState) -> np.ndarray | None:
     """The factor recall multiplies each dimension's variances by (``recall_weights``), or None
-    while no prototype has two members (or their repeats agree in every dimension).
+    while no prototype has two members (or their repeats agree in every dimension), and for data
+    of one dimension, which has no other to be weighed against.
 
     A teacher does not repeat a motion exactly: on the NAO the elbow is held up to 0.15 rad
     differently each time, an offset that lasts the whole demonstration, where the shoulder,
@@ -365,7 +366,7 @@ def repeat_spread_scale(state: MemoryState) -> np.ndarray | None:
     whose repeats agree exactly weighs at most that many times another.
     """
     spreads = [np.var([m.mean(axis=0) for m in p.members], axis=0) for p in state.ltm if len(p.members) >= 2]
-    if not spreads:
+    if not spreads or state.n_dims == 1:
         return None
     share = np.mean(spreads, axis=0) / _seen_variance(state, ())
     if not share.max() > 0:
