@@ -63,19 +63,12 @@ def test_round_trip_recognises_the_same(halves, fold, sequences: bool) -> None:
     assert copy.prototypes_per_effect() == first.prototypes_per_effect()
     assert copy.exemplars_per_effect() == first.exemplars_per_effect()
     ours, theirs = _predictions(copy, fold), _predictions(first, fold)
+    assert [effect for effect, _ in ours] == [effect for effect, _ in theirs]
     # With the sequences, the same members give the same recall weights (to the order of a mean)
-    # and the same answers and scores. Pseudo-members do not show how the teacher's repeats
-    # spread, so recall weighs the joints anew (recall_weights): the demonstrations of the
-    # concepts it knows get the same answers; those of concepts neither memory knows may go to
-    # another wrong one.
-    dataset, plan = fold
-    known = [dataset.effect[i] in first.effects for i in plan.test]
-    assert sum(known) == 8
+    # and the same scores; pseudo-members do not show how the teacher's repeats spread, so recall
+    # weighs the joints anew (recall_weights) and only the answers are the same.
     if sequences:
-        assert [effect for effect, _ in ours] == [effect for effect, _ in theirs]
         np.testing.assert_allclose([ll for _, ll in ours], [ll for _, ll in theirs], rtol=1e-12)
-    else:
-        assert [o[0] for o, k in zip(ours, known) if k] == [t[0] for t, k in zip(theirs, known) if k]
 
 
 def test_document_uses_the_wire_array_format(halves) -> None:

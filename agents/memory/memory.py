@@ -359,12 +359,11 @@ def repeat_spread_scale(state: MemoryState) -> np.ndarray | None:
     demonstration's offsets there cost as much as a different motion. The prototypes measure
     how far repeats differ: for each dimension, the variance of their members' mean frames over
     the variance the memory has seen. A dimension where that share is larger is weaker
-    evidence, and its standard deviations are read that many times wider, relative to the
-    others (its variances by the share squared; the factors' geometric mean is 1, so a model's
-    total normaliser is unchanged; the square was chosen on the tuning seeds, docs/memory.md).
-    Both variances are in the dimension's own unit, so the factor has none: rescaling a
-    dimension changes nothing. Shares below 1/``MAX_SPREAD_RATIO`` of the largest are raised to
-    it, so a dimension whose repeats agree exactly cannot weigh without limit.
+    evidence, and its variances are read that many times wider, relative to the others (the
+    shares' geometric mean is 1, so a model's total normaliser is unchanged). Both variances
+    are in the dimension's own unit, so the factor has none: rescaling a dimension changes
+    nothing. Shares below 1/``MAX_WEIGHT_RATIO`` of the largest are raised to it, so a dimension
+    whose repeats agree exactly weighs at most that many times another.
     """
     spreads = [np.var([m.mean(axis=0) for m in p.members], axis=0) for p in state.ltm if len(p.members) >= 2]
     if not spreads or state.n_dims == 1:
@@ -372,14 +371,12 @@ def repeat_spread_scale(state: MemoryState) -> np.ndarray | None:
     share = np.mean(spreads, axis=0) / _seen_variance(state, ())
     if not share.max() > 0:
         return None
-    factor = np.maximum(share, share.max() / MAX_SPREAD_RATIO) ** 2
-    return factor / np.exp(np.log(factor).mean())
+    share = np.maximum(share, share.max() / MAX_WEIGHT_RATIO)
+    return share / np.exp(np.log(share).mean())
 
 
-#: With ``recall_weights = "repeat_spread"``, a dimension's repeats count as spread at least this
-#: share of the most spread one's, so its standard deviations are read at most this many times
-#: narrower than another's.
-MAX_SPREAD_RATIO = 100.0
+#: With ``recall_weights = "repeat_spread"``, no dimension weighs more than this many times another.
+MAX_WEIGHT_RATIO = 100.0
 
 
 #: Whether a prototype explains an exemplar, per (id(exemplar), id(prototype)): (exemplar, prototype, answer).

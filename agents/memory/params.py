@@ -86,8 +86,8 @@ class MemoryParams(BaseModel):
     )
     recall_weights: Literal["repeat_spread", "none"] = Field(
         "repeat_spread",
-        description="recall multiplies each dimension's standard deviations by the share of that dimension's seen "
-        "variance by which the repeats of one motion differ (the spread of the prototypes' members' mean frames), "
+        description="recall multiplies each dimension's variances by the share of that dimension's seen variance "
+        "by which the repeats of one motion differ (the spread of the prototypes' members' mean frames), "
         "normalised to a geometric mean of 1: a dimension the teacher sets differently each time weighs less "
         "(repeat_spread); none: every model as trained",
     )
