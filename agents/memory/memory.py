@@ -49,6 +49,7 @@ class ConceptMemory:
         self._state = MemoryState(params=params or MemoryParams(), seed=int(seed))
         self._bank: tuple[MemoryState, ModelBank | None, tuple[Element, ...]] | None = None
         self._explains: Explained = {}
+        self._spreads: Spreads = {}
 
     @classmethod
     def _from_state(cls, state: MemoryState) -> "ConceptMemory":
@@ -122,7 +123,7 @@ class ConceptMemory:
         (recall's "undisputed" rule): the agent learns each demonstration on a copy.
         """
         memory = self._from_state(self._state)
-        memory._explains = self._explains
+        memory._explains, memory._spreads = self._explains, self._spreads
         return memory
 
     # ----- learning (III-A) -----
@@ -211,9 +212,11 @@ class ConceptMemory:
             candidates = s.ltm + recalled
             last_state = s.params.recall_end == "last_state" and s.params.topology == "left_to_right"
             bank = ModelBank.stack([e.model for e in candidates], last_state_ends=last_state) if candidates else None
-            scale = repeat_spread_scale(s) if bank is not None and s.params.recall_weights == "repeat_spread" else None
-            if scale is not None:
-                bank = bank.weighted(scale)
+            if bank is not None and s.params.recall_weights == "repeat_spread":
+                self._spreads = member_spreads(s.ltm, self._spreads)
+                scale = repeat_spread_scale(s, self._spreads)
+                if scale is not None:
+                    bank = bank.weighted(scale)
             self._bank = (s, bank, candidates)
         return self._bank[2], self._bank[1]
 
@@ -347,7 +350,27 @@ def _seen_variance(state: MemoryState, extra: Sequence[np.ndarray]) -> np.ndarra
     return np.where(variance > 0, variance, fallback)
 
 
-def repeat_spread_scale(state: MemoryState) -> np.ndarray | None:
+#: Each prototype's spread of its members' mean frames, per id(prototype): (prototype, spread).
+Spreads = dict[int, tuple[Element, np.ndarray]]
+
+
+def member_spreads(prototypes: Sequence[Element], known: Spreads) -> Spreads:
+    """The variance of the mean frames of each prototype's members, for those with two or more,
+    in LTM order. Recall is rebuilt after every change of the memory, which changes one or two
+    prototypes, so the spreads of the others come from ``known`` (never changed: a copy of the
+    memory may start from it on another thread), as ``_recalled_exemplars`` does its answers."""
+    out: Spreads = {}
+    for prototype in prototypes:
+        if len(prototype.members) < 2:
+            continue
+        hit = known.get(id(prototype))
+        if hit is None or hit[0] is not prototype:
+            hit = (prototype, np.var([m.mean(axis=0) for m in prototype.members], axis=0))
+        out[id(prototype)] = hit
+    return out
+
+
+def repeat_spread_scale(state: MemoryState, spreads: Spreads | None = None) -> np.ndarray | None:
     """The factor recall multiplies each dimension's variances by (``recall_weights``), or None
     while no prototype has two members (or their repeats agree in every dimension), and for data
     of one dimension, which has no other to be weighed against.
@@ -363,12 +386,13 @@ def repeat_spread_scale(state: MemoryState) -> np.ndarray | None:
     shares' geometric mean is 1, so a model's total normaliser is unchanged). Both variances
     are in the dimension's own unit, so the factor has none: rescaling a dimension changes
     nothing. Shares below 1/``MAX_WEIGHT_RATIO`` of the largest are raised to it, so a dimension
-    whose repeats agree exactly weighs at most that many times another.
+    whose repeats agree exactly weighs at most that many times another. ``spreads``: the
+    prototypes' (``member_spreads``), when the caller keeps them.
     """
-    spreads = [np.var([m.mean(axis=0) for m in p.members], axis=0) for p in state.ltm if len(p.members) >= 2]
+    spreads = member_spreads(state.ltm, {}) if spreads is None else spreads
     if not spreads or state.n_dims == 1:
         return None
-    share = np.mean(spreads, axis=0) / _seen_variance(state, ())
+    share = np.mean([spread for _, spread in spreads.values()], axis=0) / _seen_variance(state, ())
     if not share.max() > 0:
         return None
     share = np.maximum(share, share.max() / MAX_WEIGHT_RATIO)
