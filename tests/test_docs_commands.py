@@ -229,8 +229,10 @@ class PageRun:
             config = out[at] if out[at] in shipped_configs() else self.cwd / out[at]
             out[at] = str(small_config(config, self.cwd, self.listens(out), teachers=teachers))
             out = [w for i, w in enumerate(out) if not (w == "--listen" or (i and out[i - 1] == "--listen"))]
-        if out[0] == "experiment" and "--per-action" not in out:
+        if out[0] in ("experiment", "record-demos") and "--per-action" not in out:
             out += ["--per-action", SMALL["--per-action"]]
+        if out[0] == "experiment" and "--folds" not in out:
+            out += ["--folds", SMALL["--folds"]]
         if out[0] == "attach" and any(w.endswith(":TeacherAgent") for w in out):
             out += ["--param", 'actions=["strike_right", "hit_head", "heart_sign"]']
         return [sys.executable, "-m", "cil.runtime.cli", *out]
