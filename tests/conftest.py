@@ -38,13 +38,27 @@ def pytest_unconfigure(config: pytest.Config) -> None:
         del os.environ[CACHE_DIR_ENV]
 
 
+DOCS_PAGES = "tests.test_docs_commands"
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """With ``-n 2 --dist loadgroup`` (README's command) a module's tests run on one worker, so
     its module-scoped fixtures (a recorded run, a trained gallery) are made once; the docs pages,
-    each a reader's whole session and the longest tests, spread over both."""
+    each a reader's whole session and the longest tests, spread over both.
+
+    The workers take the groups in the order of ``items`` (``--no-loadscope-reorder`` in
+    pyproject.toml's addopts), so the long ones come first: the docs pages, then the modules with a
+    ``slow`` test, then the rest, each module's tests in their own order. The quick unit tests then
+    fill the end of the run on whichever worker is free. (xdist's own order, the groups with the
+    most tests first, left the docs pages and the one-test integration modules for the end, where
+    one worker ran them alone for the run's last minute.)"""
     for item in items:
-        if item.module is not None and item.module.__name__ != "tests.test_docs_commands":
+        if item.module is not None and item.module.__name__ != DOCS_PAGES:
             item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+    modules = list(dict.fromkeys(item.module.__name__ if item.module else "" for item in items))
+    slow = {item.module.__name__ for item in items if item.module is not None and item.get_closest_marker("slow")}
+    rank = {name: (0 if name == DOCS_PAGES else 1 if name in slow else 2, k) for k, name in enumerate(modules)}
+    items.sort(key=lambda item: rank[item.module.__name__ if item.module else ""])
 
 
 @pytest.fixture
