@@ -92,11 +92,19 @@ def _tls_args(args: argparse.Namespace) -> dict[str, Any]:
 
 def open_tool_session(args: argparse.Namespace, link_timeout_s: float = 2.0) -> zenoh.Session:
     """A session on the system ``args`` name, linked to a router or peer within ``link_timeout_s``;
-    raise ``NoLink`` saying why not (blocking: call it off an event loop)."""
+    raise ``NoLink`` saying why not (blocking: call it off an event loop).
+
+    In client mode opening blocks until a router lets the session in, and Zenoh's own bound on that
+    is 10 s (a TLS hello to a plain port waits for the router to drop it): here it is
+    ``link_timeout_s``, as in peer mode, unless ``--zenoh connect/timeout_ms=...`` says otherwise."""
     from cil.runtime.agent import open_session
 
+    settings = zenoh_settings(args)
+    if settings.mode == "client" and "connect/timeout_ms" not in settings.extra:
+        settings = settings.model_copy(update={"extra": {**settings.extra,
+                                                         "connect/timeout_ms": round(link_timeout_s * 1000)}})
     try:
-        session = open_session(zenoh_settings(args))
+        session = open_session(settings)
     except zenoh.ZError:  # client mode: opening fails when no router lets it in
         raise NoLink(no_link_reason(args)) from None
     deadline = time.monotonic() + link_timeout_s

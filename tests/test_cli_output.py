@@ -216,11 +216,16 @@ def test_a_tls_failure_says_what_is_wrong_and_the_fix(tls_routers, what, router,
     ports, files = tls_routers
     endpoint = f"{proto}/127.0.0.1:{ports[router]}"
     given = [str(files[f]) if i % 2 else f for i, f in enumerate(flags)]
+    began = time.monotonic()
     result = subprocess.run([sys.executable, "-m", "cil.runtime.cli", "status", "--connect", endpoint, "--mode",
                              "client", "--user", "ops", *given, "--timeout", "0.5"], cwd=REPO, capture_output=True,
                             text=True, env={**child_env(), "CIL_PASSWORD": "wrong"}, timeout=60)
+    took_s = time.monotonic() - began
     assert result.returncode == 1, result.stdout + result.stderr
     assert re.search(expected, result.stderr), result.stderr
+    # a client gives up after the tool's 2 s link timeout and the 1-1.5 s probe for the reason, not
+    # after Zenoh's own 10 s (a TLS hello to a plain port took 11-12 s before): 3-4 s here
+    assert took_s < 8.0, f"{what}: {took_s:.1f} s"
     if "password" not in what:
         assert "authentication refused" not in result.stderr and "check the password" not in result.stderr
 
