@@ -14,14 +14,15 @@ import argparse
 import asyncio
 import sys
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from cil.behaviours.lesson import Lesson
-from cil.messages import ExportRequest, ImportReply, ImportRequest, Keys
-from cil.runtime.bus import Bus, RequestError
-from cil.runtime.schemas import Empty
 from cil.runtime.config import ConfigError
 from cil.runtime.connect import add_connection_args
+
+if TYPE_CHECKING:  # every cil command registers this one: its messages load when it runs
+    from cil.behaviours.lesson import Lesson
+    from cil.messages import ImportReply
+    from cil.runtime.bus import Bus
 
 
 def register(sub: Any) -> None:
@@ -53,6 +54,9 @@ def describe(prototypes: dict[str, int], lesson: Lesson | None) -> str:
 
 async def served_lesson(bus: Bus, timeout: float) -> Lesson | None:
     """The lesson the system serves (in any namespace); None if none is. Two different ones are refused."""
+    from cil.messages import Keys
+    from cil.runtime.schemas import Empty
+
     replies = await bus.request_all(Keys.LESSON, Empty(), Keys.LESSON.key("*"), timeout=min(timeout, 3.0))
     lessons = {r.lesson.model_dump_json(): r for r in replies}
     if len(lessons) > 1:
@@ -77,6 +81,8 @@ def effects_named(concepts: list[str] | None, lesson: Lesson | None) -> list[str
 async def transfer(bus: Bus, source: str, target: str, concepts: list[str] | None, sequences: bool, timeout: float,
                    out: Callable[[str], None]) -> ImportReply:
     """Print what ``target`` knows, import ``source``'s concepts into it, print what it knows now."""
+    from cil.messages import ExportRequest, ImportRequest, Keys
+
     lesson = await served_lesson(bus, timeout)
     effects = effects_named(concepts, lesson)
     before = await bus.request(Keys.MEMORY_EXPORT, ExportRequest(), namespace=target, timeout=timeout)
@@ -91,6 +97,7 @@ async def transfer(bus: Bus, source: str, target: str, concepts: list[str] | Non
 
 
 def run(args: argparse.Namespace) -> int:
+    from cil.runtime.bus import Bus, RequestError
     from cil.runtime.connect import open_tool_session
 
     if args.source == args.target:

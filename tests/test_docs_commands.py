@@ -38,7 +38,7 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 PAGES = doc_pages()
 #: Per flag, the small value a test uses instead of the documented one.
-SMALL = {"--per-action": "2", "--folds": "2", "--demos": "40"}
+SMALL = {"--per-action": "2", "--folds": "2", "--demos": "40", "--frames": "60"}
 SHARED = "tcp/127.0.0.1:PORT"  # the port a launcher printed: commands with it join the shared system
 FIXED = re.compile(r"\b(tcp|tls)/(127\.0\.0\.\d+):(\d{4,5})\b")  # a page's fixed endpoints
 #: programs run step by step with small parameters; any other line runs in bash as written

@@ -22,7 +22,6 @@ from collections.abc import Awaitable, Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from cil.messages.perception import MAX_HOLD_S
 from cil.runtime.connect import add_connection_args
 
 if TYPE_CHECKING:
@@ -158,6 +157,7 @@ async def take_faces(bus: Bus, expressions: Sequence[str], frames: int, each_s: 
 
 def run(args: argparse.Namespace) -> int:
     from cil.agents.perception.enrolment import EnrolmentError, save_enrolment, train_enrolment
+    from cil.messages.perception import MAX_HOLD_S
     from cil.runtime.bus import Bus
     from cil.runtime.config import ConfigError
     from cil.runtime.connect import open_tool_session
