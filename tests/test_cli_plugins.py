@@ -105,3 +105,14 @@ def test_the_packages_own_commands_and_configs_are_entry_points():
     imported = {node.module for node in ast.walk(ast.parse((REPO / "runtime" / "cli.py").read_text()))
                 if isinstance(node, ast.ImportFrom) and node.module}
     assert all(module.startswith("cil.runtime") or not module.startswith("cil") for module in imported), imported
+
+
+def test_registering_every_command_loads_no_message_schema_nor_numpy():
+    """Every `cil` command pays for what registering the others imports: the commands' messages and
+    numpy load when a command runs (`cil --help` took 0.9 s with them, 0.5 s without)."""
+    probe = ("import sys\nfrom cil.runtime.cli import build_parser\nbuild_parser()\n"
+             "print(sorted(m for m in sys.modules if m == 'numpy' or m.startswith('cil.messages')))")
+    done = subprocess.run([sys.executable, "-c", probe], cwd=REPO, env=child_env(), capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]", done.stdout
