@@ -37,7 +37,8 @@ def register(sub: Any) -> None:
     p.add_argument("--concepts", nargs="+", metavar="CONCEPT", help="only these concepts, by name (anger) or effect "
                    "(angry) in the lesson the system serves")
     p.add_argument("--sequences", action="store_true",
-                   help="send member sequences too (larger; otherwise B samples pseudo-members from each HMM)")
+                   help="send the prototypes' member sequences too (larger; otherwise B samples pseudo-members from "
+                   "each prototype's HMM when it must retrain one; an exemplar always carries its demonstration)")
     p.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for each answer (default: %(default)s)")
     add_connection_args(p)
     p.set_defaults(run=run)

@@ -96,8 +96,9 @@ class ExportRequest(Message):
 
     effects: tuple[EffectLabel, ...] | None = Field(default=None, max_length=256,
                                                     description="concepts to export; default every one")
-    sequences: bool = Field(default=False, description="include every element's member sequences (larger; an "
-                            "importer otherwise samples pseudo-members from each HMM to retrain it)")
+    sequences: bool = Field(default=False, description="include every prototype's member sequences (larger; an "
+                            "importer otherwise samples pseudo-members from its HMM to retrain it); an exemplar "
+                            "always carries its one sequence")
 
 
 class ExportReply(Message):

@@ -65,9 +65,37 @@ def test_round_trip_recognises_the_same(halves, fold, sequences: bool) -> None:
     ours, theirs = _predictions(copy, fold), _predictions(first, fold)
     assert [effect for effect, _ in ours] == [effect for effect, _ in theirs]
     # With the sequences, the same members give the same recall weights (to the order of a mean)
-    # and the same scores; pseudo-members do not show how the teacher's repeats spread, so recall
-    # weighs the joints anew (recall_weights) and only the answers are the same.
-    if sequences:
+    # and the same scores; without them, the members' summaries do (their spread and variance).
+    np.testing.assert_allclose([ll for _, ll in ours], [ll for _, ll in theirs], rtol=1e-12)
+
+
+def test_without_sequences_wrong_reactions_are_recalled_passed_on_and_saved_as_the_exporter_recalls_them(
+        fold, tmp_path) -> None:
+    """A fifth of the reactions wrong: exemplars another concept's prototype explains are left out
+    of recall. Their one sequence travels (a pseudo-member drawn from an exemplar's HMM was not
+    explained, and came back into recall); the prototypes' summaries give the recall weights."""
+    dataset, plan = fold
+    rng = np.random.default_rng(0)
+    effects = sorted(set(dataset.effect))
+    labels = [str(rng.choice(effects)) if rng.random() < 0.2 else e for e in dataset.effect]
+    taught = ConceptMemory(seed=0)
+    for i in plan.train_order:
+        taught.observe(dataset.sequences[i], labels[i])
+    assert len(taught.recall_candidates) < taught.wm_size + taught.ltm_size  # some exemplars are disputed
+    document = taught.export_concepts()
+    assert all(e["sequences"] is None and e["summary"] is not None
+               for c in document["concepts"] for e in c["prototypes"])
+    assert all(len(e["sequences"]) == 1 for c in document["concepts"] for e in c["exemplars"])
+    imported = ConceptMemory(seed=5)
+    imported.import_concepts(json.dumps(document))
+    passed_on = ConceptMemory(seed=9)  # nao1 -> nao2 -> nao3: nao2 holds pseudo-members and summaries
+    passed_on.import_concepts(json.dumps(imported.export_concepts(include_sequences=True)))
+    saved = ConceptMemory.load(imported.save(tmp_path / "imported.npz"))
+    theirs = _predictions(taught, fold)
+    for memory in (imported, passed_on, saved):
+        assert len(memory.recall_candidates) == len(taught.recall_candidates)
+        ours = _predictions(memory, fold)
+        assert [effect for effect, _ in ours] == [effect for effect, _ in theirs]
         np.testing.assert_allclose([ll for _, ll in ours], [ll for _, ll in theirs], rtol=1e-12)
 
 
@@ -175,6 +203,15 @@ def test_refused_documents_leave_the_memory_unchanged(halves) -> None:
         element["means"] = NDArray.from_numpy(means).model_dump(mode="json")
 
     _refused(memory, changed(nan_means), "means must be finite")
+
+    def negative_variance(doc: dict) -> None:
+        summary = doc["concepts"][0]["prototypes"][0]["summary"]
+        summary["frame_var"] = NDArray.from_numpy(-NDArray.model_validate(summary["frame_var"]).to_numpy()).model_dump(
+            mode="json")
+
+    _refused(memory, changed(negative_variance), r"prototypes\[0\]\.summary\.frame_var is a variance")
+    _refused(memory, changed(lambda d: d["concepts"][0]["prototypes"][0]["summary"].update(frames=0)),
+             r"summary\.frames must be an int >= 1")
     _refused(memory, changed(lambda d: d["concepts"][0]["prototypes"][0].update(ll_min=float("nan"))),
              "ll_min must be a finite number")
     _refused(memory, " " * (MAX_DOCUMENT_BYTES + 1), "larger than the limit")

@@ -12,7 +12,14 @@ e{id}.means            float64 (S, D)    state means
 e{id}.covars           float64 (S, D, D) state covariances (always full matrices)
 e{id}.ll_min           float64 ()        minimum member log-likelihood (ll_min)
 e{id}.m{k}             float64 (T_k, D)  k-th member sequence, oldest first
+e{id}.frames           int64 ()          only for an element with a member summary (its
+e{id}.frame_mean       float64 (D,)      members are pseudo-members, ``MemberSummary``): its
+e{id}.frame_var        float64 (D,)      members' frame count, mean and variance, and the
+e{id}.spread           float64 (D,)      spread of their mean frames (absent: one member)
 =====================  ================  ==================================================
+
+The manifest says which elements have a summary (``"summary": true``); a file written before
+summaries existed has none, and reads as it did.
 
 Arrays are stored exactly, so a loaded memory recognises bit-identically. Reading checks
 the zip's CRCs (numpy), then every shape and probability constraint, and reports damage as
@@ -31,7 +38,7 @@ from pydantic import ValidationError
 
 from cil.agents.memory._input import as_sequence
 from cil.agents.memory._model import GaussianHmm
-from cil.agents.memory._state import Element, MemoryState
+from cil.agents.memory._state import Element, MemberSummary, MemoryState
 from cil.agents.memory.params import MemoryParams
 
 FORMAT = "concept-memory"
@@ -44,7 +51,8 @@ WRITTEN_BEFORE = {"frames_per_state": None, "covar_floor": "input_units", "join_
 
 
 def _element_meta(e: Element) -> dict:
-    return {"id": e.id, "effect": e.effect, "n_seen": e.n_seen, "n_members": len(e.members)}
+    return {"id": e.id, "effect": e.effect, "n_seen": e.n_seen, "n_members": len(e.members),
+            "summary": e.summary is not None}
 
 
 def write(path: Path, state: MemoryState) -> Path:
@@ -67,6 +75,12 @@ def write(path: Path, state: MemoryState) -> Path:
         arrays[f"e{e.id}.ll_min"] = np.float64(e.ll_min)
         for k, member in enumerate(e.members):
             arrays[f"e{e.id}.m{k}"] = member
+        if e.summary is not None:
+            arrays[f"e{e.id}.frames"] = np.int64(e.summary.frames)
+            arrays[f"e{e.id}.frame_mean"] = e.summary.frame_mean
+            arrays[f"e{e.id}.frame_var"] = e.summary.frame_var
+            if e.summary.spread is not None:
+                arrays[f"e{e.id}.spread"] = e.summary.spread
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("wb") as fh:  # a file object keeps numpy from appending ".npz" to the name
@@ -133,5 +147,13 @@ def _decode_element(arrays: dict[str, np.ndarray], meta: dict, n_dims: int, conc
         raise ValueError(f"{key}.ll_min must be finite, got {ll_min}")
     return Element(
         id=int(meta["id"]), effect=str(meta["effect"]), model=model, members=members, ll_min=ll_min,
-        n_seen=int(meta["n_seen"]),
+        n_seen=int(meta["n_seen"]), summary=_decode_summary(arrays, key, n_dims) if meta.get("summary") else None,
     )
+
+
+def _decode_summary(arrays: dict[str, np.ndarray], key: str, n_dims: int) -> MemberSummary:
+    try:
+        return MemberSummary.checked(arrays[f"{key}.frames"][()], arrays[f"{key}.frame_mean"],
+                                     arrays[f"{key}.frame_var"], arrays.get(f"{key}.spread"), n_dims)
+    except ValueError as exc:
+        raise ValueError(f"{key}.{exc}") from exc

@@ -27,7 +27,7 @@ from cil.agents.memory._distance import pseudo_distances, symmetric
 from cil.agents.memory._forward import ModelBank
 from cil.agents.memory._generate import generate_motion
 from cil.agents.memory._input import as_effect, as_sequence
-from cil.agents.memory._state import Element, MemoryState
+from cil.agents.memory._state import Element, MemberSummary, MemoryState
 from cil.agents.memory._train import fit_hmm
 from cil.agents.memory.params import MemoryParams
 from cil.agents.memory.results import (
@@ -269,8 +269,9 @@ class ConceptMemory:
                         include_sequences: bool = False) -> dict:
         """The JSON-ready concept document of every concept (or of ``effects``).
 
-        ``joints`` names the D columns (the memory itself does not know them); member
-        sequences travel only with ``include_sequences``.
+        ``joints`` names the D columns (the memory itself does not know them); a prototype's member
+        sequences travel only with ``include_sequences`` (its members' summary otherwise), an
+        exemplar's one sequence always.
         """
         return transfer.export_document(self._state, effects=effects, joints=joints,
                                         include_sequences=include_sequences)
@@ -342,12 +343,30 @@ def _seen_variance(state: MemoryState, extra: Sequence[np.ndarray]) -> np.ndarra
     A dimension that has not varied yet borrows the largest variance of the others; data that
     never varied at all get a floor far below any value's resolution.
     """
-    held = [m for e in state.wm + state.ltm for m in e.members]
+    elements = state.wm + state.ltm
+    held = [m for e in elements for m in e.members]
     known = {id(m) for m in held}
-    frames = np.concatenate(held + [m for m in extra if id(m) not in known])
-    variance = frames.var(axis=0)
-    fallback = variance.max() if variance.max() > 0 else 1e-12 * max(1.0, float(np.mean(frames**2)))
-    return np.where(variance > 0, variance, fallback)
+    extra = [m for m in extra if id(m) not in known]
+    summaries = [e.summary for e in elements if e.summary is not None]
+    if summaries:  # pseudo-members stand in for some: their elements' own frames count instead
+        own = [m for e in elements if e.summary is None for m in e.members] + extra
+        variance, mean = _pooled_variance(summaries + ([MemberSummary.of(tuple(own))] if own else []))
+    else:
+        frames = np.concatenate(held + extra)
+        variance, mean = frames.var(axis=0), None
+    if variance.max() > 0:
+        return np.where(variance > 0, variance, variance.max())
+    mean = frames.mean(axis=0) if mean is None else mean  # every frame is this mean
+    return np.full_like(variance, 1e-12 * max(1.0, float(np.mean(mean**2))))
+
+
+def _pooled_variance(parts: Sequence[MemberSummary]) -> tuple[np.ndarray, np.ndarray]:
+    """The variance and mean of the frames of all ``parts`` together, from each part's own."""
+    counts = np.array([p.frames for p in parts], dtype=float)[:, None]
+    means = np.array([p.frame_mean for p in parts])
+    mean = (counts * means).sum(axis=0) / counts.sum()
+    variance = (counts * (np.array([p.frame_var for p in parts]) + (means - mean) ** 2)).sum(axis=0) / counts.sum()
+    return variance, mean
 
 
 #: Each prototype's spread of its members' mean frames, per id(prototype): (prototype, spread).
@@ -361,11 +380,13 @@ def member_spreads(prototypes: Sequence[Element], known: Spreads) -> Spreads:
     memory may start from it on another thread), as ``_recalled_exemplars`` does its answers."""
     out: Spreads = {}
     for prototype in prototypes:
-        if len(prototype.members) < 2:
+        carried = prototype.summary
+        if (carried.spread is None) if carried is not None else len(prototype.members) < 2:
             continue
         hit = known.get(id(prototype))
         if hit is None or hit[0] is not prototype:
-            hit = (prototype, np.var([m.mean(axis=0) for m in prototype.members], axis=0))
+            spread = carried.spread if carried is not None else np.var([m.mean(axis=0) for m in prototype.members], axis=0)
+            hit = (prototype, spread)
         out[id(prototype)] = hit
     return out
 

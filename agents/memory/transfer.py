@@ -17,18 +17,36 @@ Document, version 1::
 
     ELEMENT = {"startprob": NDArray (S,), "transmat": NDArray (S, S), "means": NDArray (S, D),
                "covars": NDArray (S, D, D), "ll_min": float, "members": int, "n_seen": int,
-               "mean_length": int, "sequences": [NDArray (T_k, D), ...] | null}
+               "mean_length": int, "sequences": [NDArray (T_k, D), ...] | null,
+               "summary": SUMMARY | null}            # optional; null or absent: none
+
+    SUMMARY = {"frames": int,                        # frames of all the element's members
+               "frame_mean": NDArray (D,), "frame_var": NDArray (D,),   # their mean and variance
+               "spread": NDArray (D,) | null}        # variance of the members' mean frames (>= 2 members)
 
 ``NDArray`` is the wire format's array object (``runtime.wire``: dtype, shape, base64 of the
 little-endian C-order bytes); covariances are always full matrices. ``members`` is how many
 sequences the element encodes, ``n_seen`` how many demonstrations it ever absorbed.
 
-Sequences travel only when asked (``include_sequences``). Retraining a prototype needs member
+A prototype's member sequences travel only when asked (``include_sequences``); an exemplar always
+carries its one sequence: it is the demonstration itself, smaller than its HMM, and whether recall
+consults the exemplar (``recall_scope = "undisputed"``: does another concept's prototype explain
+it?) is decided on it. A pseudo-member drawn from an exemplar's HMM is noisier than the
+demonstration, no rival explains it, and a mislabelled exemplar the exporter left out of recall
+came back in the importer's (6 of 8 synthetic folds with 20 % wrong labels answered differently).
+Retraining a prototype needs member
 sequences, so an element imported without them gets ``members`` *pseudo-members* drawn from its
 own HMM (of ``mean_length`` frames, seeded by the importing memory's seed and the element's new
 id): the element keeps its exact HMM and ll_min until it absorbs a demonstration, and then is
 retrained on the pseudo-members plus the new one. tests/test_memory_transfer.py measures that
-such a prototype absorbs a later demonstration and still recognises the test fold.
+such a prototype absorbs a later demonstration and still recognises the test fold. Pseudo-members
+show neither how the teacher's repeats spread (recall's weighing of the dimensions) nor the
+variance of the frames (the variance floor), so such an element travels with its members'
+``summary`` and the importing memory reads those figures instead (``MemberSummary``): a memory
+that imports a whole document without sequences recognises with the exporter's scores, until it
+retrains an imported element. A document with sequences carries a summary only for an element
+that had one (knowledge imported without sequences, passed on); the sequences are the members'
+figures otherwise.
 
 Importing merges. A concept the memory does not know is added as it is. For a concept both
 know, an imported element the memory already holds exactly (the same knowledge come back by
@@ -56,7 +74,7 @@ from pydantic import ValidationError
 
 from cil.agents.memory._input import as_effect, as_sequence
 from cil.agents.memory._model import GaussianHmm
-from cil.agents.memory._state import Element, MemoryState
+from cil.agents.memory._state import Element, MemberSummary, MemoryState
 from cil.runtime.wire import NDArray
 
 FORMAT = "cil-concepts"
@@ -85,6 +103,7 @@ class ImportedElement:
     n_seen: int
     mean_length: int
     sequences: tuple[np.ndarray, ...] | None
+    summary: MemberSummary | None
 
 
 @dataclass(frozen=True)
@@ -105,11 +124,19 @@ def _encode(array: np.ndarray) -> dict:
     return NDArray.from_numpy(np.asarray(array, dtype=np.float64)).model_dump(mode="json")
 
 
-def _element_doc(e: Element, include_sequences: bool) -> dict:
+def _element_doc(e: Element, sequences: bool) -> dict:
     doc = {name: _encode(getattr(e.model, name)) for name in _MODEL_ARRAYS}
+    summary = e.summary if e.summary is not None or sequences else MemberSummary.of(e.members)
     doc.update(ll_min=float(e.ll_min), members=len(e.members), n_seen=e.n_seen, mean_length=e.mean_length,
-               sequences=[_encode(m) for m in e.members] if include_sequences else None)
+               sequences=[_encode(m) for m in e.members] if sequences else None,
+               summary=None if summary is None else _summary_doc(summary))
     return doc
+
+
+def _summary_doc(summary: MemberSummary) -> dict:
+    return {"frames": summary.frames, "frame_mean": _encode(summary.frame_mean),
+            "frame_var": _encode(summary.frame_var),
+            "spread": None if summary.spread is None else _encode(summary.spread)}
 
 
 def export_document(state: MemoryState, *, effects: Sequence[str] | None = None,
@@ -131,7 +158,7 @@ def export_document(state: MemoryState, *, effects: Sequence[str] | None = None,
         "concepts": [
             {"effect": c,
              "prototypes": [_element_doc(e, include_sequences) for e in state.concept_ltm(c)],
-             "exemplars": [_element_doc(e, include_sequences) for e in state.concept_wm(c)]}
+             "exemplars": [_element_doc(e, True) for e in state.concept_wm(c)]}
             for c in chosen
         ],
     }
@@ -187,7 +214,19 @@ def _read_element(doc: object, effect: str, prototype: bool, n_dims: int, where:
                           for k, s in enumerate(raw))
         if any(len(s) > MAX_FRAMES for s in sequences):
             raise ValueError(f"{where}.sequences: a sequence is longer than {MAX_FRAMES} frames")
-    return ImportedElement(effect, prototype, model, float(ll_min), members, n_seen, mean_length, sequences)
+    raw = doc.get("summary") if isinstance(doc, dict) else None
+    summary = None if raw is None else _read_summary(raw, n_dims, f"{where}.summary")
+    return ImportedElement(effect, prototype, model, float(ll_min), members, n_seen, mean_length, sequences, summary)
+
+
+def _read_summary(doc: object, n_dims: int, where: str) -> MemberSummary:
+    fields = [_field(doc, name, where) for name in ("frames", "frame_mean", "frame_var", "spread")]
+    fields[1:] = [None if value is None else _array(value, f"{where}.{name}")
+                  for name, value in zip(("frame_mean", "frame_var", "spread"), fields[1:])]
+    try:
+        return MemberSummary.checked(*fields, n_dims=n_dims)
+    except ValueError as exc:
+        raise ValueError(f"{where}.{exc}") from exc
 
 
 def read_document(doc: object) -> ConceptDocument:
@@ -273,7 +312,7 @@ def pseudo_members(imported: ImportedElement, seed: int, element_id: int, max_me
 def as_element(imported: ImportedElement, element_id: int, seed: int, max_members: int) -> Element:
     members = imported.sequences or pseudo_members(imported, seed, element_id, max_members)
     return Element(id=element_id, effect=imported.effect, model=imported.model, members=members[-max_members:],
-                   ll_min=imported.ll_min, n_seen=imported.n_seen)
+                   ll_min=imported.ll_min, n_seen=imported.n_seen, summary=imported.summary)
 
 
 def already_known(imported: ImportedElement, local: Sequence[Element]) -> bool:
