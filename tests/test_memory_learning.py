@@ -180,7 +180,8 @@ def test_ltm_only_recall_ignores_exemplars() -> None:
     assert rec.effect is None and rec.log_likelihood == float("-inf")
 
 
-def test_undisputed_recall_leaves_out_an_exemplar_another_concept_would_absorb() -> None:
+@pytest.mark.parametrize("rule", ["undisputed", "own_or_undisputed"])
+def test_undisputed_recall_leaves_out_an_exemplar_another_concept_would_absorb(rule: str) -> None:
     """A sine filed under 'angry' (a wrong reaction) stops winning recall once 'happy' has a sine prototype."""
     def learned(scope: str) -> ConceptMemory:
         memory = _memory_with_prototype(ONE_CLUSTER.model_copy(update={"recall_scope": scope, "min_covar": 0.03}))
@@ -191,17 +192,33 @@ def test_undisputed_recall_leaves_out_an_exemplar_another_concept_would_absorb()
 
     probe = _wave("sine", noise=0.05, seed=9)  # the wrongly labelled motion itself, shown again
     assert learned("concept").recognize(probe).effect == "angry"
-    undisputed = learned("undisputed")
+    undisputed = learned(rule)
     assert undisputed.recognize(probe).effect == "happy"
     assert [e.effect for e in undisputed.recall_candidates] == ["happy", "love"]
     assert undisputed.recognize(_wave("ramp", noise=0.05, seed=11)).effect == "love"
 
 
-def test_undisputed_recall_remembered_per_pair_equals_recall_worked_out_afresh() -> None:
+def test_an_exemplar_its_own_concepts_prototype_explains_too_is_recalled() -> None:
+    """Two concepts whose prototypes both explain a motion (both learned sines): a sine of 'angry'
+    that neither absorbs is no wrong reaction, and only "undisputed" leaves it out of recall."""
+    def learned(scope: str) -> ConceptMemory:
+        memory = _memory_with_prototype(ONE_CLUSTER.model_copy(update={"recall_scope": scope, "min_covar": 0.03}))
+        for k in range(4):
+            memory.observe(_wave("sine", noise=0.05, seed=20 + k), "angry")
+        assert memory.observe(_wave("sine", noise=0.07, seed=40), "angry").outcome == "new_exemplar"
+        assert memory.prototypes_per_effect() == {"happy": 1, "angry": 1} and memory.wm_size == 1
+        return memory
+
+    assert [e.effect for e in learned("undisputed").recall_candidates] == ["happy", "angry"]
+    assert [e.effect for e in learned("own_or_undisputed").recall_candidates] == ["happy", "angry", "angry"]
+
+
+@pytest.mark.parametrize("rule", ["undisputed", "own_or_undisputed"])
+def test_undisputed_recall_remembered_per_pair_equals_recall_worked_out_afresh(rule: str) -> None:
     """Recall keeps which prototype explains which exemplar between changes (and hands it to copies);
     after every observation, with wrong labels among them, it picks what a memory asked afresh picks."""
     rng = np.random.default_rng(4)
-    memory = ConceptMemory(ONE_CLUSTER.model_copy(update={"recall_scope": "undisputed", "min_covar": 0.03}), seed=0)
+    memory = ConceptMemory(ONE_CLUSTER.model_copy(update={"recall_scope": rule, "min_covar": 0.03}), seed=0)
     shapes = {"sine": "happy", "ramp": "love"}
     for k in range(14):
         shape = ("sine", "ramp")[k % 2]

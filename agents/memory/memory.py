@@ -444,6 +444,13 @@ def _recalled_exemplars(
     ``"concept"``. The tolerance is relative to each prototype's own ll_min, so it does not
     depend on the data's units.
 
+    ``"own_or_undisputed"`` (the default) keeps a disputed exemplar when a prototype of its own
+    concept explains it too: then the rival's is no evidence of a wrong reaction, only of
+    prototypes broad enough to explain both concepts' motions (a model of two leaf outlines, or
+    of Trace's step with and without its spike), and the exemplar is the sharper of the models.
+    A mislabelled motion is explained by its true concept's prototype and not by those of the
+    concept it was filed under, so it is still left out.
+
     Recall is rebuilt after every change of the memory, and each rebuild would score every
     exemplar's members against every prototype again although one observation changes one or
     two elements. Elements are immutable, so whether a prototype explains an exemplar is
@@ -457,15 +464,23 @@ def _recalled_exemplars(
     if params.recall_scope == "concept" or not state.ltm:
         return state.wm, {}
     answers: Explained = {}
+
+    def explained(exemplar: Element, prototypes: Sequence[Element]) -> bool:
+        """Does any of ``prototypes`` explain ``exemplar``? (each pair answered once, in ``answers``)"""
+        pairs = {(id(exemplar), id(p)): p for p in prototypes}
+        answers.update((key, known[key]) for key in pairs if key in known)
+        unknown = [key for key in pairs if key not in answers]
+        if unknown:
+            verdicts = _explained_by(state, exemplar, [pairs[key] for key in unknown], in_units)
+            answers.update((key, (exemplar, pairs[key], verdict)) for key, verdict in zip(unknown, verdicts))
+        return any(answers[key][2] for key in pairs)
+
     kept = []
     for exemplar in state.wm:
-        rivals = {(id(exemplar), id(p)): p for p in state.ltm if p.effect != exemplar.effect}
-        unknown = [key for key in rivals if key not in known]
-        answers.update((key, known[key]) for key in rivals if key in known)
-        if unknown:
-            verdicts = _explained_by(state, exemplar, [rivals[key] for key in unknown], in_units)
-            answers.update((key, (exemplar, rivals[key], verdict)) for key, verdict in zip(unknown, verdicts))
-        if not any(answers[key][2] for key in rivals):
+        disputed = explained(exemplar, [p for p in state.ltm if p.effect != exemplar.effect])
+        if disputed and params.recall_scope == "own_or_undisputed":
+            disputed = not explained(exemplar, [p for p in state.ltm if p.effect == exemplar.effect])
+        if not disputed:
             kept.append(exemplar)
     return tuple(kept), answers
 

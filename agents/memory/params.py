@@ -74,10 +74,11 @@ class MemoryParams(BaseModel):
         "most this far below its prototypes' (nats per frame and dimension); else the exemplars form a prototype "
         "of their own if they qualify alone, or wait in WM. None: always (the paper's algorithm as written)",
     )
-    recall_scope: Literal["concept", "undisputed", "ltm"] = Field(
-        "undisputed",
+    recall_scope: Literal["concept", "undisputed", "own_or_undisputed", "ltm"] = Field(
+        "own_or_undisputed",
         description="recall over LTM and WM (concept), over LTM and the exemplars no other concept's "
-        "prototype explains (undisputed), or over LTM only (ltm)",
+        "prototype explains (undisputed), over LTM and the exemplars no other concept's prototype explains "
+        "or one of their own concept's does too (own_or_undisputed), or over LTM only (ltm)",
     )
     recall_end: Literal["last_state", "any_state"] = Field(
         "last_state",
@@ -94,8 +95,8 @@ class MemoryParams(BaseModel):
     dispute_tolerance: float = Field(
         0.25,
         ge=0,
-        description="with recall_scope undisputed: an exemplar another concept's prototype scores at most "
-        "this far below that prototype's ll_min (mean over its members, nats per frame and dimension) is left out",
+        description="with recall_scope undisputed or own_or_undisputed: a prototype explains an exemplar it scores "
+        "at most this far below its ll_min (mean over the exemplar's members, nats per frame and dimension)",
     )
     generation_smoothing: float = Field(
         0.5, ge=0, description="Gaussian smoothing of a generated motion, in mean state durations"
