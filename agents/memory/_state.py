@@ -54,8 +54,12 @@ class MemberSummary:
     @classmethod
     def of(cls, members: tuple[np.ndarray, ...]) -> "MemberSummary":
         frames = np.concatenate(members)
-        spread = np.var([m.mean(axis=0) for m in members], axis=0) if len(members) >= 2 else None
-        return cls(len(frames), frames.mean(axis=0), frames.var(axis=0), spread)
+        return cls(len(frames), frames.mean(axis=0), frames.var(axis=0), mean_frame_spread(members))
+
+
+def mean_frame_spread(members: tuple[np.ndarray, ...]) -> np.ndarray | None:
+    """The variance of the members' mean frames, how far repeats of one motion differ; None with one member."""
+    return np.var([m.mean(axis=0) for m in members], axis=0) if len(members) >= 2 else None
 
 
 @dataclass(frozen=True, eq=False)

@@ -27,7 +27,7 @@ from cil.agents.memory._distance import pseudo_distances, symmetric
 from cil.agents.memory._forward import ModelBank
 from cil.agents.memory._generate import generate_motion
 from cil.agents.memory._input import as_effect, as_sequence
-from cil.agents.memory._state import Element, MemberSummary, MemoryState
+from cil.agents.memory._state import Element, MemberSummary, MemoryState, mean_frame_spread
 from cil.agents.memory._train import fit_hmm
 from cil.agents.memory.params import MemoryParams
 from cil.agents.memory.results import (
@@ -380,15 +380,20 @@ def member_spreads(prototypes: Sequence[Element], known: Spreads) -> Spreads:
     memory may start from it on another thread), as ``_recalled_exemplars`` does its answers."""
     out: Spreads = {}
     for prototype in prototypes:
-        carried = prototype.summary
-        if (carried.spread is None) if carried is not None else len(prototype.members) < 2:
-            continue
         hit = known.get(id(prototype))
         if hit is None or hit[0] is not prototype:
-            spread = carried.spread if carried is not None else np.var([m.mean(axis=0) for m in prototype.members], axis=0)
+            spread = _member_spread(prototype)
+            if spread is None:
+                continue
             hit = (prototype, spread)
         out[id(prototype)] = hit
     return out
+
+
+def _member_spread(prototype: Element) -> np.ndarray | None:
+    """The variance of the member sequences' mean frames; None with one member. Pseudo-members
+    (an element imported without its sequences) do not show it: their element's summary does."""
+    return prototype.summary.spread if prototype.summary is not None else mean_frame_spread(prototype.members)
 
 
 def repeat_spread_scale(state: MemoryState, spreads: Spreads | None = None) -> np.ndarray | None:
