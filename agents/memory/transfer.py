@@ -30,8 +30,8 @@ sequences the element encodes, ``n_seen`` how many demonstrations it ever absorb
 
 A prototype's member sequences travel only when asked (``include_sequences``); an exemplar always
 carries its one sequence: it is the demonstration itself, smaller than its HMM, and whether recall
-consults the exemplar (``recall_scope = "undisputed"``: does another concept's prototype explain
-it?) is decided on it. A pseudo-member drawn from an exemplar's HMM is noisier than the
+consults the exemplar (``recall_scope``: does another concept's prototype explain it, and does one
+of its own?) is decided on it. A pseudo-member drawn from an exemplar's HMM is noisier than the
 demonstration, no rival explains it, and a mislabelled exemplar the exporter left out of recall
 came back in the importer's (6 of 8 synthetic folds with 20 % wrong labels answered differently).
 Retraining a prototype needs member
