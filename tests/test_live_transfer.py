@@ -1,6 +1,7 @@
 """Knowledge transfer over Zenoh: robots' memories under their own namespaces export and import
 concepts; `cil transfer` moves them on one router and across two linked routers ("sites");
-a raw zenoh client's bad document is refused and leaves the memory as it was."""
+a raw zenoh client's bad document is refused and leaves the memory as it was; one it carries without
+sequences makes the importer score as the exporter."""
 
 from __future__ import annotations
 
@@ -108,6 +109,41 @@ async def test_cil_transfer_merges_two_robots_into_a_third(agents, taught, endpo
             "nao1/memory/export refused the request: unknown effects ['bored']; this memory knows "
             f"{list(first.prototypes_per_effect())}"), out
         assert '\\"' not in out and '{"version"' not in out, out
+    finally:
+        await bus.close()
+        session.close()
+
+
+async def test_a_raw_client_carries_a_document_without_sequences_and_the_importer_scores_as_the_exporter(
+        agents, taught):
+    """A program with zenoh alone fetches nao1's concepts (no sequences: prototypes carry their
+    members' summary, exemplars their demonstration) and hands them to an empty nao5: nao5 answers
+    every test demonstration with nao1's effect and score."""
+    dataset, plan, (first, _) = taught
+    peer = agents.settings()
+    session = open_session(peer)
+    bus = Bus(session, "tools", "test")
+    try:
+        await start_memory(agents, "nao1", peer, first)
+        await start_memory(agents, "nao5", peer, None)
+
+        def raw(key: str, payload: dict) -> dict:
+            replies = list(session.get(key, payload=json.dumps(payload), timeout=30))
+            assert replies and replies[0].ok is not None, replies[0].err.payload.to_string()
+            return json.loads(replies[0].ok.payload.to_string())
+
+        document = (await asyncio.to_thread(raw, "nao1/memory/export", {"sequences": False}))["document"]
+        assert all(e["sequences"] is None and e["summary"] is not None
+                   for c in document["concepts"] for e in c["prototypes"])
+        assert all(len(e["sequences"]) == 1 for c in document["concepts"] for e in c["exemplars"])
+        imported = await asyncio.to_thread(raw, "nao5/memory/import", {"document": document})
+        assert imported["prototypes_after"] == first.prototypes_per_effect()
+        for i in plan.test:
+            request = RecognizeRequest(sequence=NDArray.from_numpy(dataset.sequences[i]))
+            theirs, ours = [await bus.request(Keys.RECOGNIZE, request, namespace=ns, timeout=10)
+                            for ns in ("nao1", "nao5")]
+            assert ours.effect == theirs.effect
+            assert ours.log_likelihood == pytest.approx(theirs.log_likelihood, rel=1e-12)
     finally:
         await bus.close()
         session.close()
