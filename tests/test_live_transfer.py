@@ -70,12 +70,22 @@ async def accuracy(bus: Bus, namespace: str, dataset, plan) -> float:
     return right / len(plan.test)
 
 
-async def test_cil_transfer_merges_two_robots_into_a_third(agents, taught, endpoint):
-    dataset, plan, (first, second) = taught
+@contextlib.asynccontextmanager
+async def tools_bus(agents):
+    """The agents' Zenoh settings, a tool's session on them and its bus, closed afterwards."""
     peer = agents.settings()
     session = open_session(peer)
     bus = Bus(session, "tools", "test")
     try:
+        yield peer, session, bus
+    finally:
+        await bus.close()
+        session.close()
+
+
+async def test_cil_transfer_merges_two_robots_into_a_third(agents, taught, endpoint):
+    dataset, plan, (first, second) = taught
+    async with tools_bus(agents) as (peer, session, bus):
         await start_memory(agents, "nao1", peer, first)
         await start_memory(agents, "nao2", peer, second)
         await start_memory(agents, "nao3", peer, None)
@@ -109,9 +119,6 @@ async def test_cil_transfer_merges_two_robots_into_a_third(agents, taught, endpo
             "nao1/memory/export refused the request: unknown effects ['bored']; this memory knows "
             f"{list(first.prototypes_per_effect())}"), out
         assert '\\"' not in out and '{"version"' not in out, out
-    finally:
-        await bus.close()
-        session.close()
 
 
 async def test_a_raw_client_carries_a_document_without_sequences_and_the_importer_scores_as_the_exporter(
@@ -120,10 +127,7 @@ async def test_a_raw_client_carries_a_document_without_sequences_and_the_importe
     members' summary, exemplars their demonstration) and hands them to an empty nao5: nao5 answers
     every test demonstration with nao1's effect and score."""
     dataset, plan, (first, _) = taught
-    peer = agents.settings()
-    session = open_session(peer)
-    bus = Bus(session, "tools", "test")
-    try:
+    async with tools_bus(agents) as (peer, session, bus):
         await start_memory(agents, "nao1", peer, first)
         await start_memory(agents, "nao5", peer, None)
 
@@ -144,9 +148,6 @@ async def test_a_raw_client_carries_a_document_without_sequences_and_the_importe
                             for ns in ("nao1", "nao5")]
             assert ours.effect == theirs.effect
             assert ours.log_likelihood == pytest.approx(theirs.log_likelihood, rel=1e-12)
-    finally:
-        await bus.close()
-        session.close()
 
 
 async def test_cil_transfer_across_two_linked_routers(agents, taught):
